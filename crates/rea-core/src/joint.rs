@@ -1,0 +1,49 @@
+//! The per-node joint kernel (Featherstone's `jcalc`): the transform of a one-DOF node for a
+//! node value `s`, and its motion subspace. Every joint of every model is a chain of these
+//! (see `model`).
+
+use crate::model::{Node, NodeMotion};
+use crate::spatial::{Motion, Transform, axis_angle};
+
+/// Parent-node-from-node transform for node value `s` (`tree * X_J(s)`).
+#[inline]
+pub(crate) fn node_transform(node: &Node, s: f64) -> Transform {
+    match node.motion {
+        NodeMotion::Fixed => node.tree,
+        NodeMotion::Revolute(axis) => Transform {
+            rot: node.tree.rot * axis_angle(&axis, s),
+            trans: node.tree.trans,
+        },
+        NodeMotion::Prismatic(axis) => Transform {
+            rot: node.tree.rot,
+            trans: node.tree.trans + node.tree.rot * (axis * s),
+        },
+    }
+}
+
+/// Motion subspace `S` of the node in its own frame (zero for fixed nodes). Constant in the
+/// node frame, so `Ṡ = 0` there.
+#[inline]
+pub(crate) fn motion_subspace(node: &Node) -> Motion {
+    match node.motion {
+        NodeMotion::Fixed => Motion::zero(),
+        NodeMotion::Revolute(axis) => Motion::new(axis, Default::default()),
+        NodeMotion::Prismatic(axis) => Motion::new(Default::default(), axis),
+    }
+}
+
+/// True if the node has a degree of freedom.
+#[inline]
+pub(crate) fn is_moving(node: &Node) -> bool {
+    !matches!(node.motion, NodeMotion::Fixed)
+}
+
+/// Value, first and second derivative of the node's coordinate function at `q`.
+#[inline]
+pub(crate) fn node_value(node: &Node, q: &[f64]) -> (f64, f64, f64) {
+    match node.motion {
+        NodeMotion::Fixed => (0.0, 0.0, 0.0),
+        _ if node.identity => (q[node.coordinate], 1.0, 0.0),
+        _ => node.function.eval(q[node.coordinate]),
+    }
+}

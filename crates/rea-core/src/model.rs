@@ -1,0 +1,782 @@
+//! The articulated-body model: segments, joints, coordinates, markers and gravity.
+//!
+//! A [`Model`] is immutable once [`ModelBuilder::build`] has validated it; per-evaluation
+//! buffers live in [`crate::data::Data`]. Internally every joint is flattened into a chain of
+//! one-degree-of-freedom *nodes* (a rotation about, or translation along, a fixed unit axis)
+//! whose scalar value is a [`Function`] of one coordinate, `s = f(q_c)`. That one kernel covers
+//! revolute, prismatic, fixed, ball/universal/free joints and OpenSim's `CustomJoint` whose
+//! knee translations follow splines of the knee angle: the chain rule (`ṡ = f' q̇`,
+//! `s̈ = f' q̈ + f'' q̇²`) carries the coordinate functions into every algorithm.
+//!
+//! Joint transform convention (OpenSim `SpatialTransform`): from the joint's parent frame F
+//! to its child frame B, first all translation axes (in F), then the rotation axes in the
+//! order given, each about the axis of the frame produced by the rotations before it
+//! (body-fixed sequence). The child segment's frame is `B * child_from_joint⁻¹`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::function::Function;
+use crate::spatial::{Inertia, Mat3, Transform, Vec3};
+
+/// Index of a segment in [`Model::segments`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct SegmentId(pub usize);
+/// Index of a joint in [`Model::joints`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct JointId(pub usize);
+/// Index of a generalized coordinate (its position in `q`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct CoordinateId(pub usize);
+/// Index of a marker in [`Model::markers`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct MarkerId(pub usize);
+
+/// A rigid body segment. Inertial properties are in the segment's own frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    pub name: String,
+    /// Mass, kg (0 allowed: massless frame).
+    pub mass: f64,
+    /// Centre of mass in the segment frame, m.
+    pub com: Vec3,
+    /// Inertia about the centre of mass, in segment axes, kg m².
+    pub inertia: Mat3,
+    /// The joint that connects this segment to its parent (filled by the builder).
+    pub joint: JointId,
+    /// Parent segment; `None` means the ground (world frame).
+    pub parent: Option<SegmentId>,
+}
+
+/// What a transform axis does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AxisKind {
+    Rotation,
+    Translation,
+}
+
+/// One transform axis of a joint: rotation about / translation along a unit `axis` by
+/// `function(q[coordinate])` (a constant when `coordinate` is `None`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransformAxis {
+    pub kind: AxisKind,
+    /// Unit axis: translations in the joint's parent frame, rotations in the frame left by the
+    /// rotations before it.
+    pub axis: Vec3,
+    pub coordinate: Option<CoordinateId>,
+    pub function: Function,
+}
+
+/// The type of a joint as it was described (for export and display); the kinematics depend
+/// only on the transform axes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+    Fixed,
+    /// Any sequence of transform axes (OpenSim CustomJoint, Ball, Universal, Free, ...).
+    Custom,
+}
+
+/// A joint between a parent segment (or the ground) and a child segment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// `None` = the ground.
+    pub parent: Option<SegmentId>,
+    pub child: SegmentId,
+    /// Joint parent frame F in the parent segment's frame (or in the world).
+    pub parent_from_joint: Transform,
+    /// Joint child frame B in the child segment's frame.
+    pub child_from_joint: Transform,
+    pub axes: Vec<TransformAxis>,
+}
+
+/// Rotational (radians) or translational (metres) coordinate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CoordinateKind {
+    Rotational,
+    Translational,
+}
+
+/// A generalized coordinate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Coordinate {
+    pub name: String,
+    pub kind: CoordinateKind,
+    /// Default value (rad or m).
+    pub default: f64,
+    /// Allowed range `[min, max]` (rad or m).
+    pub range: [f64; 2],
+    /// Locked at its default value (honoured by IK).
+    pub locked: bool,
+    /// Clamped to its range (honoured by IK).
+    pub clamped: bool,
+    /// The joint this coordinate drives (filled by the builder).
+    pub joint: JointId,
+}
+
+/// A marker fixed to a segment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Marker {
+    pub name: String,
+    pub segment: SegmentId,
+    /// Location in the segment frame, m.
+    pub location: Vec3,
+    /// Tracking weight (IK and the REA marker cost, paper eq. 19).
+    pub weight: f64,
+}
+
+/// Motion of a node (internal one-DOF kernel, see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum NodeMotion {
+    Fixed,
+    Revolute(Vec3),
+    Prismatic(Vec3),
+}
+
+/// One flattened kinematic node (internal).
+#[derive(Clone, Debug)]
+pub(crate) struct Node {
+    /// Parent node, `None` = ground.
+    pub parent: Option<usize>,
+    /// Fixed transform parent-node frame <- this node's frame before its own motion.
+    pub tree: Transform,
+    pub motion: NodeMotion,
+    /// Coordinate index driving this node (unused for Fixed).
+    pub coordinate: usize,
+    pub function: Function,
+    /// True if `function` is the identity (fast path).
+    pub identity: bool,
+    /// Inertia of the segment attached here, in this node's frame (zero for interior nodes).
+    pub inertia: Inertia,
+}
+
+/// An immutable, validated articulated-body model. See the module docs.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    pub segments: Vec<Segment>,
+    pub joints: Vec<Joint>,
+    pub coordinates: Vec<Coordinate>,
+    pub markers: Vec<Marker>,
+    /// Gravity in the world frame, m/s².
+    pub gravity: Vec3,
+    pub(crate) nodes: Vec<Node>,
+    /// For each segment: the node whose frame carries it, and node_from_segment.
+    pub(crate) segment_node: Vec<(usize, Transform)>,
+}
+
+impl Model {
+    /// Number of generalized coordinates.
+    pub fn nq(&self) -> usize {
+        self.coordinates.len()
+    }
+    pub fn n_segments(&self) -> usize {
+        self.segments.len()
+    }
+    pub fn n_markers(&self) -> usize {
+        self.markers.len()
+    }
+    /// Number of internal one-DOF nodes (diagnostics).
+    pub fn n_nodes(&self) -> usize {
+        self.nodes.len()
+    }
+    /// Total mass, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.segments.iter().map(|s| s.mass).sum()
+    }
+    /// Default coordinate values.
+    pub fn default_q(&self) -> Vec<f64> {
+        self.coordinates.iter().map(|c| c.default).collect()
+    }
+    pub fn coordinate_names(&self) -> Vec<&str> {
+        self.coordinates.iter().map(|c| c.name.as_str()).collect()
+    }
+    pub fn segment_names(&self) -> Vec<&str> {
+        self.segments.iter().map(|c| c.name.as_str()).collect()
+    }
+    pub fn marker_names(&self) -> Vec<&str> {
+        self.markers.iter().map(|c| c.name.as_str()).collect()
+    }
+    /// Looks a segment up by name.
+    pub fn segment_id(&self, name: &str) -> Result<SegmentId> {
+        self.segments
+            .iter()
+            .position(|s| s.name == name)
+            .map(SegmentId)
+            .ok_or_else(|| Error::unknown("segment", name, self.segment_names()))
+    }
+    /// Looks a coordinate up by name.
+    pub fn coordinate_id(&self, name: &str) -> Result<CoordinateId> {
+        self.coordinates
+            .iter()
+            .position(|s| s.name == name)
+            .map(CoordinateId)
+            .ok_or_else(|| Error::unknown("coordinate", name, self.coordinate_names()))
+    }
+    /// Looks a marker up by name.
+    pub fn marker_id(&self, name: &str) -> Result<MarkerId> {
+        self.markers
+            .iter()
+            .position(|s| s.name == name)
+            .map(MarkerId)
+            .ok_or_else(|| Error::unknown("marker", name, self.marker_names()))
+    }
+    /// Looks a joint up by name.
+    pub fn joint_id(&self, name: &str) -> Result<JointId> {
+        self.joints
+            .iter()
+            .position(|s| s.name == name)
+            .map(JointId)
+            .ok_or_else(|| {
+                Error::unknown("joint", name, self.joints.iter().map(|j| j.name.as_str()))
+            })
+    }
+    /// Checks a `q`-sized slice (length and finiteness); `what` names it in errors.
+    pub fn check_q(&self, what: &str, q: &[f64]) -> Result<()> {
+        if q.len() != self.nq() {
+            return Err(Error::shape(
+                what,
+                format!("{} values (nq)", self.nq()),
+                q.len(),
+            ));
+        }
+        crate::error::check_finite(what, q)
+    }
+    /// The segments on the path from `seg` to the ground, `seg` first.
+    pub fn ancestors(&self, seg: SegmentId) -> Vec<SegmentId> {
+        let mut out = vec![seg];
+        let mut cur = self.segments[seg.0].parent;
+        while let Some(p) = cur {
+            out.push(p);
+            cur = self.segments[p.0].parent;
+        }
+        out
+    }
+    /// A copy of this model with other markers (validated like the builder does).
+    pub fn with_markers(&self, markers: Vec<Marker>) -> Result<Model> {
+        let mut m = self.clone();
+        let mut seen = std::collections::HashSet::new();
+        for mk in &markers {
+            if !seen.insert(mk.name.clone()) {
+                return Err(Error::DuplicateName {
+                    kind: "marker",
+                    name: mk.name.clone(),
+                });
+            }
+            if mk.segment.0 >= m.segments.len() {
+                return Err(Error::model(format!(
+                    "marker '{}' names segment #{} of {}",
+                    mk.name,
+                    mk.segment.0,
+                    m.segments.len()
+                )));
+            }
+            check_vec(&format!("marker '{}' location", mk.name), &mk.location)?;
+            if !(mk.weight.is_finite() && mk.weight >= 0.0) {
+                return Err(Error::invalid(
+                    format!("marker '{}' weight", mk.name),
+                    "a finite number >= 0",
+                    mk.weight,
+                ));
+            }
+        }
+        m.markers = markers;
+        Ok(m)
+    }
+}
+
+fn check_vec(what: &str, v: &Vec3) -> Result<()> {
+    crate::error::check_finite(what, v.as_slice())
+}
+
+/// Description of a segment for the builder.
+#[derive(Clone, Debug)]
+pub struct SegmentSpec {
+    pub name: String,
+    pub mass: f64,
+    pub com: Vec3,
+    pub inertia: Mat3,
+}
+
+/// Description of a joint for the builder.
+#[derive(Clone, Debug)]
+pub struct JointSpec {
+    pub name: String,
+    pub kind: JointKind,
+    pub parent: Option<SegmentId>,
+    pub child: SegmentId,
+    pub parent_from_joint: Transform,
+    pub child_from_joint: Transform,
+    pub axes: Vec<TransformAxis>,
+}
+
+/// Description of a coordinate for the builder.
+#[derive(Clone, Debug)]
+pub struct CoordinateSpec {
+    pub name: String,
+    pub kind: CoordinateKind,
+    pub default: f64,
+    pub range: [f64; 2],
+    pub locked: bool,
+    pub clamped: bool,
+}
+
+impl CoordinateSpec {
+    /// A free coordinate with default 0 and a range of ±π (rotational) or ±10 m.
+    pub fn new(name: &str, kind: CoordinateKind) -> Self {
+        let r = match kind {
+            CoordinateKind::Rotational => std::f64::consts::PI,
+            CoordinateKind::Translational => 10.0,
+        };
+        Self {
+            name: name.to_string(),
+            kind,
+            default: 0.0,
+            range: [-r, r],
+            locked: false,
+            clamped: false,
+        }
+    }
+}
+
+/// Builds and validates a [`Model`].
+#[derive(Clone, Debug, Default)]
+pub struct ModelBuilder {
+    name: String,
+    segments: Vec<SegmentSpec>,
+    joints: Vec<JointSpec>,
+    coordinates: Vec<CoordinateSpec>,
+    markers: Vec<(String, SegmentId, Vec3, f64)>,
+    gravity: Option<Vec3>,
+}
+
+/// Standard gravity along -Y (OpenSim convention), m/s².
+pub const STANDARD_GRAVITY: [f64; 3] = [0.0, -9.80665, 0.0];
+
+impl ModelBuilder {
+    pub fn new(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            ..Default::default()
+        }
+    }
+    /// Sets gravity (default [`STANDARD_GRAVITY`]).
+    pub fn gravity(&mut self, g: Vec3) -> &mut Self {
+        self.gravity = Some(g);
+        self
+    }
+    /// Adds a segment; its joint is added with [`Self::add_joint`].
+    pub fn add_segment(&mut self, spec: SegmentSpec) -> SegmentId {
+        self.segments.push(spec);
+        SegmentId(self.segments.len() - 1)
+    }
+    /// Adds a coordinate; transform axes refer to it by the returned id.
+    pub fn add_coordinate(&mut self, spec: CoordinateSpec) -> CoordinateId {
+        self.coordinates.push(spec);
+        CoordinateId(self.coordinates.len() - 1)
+    }
+    /// Adds a joint.
+    pub fn add_joint(&mut self, spec: JointSpec) -> JointId {
+        self.joints.push(spec);
+        JointId(self.joints.len() - 1)
+    }
+    /// Adds a marker.
+    pub fn add_marker(&mut self, name: &str, segment: SegmentId, location: Vec3, weight: f64) {
+        self.markers
+            .push((name.to_string(), segment, location, weight));
+    }
+    /// Segment id by name (for importers).
+    pub fn segment_by_name(&self, name: &str) -> Option<SegmentId> {
+        self.segments
+            .iter()
+            .position(|s| s.name == name)
+            .map(SegmentId)
+    }
+    /// Coordinate id by name (for importers).
+    pub fn coordinate_by_name(&self, name: &str) -> Option<CoordinateId> {
+        self.coordinates
+            .iter()
+            .position(|s| s.name == name)
+            .map(CoordinateId)
+    }
+
+    /// Validates everything and builds the model.
+    ///
+    /// Checks: unique names; finite numbers; masses >= 0; inertias symmetric with
+    /// non-negative principal moments satisfying the triangle inequality (within 1e-9
+    /// relative); unit-normalisable axes; every segment has exactly one joint; the joints form
+    /// a tree rooted at the ground; every coordinate drives at least one axis of exactly one
+    /// joint; coordinate ranges ordered and defaults inside them.
+    pub fn build(&self) -> Result<Model> {
+        unique("segment", self.segments.iter().map(|s| s.name.as_str()))?;
+        unique("joint", self.joints.iter().map(|s| s.name.as_str()))?;
+        unique(
+            "coordinate",
+            self.coordinates.iter().map(|s| s.name.as_str()),
+        )?;
+        unique("marker", self.markers.iter().map(|s| s.0.as_str()))?;
+        let gravity = self.gravity.unwrap_or(Vec3::from(STANDARD_GRAVITY));
+        check_vec("gravity", &gravity)?;
+        let ns = self.segments.len();
+        for s in &self.segments {
+            if !(s.mass.is_finite() && s.mass >= 0.0) {
+                return Err(Error::invalid(
+                    format!("segment '{}' mass", s.name),
+                    "a finite mass >= 0 kg",
+                    s.mass,
+                ));
+            }
+            check_vec(&format!("segment '{}' com", s.name), &s.com)?;
+            check_inertia(&s.name, &s.inertia)?;
+        }
+        // Each segment is the child of exactly one joint.
+        let mut joint_of: Vec<Option<usize>> = vec![None; ns];
+        for (j, js) in self.joints.iter().enumerate() {
+            if js.child.0 >= ns {
+                return Err(Error::model(format!(
+                    "joint '{}' has child segment #{} but there are {} segments",
+                    js.name, js.child.0, ns
+                )));
+            }
+            if let Some(p) = js.parent {
+                if p.0 >= ns {
+                    return Err(Error::model(format!(
+                        "joint '{}' has parent segment #{} but there are {} segments",
+                        js.name, p.0, ns
+                    )));
+                }
+                if p == js.child {
+                    return Err(Error::model(format!(
+                        "joint '{}' connects segment '{}' to itself",
+                        js.name, self.segments[p.0].name
+                    )));
+                }
+            }
+            if let Some(prev) = joint_of[js.child.0] {
+                return Err(Error::model(format!(
+                    "segment '{}' is the child of two joints ('{}' and '{}'); closed loops are not supported",
+                    self.segments[js.child.0].name, self.joints[prev].name, js.name
+                )));
+            }
+            joint_of[js.child.0] = Some(j);
+            for t in [&js.parent_from_joint, &js.child_from_joint] {
+                check_transform(&js.name, t)?;
+            }
+        }
+        if let Some(s) = (0..ns).find(|&s| joint_of[s].is_none()) {
+            return Err(Error::model(format!(
+                "segment '{}' has no joint connecting it to a parent or the ground",
+                self.segments[s].name
+            )));
+        }
+        // Topological order of segments from the ground (parents first).
+        let mut order = Vec::with_capacity(ns);
+        let mut placed = vec![false; ns];
+        while order.len() < ns {
+            let before = order.len();
+            for s in 0..ns {
+                if placed[s] {
+                    continue;
+                }
+                let js = &self.joints[joint_of[s].unwrap_or(0)];
+                if js.parent.is_none_or(|p| placed[p.0]) {
+                    placed[s] = true;
+                    order.push(s);
+                }
+            }
+            if order.len() == before {
+                let s = (0..ns).find(|&s| !placed[s]).unwrap_or(0);
+                return Err(Error::model(format!(
+                    "segment '{}' is part of a kinematic loop (not connected to the ground)",
+                    self.segments[s].name
+                )));
+            }
+        }
+        // Coordinates: each drives axes of exactly one joint.
+        let nq = self.coordinates.len();
+        let mut coord_joint: Vec<Option<usize>> = vec![None; nq];
+        for (j, js) in self.joints.iter().enumerate() {
+            for (k, ax) in js.axes.iter().enumerate() {
+                if ax.axis.norm() < 1e-12 || !ax.axis.iter().all(|v| v.is_finite()) {
+                    return Err(Error::model(format!(
+                        "joint '{}' axis {} is zero or not finite: {:?}",
+                        js.name,
+                        k,
+                        ax.axis.as_slice()
+                    )));
+                }
+                if let Some(c) = ax.coordinate {
+                    if c.0 >= nq {
+                        return Err(Error::model(format!(
+                            "joint '{}' axis {} names coordinate #{} of {}",
+                            js.name, k, c.0, nq
+                        )));
+                    }
+                    match coord_joint[c.0] {
+                        Some(other) if other != j => {
+                            return Err(Error::model(format!(
+                                "coordinate '{}' drives both joint '{}' and joint '{}'",
+                                self.coordinates[c.0].name, self.joints[other].name, js.name
+                            )));
+                        }
+                        _ => coord_joint[c.0] = Some(j),
+                    }
+                }
+            }
+        }
+        for (c, cs) in self.coordinates.iter().enumerate() {
+            if coord_joint[c].is_none() {
+                return Err(Error::model(format!(
+                    "coordinate '{}' drives no joint axis",
+                    cs.name
+                )));
+            }
+            if !(cs.range[0].is_finite() && cs.range[1].is_finite() && cs.range[0] <= cs.range[1]) {
+                return Err(Error::invalid(
+                    format!("coordinate '{}' range", cs.name),
+                    "finite [min, max] with min <= max",
+                    format!("{:?}", cs.range),
+                ));
+            }
+            if !cs.default.is_finite() {
+                return Err(Error::invalid(
+                    format!("coordinate '{}' default", cs.name),
+                    "a finite number",
+                    cs.default,
+                ));
+            }
+        }
+        for (name, seg, loc, w) in &self.markers {
+            if seg.0 >= ns {
+                return Err(Error::model(format!(
+                    "marker '{name}' names segment #{} of {ns}",
+                    seg.0
+                )));
+            }
+            check_vec(&format!("marker '{name}' location"), loc)?;
+            if !(w.is_finite() && *w >= 0.0) {
+                return Err(Error::invalid(
+                    format!("marker '{name}' weight"),
+                    "a finite number >= 0",
+                    w,
+                ));
+            }
+        }
+
+        // Flatten into nodes, segments in topological order.
+        let mut nodes: Vec<Node> = Vec::new();
+        let mut segment_node: Vec<(usize, Transform)> = vec![(0, Transform::identity()); ns];
+        for &s in &order {
+            let Some(j) = joint_of[s] else { continue };
+            let js = &self.joints[j];
+            let (mut parent_node, mut pending) = match js.parent {
+                None => (None, js.parent_from_joint),
+                Some(p) => {
+                    let (pn, node_from_seg) = segment_node[p.0];
+                    (Some(pn), node_from_seg.compose(&js.parent_from_joint))
+                }
+            };
+            let start = nodes.len();
+            let translations = js.axes.iter().filter(|a| a.kind == AxisKind::Translation);
+            let rotations = js.axes.iter().filter(|a| a.kind == AxisKind::Rotation);
+            for ax in translations.chain(rotations) {
+                let axis = ax.axis.normalize();
+                let moving = ax.coordinate.filter(|_| !ax.function.is_constant());
+                match moving {
+                    Some(c) => {
+                        let motion = match ax.kind {
+                            AxisKind::Rotation => NodeMotion::Revolute(axis),
+                            AxisKind::Translation => NodeMotion::Prismatic(axis),
+                        };
+                        push_node(
+                            &mut nodes,
+                            &mut parent_node,
+                            &mut pending,
+                            motion,
+                            c.0,
+                            ax.function.clone(),
+                        );
+                    }
+                    None => {
+                        // Constant axis: fold into the fixed transform.
+                        let v = ax.function.eval(0.0).0;
+                        let t = match ax.kind {
+                            AxisKind::Rotation => {
+                                Transform::from_rotation(crate::spatial::axis_angle(&axis, v))
+                            }
+                            AxisKind::Translation => Transform::from_translation(axis * v),
+                        };
+                        pending = pending.compose(&t);
+                    }
+                }
+            }
+            if nodes.len() == start {
+                // No moving axis: a fixed node carries the segment.
+                push_node(
+                    &mut nodes,
+                    &mut parent_node,
+                    &mut pending,
+                    NodeMotion::Fixed,
+                    0,
+                    Function::Identity,
+                );
+            }
+            let last = nodes.len() - 1;
+            let node_from_segment = pending.compose(&js.child_from_joint.inverse());
+            segment_node[s] = (last, node_from_segment);
+            let sg = &self.segments[s];
+            let inertia_seg = Inertia::from_com(sg.mass, &sg.com, &sg.inertia);
+            nodes[last].inertia = node_from_segment.apply_inertia(&inertia_seg);
+        }
+
+        let segments = self
+            .segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let j = joint_of[i].unwrap_or(0);
+                Segment {
+                    name: s.name.clone(),
+                    mass: s.mass,
+                    com: s.com,
+                    inertia: s.inertia,
+                    joint: JointId(j),
+                    parent: self.joints[j].parent,
+                }
+            })
+            .collect();
+        let joints = self
+            .joints
+            .iter()
+            .map(|j| Joint {
+                name: j.name.clone(),
+                kind: j.kind,
+                parent: j.parent,
+                child: j.child,
+                parent_from_joint: j.parent_from_joint,
+                child_from_joint: j.child_from_joint,
+                axes: j
+                    .axes
+                    .iter()
+                    .map(|a| TransformAxis {
+                        axis: a.axis.normalize(),
+                        ..a.clone()
+                    })
+                    .collect(),
+            })
+            .collect();
+        let coordinates = self
+            .coordinates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| Coordinate {
+                name: c.name.clone(),
+                kind: c.kind,
+                default: c.default,
+                range: c.range,
+                locked: c.locked,
+                clamped: c.clamped,
+                joint: JointId(coord_joint[i].unwrap_or(0)),
+            })
+            .collect();
+        let markers = self
+            .markers
+            .iter()
+            .map(|(name, seg, loc, w)| Marker {
+                name: name.clone(),
+                segment: *seg,
+                location: *loc,
+                weight: *w,
+            })
+            .collect();
+        Ok(Model {
+            name: self.name.clone(),
+            segments,
+            joints,
+            coordinates,
+            markers,
+            gravity,
+            nodes,
+            segment_node,
+        })
+    }
+}
+
+fn push_node(
+    nodes: &mut Vec<Node>,
+    parent: &mut Option<usize>,
+    pending: &mut Transform,
+    motion: NodeMotion,
+    coordinate: usize,
+    function: Function,
+) {
+    let identity = matches!(function, Function::Identity);
+    nodes.push(Node {
+        parent: *parent,
+        tree: *pending,
+        motion,
+        coordinate,
+        function,
+        identity,
+        inertia: Inertia::zero(),
+    });
+    *parent = Some(nodes.len() - 1);
+    *pending = Transform::identity();
+}
+
+fn unique<'a>(kind: &'static str, names: impl Iterator<Item = &'a str>) -> Result<()> {
+    let mut seen = std::collections::HashSet::new();
+    for n in names {
+        if n.is_empty() {
+            return Err(Error::invalid(
+                format!("{kind} name"),
+                "a non-empty name",
+                "''",
+            ));
+        }
+        if !seen.insert(n) {
+            return Err(Error::DuplicateName {
+                kind,
+                name: n.to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_transform(joint: &str, t: &Transform) -> Result<()> {
+    crate::error::check_finite(&format!("joint '{joint}' frame rotation"), t.rot.as_slice())?;
+    crate::error::check_finite(
+        &format!("joint '{joint}' frame translation"),
+        t.trans.as_slice(),
+    )?;
+    let orth = (t.rot.transpose() * t.rot - Mat3::identity()).norm();
+    if orth > 1e-6 || t.rot.determinant() < 0.0 {
+        return Err(Error::model(format!(
+            "joint '{joint}' has a frame whose rotation is not a proper rotation (|RᵀR - I| = {orth:.2e})"
+        )));
+    }
+    Ok(())
+}
+
+fn check_inertia(name: &str, i: &Mat3) -> Result<()> {
+    crate::error::check_finite(&format!("segment '{name}' inertia"), i.as_slice())?;
+    let scale = i.norm().max(1e-12);
+    if (i - i.transpose()).norm() > 1e-9 * scale {
+        return Err(Error::model(format!(
+            "segment '{name}' inertia is not symmetric"
+        )));
+    }
+    let eig = nalgebra::SymmetricEigen::new(*i).eigenvalues;
+    let tol = 1e-9 * scale;
+    let (a, b, c) = (eig[0], eig[1], eig[2]);
+    if a < -tol || b < -tol || c < -tol || a + b < c - tol || a + c < b - tol || b + c < a - tol {
+        return Err(Error::model(format!(
+            "segment '{name}' inertia is not physical: principal moments {a:.4e}, {b:.4e}, {c:.4e} must be >= 0 and satisfy the triangle inequality"
+        )));
+    }
+    Ok(())
+}

@@ -6,7 +6,7 @@ use faer::linalg::cholesky::llt;
 use faer::{Mat, Par};
 
 use crate::model::Model;
-use crate::spatial::{Force, Inertia, Motion, Transform, Vec3};
+use crate::spatial::{Force, Inertia, Motion, Transform};
 
 /// Workspace for one model. Field shapes: `n` = `model.n_nodes()`, `nq` = `model.nq()`.
 /// Node quantities are in the node's own frame unless the name says `world`.
@@ -45,8 +45,6 @@ pub struct Data {
     pub(crate) tmp_q: Vec<f64>,
     /// Whole-body total wrench (world, about the origin) of the last RNEA-type pass.
     pub(crate) root_wrench: Force,
-    /// Scratch points.
-    pub(crate) points: Vec<Vec3>,
 }
 
 impl Data {
@@ -78,7 +76,6 @@ impl Data {
             stack: MemBuffer::new(req),
             tmp_q: vec![0.0; nq],
             root_wrench: Force::zero(),
-            points: vec![Vec3::zeros(); model.n_markers().max(model.n_segments())],
         }
     }
 }

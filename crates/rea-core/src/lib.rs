@@ -26,7 +26,9 @@ pub mod jacobian;
 pub(crate) mod joint;
 pub mod kinematics;
 pub mod model;
+pub mod rng;
 pub mod spatial;
+pub mod testing;
 pub mod whole_body;
 
 pub use error::{Error, Result};

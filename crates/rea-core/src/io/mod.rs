@@ -45,3 +45,4 @@ pub fn read_text(path: &Path) -> Result<String> {
         Ok(String::from_utf8_lossy(e.as_bytes()).into_owned())
     })
 }
+pub mod urdf;

@@ -1,0 +1,380 @@
+//! Core algorithms checked against each other, finite differences and conservation laws on
+//! random trees (with coordinate functions and shared coordinates). Pinocchio comparisons
+//! are in tests/python/test_core_pinocchio.py.
+
+use faer::Mat;
+use rea_core::com::momentum;
+use rea_core::data::Data;
+use rea_core::dynamics::{ExternalWrench, crba, forward_dynamics, rnea};
+use rea_core::jacobian::{marker_jacobian, point_bias_acceleration, point_jacobian};
+use rea_core::kinematics::{
+    forward_kinematics, forward_kinematics_velocity, point_position, point_velocity,
+};
+use rea_core::model::{MarkerId, Model, SegmentId};
+use rea_core::spatial::Vec3;
+use rea_core::testing::{random_state, random_tree};
+use rea_core::whole_body::{n_unknowns, whole_body_equations};
+
+fn models() -> Vec<Model> {
+    let mut v = Vec::new();
+    for seed in 0..12u64 {
+        let n = 2 + (seed as usize * 3) % 11;
+        v.push(random_tree(seed, n, seed % 2 == 0, seed % 3 != 0).expect("random tree"));
+    }
+    v
+}
+
+fn add(a: &[f64], b: &[f64], s: f64) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x + s * y).collect()
+}
+
+#[test]
+fn jacobian_matches_finite_differences_of_positions() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, _, _) = random_state(&model, 1);
+        let nq = model.nq();
+        let point = Vec3::new(0.1, -0.05, 0.2);
+        for s in 0..model.n_segments() {
+            let seg = SegmentId(s);
+            forward_kinematics(&model, &mut data, &q);
+            let mut j = Mat::<f64>::zeros(6, nq);
+            point_jacobian(&model, &data, seg, &point, j.as_mut());
+            let h = 1e-6;
+            for c in 0..nq {
+                let mut e = vec![0.0; nq];
+                e[c] = 1.0;
+                forward_kinematics(&model, &mut data, &add(&q, &e, h));
+                let pp = point_position(&model, &data, seg, &point);
+                forward_kinematics(&model, &mut data, &add(&q, &e, -h));
+                let pm = point_position(&model, &data, seg, &point);
+                let fd = (pp - pm) / (2.0 * h);
+                for k in 0..3 {
+                    assert!(
+                        (j[(3 + k, c)] - fd[k]).abs() < 1e-7,
+                        "{} seg {s} coord {c} row {k}: {} vs {}",
+                        model.name,
+                        j[(3 + k, c)],
+                        fd[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn jacobian_times_speeds_is_the_velocity() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, _) = random_state(&model, 2);
+        forward_kinematics_velocity(&model, &mut data, &q, &qd);
+        let point = Vec3::new(-0.1, 0.15, 0.05);
+        for s in 0..model.n_segments() {
+            let mut j = Mat::<f64>::zeros(6, model.nq());
+            point_jacobian(&model, &data, SegmentId(s), &point, j.as_mut());
+            let (w, v) = point_velocity(&model, &data, SegmentId(s), &point);
+            for k in 0..3 {
+                let jw: f64 = (0..model.nq()).map(|c| j[(k, c)] * qd[c]).sum();
+                let jv: f64 = (0..model.nq()).map(|c| j[(3 + k, c)] * qd[c]).sum();
+                assert!((jw - w[k]).abs() < 1e-12 * (1.0 + w.norm()));
+                assert!((jv - v[k]).abs() < 1e-12 * (1.0 + v.norm()));
+            }
+        }
+        // Marker Jacobian = linear rows of the point Jacobian at the marker.
+        for m in 0..model.n_markers() {
+            let mk = &model.markers[m];
+            let mut jp = Mat::<f64>::zeros(6, model.nq());
+            point_jacobian(&model, &data, mk.segment, &mk.location, jp.as_mut());
+            let mut jm = Mat::<f64>::zeros(3, model.nq());
+            marker_jacobian(&model, &data, MarkerId(m), jm.as_mut());
+            for c in 0..model.nq() {
+                for k in 0..3 {
+                    assert!((jm[(k, c)] - jp[(3 + k, c)]).abs() < 1e-14);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn bias_acceleration_matches_finite_differences() {
+    // J̇q̇ = d/dt (J q̇) at fixed q̇ = (J(q + h q̇) - J(q - h q̇)) q̇ / 2h.
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, _) = random_state(&model, 3);
+        let nq = model.nq();
+        let point = Vec3::new(0.05, 0.1, -0.1);
+        let h = 1e-6;
+        for s in 0..model.n_segments() {
+            let seg = SegmentId(s);
+            forward_kinematics_velocity(&model, &mut data, &q, &qd);
+            let bias = point_bias_acceleration(&model, &mut data, seg, &point, &qd);
+            let mut jv = [[0.0; 6]; 2];
+            for (k, sign) in [1.0, -1.0].iter().enumerate() {
+                forward_kinematics(&model, &mut data, &add(&q, &qd, sign * h));
+                let mut j = Mat::<f64>::zeros(6, nq);
+                point_jacobian(&model, &data, seg, &point, j.as_mut());
+                for r in 0..6 {
+                    jv[k][r] = (0..nq).map(|c| j[(r, c)] * qd[c]).sum();
+                }
+            }
+            for r in 0..6 {
+                let fd = (jv[0][r] - jv[1][r]) / (2.0 * h);
+                assert!(
+                    (bias[r] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "{} seg {s} row {r}: {} vs {fd}",
+                    model.name,
+                    bias[r]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn rnea_is_mass_matrix_times_acceleration_plus_bias() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, qdd) = random_state(&model, 4);
+        let nq = model.nq();
+        let tau = rnea(&model, &mut data, &q, &qd, &qdd, &[]).to_vec();
+        let bias = rnea(&model, &mut data, &q, &qd, &vec![0.0; nq], &[]).to_vec();
+        crba(&model, &mut data, &q);
+        for r in 0..nq {
+            let mq: f64 = (0..nq).map(|c| data.mass[(r, c)] * qdd[c]).sum();
+            let scale = 1.0 + tau[r].abs();
+            assert!(
+                (tau[r] - bias[r] - mq).abs() < 1e-9 * scale,
+                "{} row {r}",
+                model.name
+            );
+            for c in 0..nq {
+                assert!((data.mass[(r, c)] - data.mass[(c, r)]).abs() < 1e-12);
+            }
+        }
+        // Kinetic energy 1/2 q̇ᵀ M q̇ equals 1/2 Σ vᵢᵀ Iᵢ vᵢ = 1/2 q̇ · h... checked via momentum below.
+    }
+}
+
+#[test]
+fn external_wrenches_enter_as_jacobian_transpose() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, qdd) = random_state(&model, 5);
+        let nq = model.nq();
+        let seg = SegmentId(model.n_segments() - 1);
+        forward_kinematics(&model, &mut data, &q);
+        let point_local = Vec3::new(0.1, 0.0, -0.1);
+        let point = point_position(&model, &data, seg, &point_local);
+        let w = ExternalWrench {
+            segment: seg,
+            point,
+            force: Vec3::new(10.0, 200.0, -30.0),
+            moment: Vec3::new(1.0, -2.0, 3.0),
+        };
+        let tau0 = rnea(&model, &mut data, &q, &qd, &qdd, &[]).to_vec();
+        let tau1 = rnea(&model, &mut data, &q, &qd, &qdd, &[w]).to_vec();
+        let mut j = Mat::<f64>::zeros(6, nq);
+        forward_kinematics(&model, &mut data, &q);
+        point_jacobian(&model, &data, seg, &point_local, j.as_mut());
+        for c in 0..nq {
+            let jtw: f64 = (0..3)
+                .map(|k| j[(k, c)] * w.moment[k] + j[(3 + k, c)] * w.force[k])
+                .sum();
+            assert!(
+                (tau0[c] - tau1[c] - jtw).abs() < 1e-9 * (1.0 + jtw.abs()),
+                "{} coord {c}",
+                model.name
+            );
+        }
+    }
+}
+
+#[test]
+fn forward_dynamics_inverts_rnea() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, qdd) = random_state(&model, 6);
+        let seg = SegmentId(0);
+        let w = ExternalWrench {
+            segment: seg,
+            point: Vec3::new(0.2, 0.0, 0.1),
+            force: Vec3::new(5.0, 50.0, 0.0),
+            moment: Vec3::zeros(),
+        };
+        let tau = rnea(&model, &mut data, &q, &qd, &qdd, &[w]).to_vec();
+        let back = forward_dynamics(&model, &mut data, &q, &qd, &tau, &[w])
+            .expect("spd")
+            .to_vec();
+        for c in 0..model.nq() {
+            assert!(
+                (back[c] - qdd[c]).abs() < 1e-8 * (1.0 + qdd[c].abs()),
+                "{} coord {c}: {} vs {}",
+                model.name,
+                back[c],
+                qdd[c]
+            );
+        }
+    }
+}
+
+fn rk4_free(model: &Model, data: &mut Data, q: &mut Vec<f64>, qd: &mut Vec<f64>, dt: f64) {
+    let zero = vec![0.0; model.nq()];
+    let acc = |q: &[f64], qd: &[f64], d: &mut Data| {
+        forward_dynamics(model, d, q, qd, &zero, &[])
+            .expect("spd")
+            .to_vec()
+    };
+    let k1a = acc(q, qd, data);
+    let k1v = qd.clone();
+    let q2 = add(q, &k1v, dt / 2.0);
+    let v2 = add(qd, &k1a, dt / 2.0);
+    let k2a = acc(&q2, &v2, data);
+    let q3 = add(q, &v2, dt / 2.0);
+    let v3 = add(qd, &k2a, dt / 2.0);
+    let k3a = acc(&q3, &v3, data);
+    let q4 = add(q, &v3, dt);
+    let v4 = add(qd, &k3a, dt);
+    let k4a = acc(&q4, &v4, data);
+    for i in 0..q.len() {
+        q[i] += dt / 6.0 * (k1v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+        qd[i] += dt / 6.0 * (k1a[i] + 2.0 * k2a[i] + 2.0 * k3a[i] + k4a[i]);
+    }
+}
+
+#[test]
+fn momentum_is_conserved_without_gravity_and_external_forces() {
+    // A floating tree (6-axis root, no gravity) conserves its spatial momentum.
+    for seed in [11u64, 12, 13] {
+        let m = random_tree(seed, 6, seed % 2 == 1, true).expect("tree");
+        let mut model = m;
+        model.gravity = Vec3::zeros();
+        let mut data = Data::new(&model);
+        let (mut q, mut qd, _) = random_state(&model, seed);
+        forward_kinematics_velocity(&model, &mut data, &q, &qd);
+        let h0 = momentum(&model, &data);
+        for _ in 0..200 {
+            rk4_free(&model, &mut data, &mut q, &mut qd, 1e-3);
+        }
+        forward_kinematics_velocity(&model, &mut data, &q, &qd);
+        let h1 = momentum(&model, &data);
+        let scale = 1.0 + h0.f.norm() + h0.n.norm();
+        assert!(
+            (h1.f - h0.f).norm() < 1e-7 * scale,
+            "linear momentum drift {:e}",
+            (h1.f - h0.f).norm()
+        );
+        assert!(
+            (h1.n - h0.n).norm() < 1e-7 * scale,
+            "angular momentum drift {:e}",
+            (h1.n - h0.n).norm()
+        );
+    }
+}
+
+#[test]
+fn whole_body_equations_hold_for_forward_dynamics_with_known_wrenches() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, _) = random_state(&model, 7);
+        let nq = model.nq();
+        forward_kinematics(&model, &mut data, &q);
+        for n_contacts in 0..4usize {
+            let wrenches: Vec<ExternalWrench> = (0..n_contacts)
+                .map(|k| {
+                    let seg = SegmentId((k * 7 + 1) % model.n_segments());
+                    ExternalWrench {
+                        segment: seg,
+                        point: Vec3::new(0.1 * k as f64, -0.02, 0.3 - 0.2 * k as f64),
+                        force: Vec3::new(20.0 - 5.0 * k as f64, 300.0 + 10.0 * k as f64, -8.0),
+                        moment: Vec3::new(0.5, 2.0 * k as f64, -1.0),
+                    }
+                })
+                .collect();
+            // Only meaningful when the root carries all six DOFs (otherwise the ground also
+            // supplies constraint wrenches): models whose root joint is the 6-axis one, with
+            // zero generalized force on those six root coordinates (the first six).
+            let root_axes = model.joints[model.segments[0].joint.0].axes.len();
+            if root_axes != 6 {
+                continue;
+            }
+            let tau: Vec<f64> = (0..nq)
+                .map(|c| {
+                    if c < 6 {
+                        0.0
+                    } else {
+                        3.0 * ((c as f64) * 0.7).sin()
+                    }
+                })
+                .collect();
+            let qdd = forward_dynamics(&model, &mut data, &q, &qd, &tau, &wrenches)
+                .expect("spd")
+                .to_vec();
+            let points: Vec<Vec3> = wrenches.iter().map(|w| w.point).collect();
+            let n = n_unknowns(&model, n_contacts);
+            let mut a = Mat::<f64>::zeros(6, n);
+            let mut f = [0.0; 6];
+            whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f)
+                .expect("shape");
+            let mut x = vec![0.0; n];
+            for (k, w) in wrenches.iter().enumerate() {
+                for r in 0..3 {
+                    x[6 * k + r] = w.force[r];
+                    x[6 * k + 3 + r] = w.moment[r];
+                }
+            }
+            x[6 * n_contacts..].copy_from_slice(&qdd);
+            for r in 0..6 {
+                let ax: f64 = (0..n).map(|c| a[(r, c)] * x[c]).sum();
+                let scale = 1.0 + f[r].abs();
+                assert!(
+                    (ax - f[r]).abs() < 1e-9 * scale.max(100.0),
+                    "{} N={n_contacts} row {r}: {ax} vs {}",
+                    model.name,
+                    f[r]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn whole_body_acceleration_columns_are_minus_the_momentum_matrix() {
+    for model in models() {
+        let mut data = Data::new(&model);
+        let (q, qd, _) = random_state(&model, 8);
+        let n = n_unknowns(&model, 0);
+        let mut a = Mat::<f64>::zeros(6, n);
+        let mut f = [0.0; 6];
+        whole_body_equations(&model, &mut data, &q, &qd, &[], a.as_mut(), &mut f).expect("shape");
+        forward_kinematics_velocity(&model, &mut data, &q, &qd);
+        let h = momentum(&model, &data);
+        for r in 0..3 {
+            let lin: f64 = -(0..n).map(|c| a[(r, c)] * qd[c]).sum::<f64>();
+            let ang: f64 = -(0..n).map(|c| a[(3 + r, c)] * qd[c]).sum::<f64>();
+            assert!((lin - h.f[r]).abs() < 1e-10 * (1.0 + h.f.norm()));
+            assert!((ang - h.n[r]).abs() < 1e-10 * (1.0 + h.n.norm()));
+        }
+    }
+}
+
+#[test]
+fn whole_body_equations_reject_wrong_shapes() {
+    let model = random_tree(1, 3, false, true).expect("tree");
+    let mut data = Data::new(&model);
+    let q = model.default_q();
+    let mut a = Mat::<f64>::zeros(6, 3);
+    let mut f = [0.0; 6];
+    let err = whole_body_equations(
+        &model,
+        &mut data,
+        &q,
+        &q,
+        &[Vec3::zeros()],
+        a.as_mut(),
+        &mut f,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("6 x"), "{err}");
+}

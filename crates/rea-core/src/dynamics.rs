@@ -111,7 +111,21 @@ pub fn rnea<'d>(
             data.f[p] = data.f[p].add(&fp);
         }
     }
+    let mut ground = Force::zero();
+    for (i, node) in model.nodes.iter().enumerate() {
+        if node.parent.is_none() {
+            ground = ground.add(&data.node_world[i].apply_force(&data.f[i]));
+        }
+    }
+    data.root_wrench = ground;
     &data.tau
+}
+
+/// The wrench (world axes, moment about the world origin) that the ground transmits into the
+/// tree through the root joints in the last [`rnea`] call: for a floating-base model, the
+/// residual force and moment of inverse dynamics (zero for dynamically consistent input).
+pub fn ground_wrench(data: &Data) -> Force {
+    data.root_wrench
 }
 
 /// Composite-rigid-body algorithm: the joint-space mass matrix `M(q)` (nq x nq, symmetric,

@@ -26,6 +26,7 @@ pub mod jacobian;
 pub(crate) mod joint;
 pub mod kinematics;
 pub mod model;
+pub mod rea;
 pub mod rng;
 pub mod spatial;
 pub mod testing;

@@ -245,6 +245,13 @@ impl Model {
         }
         crate::error::check_finite(what, q)
     }
+    /// Indices of the root coordinates: those of joints attached to the ground (the
+    /// "pelvis" coordinates of a gait model), in coordinate order.
+    pub fn root_coordinates(&self) -> Vec<usize> {
+        (0..self.nq())
+            .filter(|&c| self.joints[self.coordinates[c].joint.0].parent.is_none())
+            .collect()
+    }
     /// The segments on the path from `seg` to the ground, `seg` first.
     pub fn ancestors(&self, seg: SegmentId) -> Vec<SegmentId> {
         let mut out = vec![seg];

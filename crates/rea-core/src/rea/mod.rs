@@ -1,0 +1,167 @@
+//! The Residual Elimination Algorithm (Remy & Thelen 2009, sections 2.3–2.7).
+//!
+//! - [`frame`]: the per-frame weighted minimum-norm step (eq. 12–17).
+//! - [`simulate`]: desired accelerations with PD feedback (eq. 13) and RK4 integration of
+//!   `q̈ = q̈* + δq̈` (section 2.6).
+//! - [`cost`]: marker (eq. 19) and coordinate (eq. 18) tracking costs integrated over the
+//!   trial (eq. 20), with the mocap/force-plate offset of section 2.7.
+//! - [`solve`]: the outer optimisation over the initial state and offset, and the result.
+//!
+//! Inputs are arrays ([`TrialInputs`]); the lab-file pipeline builds them from files.
+
+pub mod cost;
+pub mod frame;
+pub mod motion;
+pub mod settings;
+pub mod simulate;
+
+pub use motion::{MeasuredMotion, QuinticHermiteMotion};
+pub use settings::{CostKind, OptimizeMode, ReaSettings};
+pub use simulate::{SimOutput, SimWorkspace, Simulator};
+
+use crate::error::{Error, Result};
+use crate::model::{Model, SegmentId};
+
+/// Measured reaction of one contact (e.g. one foot on the force plates), per frame, world
+/// axes: force (N) acting at `point` (m, usually the centre of pressure) plus a free
+/// `moment` (Nm). This is the paper's (ρ, F, M).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactInput {
+    pub name: String,
+    /// The segment the reaction acts on (for joint moments; the whole-body equations do not
+    /// depend on it).
+    pub segment: SegmentId,
+    /// (n_frames) in contact or not. Forces of frames not in contact are ignored.
+    pub on: Vec<bool>,
+    /// (n_frames) force, N.
+    pub force: Vec<[f64; 3]>,
+    /// (n_frames) point of application, m.
+    pub point: Vec<[f64; 3]>,
+    /// (n_frames) free moment, Nm.
+    pub moment: Vec<[f64; 3]>,
+}
+
+/// Prepared measured inputs of one trial.
+#[derive(Clone, Debug)]
+pub struct TrialInputs {
+    /// (n_frames) strictly increasing times, s.
+    pub time: Vec<f64>,
+    /// (n_frames x nq, row-major) measured coordinates q', rad or m.
+    pub q: Vec<f64>,
+    /// (n_frames x nq) measured speeds q̇'.
+    pub qd: Vec<f64>,
+    /// (n_frames x nq) measured accelerations q̈'.
+    pub qdd: Vec<f64>,
+    /// Measured reactions, any number (0 = flight throughout).
+    pub contacts: Vec<ContactInput>,
+    /// (n_frames x n_markers x 3) measured marker positions in the model's marker order,
+    /// m; NaN where missing. Empty if no markers are tracked.
+    pub markers: Vec<f64>,
+}
+
+impl TrialInputs {
+    /// Number of frames.
+    pub fn n_frames(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Checks shapes, finiteness and monotonic time against a model.
+    pub fn validate(&self, model: &Model) -> Result<()> {
+        let n = self.time.len();
+        let nq = model.nq();
+        if n < 2 {
+            return Err(Error::shape("trial time", "at least 2 frames", n));
+        }
+        crate::error::check_finite("time", &self.time)?;
+        if let Some(k) = (1..n).find(|&k| self.time[k] <= self.time[k - 1]) {
+            return Err(Error::invalid(
+                format!("time[{k}]"),
+                format!("strictly increasing times (> {})", self.time[k - 1]),
+                self.time[k],
+            ));
+        }
+        for (what, v) in [("q", &self.q), ("qd", &self.qd), ("qdd", &self.qdd)] {
+            if v.len() != n * nq {
+                return Err(Error::shape(
+                    format!("measured {what}"),
+                    format!("{n} frames x {nq} coordinates = {}", n * nq),
+                    v.len(),
+                ));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(Error::invalid(
+                    format!(
+                        "measured {what} at frame {}, coordinate '{}'",
+                        i / nq,
+                        model.coordinates[i % nq].name
+                    ),
+                    "a finite number",
+                    v[i],
+                ));
+            }
+        }
+        for c in &self.contacts {
+            if c.segment.0 >= model.n_segments() {
+                return Err(Error::model(format!(
+                    "contact '{}' names segment #{} of {}",
+                    c.name,
+                    c.segment.0,
+                    model.n_segments()
+                )));
+            }
+            for (what, len) in [
+                ("on", c.on.len()),
+                ("force", c.force.len()),
+                ("point", c.point.len()),
+                ("moment", c.moment.len()),
+            ] {
+                if len != n {
+                    return Err(Error::shape(
+                        format!("contact '{}' {what}", c.name),
+                        format!("{n} frames"),
+                        len,
+                    ));
+                }
+            }
+            for k in 0..n {
+                if c.on[k] {
+                    for (what, v) in [
+                        ("force", &c.force[k]),
+                        ("point", &c.point[k]),
+                        ("moment", &c.moment[k]),
+                    ] {
+                        if !v.iter().all(|x| x.is_finite()) {
+                            return Err(Error::invalid(
+                                format!(
+                                    "contact '{}' {what} at frame {k} (t = {} s)",
+                                    c.name, self.time[k]
+                                ),
+                                "finite values while in contact",
+                                format!("{v:?}"),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        if !self.markers.is_empty() && self.markers.len() != n * model.n_markers() * 3 {
+            return Err(Error::shape(
+                "measured markers",
+                format!(
+                    "{n} frames x {} markers x 3 = {}",
+                    model.n_markers(),
+                    n * model.n_markers() * 3
+                ),
+                self.markers.len(),
+            ));
+        }
+        if self.markers.iter().any(|v| v.is_infinite()) {
+            return Err(Error::invalid(
+                "measured markers",
+                "finite values or NaN (missing)",
+                "inf",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,325 @@
+//! One flat settings struct for REA: every field with its unit, default and the source of
+//! the default. The same struct is read from the CLI's TOML and from Python keyword
+//! arguments (serde).
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::model::{CoordinateKind, Model};
+
+/// What the outer optimisation varies (paper section 2.8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizeMode {
+    /// All initial coordinates and speeds (+ offset): 2 nq + 3 variables (57 on the
+    /// built-in model).
+    Full,
+    /// The root ("pelvis") coordinates and speeds (+ offset): 15 variables on a 6-DOF root;
+    /// the rest start at the measured values.
+    Pelvis,
+    /// No optimisation: start at the measured state with the given offset.
+    None,
+}
+
+/// What the cost tracks (paper eq. 18–20).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CostKind {
+    /// Markers when the inputs have them, otherwise coordinates.
+    Auto,
+    /// Weighted squared marker distances (eq. 19).
+    Markers,
+    /// Weighted squared coordinate errors (eq. 18).
+    Coordinates,
+    /// Both.
+    Both,
+}
+
+/// Outer optimiser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OuterMethod {
+    /// Levenberg–Marquardt on the residual vector (the cost is a sum of squares).
+    LevenbergMarquardt,
+    /// Nelder–Mead simplex.
+    NelderMead,
+    /// Powell's BOBYQA (bounded, derivative-free).
+    Bobyqa,
+}
+
+/// REA settings. Defaults follow Remy & Thelen (2009) section 2.8 unless said otherwise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReaSettings {
+    /// SD of measured reaction forces, N. Default 1e-7 (paper 2.8: "negligible").
+    pub force_sd: f64,
+    /// SD of measured reaction moments (free moments), Nm. Default 1e-7 (paper 2.8).
+    pub moment_sd: f64,
+    /// SD of measured joint accelerations (non-root rotational coordinates), rad/s².
+    /// Default 1 (paper 2.8).
+    pub joint_acceleration_sd: f64,
+    /// SD of non-root translational coordinate accelerations, m/s². Default 1 (rea's choice:
+    /// the paper's model has none; same value as the pelvis translations).
+    pub joint_translation_acceleration_sd: f64,
+    /// SD of root ("pelvis") rotational accelerations, rad/s². Default 10 (paper 2.8).
+    pub root_rotation_acceleration_sd: f64,
+    /// SD of root translational accelerations, m/s². Default 1 (paper 2.8).
+    pub root_translation_acceleration_sd: f64,
+    /// Per-coordinate acceleration SD overrides by name (rad/s² or m/s²).
+    pub acceleration_sd: BTreeMap<String, f64>,
+    /// Optional full covariance of the accelerations (nq x nq, row-major, symmetric positive
+    /// definite), replacing the diagonal (paper Discussion). Empty = diagonal.
+    pub acceleration_covariance: Vec<f64>,
+    /// Position feedback gain kp of eq. 13, 1/s². Default 100 (paper 2.8).
+    pub kp: f64,
+    /// Velocity feedback gain kv of eq. 13, 1/s. Default 20 (paper 2.8).
+    pub kv: f64,
+    /// RK4 steps per frame interval. Default 1 (integration on the frame grid).
+    pub substeps: usize,
+    /// What the cost tracks. Default auto (markers if given, as in the paper).
+    pub cost: CostKind,
+    /// Marker weight overrides by name (the model's weights otherwise; paper Fig. 2 uses
+    /// 5 for pelvis/lower-limb anatomical markers and 1 for the rest).
+    pub marker_weights: BTreeMap<String, f64>,
+    /// Coordinate cost weight for rotational coordinates, 1/rad². Default 1/(1 deg)²
+    /// (rea's choice: 1 deg weighs like 1 cm of a translational coordinate).
+    pub rotation_weight: f64,
+    /// Coordinate cost weight for translational coordinates, 1/m². Default 1/(1 cm)².
+    pub translation_weight: f64,
+    /// Per-coordinate cost weight overrides by name.
+    pub coordinate_weights: BTreeMap<String, f64>,
+    /// Outer optimisation mode. Default pelvis (paper: nearly the accuracy of full at a
+    /// fraction of the cost).
+    pub optimize: OptimizeMode,
+    /// Estimate the constant mocap/force-plate offset (section 2.7). Default true when
+    /// markers are tracked.
+    pub estimate_offset: bool,
+    /// Initial (or, with estimate_offset = false, fixed) offset added to the measured
+    /// markers, m.
+    pub offset: [f64; 3],
+    /// Bound on each offset component, m. Default 0.05 (rea's choice: calibration errors of
+    /// a working lab are well below 5 cm; METHOD-NOTES item 5: unbounded offsets ran away).
+    pub offset_bound: [f64; 3],
+    /// Outer optimiser. Default Levenberg–Marquardt (the cost is a sum of squares).
+    pub method: OuterMethod,
+    /// Maximum number of simulations in the outer optimisation. Default 4000.
+    pub max_evaluations: usize,
+    /// Relative cost-reduction tolerance for stopping. Default 1e-10.
+    pub f_tol: f64,
+    /// Step-size tolerance (in scaled variables). Default 1e-8.
+    pub x_tol: f64,
+    /// Scale of initial coordinates in the search: rotational rad, translational m.
+    /// Default 1 deg and 5 mm.
+    pub q_scale: [f64; 2],
+    /// Scale of initial speeds in the search: rad/s, m/s. Default 10 deg/s and 5 cm/s.
+    pub qd_scale: [f64; 2],
+    /// Scale of the offset in the search, m. Default 5 mm.
+    pub offset_scale: f64,
+    /// A simulation whose coordinates or speeds leave this bound (rad or m, rad/s or m/s) is
+    /// treated as diverged. Default 1e3.
+    pub divergence_bound: f64,
+}
+
+impl Default for ReaSettings {
+    fn default() -> Self {
+        Self {
+            force_sd: 1e-7,
+            moment_sd: 1e-7,
+            joint_acceleration_sd: 1.0,
+            joint_translation_acceleration_sd: 1.0,
+            root_rotation_acceleration_sd: 10.0,
+            root_translation_acceleration_sd: 1.0,
+            acceleration_sd: BTreeMap::new(),
+            acceleration_covariance: Vec::new(),
+            kp: 100.0,
+            kv: 20.0,
+            substeps: 1,
+            cost: CostKind::Auto,
+            marker_weights: BTreeMap::new(),
+            rotation_weight: 1.0 / (1f64.to_radians() * 1f64.to_radians()),
+            translation_weight: 1.0 / (0.01 * 0.01),
+            coordinate_weights: BTreeMap::new(),
+            optimize: OptimizeMode::Pelvis,
+            estimate_offset: true,
+            offset: [0.0; 3],
+            offset_bound: [0.05; 3],
+            method: OuterMethod::LevenbergMarquardt,
+            max_evaluations: 4000,
+            f_tol: 1e-10,
+            x_tol: 1e-8,
+            q_scale: [1f64.to_radians(), 0.005],
+            qd_scale: [10f64.to_radians(), 0.05],
+            offset_scale: 0.005,
+            divergence_bound: 1e3,
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Settings {
+            name: name.to_string(),
+            msg: format!("must be a finite number > 0, got {v}"),
+        })
+    }
+}
+
+fn non_negative(name: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Settings {
+            name: name.to_string(),
+            msg: format!("must be a finite number >= 0, got {v}"),
+        })
+    }
+}
+
+impl ReaSettings {
+    /// Checks every field (model-independent part).
+    pub fn validate(&self) -> Result<()> {
+        positive("force_sd", self.force_sd)?;
+        positive("moment_sd", self.moment_sd)?;
+        positive("joint_acceleration_sd", self.joint_acceleration_sd)?;
+        positive(
+            "joint_translation_acceleration_sd",
+            self.joint_translation_acceleration_sd,
+        )?;
+        positive(
+            "root_rotation_acceleration_sd",
+            self.root_rotation_acceleration_sd,
+        )?;
+        positive(
+            "root_translation_acceleration_sd",
+            self.root_translation_acceleration_sd,
+        )?;
+        for (k, v) in &self.acceleration_sd {
+            positive(&format!("acceleration_sd.{k}"), *v)?;
+        }
+        non_negative("kp", self.kp)?;
+        non_negative("kv", self.kv)?;
+        if self.substeps == 0 || self.substeps > 1000 {
+            return Err(Error::Settings {
+                name: "substeps".into(),
+                msg: format!("must be 1..=1000, got {}", self.substeps),
+            });
+        }
+        for (k, v) in &self.marker_weights {
+            non_negative(&format!("marker_weights.{k}"), *v)?;
+        }
+        non_negative("rotation_weight", self.rotation_weight)?;
+        non_negative("translation_weight", self.translation_weight)?;
+        for (k, v) in &self.coordinate_weights {
+            non_negative(&format!("coordinate_weights.{k}"), *v)?;
+        }
+        for k in 0..3 {
+            if !self.offset[k].is_finite() {
+                return Err(Error::Settings {
+                    name: "offset".into(),
+                    msg: format!("component {k} is not finite"),
+                });
+            }
+            non_negative("offset_bound", self.offset_bound[k])?;
+        }
+        if self.max_evaluations == 0 {
+            return Err(Error::Settings {
+                name: "max_evaluations".into(),
+                msg: "must be >= 1".into(),
+            });
+        }
+        non_negative("f_tol", self.f_tol)?;
+        non_negative("x_tol", self.x_tol)?;
+        for v in self.q_scale.iter().chain(&self.qd_scale) {
+            positive("q_scale/qd_scale", *v)?;
+        }
+        positive("offset_scale", self.offset_scale)?;
+        positive("divergence_bound", self.divergence_bound)?;
+        Ok(())
+    }
+
+    /// Checks the model-dependent parts (names, covariance size) and returns the variances
+    /// of the acceleration unknowns (nq), (rad/s²)² or (m/s²)².
+    pub fn acceleration_variances(&self, model: &Model) -> Result<Vec<f64>> {
+        self.validate()?;
+        let roots = model.root_coordinates();
+        for name in self
+            .acceleration_sd
+            .keys()
+            .chain(self.coordinate_weights.keys())
+        {
+            model.coordinate_id(name)?;
+        }
+        for name in self.marker_weights.keys() {
+            model.marker_id(name)?;
+        }
+        let nq = model.nq();
+        if !self.acceleration_covariance.is_empty() && self.acceleration_covariance.len() != nq * nq
+        {
+            return Err(Error::shape(
+                "acceleration_covariance",
+                format!("{nq} x {nq} = {}", nq * nq),
+                self.acceleration_covariance.len(),
+            ));
+        }
+        Ok(model
+            .coordinates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let root = roots.contains(&i);
+                let sd =
+                    self.acceleration_sd
+                        .get(&c.name)
+                        .copied()
+                        .unwrap_or(match (root, c.kind) {
+                            (true, CoordinateKind::Rotational) => {
+                                self.root_rotation_acceleration_sd
+                            }
+                            (true, CoordinateKind::Translational) => {
+                                self.root_translation_acceleration_sd
+                            }
+                            (false, CoordinateKind::Rotational) => self.joint_acceleration_sd,
+                            (false, CoordinateKind::Translational) => {
+                                self.joint_translation_acceleration_sd
+                            }
+                        });
+                sd * sd
+            })
+            .collect())
+    }
+
+    /// Coordinate-cost weights (nq) after overrides.
+    pub fn coordinate_cost_weights(&self, model: &Model) -> Vec<f64> {
+        model
+            .coordinates
+            .iter()
+            .map(|c| {
+                self.coordinate_weights
+                    .get(&c.name)
+                    .copied()
+                    .unwrap_or(match c.kind {
+                        CoordinateKind::Rotational => self.rotation_weight,
+                        CoordinateKind::Translational => self.translation_weight,
+                    })
+            })
+            .collect()
+    }
+
+    /// Marker-cost weights (n_markers) after overrides.
+    pub fn marker_cost_weights(&self, model: &Model) -> Vec<f64> {
+        model
+            .markers
+            .iter()
+            .map(|m| {
+                self.marker_weights
+                    .get(&m.name)
+                    .copied()
+                    .unwrap_or(m.weight)
+            })
+            .collect()
+    }
+}

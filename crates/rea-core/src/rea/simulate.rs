@@ -1,0 +1,433 @@
+//! One REA simulation (paper section 2.6): from an initial state, integrate
+//! `q̈ = q̈* + δq̈` with classical RK4, where `q̈* = q̈' + kv (q̇' − q̇) + kp (q' − q)` (eq. 13)
+//! and `δ` is the frame step of eq. 17 at the current state. The measured motion is
+//! evaluated between frames through [`MeasuredMotion`]; measured reactions are interpolated
+//! by cubic Lagrange polynomials through the four surrounding frames while the contact is on
+//! at all four, linearly otherwise (a contact is active in an interval if it is in contact
+//! at either end; its force and moment ramp from zero at an end where it is not).
+//!
+//! Allocation-free per frame: [`SimWorkspace`] owns every buffer.
+
+use faer::Mat;
+
+use super::TrialInputs;
+use super::frame::{FrameStep, StepInfo};
+use super::motion::MeasuredMotion;
+use super::settings::ReaSettings;
+use crate::data::Data;
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::spatial::Vec3;
+use crate::whole_body::whole_body_equations;
+
+/// Everything fixed for the simulations of one trial.
+pub struct Simulator<'a> {
+    pub model: &'a Model,
+    pub inputs: &'a TrialInputs,
+    pub motion: &'a dyn MeasuredMotion,
+    pub settings: &'a ReaSettings,
+    /// (nq) acceleration variances.
+    var_q: Vec<f64>,
+    /// Column-major nq x nq covariance, if a full one was given.
+    cov_q: Option<Vec<f64>>,
+    /// 6 x 6 covariance of one contact's reaction (column-major).
+    cov_contact: [f64; 36],
+}
+
+/// Per-thread buffers of a simulation.
+pub struct SimWorkspace {
+    pub(crate) data: Data,
+    step: FrameStep,
+    a: Mat<f64>,
+    var: Vec<f64>,
+    xstar: Vec<f64>,
+    delta: Vec<f64>,
+    points: Vec<Vec3>,
+    active: Vec<usize>,
+    cov_blocks: Vec<[f64; 36]>,
+    qm: Vec<f64>,
+    qdm: Vec<f64>,
+    qddm: Vec<f64>,
+    /// Current adjusted reactions per contact: force, moment, point, active.
+    react: Vec<([f64; 3], [f64; 3], [f64; 3], bool)>,
+    yq: Vec<f64>,
+    yqd: Vec<f64>,
+    tq: Vec<f64>,
+    tqd: Vec<f64>,
+    kq: [Vec<f64>; 4],
+    kqd: [Vec<f64>; 4],
+    last_info: StepInfo,
+}
+
+/// The output of one simulation. Arrays are row-major with the frame first.
+#[derive(Clone, Debug, Default)]
+pub struct SimOutput {
+    pub n_frames: usize,
+    pub nq: usize,
+    pub n_contacts: usize,
+    /// (n_frames x nq) REA coordinates, speeds, accelerations.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    /// (n_frames x n_contacts) adjusted reactions.
+    pub force: Vec<[f64; 3]>,
+    pub moment: Vec<[f64; 3]>,
+    pub point: Vec<[f64; 3]>,
+    pub active: Vec<bool>,
+    /// First frame at which the state left the divergence bound or became non-finite.
+    pub diverged_at: Option<usize>,
+    /// Largest violation of the whole-body equations left by a frame step (N or Nm).
+    pub max_violation: f64,
+    /// Frames solved by the rank-revealing path.
+    pub rank_revealing_frames: usize,
+    /// Smallest reciprocal condition estimate seen.
+    pub min_rcond: f64,
+}
+
+impl SimOutput {
+    /// Buffers for a trial.
+    pub fn new(n_frames: usize, nq: usize, n_contacts: usize) -> Self {
+        Self {
+            n_frames,
+            nq,
+            n_contacts,
+            q: vec![0.0; n_frames * nq],
+            qd: vec![0.0; n_frames * nq],
+            qdd: vec![0.0; n_frames * nq],
+            force: vec![[0.0; 3]; n_frames * n_contacts],
+            moment: vec![[0.0; 3]; n_frames * n_contacts],
+            point: vec![[0.0; 3]; n_frames * n_contacts],
+            active: vec![false; n_frames * n_contacts],
+            diverged_at: None,
+            max_violation: 0.0,
+            rank_revealing_frames: 0,
+            min_rcond: 1.0,
+        }
+    }
+}
+
+impl<'a> Simulator<'a> {
+    /// Validates inputs and settings against the model.
+    pub fn new(
+        model: &'a Model,
+        inputs: &'a TrialInputs,
+        motion: &'a dyn MeasuredMotion,
+        settings: &'a ReaSettings,
+    ) -> Result<Self> {
+        inputs.validate(model)?;
+        let var_q = settings.acceleration_variances(model)?;
+        let nq = model.nq();
+        let cov_q = if settings.acceleration_covariance.is_empty() {
+            None
+        } else {
+            let c = &settings.acceleration_covariance;
+            // Row-major in the settings, symmetric: check symmetry and positive diagonal.
+            for i in 0..nq {
+                if !(c[i * nq + i] > 0.0) {
+                    return Err(Error::Settings {
+                        name: "acceleration_covariance".into(),
+                        msg: format!("diagonal element {i} must be > 0"),
+                    });
+                }
+                for j in 0..i {
+                    let (x, y) = (c[i * nq + j], c[j * nq + i]);
+                    if (x - y).abs() > 1e-12 * (x.abs() + y.abs() + 1e-300) {
+                        return Err(Error::Settings {
+                            name: "acceleration_covariance".into(),
+                            msg: format!("not symmetric at ({i}, {j}): {x} vs {y}"),
+                        });
+                    }
+                }
+            }
+            Some((0..nq * nq).map(|k| c[(k % nq) * nq + k / nq]).collect())
+        };
+        let mut cov_contact = [0.0; 36];
+        for i in 0..3 {
+            cov_contact[i + 6 * i] = settings.force_sd * settings.force_sd;
+            cov_contact[(i + 3) + 6 * (i + 3)] = settings.moment_sd * settings.moment_sd;
+        }
+        Ok(Self {
+            model,
+            inputs,
+            motion,
+            settings,
+            var_q,
+            cov_q,
+            cov_contact,
+        })
+    }
+
+    /// Number of contacts.
+    pub fn n_contacts(&self) -> usize {
+        self.inputs.contacts.len()
+    }
+
+    /// A workspace for this simulator (one per thread).
+    pub fn workspace(&self) -> SimWorkspace {
+        let nq = self.model.nq();
+        let nc = self.n_contacts();
+        let n = 6 * nc + nq;
+        let v = || vec![0.0; nq];
+        SimWorkspace {
+            data: Data::new(self.model),
+            step: FrameStep::new(n),
+            a: Mat::zeros(6, n),
+            var: vec![0.0; n],
+            xstar: vec![0.0; n],
+            delta: vec![0.0; n],
+            points: vec![Vec3::zeros(); nc],
+            active: Vec::with_capacity(nc),
+            cov_blocks: vec![self.cov_contact; nc],
+            qm: v(),
+            qdm: v(),
+            qddm: v(),
+            react: vec![([0.0; 3], [0.0; 3], [0.0; 3], false); nc],
+            yq: v(),
+            yqd: v(),
+            tq: v(),
+            tqd: v(),
+            kq: [v(), v(), v(), v()],
+            kqd: [v(), v(), v(), v()],
+            last_info: StepInfo {
+                rcond: 1.0,
+                rank_revealing: false,
+                rank: 6,
+                violation: 0.0,
+            },
+        }
+    }
+
+    /// Generalized accelerations of REA at interval `k`, fraction `tau`, state (q, qd), into
+    /// `qdd`; the adjusted reactions are left in `ws.react`.
+    fn accelerations(
+        &self,
+        ws: &mut SimWorkspace,
+        k: usize,
+        tau: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &mut [f64],
+    ) {
+        let model = self.model;
+        let nq = model.nq();
+        let s = self.settings;
+        self.motion
+            .eval(k, tau, &mut ws.qm, &mut ws.qdm, &mut ws.qddm);
+        // Desired reactions at this time (linear interpolation within the interval).
+        ws.active.clear();
+        let k1 = (k + 1).min(self.inputs.n_frames() - 1);
+        for (c, ct) in self.inputs.contacts.iter().enumerate() {
+            let (on0, on1) = (ct.on[k], ct.on[k1]);
+            ws.react[c].3 = false;
+            if !(on0 || on1) {
+                continue;
+            }
+            let mut f = [0.0; 3];
+            let mut m = [0.0; 3];
+            let mut p = [0.0; 3];
+            let nf = self.inputs.n_frames();
+            let cubic = on0 && on1 && k >= 1 && k + 2 < nf && ct.on[k - 1] && ct.on[k + 2];
+            if cubic {
+                // Cubic Lagrange through frames k-1..k+2 (O(h⁴), so that interpolated
+                // reactions do not bias the balance between frames).
+                let t = &self.inputs.time;
+                let x = t[k] + tau * (t[k + 1] - t[k]);
+                let idx = [k - 1, k, k + 1, k + 2];
+                let mut l = [1.0f64; 4];
+                for a in 0..4 {
+                    for b in 0..4 {
+                        if a != b {
+                            l[a] *= (x - t[idx[b]]) / (t[idx[a]] - t[idx[b]]);
+                        }
+                    }
+                }
+                for i in 0..3 {
+                    for a in 0..4 {
+                        f[i] += l[a] * ct.force[idx[a]][i];
+                        m[i] += l[a] * ct.moment[idx[a]][i];
+                        p[i] += l[a] * ct.point[idx[a]][i];
+                    }
+                }
+            } else {
+                let w0 = if on0 { 1.0 - tau } else { 0.0 };
+                let w1 = if on1 { tau } else { 0.0 };
+                for i in 0..3 {
+                    f[i] = w0 * ct.force[k][i] + w1 * ct.force[k1][i];
+                    m[i] = w0 * ct.moment[k][i] + w1 * ct.moment[k1][i];
+                    p[i] = match (on0, on1) {
+                        (true, true) => (1.0 - tau) * ct.point[k][i] + tau * ct.point[k1][i],
+                        (true, false) => ct.point[k][i],
+                        _ => ct.point[k1][i],
+                    };
+                }
+            }
+            ws.points[ws.active.len()] = Vec3::from(p);
+            ws.react[c] = (f, m, p, true);
+            ws.active.push(c);
+        }
+        let na = ws.active.len();
+        let n = 6 * na + nq;
+        // x* = [F*, M*, q̈*] with q̈* from eq. 13.
+        for (j, &c) in ws.active.iter().enumerate() {
+            let (f, m, _, _) = ws.react[c];
+            for i in 0..3 {
+                ws.xstar[6 * j + i] = f[i];
+                ws.xstar[6 * j + 3 + i] = m[i];
+                ws.var[6 * j + i] = s.force_sd * s.force_sd;
+                ws.var[6 * j + 3 + i] = s.moment_sd * s.moment_sd;
+            }
+        }
+        for i in 0..nq {
+            ws.xstar[6 * na + i] =
+                ws.qddm[i] + s.kv * (ws.qdm[i] - qd[i]) + s.kp * (ws.qm[i] - q[i]);
+            ws.var[6 * na + i] = self.var_q[i];
+        }
+        let mut f = [0.0; 6];
+        let mut a = ws.a.as_mut().subcols_mut(0, n);
+        // Shapes are consistent by construction; an error here cannot happen.
+        if whole_body_equations(
+            model,
+            &mut ws.data,
+            q,
+            qd,
+            &ws.points[..na],
+            a.as_mut(),
+            &mut f,
+        )
+        .is_err()
+        {
+            qdd.iter_mut().for_each(|v| *v = f64::NAN);
+            return;
+        }
+        // b = f − A x*
+        let a = ws.a.as_ref().subcols(0, n);
+        let mut b = [0.0; 6];
+        for r in 0..6 {
+            let mut acc = f[r];
+            for j in 0..n {
+                acc -= a[(r, j)] * ws.xstar[j];
+            }
+            b[r] = acc;
+        }
+        ws.last_info = match &self.cov_q {
+            None => ws
+                .step
+                .solve_diagonal(a, &ws.var[..n], &b, &mut ws.delta[..n]),
+            Some(cq) => ws
+                .step
+                .solve_blocks(a, &ws.cov_blocks[..na], cq, &b, &mut ws.delta[..n]),
+        };
+        for i in 0..nq {
+            qdd[i] = ws.xstar[6 * na + i] + ws.delta[6 * na + i];
+        }
+        for (j, &c) in ws.active.iter().enumerate() {
+            for i in 0..3 {
+                ws.react[c].0[i] = ws.xstar[6 * j + i] + ws.delta[6 * j + i];
+                ws.react[c].1[i] = ws.xstar[6 * j + 3 + i] + ws.delta[6 * j + 3 + i];
+            }
+        }
+    }
+
+    fn record(&self, ws: &mut SimWorkspace, out: &mut SimOutput, frame: usize, k: usize, tau: f64) {
+        let nq = self.model.nq();
+        let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
+        let mut qdd = std::mem::take(&mut ws.kqd[0]);
+        self.accelerations(ws, k, tau, &q, &qd, &mut qdd);
+        out.q[frame * nq..(frame + 1) * nq].copy_from_slice(&q);
+        out.qd[frame * nq..(frame + 1) * nq].copy_from_slice(&qd);
+        out.qdd[frame * nq..(frame + 1) * nq].copy_from_slice(&qdd);
+        let nc = self.n_contacts();
+        for c in 0..nc {
+            let (f, m, p, on) = ws.react[c];
+            let i = frame * nc + c;
+            out.active[i] = on;
+            out.force[i] = if on { f } else { [0.0; 3] };
+            out.moment[i] = if on { m } else { [0.0; 3] };
+            out.point[i] = p;
+        }
+        out.max_violation = out.max_violation.max(ws.last_info.violation);
+        if ws.last_info.rank_revealing {
+            out.rank_revealing_frames += 1;
+        }
+        out.min_rcond = out.min_rcond.min(ws.last_info.rcond);
+        ws.yq = q;
+        ws.yqd = qd;
+        ws.kqd[0] = qdd;
+    }
+
+    /// Runs one simulation from (`q0`, `qd0`) over the whole trial into `out` (sized by
+    /// [`SimOutput::new`]). Frames after a divergence repeat the last finite state.
+    pub fn simulate(&self, ws: &mut SimWorkspace, q0: &[f64], qd0: &[f64], out: &mut SimOutput) {
+        let nq = self.model.nq();
+        let nf = self.inputs.n_frames();
+        let sub = self.settings.substeps;
+        let bound = self.settings.divergence_bound;
+        out.diverged_at = None;
+        out.max_violation = 0.0;
+        out.rank_revealing_frames = 0;
+        out.min_rcond = 1.0;
+        ws.yq.copy_from_slice(q0);
+        ws.yqd.copy_from_slice(qd0);
+        let time = &self.inputs.time;
+        for k in 0..nf - 1 {
+            let h = (time[k + 1] - time[k]) / sub as f64;
+            for s in 0..sub {
+                let tau0 = s as f64 / sub as f64;
+                let dtau = 1.0 / sub as f64;
+                if s == 0 {
+                    // Stage 1 at a frame time doubles as that frame's output.
+                    self.record(ws, out, k, k, 0.0);
+                } else {
+                    let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
+                    let mut a = std::mem::take(&mut ws.kqd[0]);
+                    self.accelerations(ws, k, tau0, &q, &qd, &mut a);
+                    ws.yq = q;
+                    ws.yqd = qd;
+                    ws.kqd[0] = a;
+                }
+                ws.kq[0].copy_from_slice(&ws.yqd);
+                for stage in 1..4 {
+                    let (c, dt) = if stage == 3 {
+                        (1.0, dtau)
+                    } else {
+                        (0.5, 0.5 * dtau)
+                    };
+                    for i in 0..nq {
+                        ws.tq[i] = ws.yq[i] + c * h * ws.kq[stage - 1][i];
+                        ws.tqd[i] = ws.yqd[i] + c * h * ws.kqd[stage - 1][i];
+                    }
+                    ws.kq[stage].copy_from_slice(&ws.tqd);
+                    let (tq, tqd) = (std::mem::take(&mut ws.tq), std::mem::take(&mut ws.tqd));
+                    let mut a = std::mem::take(&mut ws.kqd[stage]);
+                    self.accelerations(ws, k, tau0 + dt, &tq, &tqd, &mut a);
+                    ws.tq = tq;
+                    ws.tqd = tqd;
+                    ws.kqd[stage] = a;
+                }
+                for i in 0..nq {
+                    ws.yq[i] += h / 6.0
+                        * (ws.kq[0][i] + 2.0 * ws.kq[1][i] + 2.0 * ws.kq[2][i] + ws.kq[3][i]);
+                    ws.yqd[i] += h / 6.0
+                        * (ws.kqd[0][i] + 2.0 * ws.kqd[1][i] + 2.0 * ws.kqd[2][i] + ws.kqd[3][i]);
+                }
+            }
+            let bad = ws
+                .yq
+                .iter()
+                .chain(ws.yqd.iter())
+                .any(|v| !v.is_finite() || v.abs() > bound);
+            if bad {
+                out.diverged_at = Some(k + 1);
+                // Repeat the last good frame so the output stays finite.
+                for f in k + 1..nf {
+                    let (src, dst) = (k * nq, f * nq);
+                    out.q.copy_within(src..src + nq, dst);
+                    out.qd.copy_within(src..src + nq, dst);
+                    out.qdd.copy_within(src..src + nq, dst);
+                }
+                return;
+            }
+        }
+        self.record(ws, out, nf - 1, nf - 2, 1.0);
+    }
+}

@@ -5,7 +5,7 @@
 //! [`data::Data`] that owns every buffer, and one algorithm per module written as
 //! `algo(&model, &mut data, ...)`.
 //!
-//! ```ignore
+//! ```
 //! use rea_core::{builtin, data::Data, dynamics};
 //! let model = builtin::full_body(1.70, 70.0).unwrap();
 //! let mut data = Data::new(&model);
@@ -15,7 +15,8 @@
 //! // Standing still in the air, the pelvis must be held up by its whole weight.
 //! let ty = model.coordinate_id("pelvis_ty").unwrap().0;
 //! assert!((tau[ty] - model.total_mass() * 9.80665).abs() < 1e-9);
-//! ```ignore
+//! ```
+pub mod builtin;
 pub mod com;
 pub mod data;
 pub mod dynamics;

@@ -1,0 +1,277 @@
+//! The built-in full-body model, the parametric gait cycle and the synthetic trial.
+
+use rea_core::builtin::{self, Geometry};
+use rea_core::data::Data;
+use rea_core::kinematics::{forward_kinematics, marker_positions, point_position};
+use rea_core::model::Model;
+use rea_core::spatial::Vec3;
+
+const H: f64 = 1.75;
+const M: f64 = 72.0;
+
+fn model() -> Model {
+    builtin::full_body(H, M).expect("valid subject")
+}
+
+fn markers_at(model: &Model, q: &[f64]) -> Vec<Vec3> {
+    let mut data = Data::new(model);
+    forward_kinematics(model, &mut data, q);
+    let mut out = vec![Vec3::zeros(); model.n_markers()];
+    marker_positions(model, &data, &mut out);
+    out
+}
+
+const COORDINATES: [&str; 27] = [
+    "pelvis_tilt",
+    "pelvis_list",
+    "pelvis_rotation",
+    "pelvis_tx",
+    "pelvis_ty",
+    "pelvis_tz",
+    "hip_flexion_r",
+    "hip_adduction_r",
+    "hip_rotation_r",
+    "knee_angle_r",
+    "ankle_angle_r",
+    "hip_flexion_l",
+    "hip_adduction_l",
+    "hip_rotation_l",
+    "knee_angle_l",
+    "ankle_angle_l",
+    "lumbar_extension",
+    "lumbar_bending",
+    "lumbar_rotation",
+    "arm_flex_r",
+    "arm_add_r",
+    "arm_rot_r",
+    "elbow_flex_r",
+    "arm_flex_l",
+    "arm_add_l",
+    "arm_rot_l",
+    "elbow_flex_l",
+];
+
+#[test]
+fn twelve_segments_27_coordinates_in_opensim_order() {
+    let m = model();
+    assert_eq!(
+        m.segment_names(),
+        [
+            "pelvis",
+            "femur_r",
+            "tibia_r",
+            "calcn_r",
+            "femur_l",
+            "tibia_l",
+            "calcn_l",
+            "torso",
+            "humerus_r",
+            "radius_r",
+            "humerus_l",
+            "radius_l"
+        ]
+    );
+    assert_eq!(m.coordinate_names(), COORDINATES);
+    assert!((m.gravity - Vec3::new(0.0, -9.80665, 0.0)).norm() == 0.0);
+}
+
+#[test]
+fn mass_is_the_subject_mass() {
+    assert!((builtin::de_leva_total_mass_fraction() - 1.0).abs() < 1e-12);
+    for mass in [45.0, 72.0, 120.0] {
+        let m = builtin::full_body(1.6, mass).expect("valid");
+        assert!((m.total_mass() - mass).abs() < 1e-12 * mass);
+    }
+}
+
+#[test]
+fn thirty_eight_markers_weighted_as_the_paper() {
+    let m = model();
+    assert_eq!(m.n_markers(), 38);
+    let five: Vec<&str> = m
+        .markers
+        .iter()
+        .filter(|k| k.weight == 5.0)
+        .map(|k| k.name.as_str())
+        .collect();
+    let mut expected_five = vec!["R.ASIS", "L.ASIS", "V.Sacral"];
+    for s in ["R", "L"] {
+        for n in [
+            "Knee.Lat",
+            "Knee.Med",
+            "Ankle.Lat",
+            "Ankle.Med",
+            "Heel",
+            "Toe.Tip",
+        ] {
+            expected_five.push(Box::leak(format!("{s}.{n}").into_boxed_str()));
+        }
+    }
+    let mut a = five.clone();
+    a.sort();
+    expected_five.sort();
+    assert_eq!(a, expected_five);
+    assert!(m.markers.iter().all(|k| k.weight == 5.0 || k.weight == 1.0));
+    // Anatomical pelvis/lower-limb markers are on pelvis, femur, tibia or foot.
+    for k in m.markers.iter().filter(|k| k.weight == 5.0) {
+        let seg = &m.segments[k.segment.0].name;
+        assert!(
+            ["pelvis", "femur", "tibia", "calcn"]
+                .iter()
+                .any(|p| seg.starts_with(p)),
+            "{} on {seg}",
+            k.name
+        );
+    }
+}
+
+#[test]
+fn segment_inertias_are_physical_and_principal() {
+    let m = model();
+    for s in &m.segments {
+        let i = s.inertia;
+        assert!(s.mass > 0.0, "{}", s.name);
+        let (a, b, c) = (i[(0, 0)], i[(1, 1)], i[(2, 2)]);
+        assert!(a > 0.0 && b > 0.0 && c > 0.0, "{}", s.name);
+        assert!(a + b >= c && a + c >= b && b + c >= a, "{}", s.name);
+        let off = i[(0, 1)].abs() + i[(0, 2)].abs() + i[(1, 2)].abs();
+        assert!(off < 1e-15, "{} not principal", s.name);
+        // Longitudinal (Y) smallest for the long segments of the limbs and the head-trunk.
+        if !s.name.starts_with("calcn") && s.name != "pelvis" {
+            assert!(b < a && b < c, "{}: {a} {b} {c}", s.name);
+        }
+    }
+}
+
+#[test]
+fn default_pose_stands_on_the_floor_with_plausible_landmarks() {
+    let m = model();
+    let q = m.default_q();
+    let g = Geometry::new(H);
+    let mut data = Data::new(&m);
+    forward_kinematics(&m, &mut data, &q);
+    for foot in ["calcn_r", "calcn_l"] {
+        let id = m.segment_id(foot).expect("foot");
+        for x in [g.heel_x, 0.0, g.toe_x] {
+            let p = point_position(&m, &data, id, &Vec3::new(x, -g.ankle_height, 0.0));
+            assert!(p.y.abs() < 1e-12, "{foot} sole at {p:?}");
+        }
+    }
+    let mk = markers_at(&m, &q);
+    let y = |name: &str| mk[m.marker_id(name).expect("marker").0].y / H;
+    // Fractions of stature. ASIS: 0.59 H in the gait2354 subject01 static trial (1.80 m); the
+    // hip centre is at Drillis-Contini's 0.530 H and the ASIS about 0.09 m above it.
+    assert!((0.55..0.61).contains(&y("R.ASIS")), "ASIS {}", y("R.ASIS"));
+    assert!(
+        (0.26..0.31).contains(&y("R.Knee.Lat")),
+        "knee {}",
+        y("R.Knee.Lat")
+    );
+    assert!((0.03..0.06).contains(&y("R.Ankle.Lat")));
+    assert!((0.0..0.04).contains(&y("R.Heel")));
+    assert!(
+        (0.80..0.84).contains(&y("Sternum")),
+        "sternum {}",
+        y("Sternum")
+    );
+    assert!((0.80..0.85).contains(&y("R.Acromium")));
+    assert!(
+        (0.60..0.66).contains(&y("R.Elbow")),
+        "elbow {}",
+        y("R.Elbow")
+    );
+    assert!((0.46..0.51).contains(&y("R.Wrist.Lat")));
+    // Whole-body COM near 0.55-0.57 H (Winter 2009: about 0.55 H for men).
+    let (_, com) = rea_core::com::center_of_mass(&m, &data);
+    assert!((0.53..0.59).contains(&(com.y / H)), "COM {}", com.y / H);
+    assert!(com.x.abs() < 0.02 && com.z.abs() < 1e-12);
+}
+
+/// Mirrors a pose across the sagittal plane: left and right swap values, pelvis list and
+/// rotation, lateral translation, lumbar bending and rotation change sign.
+fn mirror_q(m: &Model, q: &[f64]) -> Vec<f64> {
+    let mut out = q.to_vec();
+    for (i, c) in m.coordinates.iter().enumerate() {
+        let n = &c.name;
+        let other = if let Some(b) = n.strip_suffix("_r") {
+            Some(format!("{b}_l"))
+        } else {
+            n.strip_suffix("_l").map(|b| format!("{b}_r"))
+        };
+        out[i] = match other {
+            Some(o) => q[m.coordinate_id(&o).expect("pair").0],
+            None if matches!(
+                n.as_str(),
+                "pelvis_list"
+                    | "pelvis_rotation"
+                    | "pelvis_tz"
+                    | "lumbar_bending"
+                    | "lumbar_rotation"
+            ) =>
+            {
+                -q[i]
+            }
+            None => q[i],
+        };
+    }
+    out
+}
+
+#[test]
+fn left_and_right_are_mirror_images() {
+    let m = model();
+    // A deliberately asymmetric pose touching every coordinate.
+    let q: Vec<f64> = m
+        .default_q()
+        .iter()
+        .enumerate()
+        .map(|(i, d)| d + 0.05 + 0.031 * i as f64 * if i % 2 == 0 { 1.0 } else { -1.0 })
+        .collect();
+    let a = markers_at(&m, &q);
+    let b = markers_at(&m, &mirror_q(&m, &q));
+    for (k, mk) in m.markers.iter().enumerate() {
+        let twin = if let Some(r) = mk.name.strip_prefix("R.") {
+            format!("L.{r}")
+        } else if let Some(l) = mk.name.strip_prefix("L.") {
+            format!("R.{l}")
+        } else {
+            mk.name.clone()
+        };
+        let j = m.marker_id(&twin).expect("twin").0;
+        let mirrored = Vec3::new(a[k].x, a[k].y, -a[k].z);
+        assert!(
+            (mirrored - b[j]).norm() < 1e-12,
+            "{} vs {twin}: {mirrored:?} {:?}",
+            mk.name,
+            b[j]
+        );
+    }
+}
+
+#[test]
+fn positive_coordinates_mean_what_opensim_means() {
+    let m = model();
+    let base = m.default_q();
+    let mk0 = markers_at(&m, &base);
+    let moved = |name: &str, deg: f64, marker: &str| {
+        let mut q = base.clone();
+        q[m.coordinate_id(name).expect("coordinate").0] = deg.to_radians();
+        let k = m.marker_id(marker).expect("marker").0;
+        markers_at(&m, &q)[k] - mk0[k]
+    };
+    // Hip flexion moves the knee forward; knee_angle negative (flexion) moves the ankle back.
+    assert!(moved("hip_flexion_r", 30.0, "R.Knee.Lat").x > 0.1);
+    assert!(moved("hip_flexion_l", 30.0, "L.Knee.Lat").x > 0.1);
+    assert!(moved("knee_angle_r", -60.0, "R.Ankle.Lat").x < -0.2);
+    // Dorsiflexion lifts the toe; adduction moves the knee medially on both sides.
+    assert!(moved("ankle_angle_r", 15.0, "R.Toe.Tip").y > 0.02);
+    assert!(moved("hip_adduction_r", 10.0, "R.Knee.Lat").z < -0.03);
+    assert!(moved("hip_adduction_l", 10.0, "L.Knee.Lat").z > 0.03);
+    // Internal rotation turns the toes medially.
+    assert!(moved("hip_rotation_r", 20.0, "R.Toe.Tip").z < -0.03);
+    assert!(moved("hip_rotation_l", 20.0, "L.Toe.Tip").z > 0.03);
+    // Arm flexion and elbow flexion move the wrist forward.
+    assert!(moved("arm_flex_r", 30.0, "R.Elbow").x > 0.1);
+    assert!(moved("elbow_flex_r", 90.0, "R.Wrist.Lat").x > 0.2);
+    assert!(moved("arm_add_l", -20.0, "L.Elbow").z < -0.05);
+}

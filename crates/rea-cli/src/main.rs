@@ -1,1 +1,181 @@
-fn main() {}
+//! `rea`: the command-line tool. Turns arguments into settings, calls rea-core, writes files.
+//!
+//! Exit codes: 0 done, 2 bad input (files, names, settings), 3 the solve failed.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use rea_core::Error;
+use rea_core::model::Model;
+
+mod model_cmd;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "rea",
+    version,
+    about = "Residual Elimination Algorithm (Remy & Thelen 2009): dynamically consistent, residual-free gait kinematics and kinetics"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Inspect or export a model.
+    Model {
+        #[command(subcommand)]
+        command: ModelCommand,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ModelCommand {
+    /// Print segments, coordinates, mass and markers (the built-in model when no file is given).
+    Info {
+        /// A .urdf model file (default: the built-in 12-segment, 27-DOF full-body model).
+        model: Option<PathBuf>,
+        /// OpenSim MarkerSet XML whose markers are attached to the model (URDF models).
+        #[arg(long)]
+        marker_set: Option<PathBuf>,
+        /// Built-in model: body height, m.
+        #[arg(long, default_value_t = 1.70)]
+        height: f64,
+        /// Built-in model: body mass, kg.
+        #[arg(long, default_value_t = 70.0)]
+        mass: f64,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export a model as URDF and/or an OpenSim MarkerSet XML.
+    Export {
+        /// Source model (default: the built-in model).
+        model: Option<PathBuf>,
+        #[arg(long)]
+        marker_set_in: Option<PathBuf>,
+        #[arg(long, default_value_t = 1.70)]
+        height: f64,
+        #[arg(long, default_value_t = 70.0)]
+        mass: f64,
+        /// Write the model as URDF here.
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// Write the markers as an OpenSim MarkerSet XML here.
+        #[arg(long)]
+        marker_set: Option<PathBuf>,
+    },
+}
+
+/// A failure with its exit code.
+pub(crate) struct Failure {
+    code: u8,
+    msg: String,
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        let code = match e {
+            Error::Numerical { .. } => 3,
+            _ => 2,
+        };
+        Failure {
+            code,
+            msg: e.to_string(),
+        }
+    }
+}
+
+impl Failure {
+    pub(crate) fn input(msg: impl Into<String>) -> Self {
+        Failure {
+            code: 2,
+            msg: msg.into(),
+        }
+    }
+}
+
+/// Loads a model file by extension, or the built-in model.
+pub(crate) fn load_model(
+    path: Option<&Path>,
+    marker_set: Option<&Path>,
+    height: f64,
+    mass: f64,
+) -> Result<Model, Failure> {
+    let markers = match marker_set {
+        Some(p) => rea_core::io::marker_set::read(p)?,
+        None => Vec::new(),
+    };
+    let Some(path) = path else {
+        let m = rea_core::builtin::full_body(height, mass)?;
+        return Ok(m);
+    };
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "urdf" => {
+            let defs: Vec<rea_core::io::urdf::MarkerDef> = markers
+                .iter()
+                .map(|m| rea_core::io::urdf::MarkerDef {
+                    name: m.name.clone(),
+                    parent: m.parent.clone(),
+                    location: m.location,
+                    weight: 1.0,
+                })
+                .collect();
+            Ok(rea_core::io::urdf::read_urdf(
+                path,
+                rea_core::spatial::Vec3::from(rea_core::model::STANDARD_GRAVITY),
+                &defs,
+            )?)
+        }
+        _ => Err(Failure::input(format!(
+            "{}: unknown model format '.{ext}' (expected .urdf)",
+            path.display()
+        ))),
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Model { command } => match command {
+            ModelCommand::Info {
+                model,
+                marker_set,
+                height,
+                mass,
+                json,
+            } => {
+                let m = load_model(model.as_deref(), marker_set.as_deref(), height, mass)?;
+                model_cmd::info(&m, json)
+            }
+            ModelCommand::Export {
+                model,
+                marker_set_in,
+                height,
+                mass,
+                urdf,
+                marker_set,
+            } => {
+                let m = load_model(model.as_deref(), marker_set_in.as_deref(), height, mass)?;
+                model_cmd::export(&m, urdf.as_deref(), marker_set.as_deref())
+            }
+        },
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("rea: error: {}", f.msg);
+            ExitCode::from(f.code)
+        }
+    }
+}

@@ -50,8 +50,14 @@ fn load_external(model: &Model, data: &mut Data, wrenches: &[ExternalWrench]) {
 /// Forward pass of RNEA for given `qdd` (gravity included as a base acceleration):
 /// writes `data.a` and `data.f` (before the backward accumulation) and the total wrench
 /// the ground must supply (`data.root_wrench`, world frame about the origin, excluding
-/// external wrenches). Requires [`forward_kinematics_velocity`].
-pub(crate) fn rnea_forward(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64]) {
+/// external wrenches) if `accumulate`. Requires [`forward_kinematics_velocity`].
+pub(crate) fn rnea_forward(
+    model: &Model,
+    data: &mut Data,
+    qd: &[f64],
+    qdd: &[f64],
+    accumulate: bool,
+) {
     let a0 = Motion::new(Vec3::zeros(), -model.gravity);
     let mut root = Force::zero();
     for (i, node) in model.nodes.iter().enumerate() {
@@ -69,11 +75,15 @@ pub(crate) fn rnea_forward(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f6
             ap
         };
         let inertia = &node.inertia;
+        if !node.massive {
+            data.f[i] = Force::zero();
+            continue;
+        }
         let f = inertia
             .mul_motion(&data.a[i])
             .add(&data.v[i].cross_force(&inertia.mul_motion(&data.v[i])));
         data.f[i] = f;
-        if inertia.m > 0.0 || inertia.ibar != crate::spatial::Mat3::zeros() {
+        if accumulate && node.massive {
             root = root.add(&data.node_world[i].apply_force(&f));
         }
     }
@@ -95,7 +105,7 @@ pub fn rnea<'d>(
     wrenches: &[ExternalWrench],
 ) -> &'d [f64] {
     forward_kinematics_velocity(model, data, q, qd);
-    rnea_forward(model, data, qd, qdd);
+    rnea_forward(model, data, qd, qdd, false);
     load_external(model, data, wrenches);
     for i in 0..model.nodes.len() {
         data.f[i] = data.f[i].sub(&data.f_ext[i]);

@@ -3,20 +3,49 @@
 //! (see `model`).
 
 use crate::model::{Node, NodeMotion};
-use crate::spatial::{Motion, Transform, axis_angle};
+use crate::spatial::{Mat3, Motion, Transform, axis_angle};
+
+/// `r * R(e_i, angle)` for a rotation about a coordinate axis, by column operations.
+#[inline]
+fn rotate_columns(r: &Mat3, i: usize, angle: f64) -> Mat3 {
+    let (s, c) = angle.sin_cos();
+    let (a, b) = match i {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    };
+    // R(e_i, θ) maps e_a -> c e_a + s e_b and e_b -> -s e_a + c e_b (cyclic a, b after i).
+    let ca = r.column(a).into_owned();
+    let cb = r.column(b).into_owned();
+    let mut out = *r;
+    out.set_column(a, &(ca * c + cb * s));
+    out.set_column(b, &(cb * c - ca * s));
+    out
+}
 
 /// Parent-node-from-node transform for node value `s` (`tree * X_J(s)`).
 #[inline]
 pub(crate) fn node_transform(node: &Node, s: f64) -> Transform {
     match node.motion {
         NodeMotion::Fixed => node.tree,
-        NodeMotion::Revolute(axis) => Transform {
-            rot: node.tree.rot * axis_angle(&axis, s),
-            trans: node.tree.trans,
-        },
+        NodeMotion::Revolute(axis) => {
+            let rot = match node.unit_axis {
+                Some((i, sign)) => rotate_columns(&node.tree.rot, i, sign * s),
+                None if node.tree_rot_identity => axis_angle(&axis, s),
+                None => node.tree.rot * axis_angle(&axis, s),
+            };
+            Transform {
+                rot,
+                trans: node.tree.trans,
+            }
+        }
         NodeMotion::Prismatic(axis) => Transform {
             rot: node.tree.rot,
-            trans: node.tree.trans + node.tree.rot * (axis * s),
+            trans: if node.tree_rot_identity {
+                node.tree.trans + axis * s
+            } else {
+                node.tree.trans + node.tree.rot * (axis * s)
+            },
         },
     }
 }

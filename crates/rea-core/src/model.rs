@@ -151,6 +151,12 @@ pub(crate) struct Node {
     pub identity: bool,
     /// Inertia of the segment attached here, in this node's frame (zero for interior nodes).
     pub inertia: Inertia,
+    /// True if `inertia` is not zero.
+    pub massive: bool,
+    /// `Some((i, sign))` if the axis is `sign * e_i` (fast path of the joint kernel).
+    pub unit_axis: Option<(usize, f64)>,
+    /// True if `tree.rot` is the identity (fast path).
+    pub tree_rot_identity: bool,
 }
 
 /// An immutable, validated articulated-body model. See the module docs.
@@ -637,6 +643,7 @@ impl ModelBuilder {
             let sg = &self.segments[s];
             let inertia_seg = Inertia::from_com(sg.mass, &sg.com, &sg.inertia);
             nodes[last].inertia = node_from_segment.apply_inertia(&inertia_seg);
+            nodes[last].massive = nodes[last].inertia != Inertia::zero();
         }
 
         let segments = self
@@ -721,6 +728,15 @@ fn push_node(
     function: Function,
 ) {
     let identity = matches!(function, Function::Identity);
+    let axis = match motion {
+        NodeMotion::Fixed => None,
+        NodeMotion::Revolute(a) | NodeMotion::Prismatic(a) => Some(a),
+    };
+    let unit_axis = axis.and_then(|a| {
+        (0..3)
+            .find(|&i| (a[i].abs() - 1.0).abs() < 1e-15 && (0..3).all(|j| j == i || a[j] == 0.0))
+            .map(|i| (i, a[i].signum()))
+    });
     nodes.push(Node {
         parent: *parent,
         tree: *pending,
@@ -729,6 +745,9 @@ fn push_node(
         function,
         identity,
         inertia: Inertia::zero(),
+        massive: false,
+        unit_axis,
+        tree_rot_identity: pending.rot == Mat3::identity(),
     });
     *parent = Some(nodes.len() - 1);
     *pending = Transform::identity();

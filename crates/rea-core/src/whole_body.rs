@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::joint::{is_moving, motion_subspace};
 use crate::kinematics::forward_kinematics_velocity;
 use crate::model::Model;
-use crate::spatial::Vec3;
+use crate::spatial::{Inertia, Vec3};
 
 /// Number of unknowns of the whole-body equations for `n_contacts` reactions.
 pub fn n_unknowns(model: &Model, n_contacts: usize) -> usize {
@@ -56,7 +56,7 @@ pub fn whole_body_equations(
     // rnea_forward reads qdd only for moving nodes; pass a zero slice of length nq.
     data.tmp_q.iter_mut().for_each(|v| *v = 0.0);
     let zero = std::mem::take(&mut data.tmp_q);
-    rnea_forward(model, data, qd, &zero);
+    rnea_forward(model, data, qd, &zero, true);
     data.tmp_q = zero;
     let w = data.root_wrench;
     f[0] = w.f.x;
@@ -81,15 +81,21 @@ pub fn whole_body_equations(
         a[(5, c)] = -p.y;
         a[(5, c + 1)] = p.x;
     }
-    // A_q: minus the momentum matrix, from composite inertias (as in CRBA).
+    // A_q: minus the momentum matrix. Composite inertias are summed in world axes (no
+    // transforms along the tree): column c = −Σ f'_i (Ic_i S_i) over nodes driven by c.
     let off = 6 * points.len();
     for (i, node) in model.nodes.iter().enumerate() {
-        data.ic[i] = node.inertia;
+        data.ic[i] = if node.massive {
+            data.node_world[i].apply_inertia(&node.inertia)
+        } else {
+            Inertia::zero()
+        };
     }
     for i in (0..model.nodes.len()).rev() {
         let node = &model.nodes[i];
         if is_moving(node) {
-            let h = data.node_world[i].apply_force(&data.ic[i].mul_motion(&motion_subspace(node)));
+            let s_world = data.node_world[i].apply_motion(&motion_subspace(node));
+            let h = data.ic[i].mul_motion(&s_world);
             let col = off + node.coordinate;
             let ds = data.ds[i];
             for r in 0..3 {
@@ -98,8 +104,8 @@ pub fn whole_body_equations(
             }
         }
         if let Some(p) = node.parent {
-            let icp = data.node_local[i].apply_inertia(&data.ic[i]);
-            data.ic[p] = data.ic[p].add(&icp);
+            let ici = data.ic[i];
+            data.ic[p] = data.ic[p].add(&ici);
         }
     }
     Ok(())

@@ -1,0 +1,115 @@
+//! `rea model info` and `rea model export`.
+
+use std::path::Path;
+
+use rea_core::model::{CoordinateKind, Model};
+
+use crate::Failure;
+
+/// Prints a model summary (text or JSON).
+pub(crate) fn info(m: &Model, json: bool) -> Result<(), Failure> {
+    if json {
+        let v = serde_json::json!({
+            "name": m.name,
+            "total_mass_kg": m.total_mass(),
+            "gravity": m.gravity.as_slice(),
+            "segments": m.segments.iter().map(|s| serde_json::json!({
+                "name": s.name, "mass_kg": s.mass, "com_m": s.com.as_slice(),
+                "parent": s.parent.map(|p| m.segments[p.0].name.clone()),
+                "joint": m.joints[s.joint.0].name,
+            })).collect::<Vec<_>>(),
+            "coordinates": m.coordinates.iter().map(|c| serde_json::json!({
+                "name": c.name,
+                "kind": match c.kind { CoordinateKind::Rotational => "rotational", CoordinateKind::Translational => "translational" },
+                "default": c.default, "range": c.range, "locked": c.locked,
+                "joint": m.joints[c.joint.0].name,
+            })).collect::<Vec<_>>(),
+            "markers": m.markers.iter().map(|k| serde_json::json!({
+                "name": k.name, "segment": m.segments[k.segment.0].name,
+                "location_m": k.location.as_slice(), "weight": k.weight,
+            })).collect::<Vec<_>>(),
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| Failure::input(e.to_string()))?
+        );
+        return Ok(());
+    }
+    println!(
+        "model '{}': {} segments, {} coordinates, {} markers, total mass {:.3} kg, gravity ({}, {}, {}) m/s²",
+        m.name,
+        m.n_segments(),
+        m.nq(),
+        m.n_markers(),
+        m.total_mass(),
+        m.gravity.x,
+        m.gravity.y,
+        m.gravity.z
+    );
+    println!("\nsegments (mass kg, parent, joint):");
+    for s in &m.segments {
+        let parent = s
+            .parent
+            .map(|p| m.segments[p.0].name.as_str())
+            .unwrap_or("ground");
+        println!(
+            "  {:<14} {:>8.3}  {:<14} {}",
+            s.name, s.mass, parent, m.joints[s.joint.0].name
+        );
+    }
+    println!("\ncoordinates (default, range; deg for rotations, m for translations):");
+    for c in &m.coordinates {
+        let (f, unit) = match c.kind {
+            CoordinateKind::Rotational => (180.0 / std::f64::consts::PI, "deg"),
+            CoordinateKind::Translational => (1.0, "m"),
+        };
+        println!(
+            "  {:<18} {:>8.3} [{:>8.2}, {:>8.2}] {unit}{}",
+            c.name,
+            c.default * f,
+            c.range[0] * f,
+            c.range[1] * f,
+            if c.locked { " locked" } else { "" }
+        );
+    }
+    println!("\nmarkers (segment, weight):");
+    for k in &m.markers {
+        println!(
+            "  {:<18} {:<14} {}",
+            k.name, m.segments[k.segment.0].name, k.weight
+        );
+    }
+    Ok(())
+}
+
+/// Writes the model as URDF and/or its markers as an OpenSim MarkerSet XML.
+pub(crate) fn export(
+    m: &Model,
+    urdf: Option<&Path>,
+    marker_set: Option<&Path>,
+) -> Result<(), Failure> {
+    if urdf.is_none() && marker_set.is_none() {
+        return Err(Failure::input(
+            "nothing to export: give --urdf OUT and/or --marker-set OUT",
+        ));
+    }
+    if let Some(p) = urdf {
+        rea_core::io::urdf::write_urdf(m, p)?;
+        eprintln!("wrote {}", p.display());
+    }
+    if let Some(p) = marker_set {
+        let specs: Vec<rea_core::io::marker_set::MarkerSpec> = m
+            .markers
+            .iter()
+            .map(|k| rea_core::io::marker_set::MarkerSpec {
+                name: k.name.clone(),
+                parent: m.segments[k.segment.0].name.clone(),
+                location: [k.location.x, k.location.y, k.location.z],
+                fixed: false,
+            })
+            .collect();
+        rea_core::io::marker_set::write(p, &specs)?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,394 @@
+//! The outer optimisation of REA (paper section 2.6–2.7, eq. 20) and the result.
+//!
+//! The search variables are, in scaled form (value − start) / scale: the initial
+//! coordinates and speeds of the optimised coordinates (all in `full`, the root ones in
+//! `pelvis`) and, when markers are tracked and `estimate_offset` is set, the 3-D
+//! mocap/force-plate offset. Each evaluation runs one simulation and returns the residual
+//! vector of the tracking cost; Levenberg–Marquardt evaluates its finite-difference
+//! Jacobian in parallel (one simulation workspace per thread, taken from a pool), so results
+//! do not depend on the thread count. A diverged simulation yields non-finite residuals,
+//! which the optimisers treat as a very large cost.
+
+use std::ops::ControlFlow;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::cost::{CostSpec, sum_of_squares};
+use super::motion::MeasuredMotion;
+use super::settings::{OptimizeMode, ReaSettings};
+use super::simulate::{SimOutput, SimWorkspace, Simulator};
+use super::TrialInputs;
+use crate::data::Data;
+use crate::dynamics::{ExternalWrench, ground_wrench, rnea};
+use crate::error::Result;
+use crate::kinematics::{forward_kinematics, marker_positions, segment_pose};
+use crate::model::{CoordinateKind, Model, SegmentId};
+use crate::optimize::{self, InitialStep, Observer, OptimizeSettings, ParallelLeastSquares, Progress, Status};
+use crate::spatial::{Force, Vec3};
+
+/// One contact's adjusted reactions (world axes).
+#[derive(Clone, Debug, Serialize)]
+pub struct ContactResult {
+    pub name: String,
+    pub segment: String,
+    /// (n_frames)
+    pub on: Vec<bool>,
+    pub force: Vec<[f64; 3]>,
+    pub moment: Vec<[f64; 3]>,
+    pub point: Vec<[f64; 3]>,
+}
+
+/// What the outer optimisation did.
+#[derive(Clone, Debug, Serialize)]
+pub struct OptimizerReport {
+    pub mode: OptimizeMode,
+    pub status: Status,
+    pub n_variables: usize,
+    pub evaluations: usize,
+    pub iterations: usize,
+    /// Cost (eq. 20) at the measured initial state and after the search.
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub history: Vec<Progress>,
+}
+
+/// Wall-clock timings, s.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timings {
+    pub setup: f64,
+    pub optimize: f64,
+    pub finalize: f64,
+    pub total: f64,
+}
+
+/// Everything REA produces for one trial. Per-frame arrays are row-major, frame first.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReaResult {
+    pub time: Vec<f64>,
+    pub coordinate_names: Vec<String>,
+    pub marker_names: Vec<String>,
+    /// (n_frames x nq) REA coordinates, speeds and accelerations.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    pub contacts: Vec<ContactResult>,
+    /// (n_frames x nq) generalized forces from inverse dynamics on the REA motion with the
+    /// adjusted reactions: joint moments (Nm) and forces (N); ≈ 0 on root coordinates.
+    pub moments: Vec<f64>,
+    /// (n_frames x nq) the same from standard inverse dynamics on the measured inputs.
+    pub moments_before: Vec<f64>,
+    /// (n_frames) residual force (N, world axes) and moment (Nm, world axes, about the root
+    /// segment's origin) of standard inverse dynamics on the measured inputs.
+    pub residual_before: Vec<[f64; 6]>,
+    /// (n_frames) the same on the REA motion with the adjusted reactions.
+    pub residual_after: Vec<[f64; 6]>,
+    /// (n_frames x n_markers) distance between model and measured (+offset) markers, m; NaN
+    /// where missing. Empty without markers.
+    pub marker_errors: Vec<f64>,
+    /// The same for the measured coordinates (the input's tracking quality).
+    pub marker_errors_before: Vec<f64>,
+    /// (nq) RMS of q − q' per coordinate (rad or m).
+    pub rms_change: Vec<f64>,
+    /// Estimated (or fixed) offset added to the measured markers, m.
+    pub offset: [f64; 3],
+    pub optimizer: OptimizerReport,
+    /// Largest violation of the whole-body equations left by any frame step (N or Nm).
+    pub max_violation: f64,
+    /// Frames solved by the rank-revealing path.
+    pub rank_revealing_frames: usize,
+    /// Frame where the final simulation diverged, if it did.
+    pub diverged_at: Option<usize>,
+    pub timings: Timings,
+}
+
+/// Variable layout of the search.
+struct Layout {
+    coords: Vec<usize>,
+    offset: bool,
+    scale: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl Layout {
+    fn new(model: &Model, settings: &ReaSettings, use_markers: bool) -> Self {
+        let coords: Vec<usize> = match settings.optimize {
+            OptimizeMode::Full => (0..model.nq()).collect(),
+            OptimizeMode::Pelvis => model.root_coordinates(),
+            OptimizeMode::None => Vec::new(),
+        };
+        let offset = use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None;
+        let mut scale = Vec::new();
+        let kind_scale = |c: usize, s: &[f64; 2]| match model.coordinates[c].kind {
+            CoordinateKind::Rotational => s[0],
+            CoordinateKind::Translational => s[1],
+        };
+        for &c in &coords {
+            scale.push(kind_scale(c, &settings.q_scale));
+        }
+        for &c in &coords {
+            scale.push(kind_scale(c, &settings.qd_scale));
+        }
+        let n_state = scale.len();
+        if offset {
+            scale.extend([settings.offset_scale; 3]);
+        }
+        // Bounds in scaled units: the state within ±50 scales of the measured start
+        // (50 deg / 25 cm; 500 deg/s / 2.5 m/s with the default scales), the offset within
+        // its bound around the initial offset.
+        let mut lower = vec![-50.0; n_state];
+        let mut upper = vec![50.0; n_state];
+        if offset {
+            for k in 0..3 {
+                let b = settings.offset_bound[k] / settings.offset_scale;
+                let o0 = settings.offset[k] / settings.offset_scale;
+                lower.push(-b - o0);
+                upper.push(b - o0);
+            }
+        }
+        Self { coords, offset, scale, lower, upper }
+    }
+
+    fn n(&self) -> usize {
+        self.scale.len()
+    }
+
+    /// Unscaled initial state and offset for search point `x`.
+    fn state(&self, x: &[f64], q0: &mut [f64], qd0: &mut [f64], offset: &mut [f64; 3], base_q: &[f64], base_qd: &[f64], base_offset: &[f64; 3]) {
+        q0.copy_from_slice(base_q);
+        qd0.copy_from_slice(base_qd);
+        *offset = *base_offset;
+        let nc = self.coords.len();
+        for (j, &c) in self.coords.iter().enumerate() {
+            q0[c] += x[j] * self.scale[j];
+            qd0[c] += x[nc + j] * self.scale[nc + j];
+        }
+        if self.offset {
+            for k in 0..3 {
+                offset[k] += x[2 * nc + k] * self.scale[2 * nc + k];
+            }
+        }
+    }
+}
+
+/// One evaluation's buffers (kept in a pool, one in use per thread).
+struct Slot {
+    ws: SimWorkspace,
+    out: SimOutput,
+    q0: Vec<f64>,
+    qd0: Vec<f64>,
+    markers: Vec<Vec3>,
+    data: Data,
+}
+
+/// Runs REA on a trial: outer optimisation (per `settings.optimize`), final simulation,
+/// inverse dynamics before/after and the evidence. `observer` sees the optimiser's
+/// progress and may cancel (the best point so far is then used).
+///
+/// Checked: on consistent input it returns the truth (tests/rust/rea_solve.rs); residuals
+/// after are verified by RNEA, an algorithm independent of the frame step, and in pytest by
+/// Pinocchio.
+pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, settings: &ReaSettings, observer: &mut dyn Observer) -> Result<ReaResult> {
+    let t_start = Instant::now();
+    let sim = Simulator::new(model, inputs, motion, settings)?;
+    let spec = CostSpec::new(model, inputs, settings);
+    let nq = model.nq();
+    let nf = inputs.n_frames();
+    let nc = inputs.contacts.len();
+    let layout = Layout::new(model, settings, spec.use_markers);
+    let base_q = inputs.q[..nq].to_vec();
+    let base_qd = inputs.qd[..nq].to_vec();
+    let base_offset = settings.offset;
+    let n_res = spec.n_residuals(model).max(1);
+    let new_slot = || Slot {
+        ws: sim.workspace(),
+        out: SimOutput::new(nf, nq, nc),
+        q0: vec![0.0; nq],
+        qd0: vec![0.0; nq],
+        markers: vec![Vec3::zeros(); model.n_markers()],
+        data: Data::new(model),
+    };
+    let pool: Mutex<Vec<Slot>> = Mutex::new(Vec::new());
+    let evaluate = |x: &[f64], r: &mut [f64]| {
+        let mut slot = pool.lock().map(|mut p| p.pop()).ok().flatten().unwrap_or_else(new_slot);
+        let mut offset = [0.0; 3];
+        layout.state(x, &mut slot.q0, &mut slot.qd0, &mut offset, &base_q, &base_qd, &base_offset);
+        sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
+        if slot.out.diverged_at.is_some() {
+            r.iter_mut().for_each(|v| *v = f64::NAN);
+        } else if spec.n_residuals(model) == 0 {
+            r[0] = 0.0;
+        } else {
+            spec.residuals(model, &mut slot.data, inputs, &slot.out.q, &offset, &mut slot.markers, r);
+        }
+        if let Ok(mut p) = pool.lock() {
+            p.push(slot);
+        }
+    };
+    let setup = t_start.elapsed().as_secs_f64();
+
+    // Outer optimisation.
+    let t_opt = Instant::now();
+    let mut r0 = vec![0.0; n_res];
+    let x0 = vec![0.0; layout.n()];
+    evaluate(&x0, &mut r0);
+    let initial_cost = optimize::sanitize_cost(sum_of_squares(&r0));
+    let (x_best, report) = if layout.n() == 0 {
+        (
+            x0.clone(),
+            OptimizerReport { mode: settings.optimize, status: Status::Converged, n_variables: 0, evaluations: 1, iterations: 0, initial_cost, final_cost: initial_cost, history: vec![] },
+        )
+    } else {
+        let opt = OptimizeSettings {
+            method: settings.method,
+            max_evaluations: settings.max_evaluations,
+            f_tol: settings.f_tol,
+            x_tol: settings.x_tol,
+            initial_step: InitialStep::Uniform(1.0),
+            bounds: Some((layout.lower.clone(), layout.upper.clone())),
+            ..OptimizeSettings::default()
+        };
+        let mut problem = ParallelLeastSquares::new(evaluate, n_res);
+        let mut obs = |p: &Progress| observer.observe(p);
+        let res = optimize::minimize_least_squares_problem(&mut problem, &x0, &opt, &mut obs)?;
+        let report = OptimizerReport {
+            mode: settings.optimize,
+            status: res.status,
+            n_variables: layout.n(),
+            evaluations: res.evaluations + 1,
+            iterations: res.iterations,
+            initial_cost,
+            final_cost: res.cost,
+            history: res.history,
+        };
+        // Never worse than the start.
+        if res.cost <= initial_cost { (res.x, report) } else { (x0.clone(), OptimizerReport { final_cost: initial_cost, ..report }) }
+    };
+    let optimize_time = t_opt.elapsed().as_secs_f64();
+
+    // Final simulation and evidence.
+    let t_fin = Instant::now();
+    let mut slot = new_slot();
+    let mut offset = [0.0; 3];
+    layout.state(&x_best, &mut slot.q0, &mut slot.qd0, &mut offset, &base_q, &base_qd, &base_offset);
+    sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
+    let out = slot.out;
+    let mut data = Data::new(model);
+    let root_seg = root_segment(model);
+    let mut moments = vec![0.0; nf * nq];
+    let mut moments_before = vec![0.0; nf * nq];
+    let mut residual_before = vec![[0.0; 6]; nf];
+    let mut residual_after = vec![[0.0; 6]; nf];
+    let mut wrenches: Vec<ExternalWrench> = Vec::with_capacity(nc);
+    for k in 0..nf {
+        let rows = k * nq..(k + 1) * nq;
+        // Standard inverse dynamics on the measured inputs.
+        wrenches.clear();
+        for ct in &inputs.contacts {
+            if ct.on[k] {
+                wrenches.push(ExternalWrench { segment: ct.segment, point: Vec3::from(ct.point[k]), force: Vec3::from(ct.force[k]), moment: Vec3::from(ct.moment[k]) });
+            }
+        }
+        let tau = rnea(model, &mut data, &inputs.q[rows.clone()], &inputs.qd[rows.clone()], &inputs.qdd[rows.clone()], &wrenches);
+        moments_before[rows.clone()].copy_from_slice(tau);
+        residual_before[k] = residual_about_root(model, &data, root_seg);
+        // REA motion with the adjusted reactions.
+        wrenches.clear();
+        for (c, ct) in inputs.contacts.iter().enumerate() {
+            let i = k * nc + c;
+            if out.active[i] {
+                wrenches.push(ExternalWrench { segment: ct.segment, point: Vec3::from(out.point[i]), force: Vec3::from(out.force[i]), moment: Vec3::from(out.moment[i]) });
+            }
+        }
+        let tau = rnea(model, &mut data, &out.q[rows.clone()], &out.qd[rows.clone()], &out.qdd[rows.clone()], &wrenches);
+        moments[rows.clone()].copy_from_slice(tau);
+        residual_after[k] = residual_about_root(model, &data, root_seg);
+    }
+    let (marker_errors, marker_errors_before) = if inputs.markers.is_empty() || model.n_markers() == 0 {
+        (Vec::new(), Vec::new())
+    } else {
+        (
+            marker_distances(model, &mut data, inputs, &out.q, &offset),
+            marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
+        )
+    };
+    let rms_change = (0..nq)
+        .map(|i| ((0..nf).map(|k| (out.q[k * nq + i] - inputs.q[k * nq + i]).powi(2)).sum::<f64>() / nf as f64).sqrt())
+        .collect();
+    let contacts = inputs
+        .contacts
+        .iter()
+        .enumerate()
+        .map(|(c, ct)| ContactResult {
+            name: ct.name.clone(),
+            segment: model.segments[ct.segment.0].name.clone(),
+            on: (0..nf).map(|k| out.active[k * nc + c]).collect(),
+            force: (0..nf).map(|k| out.force[k * nc + c]).collect(),
+            moment: (0..nf).map(|k| out.moment[k * nc + c]).collect(),
+            point: (0..nf).map(|k| out.point[k * nc + c]).collect(),
+        })
+        .collect();
+    let finalize = t_fin.elapsed().as_secs_f64();
+    Ok(ReaResult {
+        time: inputs.time.clone(),
+        coordinate_names: model.coordinates.iter().map(|c| c.name.clone()).collect(),
+        marker_names: model.markers.iter().map(|m| m.name.clone()).collect(),
+        q: out.q,
+        qd: out.qd,
+        qdd: out.qdd,
+        contacts,
+        moments,
+        moments_before,
+        residual_before,
+        residual_after,
+        marker_errors,
+        marker_errors_before,
+        rms_change,
+        offset,
+        optimizer: report,
+        max_violation: out.max_violation,
+        rank_revealing_frames: out.rank_revealing_frames,
+        diverged_at: out.diverged_at,
+        timings: Timings { setup, optimize: optimize_time, finalize, total: t_start.elapsed().as_secs_f64() },
+    })
+}
+
+/// A convenience observer that never stops.
+pub fn no_observer() -> impl Observer {
+    |_: &Progress| ControlFlow::Continue(())
+}
+
+/// The segment carried by the first root joint (the pelvis of a gait model).
+fn root_segment(model: &Model) -> SegmentId {
+    model.joints.iter().find(|j| j.parent.is_none()).map(|j| j.child).unwrap_or(SegmentId(0))
+}
+
+/// The ground wrench of the last RNEA, as force and moment about the root segment origin.
+fn residual_about_root(model: &Model, data: &Data, root: SegmentId) -> [f64; 6] {
+    let g: Force = ground_wrench(data);
+    let p = segment_pose(model, data, root).trans;
+    let m = g.n - p.cross(&g.f);
+    [g.f.x, g.f.y, g.f.z, m.x, m.y, m.z]
+}
+
+fn marker_distances(model: &Model, data: &mut Data, inputs: &TrialInputs, q: &[f64], offset: &[f64; 3]) -> Vec<f64> {
+    let nq = model.nq();
+    let nm = model.n_markers();
+    let nf = inputs.n_frames();
+    let mut pts = vec![Vec3::zeros(); nm];
+    let mut out = vec![f64::NAN; nf * nm];
+    for k in 0..nf {
+        forward_kinematics(model, data, &q[k * nq..(k + 1) * nq]);
+        marker_positions(model, data, &mut pts);
+        for m in 0..nm {
+            let b = (k * nm + m) * 3;
+            let meas = Vec3::new(inputs.markers[b] + offset[0], inputs.markers[b + 1] + offset[1], inputs.markers[b + 2] + offset[2]);
+            if meas.iter().all(|v| v.is_finite()) {
+                out[k * nm + m] = (pts[m] - meas).norm();
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,269 @@
+//! Levenberg-Marquardt for least-squares problems.
+//!
+//! Plain (geodesic-free) LM as in Madsen, Nielsen & Tingleff (2004), "Methods for non-linear
+//! least squares problems", algorithm 3.16, with Marquardt's scaling:
+//!
+//! - Cost `F(x) = Σ r_i(x)²`, gradient `2 Jᵀr`.
+//! - Jacobian by forward differences, `h_j = sqrt(eps) max(|x_j|, step_j)` (backward where the
+//!   forward point leaves the box), the `n` perturbed points evaluated as one batch (parallel
+//!   with [`super::ParallelLeastSquares`]). A column with a non-finite entry is tried once more
+//!   with the opposite sign; if still non-finite it is set to zero, freezing that variable
+//!   for the iteration.
+//! - Step: `(JᵀJ + λ D) h = -Jᵀr`, `D = diag(JᵀJ)` (floored at `1e-12 max diag`), solved by
+//!   Cholesky (faer `llt`), falling back to an SVD pseudo-inverse when Cholesky fails.
+//! - Gain ratio `ρ = (F(x) - F(x+h)) / (F(x) - ‖r + J h‖²)`; Nielsen's (1999) update: accept
+//!   if `ρ > 0` and `λ ← λ max(1/3, 1 - (2ρ - 1)³)`, `ν ← 2`; else `λ ← ν λ`, `ν ← 2ν`.
+//!   `λ0 = τ max diag(JᵀJ)` with `τ` = [`OptimizeSettings::lm_initial_damping`].
+//! - Bounds by projection: variables at a bound whose descent direction points out of the box
+//!   are held fixed for the iteration (their rows/columns removed), the step of the others is
+//!   projected into the box, and the predicted reduction uses the projected step.
+//! - Stops (converged) when the projected, scaled gradient `‖2 Jᵀr ∘ step‖∞ <= g_tol`, when
+//!   the scaled step `‖h / step‖∞ <= x_tol`, when an accepted step reduces the cost by at most
+//!   `f_tol F`, or when `F = 0`. `Stalled` when `λ` exceeds `1e16 max diag(JᵀJ)` without an
+//!   acceptable step, or the start point has non-finite residuals (nothing to linearise).
+//! - One iteration = one Jacobian; non-finite trial residuals are rejected steps.
+
+use std::ops::ControlFlow;
+
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+
+use super::{LeastSquaresProblem, Observer, OptimizeSettings, Setup, Status, Tracker};
+
+fn all_finite(r: &[f64]) -> bool {
+    r.iter().all(|v| v.is_finite())
+}
+
+/// Raw sum of squares, NaN if any residual is non-finite.
+fn sum_sq(r: &[f64]) -> f64 {
+    if all_finite(r) {
+        r.iter().map(|v| v * v).sum()
+    } else {
+        f64::NAN
+    }
+}
+
+/// Solves `a x = b` (symmetric `a`, `nf × nf`): Cholesky, else SVD pseudo-inverse.
+fn solve_spd(a: &Mat<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let nf = b.len();
+    let rhs = Mat::from_fn(nf, 1, |i, _| b[i]);
+    let x = match a.llt(Side::Lower) {
+        Ok(llt) => llt.solve(&rhs),
+        Err(_) => {
+            let svd = a.svd().ok()?;
+            svd.pseudoinverse() * &rhs
+        }
+    };
+    let out: Vec<f64> = (0..nf).map(|i| x[(i, 0)]).collect();
+    all_finite(&out).then_some(out)
+}
+
+pub(crate) fn run<P, O>(
+    problem: &mut P,
+    setup: &Setup,
+    settings: &OptimizeSettings,
+    tracker: &mut Tracker<'_, O>,
+) -> (Status, usize)
+where
+    P: LeastSquaresProblem + ?Sized,
+    O: Observer + ?Sized,
+{
+    let n = setup.n;
+    let m = problem.n_residuals();
+    let sqrt_eps = f64::EPSILON.sqrt();
+
+    let mut x = setup.x0.clone();
+    let mut r = vec![0.0; m];
+    problem.residuals(&x, &mut r);
+    let mut f = sum_sq(&r);
+    tracker.record(&x, f);
+    if !f.is_finite() {
+        let _ = tracker.report(0, 0.0);
+        return (Status::Stalled, 0);
+    }
+
+    let mut jac = vec![0.0; m * n]; // column-major: jac[j * m + i] = dr_i/dx_j
+    let mut points: Vec<Vec<f64>> = vec![vec![0.0; n]; n];
+    let mut outs: Vec<Vec<f64>> = vec![vec![0.0; m]; n];
+    let mut steps = vec![0.0; n];
+    let mut x_new = vec![0.0; n];
+    let mut r_new = vec![0.0; m];
+    let mut jh = vec![0.0; m];
+
+    let mut lambda = f64::NAN;
+    let mut nu = 2.0;
+    let mut last_step = 0.0;
+    let mut iteration = 0usize;
+
+    loop {
+        if f == 0.0 {
+            let _ = tracker.report(iteration, last_step);
+            return (Status::Converged, iteration);
+        }
+        if settings.max_iterations.is_some_and(|mi| iteration >= mi) {
+            let _ = tracker.report(iteration, last_step);
+            return (Status::MaxIterations, iteration);
+        }
+        // ---- Jacobian (one batch of n points) ----
+        if tracker.remaining() < n {
+            let _ = tracker.report(iteration, last_step);
+            return (Status::MaxEvaluations, iteration);
+        }
+        for j in 0..n {
+            let mut h = sqrt_eps * x[j].abs().max(setup.scale[j]);
+            if x[j] + h > setup.upper[j] {
+                h = -h;
+                if x[j] + h < setup.lower[j] {
+                    // Box narrower than the step: use the wider side (0 for a fixed variable).
+                    let (up, down) = (setup.upper[j] - x[j], x[j] - setup.lower[j]);
+                    h = if up >= down { up } else { -down };
+                }
+            }
+            steps[j] = h;
+            points[j].copy_from_slice(&x);
+            points[j][j] = x[j] + h;
+        }
+        problem.residuals_batch(&points, &mut outs);
+        for j in 0..n {
+            let s = sum_sq(&outs[j]);
+            tracker.record(&points[j], s);
+        }
+        for j in 0..n {
+            if steps[j] != 0.0 && !all_finite(&outs[j]) && tracker.remaining() > 0 {
+                // Retry the other side once.
+                let h = -steps[j];
+                if x[j] + h >= setup.lower[j] && x[j] + h <= setup.upper[j] {
+                    steps[j] = h;
+                    points[j][j] = x[j] + h;
+                    problem.residuals(&points[j], &mut outs[j]);
+                    let s = sum_sq(&outs[j]);
+                    tracker.record(&points[j], s);
+                }
+            }
+            let col = &mut jac[j * m..(j + 1) * m];
+            if steps[j] != 0.0 && all_finite(&outs[j]) {
+                for i in 0..m {
+                    col[i] = (outs[j][i] - r[i]) / steps[j];
+                }
+            } else {
+                col.fill(0.0);
+            }
+        }
+        iteration += 1;
+
+        // ---- normal equations ----
+        let mut g = vec![0.0; n];
+        let mut a = vec![0.0; n * n];
+        for j in 0..n {
+            let cj = &jac[j * m..(j + 1) * m];
+            g[j] = cj.iter().zip(&r).map(|(a, b)| a * b).sum();
+            for k in 0..=j {
+                let ck = &jac[k * m..(k + 1) * m];
+                let v: f64 = cj.iter().zip(ck).map(|(a, b)| a * b).sum();
+                a[j * n + k] = v;
+                a[k * n + j] = v;
+            }
+        }
+        // Free variables: not held at a bound by a descent direction pointing outwards.
+        let free: Vec<usize> = (0..n)
+            .filter(|&j| {
+                let at_lo = x[j] <= setup.lower[j];
+                let at_hi = x[j] >= setup.upper[j];
+                let held = match (at_lo, at_hi) {
+                    (true, true) => true,
+                    (true, false) => g[j] > 0.0,
+                    (false, true) => g[j] < 0.0,
+                    (false, false) => false,
+                };
+                !held
+            })
+            .collect();
+        let gnorm = free
+            .iter()
+            .map(|&j| (2.0 * g[j] * setup.scale[j]).abs())
+            .fold(0.0, f64::max);
+        if let ControlFlow::Break(()) = tracker.report(iteration, last_step) {
+            return (Status::Cancelled, iteration);
+        }
+        if gnorm <= settings.g_tol {
+            return (Status::Converged, iteration);
+        }
+        let max_diag = (0..n).map(|j| a[j * n + j]).fold(0.0, f64::max);
+        if lambda.is_nan() {
+            lambda = settings.lm_initial_damping * max_diag;
+        }
+        let floor = (1e-12 * max_diag).max(f64::MIN_POSITIVE);
+
+        // ---- inner loop: find an acceptable damping ----
+        loop {
+            let nf = free.len();
+            let mut mat = Mat::from_fn(nf, nf, |p, q| a[free[p] * n + free[q]]);
+            for (p, &j) in free.iter().enumerate() {
+                mat[(p, p)] += lambda * a[j * n + j].max(floor);
+            }
+            let rhs: Vec<f64> = free.iter().map(|&j| -g[j]).collect();
+            let step_ok = match solve_spd(&mat, &rhs) {
+                Some(h) => {
+                    x_new.copy_from_slice(&x);
+                    for (p, &j) in free.iter().enumerate() {
+                        x_new[j] = x[j] + h[p];
+                    }
+                    setup.clamp(&mut x_new);
+                    true
+                }
+                None => false,
+            };
+            if step_ok {
+                let step = (0..n)
+                    .map(|j| (x_new[j] - x[j]).abs() / setup.scale[j])
+                    .fold(0.0, f64::max);
+                last_step = step;
+                if step <= settings.x_tol {
+                    return (Status::Converged, iteration);
+                }
+                if tracker.remaining() == 0 {
+                    return (Status::MaxEvaluations, iteration);
+                }
+                problem.residuals(&x_new, &mut r_new);
+                let f_new = sum_sq(&r_new);
+                tracker.record(&x_new, f_new);
+                // Predicted cost of the linear model at the projected step.
+                jh.copy_from_slice(&r);
+                for j in 0..n {
+                    let d = x_new[j] - x[j];
+                    if d != 0.0 {
+                        for (v, c) in jh.iter_mut().zip(&jac[j * m..(j + 1) * m]) {
+                            *v += c * d;
+                        }
+                    }
+                }
+                let predicted = f - jh.iter().map(|v| v * v).sum::<f64>();
+                let actual = f - f_new;
+                if f_new.is_finite() && actual > 0.0 {
+                    let rho = if predicted > 0.0 {
+                        actual / predicted
+                    } else {
+                        1.0
+                    };
+                    lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                    nu = 2.0;
+                    let f_old = f;
+                    std::mem::swap(&mut x, &mut x_new);
+                    std::mem::swap(&mut r, &mut r_new);
+                    f = f_new;
+                    if actual <= settings.f_tol * f_old {
+                        let _ = tracker.report(iteration, last_step);
+                        return (Status::Converged, iteration);
+                    }
+                    break;
+                }
+            }
+            lambda *= nu;
+            nu *= 2.0;
+            let limit = 1e16 * max_diag.max(f64::MIN_POSITIVE);
+            if lambda.is_nan() || lambda > limit || !nu.is_finite() {
+                return (Status::Stalled, iteration);
+            }
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Signal tests (to come).

@@ -83,6 +83,40 @@ fn rosenbrock_2d_all_methods() {
 }
 
 #[test]
+fn nelder_mead_standard_coefficients() {
+    let s = OptimizeSettings {
+        max_evaluations: 5000,
+        f_tol: 1e-14,
+        x_tol: 1e-8,
+        adaptive: false,
+        initial_step: InitialStep::Uniform(0.5),
+        ..settings(Method::NelderMead)
+    };
+    let res = run_ls(
+        Method::NelderMead,
+        rosenbrock_residuals,
+        2,
+        &[-1.2, 1.0],
+        &s,
+    );
+    assert_eq!(res.status, Status::Converged);
+    assert!(max_abs_err(&res.x, &[1.0, 1.0]) < 1e-5, "{:?}", res.x);
+    // At n = 2 the adaptive coefficients equal the standard ones: same run.
+    let adaptive = run_ls(
+        Method::NelderMead,
+        rosenbrock_residuals,
+        2,
+        &[-1.2, 1.0],
+        &OptimizeSettings {
+            adaptive: true,
+            ..s.clone()
+        },
+    );
+    assert_eq!(adaptive.x, res.x);
+    assert_eq!(adaptive.evaluations, res.evaluations);
+}
+
+#[test]
 fn rosenbrock_10d_all_methods() {
     let n = 10;
     let x0 = vec![0.0; n];

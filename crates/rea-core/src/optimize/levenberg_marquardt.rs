@@ -267,3 +267,28 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solve_falls_back_to_pseudo_inverse_on_singular_matrix() {
+        // [[1, 1], [1, 1]] is singular: Cholesky fails, the SVD gives the minimum-norm
+        // solution of x0 + x1 = 2, i.e. (1, 1).
+        let a = Mat::from_fn(2, 2, |_, _| 1.0);
+        assert!(a.llt(Side::Lower).is_err());
+        let x = solve_spd(&a, &[2.0, 2.0]).expect("pseudo-inverse solution");
+        assert!(
+            (x[0] - 1.0).abs() < 1e-12 && (x[1] - 1.0).abs() < 1e-12,
+            "{x:?}"
+        );
+        // The regular path.
+        let b = Mat::from_fn(2, 2, |i, j| if i == j { 2.0 } else { 0.5 });
+        let y = solve_spd(&b, &[2.5, 2.5]).expect("solution");
+        assert!(
+            (y[0] - 1.0).abs() < 1e-12 && (y[1] - 1.0).abs() < 1e-12,
+            "{y:?}"
+        );
+    }
+}

@@ -40,8 +40,8 @@ use crate::error::{Error, Result};
 #[serde(default, deny_unknown_fields)]
 pub struct FilterSettings {
     /// Cutoff for generalised coordinates (and markers), Hz. Default 6 Hz (Remy & Thelen
-    /// 2009, section 2.8; also OpenSim's inverse-dynamics default and Winter's choice for
-    /// gait kinematics).
+    /// 2009, section 2.8; also the usual choice for walking kinematics, Winter 2009,
+    /// section 3.4.4).
     pub coordinate_cutoff_hz: f64,
     /// Cutoff for the residual reactions / ground reaction data, Hz. Default 50 Hz (Remy &
     /// Thelen 2009, section 2.8). Must be below half the sample rate of that data.

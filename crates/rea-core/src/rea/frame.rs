@@ -248,6 +248,7 @@ impl FrameStep {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+    use faer::linalg::solvers::Solve;
 
     fn random_problem(seed: u64, n: usize) -> (Mat<f64>, Vec<f64>, [f64; 6]) {
         let mut r = Rng::new(seed);

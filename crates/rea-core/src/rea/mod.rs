@@ -14,10 +14,12 @@ pub mod frame;
 pub mod motion;
 pub mod settings;
 pub mod simulate;
+pub mod solve;
 
 pub use motion::{MeasuredMotion, QuinticHermiteMotion};
 pub use settings::{CostKind, OptimizeMode, ReaSettings};
 pub use simulate::{SimOutput, SimWorkspace, Simulator};
+pub use solve::{ReaResult, solve};
 
 use crate::error::{Error, Result};
 use crate::model::{Model, SegmentId};

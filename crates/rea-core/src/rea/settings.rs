@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::model::{CoordinateKind, Model};
+use crate::optimize::Method;
 
 /// What the outer optimisation varies (paper section 2.8).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -35,18 +36,6 @@ pub enum CostKind {
     Coordinates,
     /// Both.
     Both,
-}
-
-/// Outer optimiser.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OuterMethod {
-    /// Levenberg–Marquardt on the residual vector (the cost is a sum of squares).
-    LevenbergMarquardt,
-    /// Nelder–Mead simplex.
-    NelderMead,
-    /// Powell's BOBYQA (bounded, derivative-free).
-    Bobyqa,
 }
 
 /// REA settings. Defaults follow Remy & Thelen (2009) section 2.8 unless said otherwise.
@@ -103,7 +92,7 @@ pub struct ReaSettings {
     /// a working lab are well below 5 cm; METHOD-NOTES item 5: unbounded offsets ran away).
     pub offset_bound: [f64; 3],
     /// Outer optimiser. Default Levenberg–Marquardt (the cost is a sum of squares).
-    pub method: OuterMethod,
+    pub method: Method,
     /// Maximum number of simulations in the outer optimisation. Default 4000.
     pub max_evaluations: usize,
     /// Relative cost-reduction tolerance for stopping. Default 1e-10.
@@ -145,7 +134,7 @@ impl Default for ReaSettings {
             estimate_offset: true,
             offset: [0.0; 3],
             offset_bound: [0.05; 3],
-            method: OuterMethod::LevenbergMarquardt,
+            method: Method::LevenbergMarquardt,
             max_evaluations: 4000,
             f_tol: 1e-10,
             x_tol: 1e-8,

@@ -15,17 +15,19 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::TrialInputs;
 use super::cost::{CostSpec, sum_of_squares};
 use super::motion::MeasuredMotion;
 use super::settings::{OptimizeMode, ReaSettings};
 use super::simulate::{SimOutput, SimWorkspace, Simulator};
-use super::TrialInputs;
 use crate::data::Data;
 use crate::dynamics::{ExternalWrench, ground_wrench, rnea};
 use crate::error::Result;
 use crate::kinematics::{forward_kinematics, marker_positions, segment_pose};
 use crate::model::{CoordinateKind, Model, SegmentId};
-use crate::optimize::{self, InitialStep, Observer, OptimizeSettings, ParallelLeastSquares, Progress, Status};
+use crate::optimize::{
+    self, InitialStep, Observer, OptimizeSettings, ParallelLeastSquares, Progress, Status,
+};
 use crate::spatial::{Force, Vec3};
 
 /// One contact's adjusted reactions (world axes).
@@ -119,7 +121,8 @@ impl Layout {
             OptimizeMode::Pelvis => model.root_coordinates(),
             OptimizeMode::None => Vec::new(),
         };
-        let offset = use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None;
+        let offset =
+            use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None;
         let mut scale = Vec::new();
         let kind_scale = |c: usize, s: &[f64; 2]| match model.coordinates[c].kind {
             CoordinateKind::Rotational => s[0],
@@ -148,7 +151,13 @@ impl Layout {
                 upper.push(b - o0);
             }
         }
-        Self { coords, offset, scale, lower, upper }
+        Self {
+            coords,
+            offset,
+            scale,
+            lower,
+            upper,
+        }
     }
 
     fn n(&self) -> usize {
@@ -156,7 +165,16 @@ impl Layout {
     }
 
     /// Unscaled initial state and offset for search point `x`.
-    fn state(&self, x: &[f64], q0: &mut [f64], qd0: &mut [f64], offset: &mut [f64; 3], base_q: &[f64], base_qd: &[f64], base_offset: &[f64; 3]) {
+    fn state(
+        &self,
+        x: &[f64],
+        q0: &mut [f64],
+        qd0: &mut [f64],
+        offset: &mut [f64; 3],
+        base_q: &[f64],
+        base_qd: &[f64],
+        base_offset: &[f64; 3],
+    ) {
         q0.copy_from_slice(base_q);
         qd0.copy_from_slice(base_qd);
         *offset = *base_offset;
@@ -190,7 +208,13 @@ struct Slot {
 /// Checked: on consistent input it returns the truth (tests/rust/rea_solve.rs); residuals
 /// after are verified by RNEA, an algorithm independent of the frame step, and in pytest by
 /// Pinocchio.
-pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, settings: &ReaSettings, observer: &mut dyn Observer) -> Result<ReaResult> {
+pub fn solve(
+    model: &Model,
+    inputs: &TrialInputs,
+    motion: &dyn MeasuredMotion,
+    settings: &ReaSettings,
+    observer: &mut dyn Observer,
+) -> Result<ReaResult> {
     let t_start = Instant::now();
     let sim = Simulator::new(model, inputs, motion, settings)?;
     let spec = CostSpec::new(model, inputs, settings);
@@ -212,16 +236,37 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
     };
     let pool: Mutex<Vec<Slot>> = Mutex::new(Vec::new());
     let evaluate = |x: &[f64], r: &mut [f64]| {
-        let mut slot = pool.lock().map(|mut p| p.pop()).ok().flatten().unwrap_or_else(new_slot);
+        let mut slot = pool
+            .lock()
+            .map(|mut p| p.pop())
+            .ok()
+            .flatten()
+            .unwrap_or_else(new_slot);
         let mut offset = [0.0; 3];
-        layout.state(x, &mut slot.q0, &mut slot.qd0, &mut offset, &base_q, &base_qd, &base_offset);
+        layout.state(
+            x,
+            &mut slot.q0,
+            &mut slot.qd0,
+            &mut offset,
+            &base_q,
+            &base_qd,
+            &base_offset,
+        );
         sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
         if slot.out.diverged_at.is_some() {
             r.iter_mut().for_each(|v| *v = f64::NAN);
         } else if spec.n_residuals(model) == 0 {
             r[0] = 0.0;
         } else {
-            spec.residuals(model, &mut slot.data, inputs, &slot.out.q, &offset, &mut slot.markers, r);
+            spec.residuals(
+                model,
+                &mut slot.data,
+                inputs,
+                &slot.out.q,
+                &offset,
+                &mut slot.markers,
+                r,
+            );
         }
         if let Ok(mut p) = pool.lock() {
             p.push(slot);
@@ -238,7 +283,16 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
     let (x_best, report) = if layout.n() == 0 {
         (
             x0.clone(),
-            OptimizerReport { mode: settings.optimize, status: Status::Converged, n_variables: 0, evaluations: 1, iterations: 0, initial_cost, final_cost: initial_cost, history: vec![] },
+            OptimizerReport {
+                mode: settings.optimize,
+                status: Status::Converged,
+                n_variables: 0,
+                evaluations: 1,
+                iterations: 0,
+                initial_cost,
+                final_cost: initial_cost,
+                history: vec![],
+            },
         )
     } else {
         let opt = OptimizeSettings {
@@ -264,7 +318,17 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
             history: res.history,
         };
         // Never worse than the start.
-        if res.cost <= initial_cost { (res.x, report) } else { (x0.clone(), OptimizerReport { final_cost: initial_cost, ..report }) }
+        if res.cost <= initial_cost {
+            (res.x, report)
+        } else {
+            (
+                x0.clone(),
+                OptimizerReport {
+                    final_cost: initial_cost,
+                    ..report
+                },
+            )
+        }
     };
     let optimize_time = t_opt.elapsed().as_secs_f64();
 
@@ -272,7 +336,15 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
     let t_fin = Instant::now();
     let mut slot = new_slot();
     let mut offset = [0.0; 3];
-    layout.state(&x_best, &mut slot.q0, &mut slot.qd0, &mut offset, &base_q, &base_qd, &base_offset);
+    layout.state(
+        &x_best,
+        &mut slot.q0,
+        &mut slot.qd0,
+        &mut offset,
+        &base_q,
+        &base_qd,
+        &base_offset,
+    );
     sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
     let out = slot.out;
     let mut data = Data::new(model);
@@ -288,10 +360,22 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
         wrenches.clear();
         for ct in &inputs.contacts {
             if ct.on[k] {
-                wrenches.push(ExternalWrench { segment: ct.segment, point: Vec3::from(ct.point[k]), force: Vec3::from(ct.force[k]), moment: Vec3::from(ct.moment[k]) });
+                wrenches.push(ExternalWrench {
+                    segment: ct.segment,
+                    point: Vec3::from(ct.point[k]),
+                    force: Vec3::from(ct.force[k]),
+                    moment: Vec3::from(ct.moment[k]),
+                });
             }
         }
-        let tau = rnea(model, &mut data, &inputs.q[rows.clone()], &inputs.qd[rows.clone()], &inputs.qdd[rows.clone()], &wrenches);
+        let tau = rnea(
+            model,
+            &mut data,
+            &inputs.q[rows.clone()],
+            &inputs.qd[rows.clone()],
+            &inputs.qdd[rows.clone()],
+            &wrenches,
+        );
         moments_before[rows.clone()].copy_from_slice(tau);
         residual_before[k] = residual_about_root(model, &data, root_seg);
         // REA motion with the adjusted reactions.
@@ -299,23 +383,42 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
         for (c, ct) in inputs.contacts.iter().enumerate() {
             let i = k * nc + c;
             if out.active[i] {
-                wrenches.push(ExternalWrench { segment: ct.segment, point: Vec3::from(out.point[i]), force: Vec3::from(out.force[i]), moment: Vec3::from(out.moment[i]) });
+                wrenches.push(ExternalWrench {
+                    segment: ct.segment,
+                    point: Vec3::from(out.point[i]),
+                    force: Vec3::from(out.force[i]),
+                    moment: Vec3::from(out.moment[i]),
+                });
             }
         }
-        let tau = rnea(model, &mut data, &out.q[rows.clone()], &out.qd[rows.clone()], &out.qdd[rows.clone()], &wrenches);
+        let tau = rnea(
+            model,
+            &mut data,
+            &out.q[rows.clone()],
+            &out.qd[rows.clone()],
+            &out.qdd[rows.clone()],
+            &wrenches,
+        );
         moments[rows.clone()].copy_from_slice(tau);
         residual_after[k] = residual_about_root(model, &data, root_seg);
     }
-    let (marker_errors, marker_errors_before) = if inputs.markers.is_empty() || model.n_markers() == 0 {
-        (Vec::new(), Vec::new())
-    } else {
-        (
-            marker_distances(model, &mut data, inputs, &out.q, &offset),
-            marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
-        )
-    };
+    let (marker_errors, marker_errors_before) =
+        if inputs.markers.is_empty() || model.n_markers() == 0 {
+            (Vec::new(), Vec::new())
+        } else {
+            (
+                marker_distances(model, &mut data, inputs, &out.q, &offset),
+                marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
+            )
+        };
     let rms_change = (0..nq)
-        .map(|i| ((0..nf).map(|k| (out.q[k * nq + i] - inputs.q[k * nq + i]).powi(2)).sum::<f64>() / nf as f64).sqrt())
+        .map(|i| {
+            ((0..nf)
+                .map(|k| (out.q[k * nq + i] - inputs.q[k * nq + i]).powi(2))
+                .sum::<f64>()
+                / nf as f64)
+                .sqrt()
+        })
         .collect();
     let contacts = inputs
         .contacts
@@ -351,7 +454,12 @@ pub fn solve(model: &Model, inputs: &TrialInputs, motion: &dyn MeasuredMotion, s
         max_violation: out.max_violation,
         rank_revealing_frames: out.rank_revealing_frames,
         diverged_at: out.diverged_at,
-        timings: Timings { setup, optimize: optimize_time, finalize, total: t_start.elapsed().as_secs_f64() },
+        timings: Timings {
+            setup,
+            optimize: optimize_time,
+            finalize,
+            total: t_start.elapsed().as_secs_f64(),
+        },
     })
 }
 
@@ -362,7 +470,12 @@ pub fn no_observer() -> impl Observer {
 
 /// The segment carried by the first root joint (the pelvis of a gait model).
 fn root_segment(model: &Model) -> SegmentId {
-    model.joints.iter().find(|j| j.parent.is_none()).map(|j| j.child).unwrap_or(SegmentId(0))
+    model
+        .joints
+        .iter()
+        .find(|j| j.parent.is_none())
+        .map(|j| j.child)
+        .unwrap_or(SegmentId(0))
 }
 
 /// The ground wrench of the last RNEA, as force and moment about the root segment origin.
@@ -373,7 +486,13 @@ fn residual_about_root(model: &Model, data: &Data, root: SegmentId) -> [f64; 6] 
     [g.f.x, g.f.y, g.f.z, m.x, m.y, m.z]
 }
 
-fn marker_distances(model: &Model, data: &mut Data, inputs: &TrialInputs, q: &[f64], offset: &[f64; 3]) -> Vec<f64> {
+fn marker_distances(
+    model: &Model,
+    data: &mut Data,
+    inputs: &TrialInputs,
+    q: &[f64],
+    offset: &[f64; 3],
+) -> Vec<f64> {
     let nq = model.nq();
     let nm = model.n_markers();
     let nf = inputs.n_frames();
@@ -384,7 +503,11 @@ fn marker_distances(model: &Model, data: &mut Data, inputs: &TrialInputs, q: &[f
         marker_positions(model, data, &mut pts);
         for m in 0..nm {
             let b = (k * nm + m) * 3;
-            let meas = Vec3::new(inputs.markers[b] + offset[0], inputs.markers[b + 1] + offset[1], inputs.markers[b + 2] + offset[2]);
+            let meas = Vec3::new(
+                inputs.markers[b] + offset[0],
+                inputs.markers[b + 1] + offset[1],
+                inputs.markers[b + 2] + offset[2],
+            );
             if meas.iter().all(|v| v.is_finite()) {
                 out[k * nm + m] = (pts[m] - meas).norm();
             }

@@ -1,0 +1,225 @@
+//! The outer optimisation: on consistent input it returns the truth; a known
+//! mocap/force-plate offset is recovered; perturbed initial states are found again.
+
+use faer::Mat;
+use rea_core::data::Data;
+use rea_core::kinematics::{forward_kinematics, marker_positions};
+use rea_core::model::{Model, SegmentId};
+use rea_core::rea::solve::no_observer;
+use rea_core::rea::{
+    ContactInput, OptimizeMode, QuinticHermiteMotion, ReaSettings, TrialInputs, solve,
+};
+use rea_core::spatial::Vec3;
+use rea_core::testing::random_tree;
+use rea_core::whole_body::{n_unknowns, whole_body_equations};
+
+/// Smooth truth: q_i(t) = c_i + a_i sin(w_i t + p_i), with one contact on `seg` carrying the
+/// exact total wrench the whole-body equations require, at a point that moves.
+fn consistent_trial(
+    model: &Model,
+    seg: SegmentId,
+    n: usize,
+    rate: f64,
+    noise_force: f64,
+) -> TrialInputs {
+    let nq = model.nq();
+    let mut data = Data::new(model);
+    let time: Vec<f64> = (0..n).map(|k| k as f64 / rate).collect();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n * nq], vec![0.0; n * nq], vec![0.0; n * nq]);
+    for k in 0..n {
+        let t = time[k];
+        for i in 0..nq {
+            let (c, a, w, p) = (
+                0.1 * (i as f64).sin(),
+                0.2 + 0.05 * (i % 3) as f64,
+                2.0 + 0.7 * (i % 4) as f64,
+                0.3 * i as f64,
+            );
+            q[k * nq + i] = c + a * (w * t + p).sin();
+            qd[k * nq + i] = a * w * (w * t + p).cos();
+            qdd[k * nq + i] = -a * w * w * (w * t + p).sin();
+        }
+    }
+    let mut contact = ContactInput {
+        name: "c0".into(),
+        segment: seg,
+        on: vec![true; n],
+        force: vec![[0.0; 3]; n],
+        point: vec![[0.0; 3]; n],
+        moment: vec![[0.0; 3]; n],
+    };
+    for k in 0..n {
+        let rho = Vec3::new(0.3 * time[k], 0.0, 0.1 * (3.0 * time[k]).sin());
+        let mut a = Mat::<f64>::zeros(6, n_unknowns(model, 0));
+        let mut f = [0.0; 6];
+        whole_body_equations(
+            model,
+            &mut data,
+            &q[k * nq..(k + 1) * nq],
+            &qd[k * nq..(k + 1) * nq],
+            &[],
+            a.as_mut(),
+            &mut f,
+        )
+        .expect("shape");
+        let mut w = f;
+        for r in 0..6 {
+            for c in 0..nq {
+                w[r] -= a[(r, c)] * qdd[k * nq + c];
+            }
+        }
+        // Total external wrench (force; moment about the origin) = f - A_q q̈.
+        let force = Vec3::new(w[0], w[1], w[2]);
+        let m = Vec3::new(w[3], w[4], w[5]) - rho.cross(&force);
+        contact.force[k] = [force.x + noise_force * (k as f64).sin(), force.y, force.z];
+        contact.moment[k] = [m.x, m.y, m.z];
+        contact.point[k] = [rho.x, rho.y, rho.z];
+    }
+    TrialInputs {
+        time,
+        q,
+        qd,
+        qdd,
+        contacts: vec![contact],
+        markers: vec![],
+    }
+}
+
+fn with_markers(model: &Model, mut inputs: TrialInputs, offset: [f64; 3]) -> TrialInputs {
+    let nq = model.nq();
+    let nm = model.n_markers();
+    let mut data = Data::new(model);
+    let mut pts = vec![Vec3::zeros(); nm];
+    inputs.markers = vec![0.0; inputs.n_frames() * nm * 3];
+    for k in 0..inputs.n_frames() {
+        forward_kinematics(model, &mut data, &inputs.q[k * nq..(k + 1) * nq]);
+        marker_positions(model, &data, &mut pts);
+        for m in 0..nm {
+            for c in 0..3 {
+                // Measured = true - offset, so that measured + offset = true.
+                inputs.markers[(k * nm + m) * 3 + c] = pts[m][c] - offset[c];
+            }
+        }
+    }
+    inputs
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn consistent_input_returns_the_truth_in_every_mode() {
+    let model = random_tree(5, 6, false, true).expect("tree");
+    let inputs = with_markers(
+        &model,
+        consistent_trial(&model, SegmentId(3), 121, 120.0, 0.0),
+        [0.0; 3],
+    );
+    let motion =
+        QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+    for mode in [OptimizeMode::None, OptimizeMode::Pelvis, OptimizeMode::Full] {
+        let settings = ReaSettings {
+            optimize: mode,
+            ..Default::default()
+        };
+        let res = solve(&model, &inputs, &motion, &settings, &mut no_observer()).expect("solve");
+        let err = max_abs_diff(&res.q, &inputs.q);
+        assert!(err < 1e-4, "{mode:?}: max |q - truth| = {err:e}");
+        let worst = res
+            .residual_after
+            .iter()
+            .flat_map(|r| r.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(worst < 1e-6, "{mode:?}: residual after {worst:e}");
+        assert!(
+            res.offset.iter().all(|o| o.abs() < 1e-4),
+            "{mode:?}: offset {:?}",
+            res.offset
+        );
+    }
+}
+
+#[test]
+fn known_offset_is_recovered() {
+    let model = random_tree(6, 6, false, true).expect("tree");
+    let offset = [0.012, -0.004, 0.008];
+    let inputs = with_markers(
+        &model,
+        consistent_trial(&model, SegmentId(2), 121, 120.0, 0.0),
+        offset,
+    );
+    let motion =
+        QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+    let settings = ReaSettings {
+        optimize: OptimizeMode::Pelvis,
+        ..Default::default()
+    };
+    let res = solve(&model, &inputs, &motion, &settings, &mut no_observer()).expect("solve");
+    for k in 0..3 {
+        assert!(
+            (res.offset[k] - offset[k]).abs() < 2e-4,
+            "offset {:?} vs {offset:?}",
+            res.offset
+        );
+    }
+    assert!(max_abs_diff(&res.q, &inputs.q) < 1e-3);
+}
+
+#[test]
+fn perturbed_start_is_corrected_by_the_search() {
+    // Measured start off by 2 deg / 1 cm: the pelvis search must move the initial state back
+    // so that the motion tracks the (correct) markers.
+    let model = random_tree(8, 5, false, true).expect("tree");
+    let mut inputs = with_markers(
+        &model,
+        consistent_trial(&model, SegmentId(1), 97, 120.0, 0.0),
+        [0.0; 3],
+    );
+    let truth_q = inputs.q.clone();
+    let nq = model.nq();
+    for i in 0..6 {
+        inputs.q[i] += if i < 3 { 0.01 } else { 0.035 };
+    }
+    let motion = QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, nq);
+    let none = solve(
+        &model,
+        &inputs,
+        &motion,
+        &ReaSettings {
+            optimize: OptimizeMode::None,
+            estimate_offset: false,
+            ..Default::default()
+        },
+        &mut no_observer(),
+    )
+    .expect("solve");
+    let pel = solve(
+        &model,
+        &inputs,
+        &motion,
+        &ReaSettings {
+            optimize: OptimizeMode::Pelvis,
+            estimate_offset: false,
+            ..Default::default()
+        },
+        &mut no_observer(),
+    )
+    .expect("solve");
+    assert!(
+        pel.optimizer.final_cost < 0.1 * none.optimizer.final_cost,
+        "{} vs {}",
+        pel.optimizer.final_cost,
+        none.optimizer.final_cost
+    );
+    let e0 = (0..6)
+        .map(|i| (none.q[i] - truth_q[i]).abs())
+        .fold(0.0, f64::max);
+    let e1 = (0..6)
+        .map(|i| (pel.q[i] - truth_q[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(e1 < 0.2 * e0, "initial state error {e1} vs {e0}");
+}

@@ -8,6 +8,11 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod storage;
+
+mod text;
+mod xml;
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over `path`. A failure leaves any existing `path` untouched and no
 /// temporary file behind.

@@ -1,0 +1,539 @@
+//! OpenSim Storage files (`.sto`, `.mot`): a header, then a table of numbers with a `time`
+//! column first.
+//!
+//! Layout read (OpenSim 3 `Storage` and OpenSim 4 `STOFileAdapter` both):
+//!
+//! ```text
+//! Coordinates            <- table name (optional: OpenSim 4 files start with key=value)
+//! version=1              <- key=value header lines; nRows, nColumns (time included) and
+//! nRows=73                  inDegrees are checked/used, the others kept as metadata
+//! nColumns=24
+//! inDegrees=yes
+//! Units are S.I. ...     <- free text lines are ignored
+//! endheader
+//! time  pelvis_tilt ...  <- column labels, tab- or whitespace-separated
+//! 0.4   4.847 ...        <- one row per time, strictly increasing time
+//! ```
+//!
+//! Values are returned as written: a table with `in_degrees == true` holds its rotational
+//! columns in degrees. Which columns are rotational is known only to the model, so
+//! conversion is the caller's job ([`to_radians_columns`], [`to_degrees_columns`]).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use super::text::{format_number, numbered_lines, parse_number, snippet, split_fields};
+use crate::error::{Error, Result};
+
+/// A Storage table: named columns sampled at increasing times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// Table name (the first header line; empty when the file starts with `key=value`).
+    pub name: String,
+    /// Column labels without `time` (`n_cols`).
+    pub labels: Vec<String>,
+    /// Time of each row, seconds (`n_rows`), finite and strictly increasing.
+    pub time: Vec<f64>,
+    /// Values, row-major `n_rows x n_cols`, in the file's units (degrees for rotational
+    /// columns when `in_degrees`).
+    pub data: Vec<f64>,
+    /// The header's `inDegrees` flag: rotational columns are in degrees (`false` if absent).
+    pub in_degrees: bool,
+    /// Other `key=value` header lines in file order. `version`, `nRows`, `nColumns` and
+    /// `inDegrees` are not kept: the writer derives them.
+    pub metadata: Vec<(String, String)>,
+}
+
+impl Table {
+    /// Builds and validates a table (see [`Table::validate`]); metadata empty.
+    pub fn new(
+        name: impl Into<String>,
+        labels: Vec<String>,
+        time: Vec<f64>,
+        data: Vec<f64>,
+        in_degrees: bool,
+    ) -> Result<Self> {
+        let t = Table {
+            name: name.into(),
+            labels,
+            time,
+            data,
+            in_degrees,
+            metadata: Vec::new(),
+        };
+        t.validate()?;
+        Ok(t)
+    }
+
+    /// Number of rows (time samples).
+    pub fn n_rows(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Number of data columns (`time` not counted).
+    pub fn n_cols(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// Index of the column called `name` (`time` not counted).
+    pub fn column_index(&self, name: &str) -> Result<usize> {
+        self.labels
+            .iter()
+            .position(|l| l == name)
+            .ok_or_else(|| Error::unknown("column", name, self.labels.iter().map(String::as_str)))
+    }
+
+    /// A copy of the column called `name` (`n_rows` values).
+    pub fn column(&self, name: &str) -> Result<Vec<f64>> {
+        let j = self.column_index(name)?;
+        Ok(self.column_at(j))
+    }
+
+    /// A copy of column `j` (`n_rows` values; empty when `j` is out of range).
+    pub fn column_at(&self, j: usize) -> Vec<f64> {
+        let n = self.n_cols();
+        if j >= n {
+            return Vec::new();
+        }
+        self.data.iter().skip(j).step_by(n).copied().collect()
+    }
+
+    /// Row `i` (`n_cols` values), `None` when out of range.
+    pub fn row(&self, i: usize) -> Option<&[f64]> {
+        let n = self.n_cols();
+        self.data
+            .get(i.checked_mul(n)?..i.checked_add(1)?.checked_mul(n)?)
+    }
+
+    /// The value at row `i`, column `j`.
+    pub fn get(&self, i: usize, j: usize) -> Option<f64> {
+        self.row(i)?.get(j).copied()
+    }
+
+    /// Checks the invariants the writer relies on: `data` is `n_rows x n_cols`; labels are
+    /// unique, non-empty, not `time` and free of tabs and line breaks; time is finite and
+    /// strictly increasing; name and metadata fit on one header line each.
+    pub fn validate(&self) -> Result<()> {
+        let expected = self.n_rows().checked_mul(self.n_cols());
+        if expected != Some(self.data.len()) {
+            return Err(Error::shape(
+                "table data",
+                format!("{} rows x {} columns", self.n_rows(), self.n_cols()),
+                format!("{} values", self.data.len()),
+            ));
+        }
+        let mut seen = HashMap::new();
+        for (j, l) in self.labels.iter().enumerate() {
+            if l.is_empty() || l.contains(['\t', '\n', '\r']) || l.trim() != l {
+                return Err(Error::invalid(
+                    format!("column label {}", j + 1),
+                    "a non-empty label without tabs, line breaks or surrounding spaces",
+                    format!("{l:?}"),
+                ));
+            }
+            if l.eq_ignore_ascii_case("time") {
+                return Err(Error::invalid(
+                    format!("column label {}", j + 1),
+                    "a label other than 'time' (time is stored separately)",
+                    l,
+                ));
+            }
+            if seen.insert(l.as_str(), j).is_some() {
+                return Err(Error::DuplicateName {
+                    kind: "column",
+                    name: l.clone(),
+                });
+            }
+        }
+        check_time(&self.time)?;
+        if self.name.contains(['\n', '\r']) || self.name.contains('=') {
+            return Err(Error::invalid(
+                "table name",
+                "one line without '='",
+                format!("{:?}", self.name),
+            ));
+        }
+        for (k, v) in &self.metadata {
+            if k.is_empty() || k.contains(['=', '\n', '\r']) || v.contains(['\n', '\r']) {
+                return Err(Error::invalid(
+                    "table metadata",
+                    "key without '=' or line breaks, value on one line",
+                    format!("{k:?}={v:?}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads a `.sto`/`.mot` file. See [`Table::from_str`] for what is checked.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = super::read_text(path)?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses Storage text; `path` is used in error messages only.
+    ///
+    /// Errors ([`Error::Parse`] with 1-based line and, for a field, its 1-based field index
+    /// as column): no `endheader`; no label line or no data rows; first label not `time`;
+    /// empty or duplicate labels; a row with the wrong number of fields; a field that is not
+    /// a number; non-finite or non-increasing time; `nRows`/`nColumns` disagreeing with the
+    /// data (at the header line, with expected and found counts); a second header.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut lines = numbered_lines(text);
+        let mut name = String::new();
+        let mut n_rows_decl: Option<(usize, usize)> = None; // (value, line)
+        let mut n_cols_decl: Option<(usize, usize)> = None;
+        let mut in_degrees = false;
+        let mut metadata = Vec::new();
+        let mut last_line = 0;
+        let mut ended = false;
+        for (ln, raw) in lines.by_ref() {
+            last_line = ln;
+            let line = raw.trim();
+            if line.eq_ignore_ascii_case("endheader") {
+                ended = true;
+                break;
+            }
+            let Some((key, value)) = line.split_once('=') else {
+                if ln == 1 {
+                    name = line.to_string();
+                }
+                continue; // free text (OpenSim's explanations of units)
+            };
+            let (key, value) = (key.trim(), value.trim());
+            let count = |what: &str| {
+                value.parse::<usize>().map_err(|_| {
+                    Error::parse(
+                        path,
+                        ln,
+                        0,
+                        format!(
+                            "{what}: expected a non-negative integer, got '{}'",
+                            snippet(value)
+                        ),
+                    )
+                })
+            };
+            match key.to_ascii_lowercase().as_str() {
+                "nrows" => n_rows_decl = Some((count("nRows")?, ln)),
+                "ncolumns" => n_cols_decl = Some((count("nColumns")?, ln)),
+                "indegrees" => {
+                    in_degrees = match value.to_ascii_lowercase().as_str() {
+                        "yes" | "true" => true,
+                        "no" | "false" => false,
+                        _ => {
+                            return Err(Error::parse(
+                                path,
+                                ln,
+                                0,
+                                format!("inDegrees: expected yes or no, got '{}'", snippet(value)),
+                            ));
+                        }
+                    }
+                }
+                "version" => {}
+                "" => {}
+                _ => metadata.push((key.to_string(), value.to_string())),
+            }
+        }
+        if !ended {
+            return Err(Error::parse(
+                path,
+                last_line,
+                0,
+                "no 'endheader' line: file truncated or not an OpenSim Storage file",
+            ));
+        }
+
+        // Column labels.
+        let Some((label_line, raw)) = lines.by_ref().find(|(_, l)| !l.trim().is_empty()) else {
+            return Err(Error::parse(
+                path,
+                last_line,
+                0,
+                "no column labels after 'endheader': file truncated",
+            ));
+        };
+        let fields = split_fields(raw.trim());
+        if !fields
+            .first()
+            .is_some_and(|f| f.eq_ignore_ascii_case("time"))
+        {
+            return Err(Error::parse(
+                path,
+                label_line,
+                1,
+                format!(
+                    "expected the first column label to be 'time', got '{}'",
+                    snippet(fields.first().copied().unwrap_or(""))
+                ),
+            ));
+        }
+        let mut labels: Vec<String> = Vec::with_capacity(fields.len().saturating_sub(1));
+        let mut seen: HashMap<&str, usize> = HashMap::new();
+        for (k, f) in fields.iter().enumerate().skip(1) {
+            if f.is_empty() {
+                return Err(Error::parse(
+                    path,
+                    label_line,
+                    k + 1,
+                    format!("field {}: empty column label", k + 1),
+                ));
+            }
+            if let Some(first) = seen.insert(f, k) {
+                return Err(Error::parse(
+                    path,
+                    label_line,
+                    k + 1,
+                    format!(
+                        "duplicate column label '{}' (fields {} and {})",
+                        snippet(f),
+                        first + 1,
+                        k + 1
+                    ),
+                ));
+            }
+            labels.push(f.to_string());
+        }
+        if let Some((n, ln)) = n_cols_decl
+            && n != fields.len()
+        {
+            return Err(Error::parse(
+                path,
+                ln,
+                0,
+                format!(
+                    "header says nColumns={n} (time included) but the label line {label_line} has {} labels",
+                    fields.len()
+                ),
+            ));
+        }
+
+        // Data rows.
+        let n_cols = labels.len();
+        let mut time: Vec<f64> = Vec::new();
+        let mut data: Vec<f64> = Vec::new();
+        for (ln, raw) in lines {
+            let line = raw.trim();
+            if line.is_empty() {
+                continue;
+            }
+            let fields = split_fields(line);
+            if fields
+                .first()
+                .is_some_and(|f| f.eq_ignore_ascii_case("endheader"))
+            {
+                return Err(Error::parse(
+                    path,
+                    ln,
+                    1,
+                    "a second 'endheader': the file holds two headers (as some OpenSim RRA \
+                     states files do) and it is unclear which table is meant",
+                ));
+            }
+            if fields.len() != n_cols + 1 {
+                return Err(Error::parse(
+                    path,
+                    ln,
+                    0,
+                    format!(
+                        "expected {} fields (time and {n_cols} columns), got {}",
+                        n_cols + 1,
+                        fields.len()
+                    ),
+                ));
+            }
+            for (k, f) in fields.iter().enumerate() {
+                let Some(v) = parse_number(f) else {
+                    let label = if k == 0 {
+                        "time"
+                    } else {
+                        labels.get(k - 1).map_or("", String::as_str)
+                    };
+                    return Err(Error::parse(
+                        path,
+                        ln,
+                        k + 1,
+                        format!(
+                            "field {} (column '{}'): expected a number, got '{}'",
+                            k + 1,
+                            snippet(label),
+                            snippet(f)
+                        ),
+                    ));
+                };
+                if k == 0 {
+                    if !v.is_finite() {
+                        return Err(Error::parse(
+                            path,
+                            ln,
+                            1,
+                            format!("time must be finite, got {v}"),
+                        ));
+                    }
+                    if let Some(&prev) = time.last()
+                        && v <= prev
+                    {
+                        return Err(Error::parse(
+                            path,
+                            ln,
+                            1,
+                            format!(
+                                "time {v} is not greater than the previous row's time {prev}: time must increase"
+                            ),
+                        ));
+                    }
+                    time.push(v);
+                } else {
+                    data.push(v);
+                }
+            }
+            last_line = ln;
+        }
+        if time.is_empty() {
+            return Err(Error::parse(
+                path,
+                label_line,
+                0,
+                "no data rows after the column labels: file truncated or empty table",
+            ));
+        }
+        if let Some((n, ln)) = n_rows_decl
+            && n != time.len()
+        {
+            return Err(Error::parse(
+                path,
+                ln,
+                0,
+                format!(
+                    "header says nRows={n} but the file has {} data rows (lines {}-{last_line})",
+                    time.len(),
+                    label_line + 1
+                ),
+            ));
+        }
+        Ok(Table {
+            name,
+            labels,
+            time,
+            data,
+            in_degrees,
+            metadata,
+        })
+    }
+
+    /// The table as Storage text that OpenSim 3 and 4 read: name line (`table` when the
+    /// name is empty), `version=1`, `nRows`, `nColumns` (time included), `inDegrees` from
+    /// [`Table::in_degrees`] (no conversion is done), the metadata, `endheader`, then
+    /// tab-separated labels and rows. Numbers use the shortest digits that parse back to the
+    /// same `f64`.
+    pub fn to_sto_string(&self) -> Result<String> {
+        self.validate()?;
+        let mut s = String::new();
+        let name = if self.name.trim().is_empty() {
+            "table"
+        } else {
+            self.name.trim()
+        };
+        s.push_str(name);
+        s.push('\n');
+        s.push_str("version=1\n");
+        s.push_str(&format!("nRows={}\n", self.n_rows()));
+        s.push_str(&format!("nColumns={}\n", self.n_cols() + 1));
+        s.push_str(if self.in_degrees {
+            "inDegrees=yes\n"
+        } else {
+            "inDegrees=no\n"
+        });
+        for (k, v) in &self.metadata {
+            s.push_str(&format!("{k}={v}\n"));
+        }
+        s.push_str("endheader\ntime");
+        for l in &self.labels {
+            s.push('\t');
+            s.push_str(l);
+        }
+        s.push('\n');
+        for (i, t) in self.time.iter().enumerate() {
+            s.push_str(&format_number(*t));
+            for v in self.row(i).unwrap_or(&[]) {
+                s.push('\t');
+                s.push_str(&format_number(*v));
+            }
+            s.push('\n');
+        }
+        Ok(s)
+    }
+
+    /// Writes the table (see [`Table::to_sto_string`]) atomically to `path`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        super::write_atomic(path, self.to_sto_string()?.as_bytes())
+    }
+}
+
+/// Time must be finite and strictly increasing.
+fn check_time(time: &[f64]) -> Result<()> {
+    for (i, t) in time.iter().enumerate() {
+        if !t.is_finite() {
+            return Err(Error::invalid(format!("time[{i}]"), "a finite number", t));
+        }
+        if i > 0 && time.get(i - 1).is_some_and(|p| t <= p) {
+            return Err(Error::invalid(
+                format!("time[{i}]"),
+                "a time greater than the previous one",
+                t,
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Converts the columns flagged in `which` (`n_cols` flags) from radians to degrees and sets
+/// `in_degrees`. Errors if the table is already in degrees or `which` has the wrong length.
+pub fn to_degrees_columns(table: &mut Table, which: &[bool]) -> Result<()> {
+    convert_columns(table, which, true)
+}
+
+/// Converts the columns flagged in `which` (`n_cols` flags) from degrees to radians and
+/// clears `in_degrees`. Errors if the table is not in degrees or `which` has the wrong length.
+pub fn to_radians_columns(table: &mut Table, which: &[bool]) -> Result<()> {
+    convert_columns(table, which, false)
+}
+
+fn convert_columns(table: &mut Table, which: &[bool], to_degrees: bool) -> Result<()> {
+    if which.len() != table.n_cols() {
+        return Err(Error::shape(
+            "rotational column flags",
+            table.n_cols(),
+            which.len(),
+        ));
+    }
+    if table.in_degrees == to_degrees {
+        let state = if to_degrees { "degrees" } else { "radians" };
+        return Err(Error::invalid(
+            "table.in_degrees",
+            format!("a table not yet in {state}"),
+            table.in_degrees,
+        ));
+    }
+    let n = table.n_cols();
+    if n > 0 {
+        for row in table.data.chunks_mut(n) {
+            for (v, &rot) in row.iter_mut().zip(which) {
+                if rot {
+                    *v = if to_degrees {
+                        v.to_degrees()
+                    } else {
+                        v.to_radians()
+                    };
+                }
+            }
+        }
+    }
+    table.in_degrees = to_degrees;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

@@ -137,7 +137,11 @@ impl Error {
     }
 
     /// Shorthand for [`Error::InvalidValue`].
-    pub fn invalid(what: impl Into<String>, expected: impl Into<String>, got: impl ToString) -> Self {
+    pub fn invalid(
+        what: impl Into<String>,
+        expected: impl Into<String>,
+        got: impl ToString,
+    ) -> Self {
         Error::InvalidValue {
             what: what.into(),
             expected: expected.into(),
@@ -166,7 +170,11 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Xml`].
-    pub fn xml(path: impl Into<PathBuf>, element: impl Into<String>, msg: impl Into<String>) -> Self {
+    pub fn xml(
+        path: impl Into<PathBuf>,
+        element: impl Into<String>,
+        msg: impl Into<String>,
+    ) -> Self {
         Error::Xml {
             path: path.into(),
             element: element.into(),
@@ -186,11 +194,7 @@ impl Error {
 /// Checks that every value is finite; `what` names the array in the error.
 pub fn check_finite(what: &str, values: &[f64]) -> Result<()> {
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(Error::invalid(
-            format!("{what}[{i}]"),
-            "a finite number",
-            v,
-        ));
+        return Err(Error::invalid(format!("{what}[{i}]"), "a finite number", v));
     }
     Ok(())
 }

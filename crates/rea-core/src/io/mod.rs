@@ -9,6 +9,7 @@ use std::path::Path;
 use crate::error::{Error, Result};
 
 pub mod storage;
+pub mod trc;
 
 mod text;
 mod xml;

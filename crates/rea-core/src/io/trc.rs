@@ -1,0 +1,640 @@
+//! TRC marker files (Motion Analysis layout, as read and written by OpenSim).
+//!
+//! ```text
+//! PathFileType  4  (X/Y/Z)  subject01_walk1.trc
+//! DataRate  CameraRate  NumFrames  NumMarkers  Units  OrigDataRate  OrigDataStartFrame  OrigNumFrames
+//! 60.00     60.00       151        41          mm     60.00         1                   151
+//! Frame#  Time  R.ASIS        L.ASIS ...
+//!               X1  Y1  Z1    X2  Y2  Z2 ...
+//!                                            <- optional blank line
+//! 1       0.000 617.2 1055.3 170.8 ...
+//! ```
+//!
+//! Lines 4, 5 and the data rows are tab-separated: a missing marker is three empty fields
+//! (or `NaN`), and a row may stop early when its last markers are missing. Positions are
+//! converted to metres (`mm`, `cm` and `m` are accepted); the writer converts back.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use super::text::{format_number, numbered_lines, parse_number, snippet, split_fields};
+use crate::error::{Error, Result};
+
+/// A length unit a TRC file may use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LengthUnit {
+    /// `m`
+    Metre,
+    /// `cm`
+    Centimetre,
+    /// `mm`
+    Millimetre,
+}
+
+impl LengthUnit {
+    /// The unit for a TRC `Units` value (`m`, `cm`, `mm`, any case).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "m" => Some(Self::Metre),
+            "cm" => Some(Self::Centimetre),
+            "mm" => Some(Self::Millimetre),
+            _ => None,
+        }
+    }
+
+    /// How many of this unit make a metre (1, 100, 1000).
+    pub fn per_metre(self) -> f64 {
+        match self {
+            Self::Metre => 1.0,
+            Self::Centimetre => 100.0,
+            Self::Millimetre => 1000.0,
+        }
+    }
+
+    /// The TRC spelling (`m`, `cm`, `mm`).
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Self::Metre => "m",
+            Self::Centimetre => "cm",
+            Self::Millimetre => "mm",
+        }
+    }
+}
+
+/// Marker trajectories of one trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Markers {
+    /// Marker names, unique (`n_markers`).
+    pub names: Vec<String>,
+    /// `DataRate`, Hz.
+    pub rate: f64,
+    /// `CameraRate`, Hz.
+    pub camera_rate: f64,
+    /// Time of each frame, s (`n_frames`), strictly increasing.
+    pub time: Vec<f64>,
+    /// The file's `Frame#` of each frame (`n_frames`).
+    pub frame_numbers: Vec<i64>,
+    /// Positions, `n_frames x n_markers x 3`, metres, in the file's (lab) axes; a missing
+    /// marker is NaN in all three coordinates.
+    pub positions: Vec<f64>,
+    /// The file's `Units` as written (`mm`, `m`, `cm`); the default unit of the writer.
+    pub original_units: String,
+    /// `OrigDataRate`, Hz.
+    pub orig_data_rate: f64,
+    /// `OrigDataStartFrame`.
+    pub orig_data_start_frame: i64,
+    /// `OrigNumFrames`.
+    pub orig_num_frames: i64,
+    /// The file name on line 1 (may be empty).
+    pub file_name: String,
+}
+
+impl Markers {
+    /// Number of frames (time samples).
+    pub fn n_frames(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Number of markers.
+    pub fn n_markers(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Index of the marker called `name`.
+    pub fn marker_index(&self, name: &str) -> Result<usize> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| Error::unknown("marker", name, self.names.iter().map(String::as_str)))
+    }
+
+    /// Position of `marker` at `frame`, metres (NaN when missing); `None` if out of range.
+    pub fn position(&self, frame: usize, marker: usize) -> Option<[f64; 3]> {
+        if marker >= self.n_markers() {
+            return None;
+        }
+        let i = frame
+            .checked_mul(self.n_markers())?
+            .checked_add(marker)?
+            .checked_mul(3)?;
+        match self.positions.get(i..i.checked_add(3)?)? {
+            [x, y, z] => Some([*x, *y, *z]),
+            _ => None,
+        }
+    }
+
+    /// The trajectory of the marker called `name` (`n_frames` positions, metres).
+    pub fn trajectory(&self, name: &str) -> Result<Vec<[f64; 3]>> {
+        let m = self.marker_index(name)?;
+        Ok((0..self.n_frames())
+            .filter_map(|f| self.position(f, m))
+            .collect())
+    }
+
+    /// Checks the invariants the writer relies on: array sizes, unique names without tabs or
+    /// line breaks, positive finite rates, finite strictly increasing time, known units.
+    pub fn validate(&self) -> Result<()> {
+        let nf = self.n_frames();
+        if self.frame_numbers.len() != nf {
+            return Err(Error::shape("frame_numbers", nf, self.frame_numbers.len()));
+        }
+        let expected = nf
+            .checked_mul(self.n_markers())
+            .and_then(|v| v.checked_mul(3));
+        if expected != Some(self.positions.len()) {
+            return Err(Error::shape(
+                "marker positions",
+                format!("{nf} frames x {} markers x 3", self.n_markers()),
+                format!("{} values", self.positions.len()),
+            ));
+        }
+        let mut seen = HashMap::new();
+        for (i, n) in self.names.iter().enumerate() {
+            if n.is_empty() || n.contains(['\t', '\n', '\r']) || n.trim() != n {
+                return Err(Error::invalid(
+                    format!("marker name {}", i + 1),
+                    "a non-empty name without tabs, line breaks or surrounding spaces",
+                    format!("{n:?}"),
+                ));
+            }
+            if seen.insert(n.as_str(), i).is_some() {
+                return Err(Error::DuplicateName {
+                    kind: "marker",
+                    name: n.clone(),
+                });
+            }
+        }
+        for (what, r) in [
+            ("DataRate", self.rate),
+            ("CameraRate", self.camera_rate),
+            ("OrigDataRate", self.orig_data_rate),
+        ] {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(Error::invalid(what, "a positive finite rate in Hz", r));
+            }
+        }
+        for (i, t) in self.time.iter().enumerate() {
+            let prev = i.checked_sub(1).and_then(|p| self.time.get(p));
+            if !t.is_finite() || prev.is_some_and(|p| t <= p) {
+                return Err(Error::invalid(
+                    format!("time[{i}]"),
+                    "finite and greater than the previous time",
+                    t,
+                ));
+            }
+        }
+        if LengthUnit::parse(&self.original_units).is_none() {
+            return Err(Error::invalid(
+                "original_units",
+                "mm, cm or m",
+                &self.original_units,
+            ));
+        }
+        if self.file_name.contains(['\t', '\n', '\r']) {
+            return Err(Error::invalid(
+                "file_name",
+                "a name without tabs or line breaks",
+                format!("{:?}", self.file_name),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reads a TRC file (see [`Markers::from_str`]).
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = super::read_text(path)?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses TRC text; `path` is used in error messages only.
+    ///
+    /// Errors ([`Error::Parse`], 1-based line and field index as column): a missing or
+    /// malformed header line, missing `DataRate`/`NumFrames`/`NumMarkers`/`Units`, unknown
+    /// units, marker names that are missing, misaligned or duplicated, `NumMarkers` or
+    /// `NumFrames` disagreeing with the file (expected and found), a data row with too many
+    /// fields, a field that is not a number, non-increasing time, no data rows.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut lines = numbered_lines(text);
+        let err = |line: usize, col: usize, msg: String| Error::parse(path, line, col, msg);
+        let n_lines = text.split('\n').count();
+        let mut next_line = |what: &str| {
+            lines.next().ok_or_else(|| {
+                Error::parse(
+                    path,
+                    n_lines,
+                    0,
+                    format!("file ends before the {what}: truncated"),
+                )
+            })
+        };
+
+        // Line 1.
+        let (l1, raw1) = next_line("PathFileType line")?;
+        let f1 = split_fields(raw1.trim());
+        if !f1
+            .first()
+            .is_some_and(|f| f.eq_ignore_ascii_case("PathFileType"))
+        {
+            return Err(err(
+                l1,
+                1,
+                format!(
+                    "expected 'PathFileType' (a TRC file), got '{}'",
+                    snippet(f1.first().copied().unwrap_or(""))
+                ),
+            ));
+        }
+        let file_name = f1.get(3..).map(|r| r.join(" ")).unwrap_or_default();
+
+        // Lines 2 and 3: header keys and values.
+        let (l2, raw2) = next_line("header names line (DataRate ...)")?;
+        let (l3, raw3) = next_line("header values line")?;
+        let keys = split_fields(raw2.trim());
+        let values = split_fields(raw3.trim());
+        let field = |key: &str| -> Option<(usize, &str)> {
+            let k = keys.iter().position(|k| k.eq_ignore_ascii_case(key))?;
+            values.get(k).map(|v| (k + 1, *v))
+        };
+        let required = |key: &str| {
+            field(key).ok_or_else(|| {
+                err(
+                    l2,
+                    0,
+                    format!("header has no {key} (names on line {l2}, values on line {l3})"),
+                )
+            })
+        };
+        let rate_of = |key: &str, (col, v): (usize, &str)| -> Result<f64> {
+            match parse_number(v) {
+                Some(r) if r.is_finite() && r > 0.0 => Ok(r),
+                _ => Err(err(
+                    l3,
+                    col,
+                    format!(
+                        "{key}: expected a positive rate in Hz, got '{}'",
+                        snippet(v)
+                    ),
+                )),
+            }
+        };
+        let int_of = |key: &str, (col, v): (usize, &str)| -> Result<i64> {
+            parse_int(v).ok_or_else(|| {
+                err(
+                    l3,
+                    col,
+                    format!("{key}: expected an integer, got '{}'", snippet(v)),
+                )
+            })
+        };
+        let rate = rate_of("DataRate", required("DataRate")?)?;
+        let (nf_col, nf_text) = required("NumFrames")?;
+        let num_frames = int_of("NumFrames", (nf_col, nf_text))?;
+        let (nm_col, nm_text) = required("NumMarkers")?;
+        let num_markers = int_of("NumMarkers", (nm_col, nm_text))?;
+        let (u_col, units) = required("Units")?;
+        let Some(unit) = LengthUnit::parse(units) else {
+            return Err(err(
+                l3,
+                u_col,
+                format!("Units: expected mm, cm or m, got '{}'", snippet(units)),
+            ));
+        };
+        let camera_rate = match field("CameraRate") {
+            Some(f) => rate_of("CameraRate", f)?,
+            None => rate,
+        };
+        let orig_data_rate = match field("OrigDataRate") {
+            Some(f) => rate_of("OrigDataRate", f)?,
+            None => rate,
+        };
+        let orig_data_start_frame = match field("OrigDataStartFrame") {
+            Some(f) => int_of("OrigDataStartFrame", f)?,
+            None => 1,
+        };
+        let orig_num_frames = match field("OrigNumFrames") {
+            Some(f) => int_of("OrigNumFrames", f)?,
+            None => num_frames,
+        };
+
+        // Line 4: Frame# Time name1 "" "" name2 ...
+        let (l4, raw4) = next_line("marker names line (Frame# Time ...)")?;
+        let names = marker_names(raw4, l4, path)?;
+        if i64::try_from(names.len()).ok() != Some(num_markers) {
+            return Err(err(
+                l3,
+                nm_col,
+                format!(
+                    "NumMarkers={num_markers} but line {l4} names {} markers",
+                    names.len()
+                ),
+            ));
+        }
+
+        // Line 5: X1 Y1 Z1 ...
+        let (l5, raw5) = next_line("coordinate labels line (X1 Y1 Z1 ...)")?;
+        let f5 = split_fields(raw5.trim());
+        if f5.is_empty() || f5.first().is_some_and(|f| parse_number(f).is_some()) {
+            let got = if f5.is_empty() {
+                "a blank line"
+            } else {
+                "a data row"
+            };
+            return Err(err(
+                l5,
+                1,
+                format!("expected the coordinate labels line (X1 Y1 Z1 ...), got {got}"),
+            ));
+        }
+
+        // Data rows.
+        let n_markers = names.len();
+        let n_coords = n_markers.saturating_mul(3);
+        let scale = unit.per_metre();
+        let mut time: Vec<f64> = Vec::new();
+        let mut frame_numbers = Vec::new();
+        let mut positions: Vec<f64> = Vec::new();
+        let mut last_data_line = l5;
+        for (ln, raw) in lines {
+            if raw.trim().is_empty() {
+                continue;
+            }
+            let fields: Vec<&str> = if raw.contains('\t') {
+                raw.split('\t').map(str::trim).collect()
+            } else {
+                raw.split_whitespace().collect()
+            };
+            let used = fields
+                .iter()
+                .rposition(|f| !f.is_empty())
+                .map_or(0, |i| i + 1);
+            if used > n_coords + 2 {
+                return Err(err(
+                    ln,
+                    used,
+                    format!(
+                        "expected at most {} fields (Frame#, Time and {n_markers} markers x 3), got {used}",
+                        n_coords + 2
+                    ),
+                ));
+            }
+            let frame_text = fields.first().copied().unwrap_or("");
+            let frame = parse_int(frame_text).ok_or_else(|| {
+                err(
+                    ln,
+                    1,
+                    format!(
+                        "field 1 (Frame#): expected an integer, got '{}'",
+                        snippet(frame_text)
+                    ),
+                )
+            })?;
+            let time_text = fields.get(1).copied().unwrap_or("");
+            let t = match parse_number(time_text) {
+                Some(t) if t.is_finite() => t,
+                _ => {
+                    return Err(err(
+                        ln,
+                        2,
+                        format!(
+                            "field 2 (Time): expected a finite number, got '{}'",
+                            snippet(time_text)
+                        ),
+                    ));
+                }
+            };
+            if let Some(&prev) = time.last()
+                && t <= prev
+            {
+                return Err(err(
+                    ln,
+                    2,
+                    format!("time {t} is not greater than the previous frame's time {prev}"),
+                ));
+            }
+            time.push(t);
+            frame_numbers.push(frame);
+            for m in 0..n_markers {
+                let mut p = [f64::NAN; 3];
+                for (c, slot) in p.iter_mut().enumerate() {
+                    let k = 2 + 3 * m + c;
+                    let f = fields.get(k).copied().unwrap_or("");
+                    if f.is_empty() {
+                        continue;
+                    }
+                    *slot = parse_number(f).ok_or_else(|| {
+                        err(
+                            ln,
+                            k + 1,
+                            format!(
+                                "field {} (marker '{}' {}): expected a number or an empty field, got '{}'",
+                                k + 1,
+                                snippet(names.get(m).map_or("", String::as_str)),
+                                ["X", "Y", "Z"].get(c).copied().unwrap_or(""),
+                                snippet(f)
+                            ),
+                        )
+                    })? / scale;
+                }
+                if p.iter().any(|v| !v.is_finite()) {
+                    p = [f64::NAN; 3]; // a marker with any coordinate missing is missing
+                }
+                positions.extend_from_slice(&p);
+            }
+            last_data_line = ln;
+        }
+        if time.is_empty() {
+            return Err(err(
+                l5,
+                0,
+                "no data rows after the header: file truncated".into(),
+            ));
+        }
+        if i64::try_from(time.len()).ok() != Some(num_frames) {
+            return Err(err(
+                l3,
+                nf_col,
+                format!(
+                    "NumFrames={num_frames} but the file has {} data rows (up to line {last_data_line})",
+                    time.len()
+                ),
+            ));
+        }
+        Ok(Markers {
+            names,
+            rate,
+            camera_rate,
+            time,
+            frame_numbers,
+            positions,
+            original_units: units.to_string(),
+            orig_data_rate,
+            orig_data_start_frame,
+            orig_num_frames,
+            file_name,
+        })
+    }
+
+    /// The markers as TRC text in their original units (see [`Markers::to_trc_string_in`]).
+    pub fn to_trc_string(&self) -> Result<String> {
+        self.to_trc_string_in(&self.original_units)
+    }
+
+    /// The markers as TRC text in `units` (`mm`, `cm` or `m`), in the layout OpenSim writes:
+    /// five header lines, a blank line, then one tab-separated row per frame; missing
+    /// markers are empty fields. Each value is the shortest decimal that reads back to the
+    /// same metres, so read -> write -> read gives identical data.
+    pub fn to_trc_string_in(&self, units: &str) -> Result<String> {
+        self.validate()?;
+        let unit = LengthUnit::parse(units)
+            .ok_or_else(|| Error::invalid("TRC units", "mm, cm or m", units))?;
+        let nm = self.n_markers();
+        let mut s = String::new();
+        s.push_str(&format!("PathFileType\t4\t(X/Y/Z)\t{}\n", self.file_name));
+        s.push_str("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n");
+        s.push_str(&format!(
+            "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\n",
+            format_number(self.rate),
+            format_number(self.camera_rate),
+            self.n_frames(),
+            nm,
+            if LengthUnit::parse(&self.original_units) == Some(unit) {
+                self.original_units.trim()
+            } else {
+                unit.symbol()
+            },
+            format_number(self.orig_data_rate),
+            self.orig_data_start_frame,
+            self.orig_num_frames
+        ));
+        s.push_str("Frame#\tTime");
+        for n in &self.names {
+            s.push_str(&format!("\t{n}\t\t"));
+        }
+        s.push_str("\n\t");
+        for i in 1..=nm {
+            s.push_str(&format!("\tX{i}\tY{i}\tZ{i}"));
+        }
+        s.push_str("\n\n");
+        let per_metre = unit.per_metre();
+        for f in 0..self.n_frames() {
+            let frame = self.frame_numbers.get(f).copied().unwrap_or(0);
+            let t = self.time.get(f).copied().unwrap_or(f64::NAN);
+            s.push_str(&format!("{frame}\t{}", format_number(t)));
+            for m in 0..nm {
+                match self.position(f, m) {
+                    Some(p) if p.iter().all(|v| v.is_finite()) => {
+                        for v in p {
+                            s.push('\t');
+                            s.push_str(&format_number(to_file_units(v, per_metre)));
+                        }
+                    }
+                    _ => s.push_str("\t\t\t"),
+                }
+            }
+            s.push('\n');
+        }
+        Ok(s)
+    }
+
+    /// Writes the markers in their original units atomically to `path`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        super::write_atomic(path, self.to_trc_string()?.as_bytes())
+    }
+
+    /// Writes the markers in `units` (`mm`, `cm` or `m`) atomically to `path`.
+    pub fn write_in(&self, path: &Path, units: &str) -> Result<()> {
+        super::write_atomic(path, self.to_trc_string_in(units)?.as_bytes())
+    }
+}
+
+/// Marker names from line 4 (`Frame#  Time  name  ""  ""  name ...`).
+fn marker_names(raw: &str, line: usize, path: &Path) -> Result<Vec<String>> {
+    let err = |col: usize, msg: String| Error::parse(path, line, col, msg);
+    let fields: Vec<&str> = if raw.contains('\t') {
+        raw.split('\t').map(str::trim).collect()
+    } else {
+        raw.split_whitespace().collect()
+    };
+    let first = fields.first().copied().unwrap_or("");
+    let second = fields.get(1).copied().unwrap_or("");
+    if !first.eq_ignore_ascii_case("Frame#") || !second.eq_ignore_ascii_case("Time") {
+        return Err(err(
+            1,
+            format!(
+                "expected 'Frame#' and 'Time' before the marker names, got '{}' '{}'",
+                snippet(first),
+                snippet(second)
+            ),
+        ));
+    }
+    let aligned = raw.contains('\t');
+    let mut names: Vec<String> = Vec::new();
+    let mut seen: HashMap<&str, usize> = HashMap::new();
+    for (k, f) in fields.iter().enumerate().skip(2) {
+        if f.is_empty() {
+            continue;
+        }
+        if aligned && ((k - 2) % 3 != 0 || (k - 2) / 3 != names.len()) {
+            return Err(err(
+                k + 1,
+                format!(
+                    "marker name '{}' at field {} is not where marker {} starts (field {}): \
+                     names must be 3 fields apart",
+                    snippet(f),
+                    k + 1,
+                    names.len() + 1,
+                    3 * names.len() + 3
+                ),
+            ));
+        }
+        if let Some(first) = seen.insert(f, k) {
+            return Err(err(
+                k + 1,
+                format!(
+                    "duplicate marker name '{}' (fields {} and {})",
+                    snippet(f),
+                    first + 1,
+                    k + 1
+                ),
+            ));
+        }
+        names.push(f.to_string());
+    }
+    Ok(names)
+}
+
+/// An integer field, also accepting an integral decimal such as `12.0`.
+fn parse_int(s: &str) -> Option<i64> {
+    if let Ok(v) = s.parse::<i64>() {
+        return Some(v);
+    }
+    let v = parse_number(s)?;
+    // The range check keeps the cast exact (no saturation).
+    (v.is_finite() && v.fract() == 0.0 && v.abs() < 9.0e15).then_some(v as i64)
+}
+
+/// `m` metres in a unit with `per_metre` units per metre, chosen among the floats nearest
+/// `m * per_metre` so that reading it back (`value / per_metre`) gives exactly `m` when
+/// possible (it is whenever `m` was read from a file in that unit).
+fn to_file_units(m: f64, per_metre: f64) -> f64 {
+    let y = m * per_metre;
+    if per_metre == 1.0 || !y.is_finite() || y / per_metre == m {
+        return y;
+    }
+    let (mut up, mut down) = (y, y);
+    for _ in 0..4 {
+        up = up.next_up();
+        if up / per_metre == m {
+            return up;
+        }
+        down = down.next_down();
+        if down / per_metre == m {
+            return down;
+        }
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests;

@@ -8,6 +8,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod external_loads;
+pub mod marker_set;
 pub mod storage;
 pub mod trc;
 

@@ -9,6 +9,7 @@ use std::path::Path;
 use crate::error::{Error, Result};
 
 pub mod external_loads;
+pub mod ik_tasks;
 pub mod marker_set;
 pub mod storage;
 pub mod trc;

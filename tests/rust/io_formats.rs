@@ -13,7 +13,10 @@ use rea_core::Error;
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 
-// mod xml;
+#[path = "io_formats/opensim.rs"]
+mod opensim;
+#[path = "io_formats/xml.rs"]
+mod xml;
 
 /// The shared data folder, or `None` (after saying so) when it is absent.
 pub fn shared_dir() -> Option<PathBuf> {

@@ -481,8 +481,8 @@ impl Markers {
     }
 
     /// The markers as TRC text in `units` (`mm`, `cm` or `m`), in the layout OpenSim writes:
-    /// five header lines, a blank line, then one tab-separated row per frame; missing
-    /// markers are empty fields. Each value is the shortest decimal that reads back to the
+    /// five header lines, a blank line, then one tab-separated row per frame ending in a
+    /// tab; missing markers are empty fields (OpenSim 4 reads them as NaN). Each value is the shortest decimal that reads back to the
     /// same metres, so read -> write -> read gives identical data.
     pub fn to_trc_string_in(&self, units: &str) -> Result<String> {
         self.validate()?;
@@ -532,7 +532,9 @@ impl Markers {
                     _ => s.push_str("\t\t\t"),
                 }
             }
-            s.push('\n');
+            // A trailing tab, as OpenSim writes: its reader drops the empty field after the
+            // last tab, so without it a row ending in a missing marker is one field short.
+            s.push_str("\t\n");
         }
         Ok(s)
     }

@@ -206,12 +206,27 @@ fn write_read_round_trip_is_identical() {
         s.starts_with("PathFileType\t4\t(X/Y/Z)\tsynthetic.trc\nDataRate\tCameraRate\tNumFrames"),
         "{s}"
     );
-    assert!(s.contains("\n2\t0.01\t1.5\t2.5\t3.5\t\t\t\t\t\t\n"), "{s}");
+    assert!(
+        s.contains("\n2\t0.01\t1.5\t2.5\t3.5\t\t\t\t\t\t\t\n"),
+        "{s}"
+    );
     // In metres, then back to mm.
     let in_m = parse(&m.to_trc_string_in("m").unwrap()).unwrap();
     assert_eq!(in_m.original_units, "m");
     assert!(same(&in_m.positions, &m.positions));
     assert!(m.to_trc_string_in("ft").is_err());
+}
+
+/// OpenSim 4.6's TRC reader drops the empty field after a row's last tab, so a row whose
+/// last marker is missing was one field short for OpenSim ("Unexpected number of columns").
+/// Rows now end in a tab, as OpenSim writes them.
+#[test]
+fn regression_trc_rows_end_in_tab_for_trailing_missing_markers() {
+    let s = parse(GOOD).unwrap().to_trc_string().unwrap();
+    for row in s.lines().skip(6) {
+        assert!(row.ends_with('\t'), "{row:?}");
+        assert_eq!(row.split('\t').count(), 2 + 3 * 3 + 1, "{row:?}");
+    }
 }
 
 #[test]

@@ -151,8 +151,8 @@ impl ExternalLoads {
         })
     }
 
-    /// The loads as an OpenSim 4 document (`Version="40000"`). Identifiers, data source and
-    /// the optional fields are written only when set.
+    /// The loads as an OpenSim 4 document (`Version="40000"`). The name attribute,
+    /// identifiers, data source and the optional fields are written only when set.
     pub fn to_xml_string(&self) -> Result<String> {
         let mut seen = HashMap::new();
         for f in &self.forces {
@@ -170,17 +170,16 @@ impl ExternalLoads {
                 });
             }
         }
-        let name = if self.name.is_empty() {
-            "externalloads"
-        } else {
-            &self.name
-        };
         let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n");
         s.push_str("<OpenSimDocument Version=\"40000\">\n");
-        s.push_str(&format!(
-            "\t<ExternalLoads name=\"{}\">\n\t\t<objects>\n",
-            escape(name)
-        ));
+        if self.name.is_empty() {
+            s.push_str("\t<ExternalLoads>\n\t\t<objects>\n");
+        } else {
+            s.push_str(&format!(
+                "\t<ExternalLoads name=\"{}\">\n\t\t<objects>\n",
+                escape(&self.name)
+            ));
+        }
         let el = |s: &mut String, tag: &str, v: &str| {
             s.push_str(&format!("\t\t\t\t<{tag}>{}</{tag}>\n", escape(v)));
         };

@@ -90,6 +90,13 @@ pub fn from_node(node: &Node, path: &Path) -> Result<Vec<MarkerSpec>> {
                 ),
             })?
         } else if let Some(body) = child_name(&m, "body") {
+            if body.contains('/') {
+                return Err(Error::xml(
+                    path,
+                    child_path(&m, "body"),
+                    format!("body name '{body}' contains '/'"),
+                ));
+            }
             body
         } else {
             return Err(Error::xml(
@@ -145,10 +152,10 @@ fn body_of_frame(frame: &str) -> Option<String> {
 pub fn to_xml_string(markers: &[MarkerSpec]) -> Result<String> {
     let mut seen = HashMap::new();
     for m in markers {
-        if m.name.is_empty() || m.parent.is_empty() {
+        if m.name.is_empty() || m.parent.is_empty() || m.parent.contains('/') {
             return Err(Error::invalid(
                 "marker",
-                "a name and a parent body",
+                "a name and a parent body name (without '/')",
                 format!("name '{}', parent '{}'", m.name, m.parent),
             ));
         }

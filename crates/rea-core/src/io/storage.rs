@@ -124,10 +124,10 @@ impl Table {
         }
         let mut seen = HashMap::new();
         for (j, l) in self.labels.iter().enumerate() {
-            if l.is_empty() || l.contains(['\t', '\n', '\r']) || l.trim() != l {
+            if l.is_empty() || l.contains(['\t', '\n']) || l.trim() != l {
                 return Err(Error::invalid(
                     format!("column label {}", j + 1),
-                    "a non-empty label without tabs, line breaks or surrounding spaces",
+                    "a non-empty label without tabs, newlines or surrounding spaces",
                     format!("{l:?}"),
                 ));
             }
@@ -146,18 +146,21 @@ impl Table {
             }
         }
         check_time(&self.time)?;
-        if self.name.contains(['\n', '\r']) || self.name.contains('=') {
+        if self.name.contains(['\n', '=']) || self.name.trim().eq_ignore_ascii_case("endheader") {
             return Err(Error::invalid(
                 "table name",
-                "one line without '='",
+                "one line without '=', not 'endheader'",
                 format!("{:?}", self.name),
             ));
         }
         for (k, v) in &self.metadata {
-            if k.is_empty() || k.contains(['=', '\n', '\r']) || v.contains(['\n', '\r']) {
+            let reserved = ["version", "nrows", "ncolumns", "indegrees"]
+                .contains(&k.trim().to_ascii_lowercase().as_str());
+            if k.trim().is_empty() || k.contains(['=', '\n']) || v.contains('\n') || reserved {
                 return Err(Error::invalid(
                     "table metadata",
-                    "key without '=' or line breaks, value on one line",
+                    "a key other than version/nRows/nColumns/inDegrees, without '=' or \
+                     newlines, and a one-line value",
                     format!("{k:?}={v:?}"),
                 ));
             }
@@ -179,7 +182,7 @@ impl Table {
     /// a number; non-finite or non-increasing time; `nRows`/`nColumns` disagreeing with the
     /// data (at the header line, with expected and found counts); a second header.
     pub fn from_str(text: &str, path: &Path) -> Result<Self> {
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let text = text.trim_start_matches('\u{feff}');
         let mut lines = numbered_lines(text);
         let mut name = String::new();
         let mut n_rows_decl: Option<(usize, usize)> = None; // (value, line)
@@ -279,6 +282,14 @@ impl Table {
                     label_line,
                     k + 1,
                     format!("field {}: empty column label", k + 1),
+                ));
+            }
+            if f.eq_ignore_ascii_case("time") {
+                return Err(Error::parse(
+                    path,
+                    label_line,
+                    k + 1,
+                    format!("field {}: a second 'time' column", k + 1),
                 ));
             }
             if let Some(first) = seen.insert(f, k) {

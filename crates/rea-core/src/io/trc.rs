@@ -150,10 +150,10 @@ impl Markers {
         }
         let mut seen = HashMap::new();
         for (i, n) in self.names.iter().enumerate() {
-            if n.is_empty() || n.contains(['\t', '\n', '\r']) || n.trim() != n {
+            if n.is_empty() || n.contains(['\t', '\n']) || n.trim() != n {
                 return Err(Error::invalid(
                     format!("marker name {}", i + 1),
-                    "a non-empty name without tabs, line breaks or surrounding spaces",
+                    "a non-empty name without tabs, newlines or surrounding spaces",
                     format!("{n:?}"),
                 ));
             }
@@ -190,10 +190,10 @@ impl Markers {
                 &self.original_units,
             ));
         }
-        if self.file_name.contains(['\t', '\n', '\r']) {
+        if self.file_name.contains(['\t', '\n']) {
             return Err(Error::invalid(
                 "file_name",
-                "a name without tabs or line breaks",
+                "a name without tabs or newlines",
                 format!("{:?}", self.file_name),
             ));
         }
@@ -214,7 +214,7 @@ impl Markers {
     /// `NumFrames` disagreeing with the file (expected and found), a data row with too many
     /// fields, a field that is not a number, non-increasing time, no data rows.
     pub fn from_str(text: &str, path: &Path) -> Result<Self> {
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let text = text.trim_start_matches('\u{feff}');
         let mut lines = numbered_lines(text);
         let err = |line: usize, col: usize, msg: String| Error::parse(path, line, col, msg);
         let n_lines = text.split('\n').count();
@@ -245,7 +245,13 @@ impl Markers {
                 ),
             ));
         }
-        let file_name = f1.get(3..).map(|r| r.join(" ")).unwrap_or_default();
+        let file_name = f1
+            .iter()
+            .skip(3)
+            .filter(|f| !f.is_empty())
+            .copied()
+            .collect::<Vec<_>>()
+            .join(" ");
 
         // Lines 2 and 3: header keys and values.
         let (l2, raw2) = next_line("header names line (DataRate ...)")?;

@@ -157,11 +157,16 @@ pub(crate) fn find_element<'a, 'i>(doc: &'a Document<'i>, tag: &str) -> Option<N
         .find(|n| n.is_element() && n.tag_name().name() == tag)
 }
 
-/// Escapes text for use inside XML element content or a double-quoted attribute.
+/// Escapes text for use inside XML element content or a double-quoted attribute. Tabs and
+/// line breaks become character references, which XML parsers keep as they are (a literal
+/// one would be normalized to a space in an attribute, `\r` to `\n` everywhere).
 pub(crate) fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
+            '\t' => out.push_str("&#9;"),
+            '\n' => out.push_str("&#10;"),
+            '\r' => out.push_str("&#13;"),
             '&' => out.push_str("&amp;"),
             '<' => out.push_str("&lt;"),
             '>' => out.push_str("&gt;"),

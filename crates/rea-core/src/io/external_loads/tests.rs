@@ -255,7 +255,7 @@ proptest! {
         let s: String = chars.into_iter().collect();
         if let Ok(l) = parse(&s) {
             let _ = contacts_from_table(&l, &grf_table());
-            let _ = l.to_xml_string();
+            prop_assert_eq!(parse(&l.to_xml_string().unwrap()).unwrap(), l);
         }
         let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
         let _ = parse(&s[..cut_at]);

@@ -206,7 +206,7 @@ proptest! {
         }
         let s: String = chars.into_iter().collect();
         if let Ok(m) = parse(&s) {
-            let _ = to_xml_string(&m);
+            prop_assert_eq!(parse(&to_xml_string(&m).unwrap()).unwrap(), m);
         }
         let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
         let _ = parse(&s[..cut_at]);

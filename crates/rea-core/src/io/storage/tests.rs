@@ -245,6 +245,25 @@ fn write_goes_to_disk_atomically() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Equal tables, NaN equal to NaN; an empty name is written as `table`.
+fn same_table(a: &Table, b: &Table) -> bool {
+    let name_b = if b.name.trim().is_empty() {
+        "table"
+    } else {
+        b.name.trim()
+    };
+    a.name == name_b
+        && a.labels == b.labels
+        && a.time == b.time
+        && a.in_degrees == b.in_degrees
+        && a.metadata == b.metadata
+        && a.data.len() == b.data.len()
+        && a.data
+            .iter()
+            .zip(&b.data)
+            .all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()))
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -267,7 +286,11 @@ proptest! {
             if n > 0 { chars[pos % n] = c; }
         }
         let s: String = chars.into_iter().collect();
-        let _ = parse(&s);
+        if let Ok(t) = parse(&s) {
+            // Whatever the reader accepts, the writer writes and the reader reads back.
+            let back = parse(&t.to_sto_string().unwrap()).unwrap();
+            prop_assert!(same_table(&back, &t), "{:?}\n{:?}", back, t);
+        }
         let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
         let _ = parse(&s[..cut_at]);
     }

@@ -279,9 +279,26 @@ proptest! {
             if n > 0 { chars[pos % n] = c; }
         }
         let s: String = chars.into_iter().collect();
-        let _ = parse(&s);
+        if let Ok(m) = parse(&s) {
+            // Whatever the reader accepts, the writer writes and the reader reads back.
+            let back = parse(&m.to_trc_string().unwrap()).unwrap();
+            prop_assert!(same(&back.positions, &m.positions));
+            let (mut b, mut a) = (back, m);
+            b.positions.clear();
+            a.positions.clear();
+            prop_assert_eq!(b, a);
+        }
         let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
         let _ = parse(&s[..cut_at]);
+    }
+
+    #[test]
+    fn file_units_invert_reading_for_any_value(bits in any::<u64>(), unit in 0usize..3) {
+        let per_metre = [1.0, 100.0, 1000.0][unit];
+        let a = f64::from_bits(bits);
+        prop_assume!(a.is_finite());
+        let m = a / per_metre;
+        prop_assert_eq!((to_file_units(m, per_metre) / per_metre).to_bits(), m.to_bits());
     }
 
     #[test]

@@ -8,6 +8,15 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod external_loads;
+pub mod ik_tasks;
+pub mod marker_set;
+pub mod storage;
+pub mod trc;
+
+mod text;
+mod xml;
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over `path`. A failure leaves any existing `path` untouched and no
 /// temporary file behind.

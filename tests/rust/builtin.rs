@@ -275,3 +275,210 @@ fn positive_coordinates_mean_what_opensim_means() {
     assert!(moved("elbow_flex_r", 90.0, "R.Wrist.Lat").x > 0.2);
     assert!(moved("arm_add_l", -20.0, "L.Elbow").z < -0.05);
 }
+
+// ---- Gait pattern ------------------------------------------------------------------------
+
+use rea_core::gait::{self, Feet, GaitParams, GaitPattern, contact_phases};
+use std::sync::OnceLock;
+
+/// The model and its default gait pattern, built once for all tests (the fits take about a
+/// second in a debug build).
+fn gait_fixture() -> &'static (Model, GaitPattern) {
+    static F: OnceLock<(Model, GaitPattern)> = OnceLock::new();
+    F.get_or_init(|| {
+        let m = model();
+        let p = GaitPattern::new(&m, &GaitParams::default()).expect("default gait");
+        (m, p)
+    })
+}
+
+fn eval(m: &Model, p: &GaitPattern, t: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = m.nq();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    p.eval(t, &mut q, &mut qd, &mut qdd).expect("eval");
+    (q, qd, qdd)
+}
+
+#[test]
+fn gait_derivatives_are_exact() {
+    let (m, p) = gait_fixture();
+    let h = 1e-5;
+    for t in [0.0, 0.13, 0.52, 0.97, 1.9] {
+        let (_, qd, qdd) = eval(m, p, t);
+        let (qp, qdp, _) = eval(m, p, t + h);
+        let (qm, qdm, _) = eval(m, p, t - h);
+        for i in 0..m.nq() {
+            let fd = (qp[i] - qm[i]) / (2.0 * h);
+            let fdd = (qdp[i] - qdm[i]) / (2.0 * h);
+            // Central differences: error ~ h² q''' (q''' up to ~1e3 for the knee).
+            assert!((qd[i] - fd).abs() < 1e-6, "{} qd", m.coordinates[i].name);
+            assert!((qdd[i] - fdd).abs() < 1e-4, "{} qdd", m.coordinates[i].name);
+        }
+    }
+}
+
+#[test]
+fn gait_coordinates_matches_the_pattern() {
+    let (m, p) = gait_fixture();
+    let n = m.nq();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    gait::gait_coordinates(m, &GaitParams::default(), 0.37, &mut q, &mut qd, &mut qdd)
+        .expect("gait");
+    let (q2, qd2, qdd2) = eval(m, p, 0.37);
+    assert_eq!((q, qd, qdd), (q2, qd2, qdd2));
+    assert!(
+        p.eval(0.0, &mut [0.0; 3], &mut [0.0; 3], &mut [0.0; 3])
+            .is_err()
+    );
+}
+
+/// Envelopes of normal walking (degrees, anatomical sign) with a few degrees of margin:
+/// Perry & Burnfield 2010, Winter 2009 (hip +30/-10, knee 0-60 with an 18° loading peak,
+/// ankle +10/-15, pelvis tilt ±2, list ±4, rotation ±5), Murray 1967 (arm swing).
+#[test]
+fn gait_ranges_lie_in_the_published_envelopes() {
+    let (m, p) = gait_fixture();
+    let params = GaitParams::default();
+    let tc = params.cycle_duration;
+    let n = 220;
+    let c = |name: &str| m.coordinate_id(name).expect("coordinate").0;
+    let samples: Vec<Vec<f64>> = (0..n)
+        .map(|j| eval(m, p, tc * j as f64 / n as f64).0)
+        .collect();
+    let series = |name: &str, scale: f64| -> Vec<f64> {
+        samples.iter().map(|q| q[c(name)] * scale).collect()
+    };
+    let deg = 180.0 / std::f64::consts::PI;
+    let range = |v: &[f64]| {
+        (
+            v.iter().cloned().fold(f64::INFINITY, f64::min),
+            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let check = |name: &str, scale: f64, lo: f64, hi: f64| {
+        let (a, b) = range(&series(name, scale));
+        assert!(
+            a >= lo && b <= hi,
+            "{name}: {a:.2}..{b:.2} outside {lo}..{hi}"
+        );
+        (a, b)
+    };
+    let (a, b) = check("hip_flexion_r", deg, -13.0, 33.0);
+    assert!(a < -7.0 && b > 27.0, "hip excursion {a}..{b}");
+    let knee = check("knee_angle_r", -deg, -2.0, 65.0);
+    assert!(knee.0 < 6.0 && knee.1 > 55.0, "knee {knee:?}");
+    let knee_r = series("knee_angle_r", -deg);
+    let loading = knee_r[..n / 4].iter().cloned().fold(0.0, f64::max);
+    assert!(
+        (12.0..24.0).contains(&loading),
+        "loading-response knee {loading}"
+    );
+    let ankle = check("ankle_angle_r", deg, -18.0, 13.0);
+    assert!(ankle.0 < -11.0 && ankle.1 > 7.0, "ankle {ankle:?}");
+    let tilt = range(&series("pelvis_tilt", deg));
+    assert!(tilt.1 - tilt.0 <= 4.5, "tilt {tilt:?}");
+    check("pelvis_list", deg, -4.5, 4.5);
+    check("pelvis_rotation", deg, -5.5, 5.5);
+    check("hip_adduction_r", deg, -8.0, 8.0);
+    check("lumbar_rotation", deg, -10.0, 10.0);
+    check("arm_flex_r", deg, -25.0, 15.0);
+    check("elbow_flex_r", deg, 5.0, 35.0);
+    // Pelvis translations: vertical excursion 2-7 cm peak to peak (COM about 4-5 cm),
+    // lateral 2-9 cm.
+    let ty = range(&series("pelvis_ty", 1.0));
+    assert!((0.02..0.07).contains(&(ty.1 - ty.0)), "vertical {ty:?}");
+    let tz = range(&series("pelvis_tz", 1.0));
+    assert!((0.02..0.09).contains(&(tz.1 - tz.0)), "lateral {tz:?}");
+    // Mean forward speed exact over a cycle.
+    let (x0, ..) = eval(m, p, 0.3);
+    let (x1, ..) = eval(m, p, 0.3 + tc);
+    let v = (x1[c("pelvis_tx")] - x0[c("pelvis_tx")]) / tc;
+    assert!((v - params.speed).abs() < 1e-12);
+    // The left side is the right side half a cycle later.
+    for j in 0..10 {
+        let t = 0.1 * j as f64;
+        let (ql, ..) = eval(m, p, t);
+        let (qr, ..) = eval(m, p, t + 0.5 * tc);
+        for n in [
+            "hip_flexion",
+            "knee_angle",
+            "ankle_angle",
+            "hip_adduction",
+            "arm_flex",
+        ] {
+            let l = ql[c(&format!("{n}_l"))];
+            let r = qr[c(&format!("{n}_r"))];
+            assert!((l - r).abs() < 1e-12, "{n} at {t}");
+        }
+    }
+}
+
+#[test]
+fn stance_feet_stay_on_the_floor_and_swing_feet_clear_it() {
+    let (m, p) = gait_fixture();
+    let params = GaitParams::default();
+    let feet = p.feet().expect("feet");
+    let mut data = Data::new(m);
+    let n = 220;
+    let (mut worst_stance, mut worst_swing): (f64, f64) = (0.0, f64::INFINITY);
+    for j in 0..n {
+        let t = params.cycle_duration * j as f64 / n as f64;
+        let (q, ..) = eval(m, p, t);
+        forward_kinematics(m, &mut data, &q);
+        let (wr, wl) = contact_phases(&params, t);
+        for (k, w) in [wr, wl].into_iter().enumerate() {
+            let h = feet.sole_height(m, &data, k);
+            if w > 0.0 {
+                worst_stance = worst_stance.max(h.abs());
+            } else {
+                // Heel and ball clear the floor in swing; the toe tip may graze it.
+                worst_swing = worst_swing.min(h);
+                let toe = feet.sole_heights(m, &data, k)[2];
+                let phase = (t / params.cycle_duration - 0.5 * k as f64).rem_euclid(1.0);
+                if (0.7..0.97).contains(&phase) {
+                    assert!(toe > -0.01, "swing toe at {toe} (phase {phase:.2})");
+                }
+            }
+        }
+    }
+    assert!(
+        worst_stance < 0.025,
+        "stance sole {worst_stance} m off the floor"
+    );
+    assert!(worst_swing > 0.0, "swing heel/ball at {worst_swing}");
+}
+
+#[test]
+fn feet_are_inferred_from_heel_and_toe_markers() {
+    let m = model();
+    let g = Geometry::new(H);
+    let feet = Feet::from_model(&m, &["calcn_r".into(), "calcn_l".into()]).expect("feet");
+    for sole in feet.soles {
+        for p in sole {
+            assert!((p.y + g.ankle_height).abs() < 1e-12, "on the sole plane");
+        }
+        assert!(sole[0].x < g.heel_x && sole[2].x > 0.6 * g.toe_x);
+    }
+    assert!(Feet::from_model(&m, &["humerus_r".into(), "calcn_l".into()]).is_err());
+    assert!(Feet::from_model(&m, &["nope".into(), "calcn_l".into()]).is_err());
+}
+
+#[test]
+fn bad_gait_settings_are_rejected_by_name() {
+    let m = model();
+    let p = GaitParams {
+        cycle_duration: -1.0,
+        ..GaitParams::default()
+    };
+    let e = GaitPattern::new(&m, &p).expect_err("invalid");
+    assert!(e.to_string().contains("cycle_duration"), "{e}");
+    let mut p = GaitParams {
+        feet: ["left_shoe".into(), "calcn_l".into()],
+        ..GaitParams::default()
+    };
+    assert!(GaitPattern::new(&m, &p).is_err());
+    // Without the fits a model needs no feet.
+    p.fit_balance = false;
+    p.fit_pelvis_height = false;
+    assert!(GaitPattern::new(&m, &p).is_ok());
+}

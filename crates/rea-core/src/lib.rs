@@ -22,12 +22,14 @@ pub mod data;
 pub mod dynamics;
 pub mod error;
 pub mod function;
+pub mod gait;
 pub mod io;
 pub mod jacobian;
 pub(crate) mod joint;
 pub mod kinematics;
 pub mod model;
 pub mod spatial;
+pub mod synth;
 pub mod whole_body;
 
 pub use error::{Error, Result};

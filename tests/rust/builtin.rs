@@ -278,7 +278,9 @@ fn positive_coordinates_mean_what_opensim_means() {
 
 // ---- Gait pattern ------------------------------------------------------------------------
 
+use rea_core::dynamics::{forward_dynamics, rnea};
 use rea_core::gait::{self, Feet, GaitParams, GaitPattern, contact_phases};
+use rea_core::synth::{self, SynthSettings, SyntheticTrial};
 use std::sync::OnceLock;
 
 /// The model and its default gait pattern, built once for all tests (the fits take about a
@@ -481,4 +483,243 @@ fn bad_gait_settings_are_rejected_by_name() {
     p.fit_balance = false;
     p.fit_pelvis_height = false;
     assert!(GaitPattern::new(&m, &p).is_ok());
+}
+
+// ---- Synthetic trial ---------------------------------------------------------------------
+
+fn trial_fixture() -> &'static SyntheticTrial {
+    static T: OnceLock<SyntheticTrial> = OnceLock::new();
+    T.get_or_init(|| {
+        let (m, _) = gait_fixture();
+        let s = SynthSettings {
+            noise_sd: 0.009,
+            offset: [0.01, -0.005, 0.02],
+            seed: 7,
+            ..SynthSettings::default()
+        };
+        synth::synthesize(m, &s).expect("synthesize")
+    })
+}
+
+#[test]
+fn synthetic_trial_shapes_and_names() {
+    let (m, _) = gait_fixture();
+    let tr = trial_fixture();
+    let n = tr.n_frames();
+    assert_eq!(n, 265); // 2.2 s at 120 Hz, both ends included
+    assert!((tr.time[1] - tr.time[0] - 1.0 / 120.0).abs() < 1e-15);
+    assert_eq!(tr.q.len(), n * m.nq());
+    assert_eq!(tr.tau.len(), n * m.nq());
+    assert_eq!(tr.markers.len(), n * m.n_markers() * 3);
+    assert_eq!(tr.contacts.len(), 2);
+    assert_eq!(tr.contacts[0].name, "calcn_r");
+    assert_eq!(tr.coordinate_names, COORDINATES);
+    assert_eq!((tr.seed, tr.noise_sd), (7, 0.009));
+}
+
+#[test]
+fn pelvis_residuals_vanish_with_the_synthetic_reactions() {
+    let (m, _) = gait_fixture();
+    let tr = trial_fixture();
+    let weight = m.total_mass() * 9.80665;
+    let nq = m.nq();
+    let mut data = Data::new(m);
+    for f in 0..tr.n_frames() {
+        // The six pelvis coordinates are first.
+        for k in 0..6 {
+            assert!(
+                tr.tau[f * nq + k].abs() < 1e-8 * weight,
+                "frame {f} coordinate {k}"
+            );
+        }
+        // Independent check: forward dynamics with these moments and reactions gives back the
+        // accelerations.
+        let q = tr.q_at(f);
+        let qd = &tr.qd[f * nq..(f + 1) * nq];
+        let qdd = &tr.qdd[f * nq..(f + 1) * nq];
+        let w = tr.wrenches_at(f);
+        let back = forward_dynamics(m, &mut data, q, qd, &tr.tau[f * nq..(f + 1) * nq], &w)
+            .expect("positive definite")
+            .to_vec();
+        for i in 0..nq {
+            assert!(
+                (back[i] - qdd[i]).abs() < 1e-7 * (1.0 + qdd[i].abs()),
+                "frame {f} {i}"
+            );
+        }
+        if f % 40 == 0 {
+            let again = rnea(m, &mut data, q, qd, qdd, &w).to_vec();
+            assert_eq!(again, tr.tau[f * nq..(f + 1) * nq].to_vec());
+        }
+    }
+}
+
+#[test]
+fn ground_wrench_matches_the_whole_body_equations() {
+    use faer::Mat;
+    let (m, p) = gait_fixture();
+    let mut data = Data::new(m);
+    for t in [0.05, 0.3, 0.61] {
+        let (q, qd, qdd) = eval(m, p, t);
+        let w = synth::ground_wrench(m, &mut data, &q, &qd, &qdd);
+        // Eq. 9 with no contacts: A q̈ = f - W, i.e. W = f - A q̈.
+        let mut a = Mat::<f64>::zeros(6, m.nq());
+        let mut f = [0.0; 6];
+        rea_core::whole_body::whole_body_equations(m, &mut data, &q, &qd, &[], a.as_mut(), &mut f)
+            .expect("shapes");
+        let scale = m.total_mass() * 9.80665;
+        for r in 0..6 {
+            let aq: f64 = (0..m.nq()).map(|c| a[(r, c)] * qdd[c]).sum();
+            let wr = if r < 3 { w.f[r] } else { w.n[r - 3] };
+            assert!((f[r] - aq - wr).abs() < 1e-9 * scale, "row {r} at {t}");
+        }
+    }
+}
+
+#[test]
+fn reactions_add_up_to_the_required_wrench_under_the_feet() {
+    let (m, p) = gait_fixture();
+    let tr = trial_fixture();
+    let feet = p.feet().expect("feet");
+    let weight = m.total_mass() * 9.80665;
+    let nq = m.nq();
+    let mut data = Data::new(m);
+    let (mut u_min, mut u_max, mut z_max): (f64, f64, f64) = (1.0, 0.0, 0.0);
+    for f in 0..tr.n_frames() {
+        let q = tr.q_at(f);
+        let w = synth::ground_wrench(
+            m,
+            &mut data,
+            q,
+            &tr.qd[f * nq..(f + 1) * nq],
+            &tr.qdd[f * nq..(f + 1) * nq],
+        );
+        let mut total = rea_core::spatial::Force::zero();
+        for (k, c) in tr.contacts.iter().enumerate() {
+            let force = Vec3::from(c.force[f]);
+            let point = Vec3::from(c.point[f]);
+            let moment = Vec3::from(c.moment[f]);
+            assert!(point.y == 0.0 && moment.x == 0.0 && moment.z == 0.0);
+            if !c.on[f] {
+                assert_eq!(force, Vec3::zeros());
+                continue;
+            }
+            assert!(force.y > 0.0, "vertical force positive");
+            total = total.add(&rea_core::spatial::Force::at_point(&force, &moment, &point));
+            // COP inside the foot: along heel->toe (sole points) and near the foot's axis.
+            let pose = rea_core::kinematics::segment_pose(m, &data, feet.segments[k]);
+            let local = pose.inverse_apply_point(&point);
+            let [heel, _, toe] = feet.soles[k];
+            let u = (local.x - heel.x) / (toe.x - heel.x);
+            u_min = u_min.min(u);
+            u_max = u_max.max(u);
+            z_max = z_max.max((local.z - heel.z).abs());
+        }
+        assert!((total.f - w.f).norm() < 1e-9 * weight, "force at frame {f}");
+        assert!(
+            (total.n - w.n).norm() < 1e-9 * weight,
+            "moment at frame {f}"
+        );
+    }
+    // Heel (0) to toe marker (1), a centimetre of tolerance either way; within 5 cm of the
+    // foot's long axis (a foot is about 10 cm wide).
+    assert!(
+        u_min > -0.05 && u_max < 1.05,
+        "COP along the foot {u_min:.2}..{u_max:.2}"
+    );
+    assert!(z_max < 0.05, "COP {z_max} m off the foot axis");
+}
+
+#[test]
+fn vertical_ground_force_averages_body_weight_over_a_cycle() {
+    let (m, _) = gait_fixture();
+    let tr = trial_fixture();
+    let weight = m.total_mass() * 9.80665;
+    // One full cycle: 1.1 s at 120 Hz = 132 frames (the mean momentum rate of a periodic
+    // motion is zero, so the mean vertical force is the weight).
+    let cycle = 132;
+    let fy = |f: usize| tr.contacts.iter().map(|c| c.force[f][1]).sum::<f64>();
+    for start in [0, 50] {
+        let mean = (start..start + cycle).map(fy).sum::<f64>() / cycle as f64;
+        assert!(
+            (mean - weight).abs() < 0.01 * weight,
+            "mean {mean} vs {weight}"
+        );
+        let mean_fx = (start..start + cycle)
+            .map(|f| tr.contacts.iter().map(|c| c.force[f][0]).sum::<f64>())
+            .sum::<f64>()
+            / cycle as f64;
+        assert!(
+            mean_fx.abs() < 0.01 * weight,
+            "mean fore-aft force {mean_fx}"
+        );
+    }
+    let (lo, hi) = (0..tr.n_frames())
+        .map(fy)
+        .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    // Walking: a double hump of about 0.7-1.3 body weights.
+    assert!(lo > 0.6 * weight && hi < 1.5 * weight, "{lo} {hi}");
+}
+
+#[test]
+fn marker_noise_has_the_requested_sd_and_offset() {
+    let (m, _) = gait_fixture();
+    let tr = trial_fixture();
+    // markers_true is forward kinematics of q.
+    let mk = markers_at(m, tr.q_at(10));
+    for (k, p) in mk.iter().enumerate() {
+        for a in 0..3 {
+            assert!((tr.markers_true[(10 * m.n_markers() + k) * 3 + a] - p[a]).abs() < 1e-12);
+        }
+    }
+    let n = tr.markers.len();
+    let mut sums = [0.0; 3];
+    let mut sq = 0.0;
+    for i in 0..n {
+        let d = tr.markers[i] - tr.markers_true[i];
+        sums[i % 3] += d;
+    }
+    let per_axis = (n / 3) as f64;
+    for (a, sum) in sums.iter().enumerate() {
+        let mean = sum / per_axis;
+        // Standard error of the mean 0.009 / sqrt(10070) = 0.09 mm.
+        assert!((mean - tr.offset[a]).abs() < 5e-4, "axis {a} offset {mean}");
+    }
+    for i in 0..n {
+        let d = tr.markers[i] - tr.markers_true[i] - tr.offset[i % 3];
+        sq += d * d;
+    }
+    let sd = (sq / (n - 1) as f64).sqrt();
+    // n = 30210 samples: the SD's standard error is sd / sqrt(2n) = 0.4 %; allow 3 %.
+    assert!((sd - 0.009).abs() < 0.03 * 0.009, "noise sd {sd}");
+}
+
+#[test]
+fn same_seed_same_trial_other_seed_other_noise() {
+    let (m, _) = gait_fixture();
+    let s = SynthSettings {
+        duration: 0.1,
+        noise_sd: 0.005,
+        seed: 11,
+        ..SynthSettings::default()
+    };
+    let a = synth::synthesize(m, &s).expect("a");
+    let b = synth::synthesize(m, &s).expect("b");
+    assert_eq!(a, b);
+    let c = synth::synthesize(
+        m,
+        &SynthSettings {
+            seed: 12,
+            ..s.clone()
+        },
+    )
+    .expect("c");
+    assert_eq!(a.markers_true, c.markers_true);
+    assert_ne!(a.markers, c.markers);
+    let bad = SynthSettings {
+        noise_sd: -1.0,
+        ..s
+    };
+    let e = synth::synthesize(m, &bad).expect_err("negative noise");
+    assert!(e.to_string().contains("noise_sd"), "{e}");
 }

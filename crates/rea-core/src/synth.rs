@@ -1,10 +1,38 @@
-//! Synthetic truth for testing REA without any REA code (in progress: the ground-reaction
-//! helpers the gait pattern needs).
+//! Synthetic truth for testing REA without any REA code: a smooth motion, the ground
+//! reactions its whole-body dynamics require, joint moments by inverse dynamics, and markers
+//! with optional noise and offset (the paper's sec. 2.8 data sets 2 and 3).
+//!
+//! Per frame:
+//! 1. `q, q̇, q̈` from the motion ([`crate::gait::GaitPattern`] or any closure).
+//! 2. The total ground wrench `W` the motion requires: the six whole-body Newton–Euler
+//!    equations (paper eq. 1–2) with no reaction, i.e. the momentum rate plus the weight,
+//!    [`ground_wrench`] (= `f − A q̈` of [`crate::whole_body::whole_body_equations`] with
+//!    zero contacts; tested against it).
+//! 3. Split between the feet by the stance weights `w_r + w_l = 1`
+//!    ([`crate::gait::contact_phases`]): each foot gets force `w_i F` acting at a centre of
+//!    pressure `p_i` on the floor `y = 0` plus a vertical free moment `w_i T`. The COPs are
+//!    the feet's nominal heel-to-toe points `c_i` moved by the least change that reproduces
+//!    the total moment: the force-weighted COPs must average to the total COP `p`, so
+//!    `p_i = c_i + w_i (p − Σ w_j c_j) / Σ w_j²` (minimum `Σ |p_i − c_i|²`). In single support
+//!    the stance foot takes the whole wrench at the total COP.
+//! 4. Joint moments `τ = rnea(q, q̇, q̈, reactions)`; the six pelvis entries are the
+//!    residuals, zero to round-off (tested at 1e-8 of body weight).
+//! 5. Markers by forward kinematics, plus seeded white Gaussian noise (SD in m, every
+//!    component) and a constant 3-D offset.
+//!
+//! Random numbers: a small deterministic generator in this module (SplitMix64 seeding
+//! xoshiro256**, Box–Muller normals) instead of the `rand` crates: no dependency, and the
+//! same seed gives bit-identical noise on every platform and across versions (`rand` does
+//! not promise value stability of its `StdRng`).
+
+use serde::{Deserialize, Serialize};
 
 use crate::data::Data;
-use crate::dynamics::rnea_forward;
-use crate::kinematics::forward_kinematics_velocity;
-use crate::model::Model;
+use crate::dynamics::{ExternalWrench, rnea, rnea_forward};
+use crate::error::{Error, Result};
+use crate::gait::{Feet, GaitParams, GaitPattern, contact_phases};
+use crate::kinematics::{forward_kinematics_velocity, marker_positions};
+use crate::model::{Model, SegmentId};
 use crate::spatial::{Force, Vec3};
 
 /// The total wrench the ground must supply (world axes, about the world origin; `n` moment,
@@ -41,9 +69,363 @@ pub fn center_of_pressure(w: &Force) -> Option<(Vec3, f64)> {
     Some((Vec3::new(x, 0.0, z), free))
 }
 
+/// Settings of [`synthesize`]. Serde and `Default` give the same values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SynthSettings {
+    /// Sampling rate, Hz. Default 120 (the paper's motion capture class; OpenSim examples
+    /// use 60–120).
+    pub rate_hz: f64,
+    /// Duration, s; frames at `start + k / rate_hz` for `k = 0 ..= floor(duration rate)`.
+    /// Default 2.2 (two default gait cycles: data around the analysed cycle, see the method
+    /// notes on end effects).
+    pub duration: f64,
+    /// Time of the first frame, s (the right heel strikes at multiples of the cycle).
+    /// Default 0.
+    pub start: f64,
+    /// Marker noise standard deviation, m, every component. Default 0 (paper: 0.003–0.015).
+    pub noise_sd: f64,
+    /// Constant marker offset, m (paper: 0–0.025 per direction). Default 0.
+    pub offset: [f64; 3],
+    /// Noise seed. Default 0.
+    pub seed: u64,
+    /// The gait pattern; its `feet` names the contact segments (right, left). Default
+    /// [`GaitParams::default`].
+    pub gait: GaitParams,
+}
+
+impl Default for SynthSettings {
+    fn default() -> Self {
+        Self {
+            rate_hz: 120.0,
+            duration: 2.2,
+            start: 0.0,
+            noise_sd: 0.0,
+            offset: [0.0; 3],
+            seed: 0,
+            gait: GaitParams::default(),
+        }
+    }
+}
+
+impl SynthSettings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, msg: String| {
+            Err(Error::Settings {
+                name: name.to_string(),
+                msg,
+            })
+        };
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0) {
+            return bad(
+                "rate_hz",
+                format!("must be in (0, 1e5] Hz, got {}", self.rate_hz),
+            );
+        }
+        if !(self.duration.is_finite() && self.duration >= 0.0 && self.duration <= 3600.0) {
+            return bad(
+                "duration",
+                format!("must be in [0, 3600] s, got {}", self.duration),
+            );
+        }
+        if !self.start.is_finite() {
+            return bad("start", format!("must be finite, got {}", self.start));
+        }
+        if !(self.noise_sd.is_finite() && self.noise_sd >= 0.0 && self.noise_sd < 1.0) {
+            return bad(
+                "noise_sd",
+                format!("must be in [0, 1) m, got {}", self.noise_sd),
+            );
+        }
+        if !self.offset.iter().all(|v| v.is_finite() && v.abs() < 10.0) {
+            return bad(
+                "offset",
+                format!("must be finite and below 10 m, got {:?}", self.offset),
+            );
+        }
+        self.gait.validate()
+    }
+
+    /// Number of frames these settings produce.
+    pub fn n_frames(&self) -> usize {
+        (self.duration * self.rate_hz + 1e-9).floor() as usize + 1
+    }
+}
+
+/// The reactions on one contact segment, per frame (world axes, floor plane `y = 0`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SyntheticContact {
+    pub segment: SegmentId,
+    pub name: String,
+    /// (n_frames) true while the foot carries load (stance weight > 0).
+    pub on: Vec<bool>,
+    /// (n_frames) force, N.
+    pub force: Vec<[f64; 3]>,
+    /// (n_frames) centre of pressure on the floor, m (the nominal contact point while off).
+    pub point: Vec<[f64; 3]>,
+    /// (n_frames) free moment, Nm (vertical only).
+    pub moment: Vec<[f64; 3]>,
+}
+
+/// A synthetic trial. Arrays are row-major with the time axis first.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SyntheticTrial {
+    /// (n_frames) s.
+    pub time: Vec<f64>,
+    pub coordinate_names: Vec<String>,
+    pub marker_names: Vec<String>,
+    /// (n_frames x nq) rad or m, and their first and second time derivatives.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    /// Right then left foot.
+    pub contacts: Vec<SyntheticContact>,
+    /// (n_frames x nq) generalized forces of inverse dynamics with the contacts, N or Nm;
+    /// the six pelvis entries are the (zero) residuals.
+    pub tau: Vec<f64>,
+    /// (n_frames x n_markers x 3) marker positions with noise and offset, m.
+    pub markers: Vec<f64>,
+    /// (n_frames x n_markers x 3) exact marker positions, m.
+    pub markers_true: Vec<f64>,
+    pub seed: u64,
+    pub noise_sd: f64,
+    pub offset: [f64; 3],
+}
+
+impl SyntheticTrial {
+    pub fn n_frames(&self) -> usize {
+        self.time.len()
+    }
+    pub fn nq(&self) -> usize {
+        self.coordinate_names.len()
+    }
+    pub fn n_markers(&self) -> usize {
+        self.marker_names.len()
+    }
+    /// Row `frame` of `q`.
+    pub fn q_at(&self, frame: usize) -> &[f64] {
+        &self.q[frame * self.nq()..(frame + 1) * self.nq()]
+    }
+    /// The reactions of frame `frame` as external wrenches (loaded feet only).
+    pub fn wrenches_at(&self, frame: usize) -> Vec<ExternalWrench> {
+        self.contacts
+            .iter()
+            .filter(|c| c.on[frame])
+            .map(|c| ExternalWrench {
+                segment: c.segment,
+                point: Vec3::from(c.point[frame]),
+                force: Vec3::from(c.force[frame]),
+                moment: Vec3::from(c.moment[frame]),
+            })
+            .collect()
+    }
+}
+
+/// A synthetic trial of the built-in gait pattern ([`GaitPattern`] for `settings.gait`) on
+/// `model`. See the module docs for the steps.
+pub fn synthesize(model: &Model, settings: &SynthSettings) -> Result<SyntheticTrial> {
+    settings.validate()?;
+    let pattern = GaitPattern::new(model, &settings.gait)?;
+    synthesize_motion(model, settings, |t, q, qd, qdd| pattern.eval(t, q, qd, qdd))
+}
+
+/// A synthetic trial of any smooth motion: `motion(t, q, q̇, q̈)` writes the state at time `t`
+/// (analytic derivatives, or those of a spline through arrays). Reactions are split between
+/// `settings.gait.feet` by [`contact_phases`] of `settings.gait` (the right heel strikes at
+/// multiples of the cycle), around the feet's nominal heel-to-toe points.
+pub fn synthesize_motion(
+    model: &Model,
+    settings: &SynthSettings,
+    mut motion: impl FnMut(f64, &mut [f64], &mut [f64], &mut [f64]) -> Result<()>,
+) -> Result<SyntheticTrial> {
+    settings.validate()?;
+    let feet = Feet::from_model(model, &settings.gait.feet)?;
+    let nq = model.nq();
+    let nm = model.n_markers();
+    let n = settings.n_frames();
+    let mut data = Data::new(model);
+    let (mut q, mut qd, mut qdd) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
+    let mut out = SyntheticTrial {
+        time: Vec::with_capacity(n),
+        coordinate_names: model.coordinates.iter().map(|c| c.name.clone()).collect(),
+        marker_names: model.markers.iter().map(|c| c.name.clone()).collect(),
+        q: Vec::with_capacity(n * nq),
+        qd: Vec::with_capacity(n * nq),
+        qdd: Vec::with_capacity(n * nq),
+        contacts: (0..2)
+            .map(|k| SyntheticContact {
+                segment: feet.segments[k],
+                name: model.segments[feet.segments[k].0].name.clone(),
+                on: Vec::with_capacity(n),
+                force: Vec::with_capacity(n),
+                point: Vec::with_capacity(n),
+                moment: Vec::with_capacity(n),
+            })
+            .collect(),
+        tau: Vec::with_capacity(n * nq),
+        markers: Vec::with_capacity(n * nm * 3),
+        markers_true: Vec::with_capacity(n * nm * 3),
+        seed: settings.seed,
+        noise_sd: settings.noise_sd,
+        offset: settings.offset,
+    };
+    let mut rng = NormalRng::new(settings.seed);
+    let mut mk = vec![Vec3::zeros(); nm];
+    for frame in 0..n {
+        let t = settings.start + frame as f64 / settings.rate_hz;
+        motion(t, &mut q, &mut qd, &mut qdd)?;
+        model.check_q("synthetic q", &q)?;
+        crate::error::check_finite("synthetic qd", &qd)?;
+        crate::error::check_finite("synthetic qdd", &qdd)?;
+        let w = ground_wrench(model, &mut data, &q, &qd, &qdd);
+        let Some((cop, free)) = center_of_pressure(&w) else {
+            return Err(Error::Numerical {
+                what: "synthetic ground reactions".into(),
+                msg: format!(
+                    "the motion needs a non-positive vertical ground force ({:.1} N) at t = {t} s: \
+                     the body would have to be pulled down",
+                    w.f.y
+                ),
+            });
+        };
+        let (wr, wl) = contact_phases(&settings.gait, t);
+        let weights = [wr, wl];
+        let nominal = [0, 1].map(|k| feet.nominal_cop(model, &data, &settings.gait, k, t));
+        let mean_nominal = nominal[0] * wr + nominal[1] * wl;
+        let err = cop - mean_nominal;
+        let sum_sq = wr * wr + wl * wl;
+        let points = [0, 1].map(|k| nominal[k] + err * (weights[k] / sum_sq));
+        // Vertical free moment left after the forces at their COPs.
+        let mut free_total = free;
+        // `free` is about the total COP; re-express for the split points (moments of the
+        // horizontal force components differ between p and the p_i).
+        for k in 0..2 {
+            let f = w.f * weights[k];
+            let d = points[k] - cop;
+            free_total -= d.z * f.x - d.x * f.z;
+        }
+        let mut wrenches = [None, None];
+        for k in 0..2 {
+            let c = &mut out.contacts[k];
+            let on = weights[k] > 0.0;
+            let force = if on { w.f * weights[k] } else { Vec3::zeros() };
+            let moment = Vec3::new(0.0, if on { free_total * weights[k] } else { 0.0 }, 0.0);
+            c.on.push(on);
+            c.force.push(force.into());
+            c.point.push(points[k].into());
+            c.moment.push(moment.into());
+            if on {
+                wrenches[k] = Some(ExternalWrench {
+                    segment: feet.segments[k],
+                    point: points[k],
+                    force,
+                    moment,
+                });
+            }
+        }
+        let reactions: Vec<ExternalWrench> = wrenches.into_iter().flatten().collect();
+        let tau = rnea(model, &mut data, &q, &qd, &qdd, &reactions);
+        out.tau.extend_from_slice(tau);
+        marker_positions(model, &data, &mut mk);
+        for p in &mk {
+            for a in 0..3 {
+                out.markers_true.push(p[a]);
+                let noise = if settings.noise_sd > 0.0 {
+                    settings.noise_sd * rng.normal()
+                } else {
+                    0.0
+                };
+                out.markers.push(p[a] + noise + settings.offset[a]);
+            }
+        }
+        out.time.push(t);
+        out.q.extend_from_slice(&q);
+        out.qd.extend_from_slice(&qd);
+        out.qdd.extend_from_slice(&qdd);
+    }
+    Ok(out)
+}
+
+/// Deterministic normal random numbers: xoshiro256** (Blackman & Vigna 2018) seeded by
+/// SplitMix64, Box–Muller transform.
+#[derive(Clone, Debug)]
+struct NormalRng {
+    s: [u64; 4],
+    spare: Option<f64>,
+}
+
+impl NormalRng {
+    fn new(seed: u64) -> Self {
+        let mut x = seed;
+        let mut splitmix = || {
+            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        Self {
+            s: [splitmix(), splitmix(), splitmix(), splitmix()],
+            spare: None,
+        }
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
+
+    /// Uniform in (0, 1] (53 random bits; never 0, so the logarithm is finite).
+    fn uniform(&mut self) -> f64 {
+        ((self.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    fn normal(&mut self) -> f64 {
+        if let Some(v) = self.spare.take() {
+            return v;
+        }
+        let r = (-2.0 * self.uniform().ln()).sqrt();
+        let a = 2.0 * std::f64::consts::PI * self.uniform();
+        self.spare = Some(r * a.sin());
+        r * a.cos()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn xoshiro_matches_the_reference_sequence() {
+        // Reference: xoshiro256** with state {1, 2, 3, 4} (Vigna's xoshiro256starstar.c).
+        let mut r = NormalRng {
+            s: [1, 2, 3, 4],
+            spare: None,
+        };
+        let first: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
+        assert_eq!(first, [11520, 0, 1509978240]);
+    }
+
+    #[test]
+    fn normals_have_unit_variance() {
+        let mut r = NormalRng::new(42);
+        let n = 200_000;
+        let v: Vec<f64> = (0..n).map(|_| r.normal()).collect();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        // Standard errors: mean 1/sqrt(n) = 0.0022, variance sqrt(2/n) = 0.0032.
+        assert!(mean.abs() < 0.01, "{mean}");
+        assert!((var - 1.0).abs() < 0.015, "{var}");
+    }
 
     #[test]
     fn cop_of_a_force_at_a_floor_point() {

@@ -22,6 +22,7 @@ pub mod data;
 pub mod dynamics;
 pub mod error;
 pub mod function;
+pub mod gait;
 pub mod io;
 pub mod jacobian;
 pub(crate) mod joint;
@@ -32,6 +33,7 @@ pub mod rea;
 pub mod rng;
 pub mod signal;
 pub mod spatial;
+pub mod synth;
 pub mod testing;
 pub mod whole_body;
 

@@ -1,30 +1,44 @@
-//! A small deterministic pseudo-random generator (SplitMix64, Steele et al. 2014) with
-//! uniform and normal (Box–Muller) draws. Used for reproducible synthetic noise and random
-//! test models; a fixed seed gives the same stream on every platform.
+//! The crate's one pseudo-random generator: xoshiro256** (Blackman & Vigna 2018) seeded by
+//! SplitMix64, with uniform and normal (Box–Muller) draws. Used for reproducible synthetic
+//! noise and random test models; a seed gives the same stream on every platform and
+//! version (no dependency on the `rand` crates, whose streams may change between versions).
 
-/// SplitMix64 generator.
+/// xoshiro256** generator.
 #[derive(Clone, Debug)]
 pub struct Rng {
-    state: u64,
+    s: [u64; 4],
     spare: Option<f64>,
 }
 
 impl Rng {
-    /// A generator with the given seed.
+    /// A generator with the given seed (state expanded by SplitMix64).
     pub fn new(seed: u64) -> Self {
+        let mut x = seed;
+        let mut splitmix = || {
+            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
         Self {
-            state: seed,
+            s: [splitmix(), splitmix(), splitmix(), splitmix()],
             spare: None,
         }
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        let s = &mut self.s;
+        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
     }
 
     /// Uniform in [0, 1).
@@ -70,6 +84,17 @@ mod tests {
         // Standard errors: 1/sqrt(n) = 0.0022 for the mean, sqrt(2/n) = 0.0032 for the variance.
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.015, "var {var}");
+    }
+
+    #[test]
+    fn xoshiro_matches_the_reference_sequence() {
+        // Reference: xoshiro256** with state {1, 2, 3, 4} (Vigna's xoshiro256starstar.c).
+        let mut r = Rng {
+            s: [1, 2, 3, 4],
+            spare: None,
+        };
+        let first: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
+        assert_eq!(first, [11520, 0, 1509978240]);
     }
 
     #[test]

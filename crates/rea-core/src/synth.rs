@@ -21,7 +21,7 @@
 //!    component) and a constant 3-D offset.
 //!
 //! Random numbers: a small deterministic generator in this module (SplitMix64 seeding
-//! xoshiro256**, Box–Muller normals) instead of the `rand` crates: no dependency, and the
+//! crate::rng, xoshiro256**, Box–Muller normals) instead of the `rand` crates: no dependency, and the
 //! same seed gives bit-identical noise on every platform and across versions (`rand` does
 //! not promise value stability of its `StdRng`).
 
@@ -50,7 +50,7 @@ pub(crate) fn ground_wrench_after_kinematics(
     qd: &[f64],
     qdd: &[f64],
 ) -> Force {
-    rnea_forward(model, data, qd, qdd);
+    rnea_forward(model, data, qd, qdd, true);
     data.root_wrench
 }
 
@@ -270,7 +270,7 @@ pub fn synthesize_motion(
         noise_sd: settings.noise_sd,
         offset: settings.offset,
     };
-    let mut rng = NormalRng::new(settings.seed);
+    let mut rng = crate::rng::Rng::new(settings.seed);
     let mut mk = vec![Vec3::zeros(); nm];
     for frame in 0..n {
         let t = settings.start + frame as f64 / settings.rate_hz;
@@ -347,77 +347,13 @@ pub fn synthesize_motion(
     Ok(out)
 }
 
-/// Deterministic normal random numbers: xoshiro256** (Blackman & Vigna 2018) seeded by
-/// SplitMix64, Box–Muller transform.
-#[derive(Clone, Debug)]
-struct NormalRng {
-    s: [u64; 4],
-    spare: Option<f64>,
-}
-
-impl NormalRng {
-    fn new(seed: u64) -> Self {
-        let mut x = seed;
-        let mut splitmix = || {
-            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = x;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        };
-        Self {
-            s: [splitmix(), splitmix(), splitmix(), splitmix()],
-            spare: None,
-        }
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
-    }
-
-    /// Uniform in (0, 1] (53 random bits; never 0, so the logarithm is finite).
-    fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    fn normal(&mut self) -> f64 {
-        if let Some(v) = self.spare.take() {
-            return v;
-        }
-        let r = (-2.0 * self.uniform().ln()).sqrt();
-        let a = 2.0 * std::f64::consts::PI * self.uniform();
-        self.spare = Some(r * a.sin());
-        r * a.cos()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn xoshiro_matches_the_reference_sequence() {
-        // Reference: xoshiro256** with state {1, 2, 3, 4} (Vigna's xoshiro256starstar.c).
-        let mut r = NormalRng {
-            s: [1, 2, 3, 4],
-            spare: None,
-        };
-        let first: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
-        assert_eq!(first, [11520, 0, 1509978240]);
-    }
-
-    #[test]
     fn normals_have_unit_variance() {
-        let mut r = NormalRng::new(42);
+        let mut r = crate::rng::Rng::new(42);
         let n = 200_000;
         let v: Vec<f64> = (0..n).map(|_| r.normal()).collect();
         let mean = v.iter().sum::<f64>() / n as f64;

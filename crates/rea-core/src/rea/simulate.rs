@@ -1,10 +1,10 @@
 //! One REA simulation (paper section 2.6): from an initial state, integrate
 //! `q̈ = q̈* + δq̈` with classical RK4, where `q̈* = q̈' + kv (q̇' − q̇) + kp (q' − q)` (eq. 13)
 //! and `δ` is the frame step of eq. 17 at the current state. The measured motion is
-//! evaluated between frames through [`MeasuredMotion`]; measured reactions are interpolated
-//! by cubic Lagrange polynomials through the four surrounding frames while the contact is on
-//! at all four, linearly otherwise (a contact is active in an interval if it is in contact
-//! at either end; its force and moment ramp from zero at an end where it is not).
+//! evaluated between frames through [`MeasuredMotion`]; each measured reaction is
+//! interpolated as a wrench (force and moment about the origin, zero at frames not in
+//! contact) by cubic Lagrange polynomials through the four surrounding frames; a contact is
+//! active in an interval if it is in contact at either end.
 //!
 //! Allocation-free per frame: [`SimWorkspace`] owns every buffer.
 
@@ -222,45 +222,43 @@ impl<'a> Simulator<'a> {
             if !(on0 || on1) {
                 continue;
             }
-            let mut f = [0.0; 3];
-            let mut m = [0.0; 3];
-            let mut p = [0.0; 3];
+            // The wrench (force, moment about the origin) is linear in the measurements, so it
+            // is what gets interpolated: cubic Lagrange through frames k-1..k+2 (fewer at the
+            // trial ends), with zero wrench at frames not in contact. The point of application
+            // moves linearly between in-contact frames, and the free moment is what is left:
+            // M = N - p x F. O(h^4), so interpolated reactions do not bias the balance.
             let nf = self.inputs.n_frames();
-            let cubic = on0 && on1 && k >= 1 && k + 2 < nf && ct.on[k - 1] && ct.on[k + 2];
-            if cubic {
-                // Cubic Lagrange through frames k-1..k+2 (O(h⁴), so that interpolated
-                // reactions do not bias the balance between frames).
-                let t = &self.inputs.time;
-                let x = t[k] + tau * (t[k + 1] - t[k]);
-                let idx = [k - 1, k, k + 1, k + 2];
-                let mut l = [1.0f64; 4];
-                for a in 0..4 {
-                    for b in 0..4 {
-                        if a != b {
-                            l[a] *= (x - t[idx[b]]) / (t[idx[a]] - t[idx[b]]);
-                        }
+            let t = &self.inputs.time;
+            let x = t[k] + tau * (t[k1] - t[k]);
+            let lo = k.saturating_sub(1);
+            let hi = (k + 2).min(nf - 1);
+            let mut force = Vec3::zeros();
+            let mut n_origin = Vec3::zeros();
+            for a in lo..=hi {
+                if !ct.on[a] {
+                    continue;
+                }
+                let mut l = 1.0;
+                for b in lo..=hi {
+                    if a != b {
+                        l *= (x - t[b]) / (t[a] - t[b]);
                     }
                 }
-                for i in 0..3 {
-                    for a in 0..4 {
-                        f[i] += l[a] * ct.force[idx[a]][i];
-                        m[i] += l[a] * ct.moment[idx[a]][i];
-                        p[i] += l[a] * ct.point[idx[a]][i];
-                    }
-                }
-            } else {
-                let w0 = if on0 { 1.0 - tau } else { 0.0 };
-                let w1 = if on1 { tau } else { 0.0 };
-                for i in 0..3 {
-                    f[i] = w0 * ct.force[k][i] + w1 * ct.force[k1][i];
-                    m[i] = w0 * ct.moment[k][i] + w1 * ct.moment[k1][i];
-                    p[i] = match (on0, on1) {
-                        (true, true) => (1.0 - tau) * ct.point[k][i] + tau * ct.point[k1][i],
-                        (true, false) => ct.point[k][i],
-                        _ => ct.point[k1][i],
-                    };
-                }
+                let fa = Vec3::from(ct.force[a]);
+                force += fa * l;
+                n_origin += (Vec3::from(ct.point[a]).cross(&fa) + Vec3::from(ct.moment[a])) * l;
             }
+            let mut p = [0.0; 3];
+            for i in 0..3 {
+                p[i] = match (on0, on1) {
+                    (true, true) => (1.0 - tau) * ct.point[k][i] + tau * ct.point[k1][i],
+                    (true, false) => ct.point[k][i],
+                    _ => ct.point[k1][i],
+                };
+            }
+            let mom = n_origin - Vec3::from(p).cross(&force);
+            let f = [force.x, force.y, force.z];
+            let m = [mom.x, mom.y, mom.z];
             ws.points[ws.active.len()] = Vec3::from(p);
             ws.react[c] = (f, m, p, true);
             ws.active.push(c);

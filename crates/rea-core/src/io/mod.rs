@@ -2,6 +2,21 @@
 //!
 //! Units are converted here and nowhere else: everything returned is SI (metres, radians,
 //! newtons) with the file's original units recorded where a writer needs them back.
+//!
+//! | module | format | reads into |
+//! |---|---|---|
+//! | [`storage`] | OpenSim Storage `.sto` / `.mot` | [`storage::Table`] (values as written; `in_degrees` flag) |
+//! | [`trc`] | TRC markers | [`trc::Markers`] (metres, NaN when missing) |
+//! | [`external_loads`] | OpenSim ExternalLoads `.xml` | [`external_loads::ExternalLoads`], with a GRF table [`external_loads::Contacts`] |
+//! | [`marker_set`] | OpenSim MarkerSet (file or inside `.osim`) | `Vec<`[`marker_set::MarkerSpec`]`>` |
+//! | [`ik_tasks`] | OpenSim IKTaskSet, IK / Scale set-ups | [`ik_tasks::IkTaskSet`], [`ik_tasks::IkSetup`] |
+//!
+//! Every reader has `read(path)` and a `from_str(text, path)` (or `parse_*_str`) that takes
+//! the text and a path used only in error messages; the fuzz targets in `fuzz/` use those.
+//! Readers never panic. Errors name the file and the 1-based line and field (text formats,
+//! [`Error::Parse`]) or the element path (XML, [`Error::Xml`]) and say what was expected.
+//! Writers validate first and go through [`write_atomic`]; what a reader accepts, its writer
+//! writes back so that reading again gives the same values.
 
 use std::io::Write;
 use std::path::Path;

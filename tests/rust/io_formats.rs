@@ -269,7 +269,7 @@ fn storage_reads_every_opensim_output() {
     let out = dir.join("opensim-outputs");
     let mut found = Vec::new();
     collect_storage_files(&out, &mut found);
-    assert!(found.len() >= OUTPUTS.len() + 1, "{found:?}");
+    assert!(found.len() > OUTPUTS.len(), "{found:?}");
     for f in &found {
         let rel = f
             .strip_prefix(&out)

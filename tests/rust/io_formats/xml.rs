@@ -3,6 +3,9 @@
 //! Expected values are read from the files (grep/awk) and agree with OpenSim 4.6
 //! (`tests/python/opensim_oracle_facts.py`).
 
+// Coordinates are copied verbatim from the .osim text (17 significant digits).
+#![allow(clippy::excessive_precision)]
+
 use std::path::Path;
 
 use rea_core::io::external_loads::{ExternalLoads, contacts_from_table};

@@ -1,4 +1,6 @@
 #![allow(clippy::unwrap_used)]
+// Coordinates copied verbatim from an .osim (17 significant digits).
+#![allow(clippy::excessive_precision)]
 
 use std::path::Path;
 

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use proptest::prelude::*;
 
+use super::write::to_file_units;
 use super::*;
 
 /// Three markers, three frames; frame 2 misses marker B (empty fields) and the row of

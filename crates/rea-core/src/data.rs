@@ -25,12 +25,15 @@ pub struct Data {
     pub(crate) v: Vec<Motion>,
     /// (n) spatial acceleration, node frame.
     pub(crate) a: Vec<Motion>,
-    /// (n) spatial force across the node's joint (RNEA), node frame.
-    pub(crate) f: Vec<Force>,
-    /// (n) external spatial force on the node's segment, node frame.
-    pub(crate) f_ext: Vec<Force>,
     /// (n) composite or world inertia (CRBA / whole-body equations).
     pub(crate) ic: Vec<Inertia>,
+    /// (n) motion subspace in world axes at the world origin (world-frame kernel).
+    pub(crate) sw: Vec<Motion>,
+    /// (n) spatial velocity and acceleration, world axes at the world origin.
+    pub(crate) vw: Vec<Motion>,
+    pub(crate) aw: Vec<Motion>,
+    /// (n) spatial force across the node's joint, world axes about the world origin.
+    pub(crate) fw: Vec<Force>,
     /// (nq) generalized forces (RNEA output).
     pub tau: Vec<f64>,
     /// (nq x nq, column-major) joint-space mass matrix (CRBA output; full, symmetric).
@@ -41,8 +44,6 @@ pub struct Data {
     pub(crate) chol: Mat<f64>,
     pub(crate) rhs: Mat<f64>,
     pub(crate) stack: MemBuffer,
-    /// (nq) scratch.
-    pub(crate) tmp_q: Vec<f64>,
     /// Whole-body total wrench (world, about the origin) of the last RNEA-type pass.
     pub(crate) root_wrench: Force,
 }
@@ -65,16 +66,17 @@ impl Data {
             sd: vec![0.0; n],
             v: vec![Motion::zero(); n],
             a: vec![Motion::zero(); n],
-            f: vec![Force::zero(); n],
-            f_ext: vec![Force::zero(); n],
             ic: vec![Inertia::zero(); n],
+            sw: vec![Motion::zero(); n],
+            vw: vec![Motion::zero(); n],
+            aw: vec![Motion::zero(); n],
+            fw: vec![Force::zero(); n],
             tau: vec![0.0; nq],
             mass: Mat::zeros(nq, nq),
             qdd: vec![0.0; nq],
             chol: Mat::zeros(nq, nq),
             rhs: Mat::zeros(nq, 1),
             stack: MemBuffer::new(req),
-            tmp_q: vec![0.0; nq],
             root_wrench: Force::zero(),
         }
     }

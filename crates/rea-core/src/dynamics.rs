@@ -10,10 +10,10 @@ use faer::{Par, dyn_stack::MemStack};
 
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::joint::{is_moving, motion_subspace};
-use crate::kinematics::{forward_kinematics, forward_kinematics_velocity};
-use crate::model::{Model, SegmentId};
-use crate::spatial::{Force, Motion, Vec3};
+use crate::joint::{is_moving, node_transforms, node_value};
+use crate::kinematics::forward_kinematics;
+use crate::model::{Model, NodeMotion, SegmentId};
+use crate::spatial::{Force, Inertia, Motion, Vec3};
 
 /// An external wrench on a segment: a force applied at a world point plus a free moment, all
 /// in world axes (N, m, Nm). This is the paper's (ρ, F, M) of one reaction.
@@ -36,66 +36,86 @@ impl ExternalWrench {
     }
 }
 
-fn load_external(model: &Model, data: &mut Data, wrenches: &[ExternalWrench]) {
-    for f in data.f_ext.iter_mut() {
-        *f = Force::zero();
-    }
-    for w in wrenches {
-        let n = model.segment_node[w.segment.0].0;
-        let local = data.node_world[n].inverse_apply_force(&w.spatial());
-        data.f_ext[n] = data.f_ext[n].add(&local);
-    }
-}
-
-/// Forward pass of RNEA for given `qdd` (gravity included as a base acceleration):
-/// writes `data.a` and `data.f` (before the backward accumulation) and the total wrench
-/// the ground must supply (`data.root_wrench`, world frame about the origin, excluding
-/// external wrenches) if `accumulate`. Requires [`forward_kinematics_velocity`].
-pub(crate) fn rnea_forward(
+/// The fused world-frame kernel (Featherstone 2008 sec. 5.3 in base coordinates): one
+/// pass over the nodes computes node poses, the motion subspaces `S` in world axes,
+/// velocities, accelerations (with gravity as the base acceleration `−g`) and, for nodes
+/// carrying mass, the world inertia (in `data.ic`) and the spatial force `f = I a + v ×* I v`
+/// (in `data.fw`; zero for massless nodes). In world coordinates the recursions need no
+/// frame changes: `v = v_p + S ṡ`, `a = a_p + S s̈ + v × S ṡ`. Returns the sum of the
+/// forces: the total wrench the ground must supply (world axes, about the origin) when no
+/// external wrench acts. With `qdd = None` the accelerations are taken as zero.
+pub(crate) fn world_pass(
     model: &Model,
     data: &mut Data,
+    q: &[f64],
     qd: &[f64],
-    qdd: &[f64],
-    accumulate: bool,
-) {
+    qdd: Option<&[f64]>,
+) -> Force {
     let a0 = Motion::new(Vec3::zeros(), -model.gravity);
-    let mut root = Force::zero();
+    let mut total = Force::zero();
     for (i, node) in model.nodes.iter().enumerate() {
-        let ap = match node.parent {
-            None => data.node_local[i].inverse_apply_motion(&a0),
-            Some(p) => data.node_local[i].inverse_apply_motion(&data.a[p]),
+        let (s, ds, dds) = node_value(node, q);
+        data.s[i] = s;
+        data.ds[i] = ds;
+        data.dds[i] = dds;
+        let (world, vp, ap) = match node.parent {
+            None => {
+                let (local, world) = node_transforms(node, s, None);
+                data.node_local[i] = local;
+                (world, Motion::zero(), a0)
+            }
+            Some(p) => {
+                let (local, world) = node_transforms(node, s, Some(&data.node_world[p]));
+                data.node_local[i] = local;
+                (world, data.vw[p], data.aw[p])
+            }
         };
-        data.a[i] = if is_moving(node) {
-            let s = motion_subspace(node);
+        data.node_world[i] = world;
+        if is_moving(node) {
             let c = node.coordinate;
-            let sdd = data.ds[i] * qdd[c] + data.dds[i] * qd[c] * qd[c];
-            ap.add(&s.scale(sdd))
-                .add(&data.v[i].cross_motion(&s.scale(data.sd[i])))
+            let sw = world_subspace(node, &world);
+            data.sw[i] = sw;
+            let sd = ds * qd[c];
+            data.sd[i] = sd;
+            let vj = sw.scale(sd);
+            let v = vp.add(&vj);
+            let sdd = match qdd {
+                Some(qdd) => ds * qdd[c] + dds * qd[c] * qd[c],
+                None => dds * qd[c] * qd[c],
+            };
+            data.vw[i] = v;
+            data.aw[i] = ap.add(&sw.scale(sdd)).add(&v.cross_motion(&vj));
         } else {
-            ap
-        };
-        let inertia = &node.inertia;
-        if !node.massive {
-            data.f[i] = Force::zero();
-            continue;
+            data.sw[i] = Motion::zero();
+            data.sd[i] = 0.0;
+            data.vw[i] = vp;
+            data.aw[i] = ap;
         }
-        let f = inertia
-            .mul_motion(&data.a[i])
-            .add(&data.v[i].cross_force(&inertia.mul_motion(&data.v[i])));
-        data.f[i] = f;
-        if accumulate && node.massive {
-            root = root.add(&data.node_world[i].apply_force(&f));
+        if node.massive {
+            let iw = world.apply_inertia(&node.inertia);
+            data.ic[i] = iw;
+            let v = data.vw[i];
+            let f = iw
+                .mul_motion(&data.aw[i])
+                .add(&v.cross_force(&iw.mul_motion(&v)));
+            data.fw[i] = f;
+            total = total.add(&f);
+        } else {
+            data.ic[i] = Inertia::zero();
+            data.fw[i] = Force::zero();
         }
     }
-    data.root_wrench = root;
+    total
 }
 
 /// Recursive Newton–Euler inverse dynamics: the generalized forces `τ` (N or Nm per
 /// coordinate) that produce `qdd` at state (`q`, `qd`) under gravity and the external
-/// `wrenches`: `τ = M(q) q̈ + h(q, q̇) − Σ Jᵀ w`. Result in `data.tau` (returned).
+/// `wrenches`: `τ = M(q) q̈ + h(q, q̇) − Σ Jᵀ w`. Result in `data.tau` (returned); also
+/// leaves the wrench the ground transmits through the root joints ([`ground_wrench`]).
 ///
-/// Inputs are not checked here (use [`Model::check_q`]); allocation-free.
-/// Checked against Pinocchio's `rnea` and against CRBA + bias.
+/// Computed in world coordinates (no frame changes in the recursions); inputs are not
+/// checked here (use [`Model::check_q`]); allocation-free.
+/// Checked against Pinocchio's `rnea`, against CRBA + bias and against `Jᵀ w`.
 pub fn rnea<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -104,27 +124,22 @@ pub fn rnea<'d>(
     qdd: &[f64],
     wrenches: &[ExternalWrench],
 ) -> &'d [f64] {
-    forward_kinematics_velocity(model, data, q, qd);
-    rnea_forward(model, data, qd, qdd, false);
-    load_external(model, data, wrenches);
-    for i in 0..model.nodes.len() {
-        data.f[i] = data.f[i].sub(&data.f_ext[i]);
+    world_pass(model, data, q, qd, Some(qdd));
+    for w in wrenches {
+        let n = model.segment_node[w.segment.0].0;
+        data.fw[n] = data.fw[n].sub(&w.spatial());
     }
     data.tau.iter_mut().for_each(|t| *t = 0.0);
+    let mut ground = Force::zero();
     for i in (0..model.nodes.len()).rev() {
         let node = &model.nodes[i];
+        let f = data.fw[i];
         if is_moving(node) {
-            data.tau[node.coordinate] += data.ds[i] * motion_subspace(node).dot_force(&data.f[i]);
+            data.tau[node.coordinate] += data.ds[i] * data.sw[i].dot_force(&f);
         }
-        if let Some(p) = node.parent {
-            let fp = data.node_local[i].apply_force(&data.f[i]);
-            data.f[p] = data.f[p].add(&fp);
-        }
-    }
-    let mut ground = Force::zero();
-    for (i, node) in model.nodes.iter().enumerate() {
-        if node.parent.is_none() {
-            ground = ground.add(&data.node_world[i].apply_force(&data.f[i]));
+        match node.parent {
+            Some(p) => data.fw[p] = data.fw[p].add(&f),
+            None => ground = ground.add(&f),
         }
     }
     data.root_wrench = ground;
@@ -142,35 +157,57 @@ pub fn ground_wrench(data: &Data) -> Force {
 /// both triangles filled) into `data.mass`. Runs [`forward_kinematics`]. Allocation-free.
 /// Checked against Pinocchio's `crba` and against columns of RNEA with unit accelerations.
 pub fn crba(model: &Model, data: &mut Data, q: &[f64]) {
+    // World-frame CRBA: composite inertias summed in world axes, M_ij = f'_i f'_j S_jᵀ Ic_i S_i
+    // for j on the path from i to the root; no frame changes along the tree.
     forward_kinematics(model, data, q);
     data.mass.fill(0.0);
     for (i, node) in model.nodes.iter().enumerate() {
-        data.ic[i] = node.inertia;
+        data.ic[i] = if node.massive {
+            data.node_world[i].apply_inertia(&node.inertia)
+        } else {
+            Inertia::zero()
+        };
+        data.sw[i] = world_subspace(node, &data.node_world[i]);
     }
     for i in (0..model.nodes.len()).rev() {
         let node = &model.nodes[i];
         if is_moving(node) {
             let ci = node.coordinate;
-            let mut f = data.ic[i].mul_motion(&motion_subspace(node));
+            let f = data.ic[i].mul_motion(&data.sw[i]);
             let di = data.ds[i];
-            data.mass[(ci, ci)] += di * di * motion_subspace(node).dot_force(&f);
+            data.mass[(ci, ci)] += di * di * data.sw[i].dot_force(&f);
             let mut j = i;
             while let Some(p) = model.nodes[j].parent {
-                f = data.node_local[j].apply_force(&f);
                 j = p;
                 let nj = &model.nodes[j];
                 if is_moving(nj) {
                     let cj = nj.coordinate;
-                    let val = di * data.ds[j] * motion_subspace(nj).dot_force(&f);
+                    let val = di * data.ds[j] * data.sw[j].dot_force(&f);
                     data.mass[(ci, cj)] += val;
                     data.mass[(cj, ci)] += val;
                 }
             }
         }
         if let Some(p) = node.parent {
-            let icp = data.node_local[i].apply_inertia(&data.ic[i]);
-            data.ic[p] = data.ic[p].add(&icp);
+            let ici = data.ic[i];
+            data.ic[p] = data.ic[p].add(&ici);
         }
+    }
+}
+
+/// Motion subspace of a node in world axes at the world origin.
+#[inline]
+pub(crate) fn world_subspace(
+    node: &crate::model::Node,
+    world: &crate::spatial::Transform,
+) -> Motion {
+    match node.motion {
+        NodeMotion::Revolute(axis) => {
+            let w = world.rot * axis;
+            Motion::new(w, world.trans.cross(&w))
+        }
+        NodeMotion::Prismatic(axis) => Motion::new(Vec3::zeros(), world.rot * axis),
+        NodeMotion::Fixed => Motion::zero(),
     }
 }
 

@@ -50,6 +50,52 @@ pub(crate) fn node_transform(node: &Node, s: f64) -> Transform {
     }
 }
 
+/// Both the parent-from-node transform and the world-from-node transform, given the parent
+/// node's world pose (identity for the ground). Cheaper than composing: with an axis-aligned
+/// revolute axis and an identity tree rotation the world rotation is a column rotation of the
+/// parent's, and the sine and cosine are computed once.
+#[inline]
+pub(crate) fn node_transforms(
+    node: &Node,
+    s: f64,
+    parent_world: Option<&Transform>,
+) -> (Transform, Transform) {
+    let Some(pw) = parent_world else {
+        let t = node_transform(node, s);
+        return (t, t);
+    };
+    match (node.motion, node.unit_axis, node.tree_rot_identity) {
+        (NodeMotion::Revolute(_), Some((i, sign)), true) => {
+            let local = Transform {
+                rot: rotate_columns(&Mat3::identity(), i, sign * s),
+                trans: node.tree.trans,
+            };
+            let world = Transform {
+                rot: rotate_columns(&pw.rot, i, sign * s),
+                trans: pw.rot * node.tree.trans + pw.trans,
+            };
+            (local, world)
+        }
+        (NodeMotion::Prismatic(axis), _, true) => {
+            let lt = node.tree.trans + axis * s;
+            (
+                Transform {
+                    rot: Mat3::identity(),
+                    trans: lt,
+                },
+                Transform {
+                    rot: pw.rot,
+                    trans: pw.rot * lt + pw.trans,
+                },
+            )
+        }
+        _ => {
+            let local = node_transform(node, s);
+            (local, pw.compose(&local))
+        }
+    }
+}
+
 /// Motion subspace `S` of the node in its own frame (zero for fixed nodes). Constant in the
 /// node frame, so `Ṡ = 0` there.
 #[inline]

@@ -1,7 +1,7 @@
 //! Forward kinematics: node and segment poses, velocities (Featherstone 2008, sec. 4.1 and 5.3).
 
 use crate::data::Data;
-use crate::joint::{motion_subspace, node_transform, node_value};
+use crate::joint::{motion_subspace, node_transforms, node_value};
 use crate::model::{Model, SegmentId};
 use crate::spatial::{Motion, Transform, Vec3};
 
@@ -15,12 +15,12 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
         data.s[i] = s;
         data.ds[i] = ds;
         data.dds[i] = dds;
-        let local = node_transform(node, s);
-        data.node_local[i] = local;
-        data.node_world[i] = match node.parent {
-            None => local,
-            Some(p) => data.node_world[p].compose(&local),
+        let (local, world) = match node.parent {
+            None => node_transforms(node, s, None),
+            Some(p) => node_transforms(node, s, Some(&data.node_world[p])),
         };
+        data.node_local[i] = local;
+        data.node_world[i] = world;
     }
 }
 

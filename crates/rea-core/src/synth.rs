@@ -28,10 +28,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::data::Data;
-use crate::dynamics::{ExternalWrench, rnea, rnea_forward};
+use crate::dynamics::{ExternalWrench, rnea};
 use crate::error::{Error, Result};
 use crate::gait::{Feet, GaitParams, GaitPattern, contact_phases};
-use crate::kinematics::{forward_kinematics_velocity, marker_positions};
+use crate::kinematics::marker_positions;
 use crate::model::{Model, SegmentId};
 use crate::spatial::{Force, Vec3};
 
@@ -39,19 +39,7 @@ use crate::spatial::{Force, Vec3};
 /// `f` force) for the motion `(q, q̇, q̈)`: the rate of whole-body momentum plus the weight.
 /// Runs the velocity kinematics. Checked against `f − A q̈` of the whole-body equations.
 pub fn ground_wrench(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> Force {
-    forward_kinematics_velocity(model, data, q, qd);
-    ground_wrench_after_kinematics(model, data, qd, qdd)
-}
-
-/// [`ground_wrench`] when the velocity kinematics already ran for this state.
-pub(crate) fn ground_wrench_after_kinematics(
-    model: &Model,
-    data: &mut Data,
-    qd: &[f64],
-    qdd: &[f64],
-) -> Force {
-    rnea_forward(model, data, qd, qdd, true);
-    data.root_wrench
+    crate::dynamics::world_pass(model, data, q, qd, Some(qdd))
 }
 
 /// The centre of pressure of a wrench (world axes, about the origin) on the floor `y = 0`:

@@ -17,12 +17,11 @@
 use faer::MatMut;
 
 use crate::data::Data;
-use crate::dynamics::rnea_forward;
+use crate::dynamics::world_pass;
 use crate::error::{Error, Result};
-use crate::joint::{is_moving, motion_subspace};
-use crate::kinematics::forward_kinematics_velocity;
+use crate::joint::is_moving;
 use crate::model::Model;
-use crate::spatial::{Inertia, Vec3};
+use crate::spatial::Vec3;
 
 /// Number of unknowns of the whole-body equations for `n_contacts` reactions.
 pub fn n_unknowns(model: &Model, n_contacts: usize) -> usize {
@@ -51,14 +50,8 @@ pub fn whole_body_equations(
             format!("{} x {}", a.nrows(), a.ncols()),
         ));
     }
-    forward_kinematics_velocity(model, data, q, qd);
     // f: the wrench the ground supplies at zero generalized acceleration.
-    // rnea_forward reads qdd only for moving nodes; pass a zero slice of length nq.
-    data.tmp_q.iter_mut().for_each(|v| *v = 0.0);
-    let zero = std::mem::take(&mut data.tmp_q);
-    rnea_forward(model, data, qd, &zero, true);
-    data.tmp_q = zero;
-    let w = data.root_wrench;
+    let w = world_pass(model, data, q, qd, None);
     f[0] = w.f.x;
     f[1] = w.f.y;
     f[2] = w.f.z;
@@ -81,21 +74,14 @@ pub fn whole_body_equations(
         a[(5, c)] = -p.y;
         a[(5, c + 1)] = p.x;
     }
-    // A_q: minus the momentum matrix. Composite inertias are summed in world axes (no
-    // transforms along the tree): column c = −Σ f'_i (Ic_i S_i) over nodes driven by c.
+    // A_q: minus the momentum matrix. The world pass left world inertias of the massive
+    // nodes in data.ic and S in world axes in data.sw; composite inertias are plain sums in
+    // world axes: column c = −Σ f'_i (Ic_i S_i) over nodes driven by c.
     let off = 6 * points.len();
-    for (i, node) in model.nodes.iter().enumerate() {
-        data.ic[i] = if node.massive {
-            data.node_world[i].apply_inertia(&node.inertia)
-        } else {
-            Inertia::zero()
-        };
-    }
     for i in (0..model.nodes.len()).rev() {
         let node = &model.nodes[i];
         if is_moving(node) {
-            let s_world = data.node_world[i].apply_motion(&motion_subspace(node));
-            let h = data.ic[i].mul_motion(&s_world);
+            let h = data.ic[i].mul_motion(&data.sw[i]);
             let col = off + node.coordinate;
             let ds = data.ds[i];
             for r in 0..3 {

@@ -23,6 +23,7 @@ pub mod dynamics;
 pub mod error;
 pub mod function;
 pub mod gait;
+pub mod ik;
 pub mod io;
 pub mod jacobian;
 pub(crate) mod joint;

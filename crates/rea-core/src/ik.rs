@@ -1,0 +1,452 @@
+//! Marker inverse kinematics: per frame, the coordinates that minimise the weighted sum of
+//! squared distances between model and measured markers (OpenSim's IK objective without
+//! coordinate tasks), by Levenberg–Marquardt with analytic marker Jacobians, warm-started
+//! from the previous frame. The first frame starts from a global search over the root
+//! orientation (several starts of the root rotational coordinates, root-only fit, best
+//! kept). Missing markers (NaN) drop out of their frame; locked coordinates stay at their
+//! default; clamped coordinates stay in their range (projected LM step).
+//!
+//! Allocation-free per frame: [`IkWorkspace`] owns every buffer.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::{Mat, Par};
+use serde::{Deserialize, Serialize};
+
+use crate::data::Data;
+use crate::error::{Error, Result};
+use crate::jacobian::marker_jacobian;
+use crate::kinematics::{forward_kinematics, marker_positions};
+use crate::model::{CoordinateKind, MarkerId, Model};
+use crate::spatial::Vec3;
+
+/// IK settings (flat, serde; defaults with reasons).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IkSettings {
+    /// Maximum LM iterations per frame. Default 100.
+    pub max_iterations: usize,
+    /// Stop when the step is below this (rad or m). Default 1e-10 (well below any marker
+    /// accuracy; OpenSim's default accuracy is 1e-5).
+    pub step_tolerance: f64,
+    /// Stop when the relative cost decrease is below this. Default 1e-14.
+    pub cost_tolerance: f64,
+    /// Initial LM damping (relative to the normal-matrix diagonal). Default 1e-3.
+    pub initial_damping: f64,
+    /// Starting values tried for each root rotational coordinate in the first frame's global
+    /// search, rad. Default 0, ±90°, 180°.
+    pub global_starts: Vec<f64>,
+}
+
+impl Default for IkSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            step_tolerance: 1e-10,
+            cost_tolerance: 1e-14,
+            initial_damping: 1e-3,
+            global_starts: vec![
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+                -std::f64::consts::FRAC_PI_2,
+                std::f64::consts::PI,
+            ],
+        }
+    }
+}
+
+impl IkSettings {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, msg: String| {
+            Err(Error::Settings {
+                name: name.into(),
+                msg,
+            })
+        };
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be >= 1".into());
+        }
+        for (n, v) in [
+            ("step_tolerance", self.step_tolerance),
+            ("cost_tolerance", self.cost_tolerance),
+            ("initial_damping", self.initial_damping),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(n, format!("must be a finite number >= 0, got {v}"));
+            }
+        }
+        if self.global_starts.iter().any(|v| !v.is_finite()) {
+            return bad("global_starts", "must be finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// IK of a whole trial.
+#[derive(Clone, Debug, Serialize)]
+pub struct IkResult {
+    /// (n_frames x nq) coordinates.
+    pub q: Vec<f64>,
+    /// (n_frames x n_markers) marker distances (m), NaN where missing or weight 0.
+    pub marker_errors: Vec<f64>,
+    /// (n_frames) RMS over the markers present, m (OpenSim's "marker error RMS").
+    pub rms: Vec<f64>,
+    /// (n_frames) largest marker error and which marker.
+    pub max_error: Vec<f64>,
+    pub max_marker: Vec<usize>,
+    /// (n_frames) LM iterations used.
+    pub iterations: Vec<usize>,
+    /// (n_frames) markers used.
+    pub n_used: Vec<usize>,
+}
+
+/// Buffers for IK on one model.
+pub struct IkWorkspace {
+    data: Data,
+    pts: Vec<Vec3>,
+    jm: Mat<f64>,
+    jtj: Mat<f64>,
+    chol: Mat<f64>,
+    g: Mat<f64>,
+    rhs: Mat<f64>,
+    q_try: Vec<f64>,
+    stack: MemBuffer,
+}
+
+impl IkWorkspace {
+    pub fn new(model: &Model) -> Self {
+        let nq = model.nq();
+        let req = StackReq::any_of(&[
+            llt::factor::cholesky_in_place_scratch::<f64>(nq, Par::Seq, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(nq, 1, Par::Seq),
+        ]);
+        Self {
+            data: Data::new(model),
+            pts: vec![Vec3::zeros(); model.n_markers()],
+            jm: Mat::zeros(3, nq),
+            jtj: Mat::zeros(nq, nq),
+            chol: Mat::zeros(nq, nq),
+            g: Mat::zeros(nq, 1),
+            rhs: Mat::zeros(nq, 1),
+            q_try: vec![0.0; nq],
+            stack: MemBuffer::new(req),
+        }
+    }
+}
+
+/// Weighted cost Σ w |r(q) − r'|² over present markers; `meas` is (n_markers x 3).
+fn cost(model: &Model, ws: &mut IkWorkspace, q: &[f64], meas: &[f64], w: &[f64]) -> f64 {
+    forward_kinematics(model, &mut ws.data, q);
+    marker_positions(model, &ws.data, &mut ws.pts);
+    let mut c = 0.0;
+    for m in 0..model.n_markers() {
+        let r = &meas[3 * m..3 * m + 3];
+        if w[m] > 0.0 && r.iter().all(|v| v.is_finite()) {
+            c += w[m]
+                * ((ws.pts[m].x - r[0]).powi(2)
+                    + (ws.pts[m].y - r[1]).powi(2)
+                    + (ws.pts[m].z - r[2]).powi(2));
+        }
+    }
+    c
+}
+
+/// Solves one frame in place from `q` (which must respect locks). `free[i]` selects the
+/// coordinates to vary. Returns (cost, iterations).
+fn solve_frame(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    q: &mut [f64],
+    meas: &[f64],
+    w: &[f64],
+    free: &[bool],
+    s: &IkSettings,
+) -> (f64, usize) {
+    let nq = model.nq();
+    let mut lambda = s.initial_damping;
+    let mut c = cost(model, ws, q, meas, w);
+    let mut it = 0;
+    while it < s.max_iterations {
+        it += 1;
+        // Normal equations at q (cost() above left the kinematics at q).
+        ws.jtj.fill(0.0);
+        ws.g.fill(0.0);
+        for m in 0..model.n_markers() {
+            let r = &meas[3 * m..3 * m + 3];
+            if !(w[m] > 0.0 && r.iter().all(|v| v.is_finite())) {
+                continue;
+            }
+            marker_jacobian(model, &ws.data, MarkerId(m), ws.jm.as_mut());
+            let e = [ws.pts[m].x - r[0], ws.pts[m].y - r[1], ws.pts[m].z - r[2]];
+            for a in 0..nq {
+                if !free[a] {
+                    continue;
+                }
+                let (j0, j1, j2) = (ws.jm[(0, a)], ws.jm[(1, a)], ws.jm[(2, a)]);
+                if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
+                    continue;
+                }
+                ws.g[(a, 0)] -= w[m] * (j0 * e[0] + j1 * e[1] + j2 * e[2]);
+                for b in 0..=a {
+                    if free[b] {
+                        let v =
+                            w[m] * (j0 * ws.jm[(0, b)] + j1 * ws.jm[(1, b)] + j2 * ws.jm[(2, b)]);
+                        ws.jtj[(a, b)] += v;
+                    }
+                }
+            }
+        }
+        let mut accepted = false;
+        for _ in 0..20 {
+            // (JᵀWJ + λ diag + ε) δ = −JᵀW e on the free coordinates (fixed ones get an
+            // identity row and zero right-hand side).
+            for a in 0..nq {
+                for b in 0..=a {
+                    let v = if free[a] && free[b] {
+                        ws.jtj[(a, b)]
+                    } else {
+                        0.0
+                    };
+                    ws.chol[(a, b)] = v;
+                    ws.chol[(b, a)] = v;
+                }
+                let d = if free[a] { ws.jtj[(a, a)] } else { 0.0 };
+                ws.chol[(a, a)] = d * (1.0 + lambda) + 1e-12 + if free[a] { 0.0 } else { 1.0 };
+            }
+            ws.rhs.copy_from(&ws.g);
+            let stack = MemStack::new(&mut ws.stack);
+            if llt::factor::cholesky_in_place(
+                ws.chol.as_mut(),
+                Default::default(),
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .is_err()
+            {
+                lambda *= 10.0;
+                continue;
+            }
+            let stack = MemStack::new(&mut ws.stack);
+            llt::solve::solve_in_place(ws.chol.as_ref(), ws.rhs.as_mut(), Par::Seq, stack);
+            // Trust region: at most 0.3 rad / 0.2 m per coordinate per step, so that a step
+            // never jumps to an equivalent Euler-angle branch (tilt + π, π − list, ...).
+            let mut scale = 1.0f64;
+            for a in 0..nq {
+                if free[a] {
+                    let lim = match model.coordinates[a].kind {
+                        CoordinateKind::Rotational => 0.3,
+                        CoordinateKind::Translational => 0.2,
+                    };
+                    let d = ws.rhs[(a, 0)].abs();
+                    if d * scale > lim {
+                        scale = lim / d;
+                    }
+                }
+            }
+            let mut step = 0.0f64;
+            for a in 0..nq {
+                let d = if free[a] { ws.rhs[(a, 0)] * scale } else { 0.0 };
+                let mut v = q[a] + d;
+                let c = &model.coordinates[a];
+                if c.clamped {
+                    v = v.clamp(c.range[0], c.range[1]);
+                }
+                ws.q_try[a] = v;
+                step = step.max((v - q[a]).abs());
+            }
+            let q_try = std::mem::take(&mut ws.q_try);
+            let c_try = cost(model, ws, &q_try, meas, w);
+            ws.q_try = q_try;
+            if c_try.is_finite() && c_try <= c {
+                let rel = (c - c_try) / c.max(1e-300);
+                q.copy_from_slice(&ws.q_try);
+                c = c_try;
+                lambda = (lambda / 3.0).max(1e-12);
+                accepted = true;
+                if step < s.step_tolerance || rel < s.cost_tolerance {
+                    return (c, it);
+                }
+                break;
+            }
+            lambda *= 4.0;
+            if step < s.step_tolerance {
+                break;
+            }
+        }
+        if !accepted {
+            // Restore the kinematics at q for the caller and stop: no descent possible.
+            cost(model, ws, q, meas, w);
+            break;
+        }
+    }
+    (c, it)
+}
+
+/// IK over a trial. `markers` is (n_frames x n_markers x 3) in the model's marker order
+/// (metres, NaN = missing), `weights` one per model marker (0 = not tracked). `q0`
+/// optionally replaces the first frame's global search.
+pub fn inverse_kinematics(
+    model: &Model,
+    markers: &[f64],
+    n_frames: usize,
+    weights: &[f64],
+    settings: &IkSettings,
+    q0: Option<&[f64]>,
+) -> Result<IkResult> {
+    settings.validate()?;
+    let nq = model.nq();
+    let nm = model.n_markers();
+    if markers.len() != n_frames * nm * 3 {
+        return Err(Error::shape(
+            "IK markers",
+            format!(
+                "{n_frames} frames x {nm} markers x 3 = {}",
+                n_frames * nm * 3
+            ),
+            markers.len(),
+        ));
+    }
+    if weights.len() != nm {
+        return Err(Error::shape(
+            "IK marker weights",
+            format!("{nm} (one per model marker)"),
+            weights.len(),
+        ));
+    }
+    if let Some((m, w)) = weights
+        .iter()
+        .enumerate()
+        .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+    {
+        return Err(Error::invalid(
+            format!("IK weight of marker '{}'", model.markers[m].name),
+            "a finite number >= 0",
+            w,
+        ));
+    }
+    let mut ws = IkWorkspace::new(model);
+    let free: Vec<bool> = model.coordinates.iter().map(|c| !c.locked).collect();
+    let mut q = match q0 {
+        Some(q0) => {
+            model.check_q("IK initial q", q0)?;
+            q0.to_vec()
+        }
+        None => model.default_q(),
+    };
+    let mut out = IkResult {
+        q: vec![0.0; n_frames * nq],
+        marker_errors: vec![f64::NAN; n_frames * nm],
+        rms: vec![f64::NAN; n_frames],
+        max_error: vec![f64::NAN; n_frames],
+        max_marker: vec![0; n_frames],
+        iterations: vec![0; n_frames],
+        n_used: vec![0; n_frames],
+    };
+    for k in 0..n_frames {
+        let meas = &markers[k * nm * 3..(k + 1) * nm * 3];
+        let used = (0..nm)
+            .filter(|&m| weights[m] > 0.0 && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite()))
+            .count();
+        out.n_used[k] = used;
+        if k == 0 && q0.is_none() && used > 0 {
+            q = global_start(model, &mut ws, meas, weights, settings);
+        }
+        if used == 0 {
+            // Nothing measured: keep the previous pose (reported through n_used = 0).
+        } else {
+            let (_, it) = solve_frame(model, &mut ws, &mut q, meas, weights, &free, settings);
+            out.iterations[k] = it;
+        }
+        out.q[k * nq..(k + 1) * nq].copy_from_slice(&q);
+        forward_kinematics(model, &mut ws.data, &q);
+        marker_positions(model, &ws.data, &mut ws.pts);
+        let (mut ss, mut n, mut mx, mut imx) = (0.0, 0, f64::NAN, 0);
+        for m in 0..nm {
+            let r = &meas[3 * m..3 * m + 3];
+            if weights[m] > 0.0 && r.iter().all(|v| v.is_finite()) {
+                let e = (ws.pts[m] - Vec3::new(r[0], r[1], r[2])).norm();
+                out.marker_errors[k * nm + m] = e;
+                ss += e * e;
+                n += 1;
+                if !(e <= mx) {
+                    mx = e;
+                    imx = m;
+                }
+            }
+        }
+        if n > 0 {
+            out.rms[k] = (ss / n as f64).sqrt();
+            out.max_error[k] = mx;
+            out.max_marker[k] = imx;
+        }
+    }
+    Ok(out)
+}
+
+/// First-frame global search: root-only fits from several root orientations (root
+/// translations started at the centroid offset of the measured markers), best one kept.
+fn global_start(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    meas: &[f64],
+    w: &[f64],
+    s: &IkSettings,
+) -> Vec<f64> {
+    let nq = model.nq();
+    let roots = model.root_coordinates();
+    let rot_roots: Vec<usize> = roots
+        .iter()
+        .copied()
+        .filter(|&c| {
+            model.coordinates[c].kind == CoordinateKind::Rotational && !model.coordinates[c].locked
+        })
+        .collect();
+    let mut root_free = vec![false; nq];
+    for &r in &roots {
+        root_free[r] = !model.coordinates[r].locked;
+    }
+    let all_free: Vec<bool> = model.coordinates.iter().map(|c| !c.locked).collect();
+    let starts = if s.global_starts.is_empty() {
+        vec![0.0]
+    } else {
+        s.global_starts.clone()
+    };
+    let n_combos = starts.len().pow(rot_roots.len() as u32).min(4096);
+    let mut best = model.default_q();
+    let mut best_cost = f64::INFINITY;
+    let quick = IkSettings {
+        max_iterations: 30,
+        ..s.clone()
+    };
+    for combo in 0..n_combos {
+        let mut q = model.default_q();
+        let mut idx = combo;
+        for &r in &rot_roots {
+            q[r] = model.coordinates[r].default + starts[idx % starts.len()];
+            idx /= starts.len();
+        }
+        let (c, _) = solve_frame(model, ws, &mut q, meas, w, &root_free, &quick);
+        // Equivalent Euler branches (e.g. tilt + π, π − list, rotation + π) fit equally
+        // well: wrap to (−π, π] and prefer the branch inside the coordinate ranges.
+        for &r in &rot_roots {
+            q[r] = (q[r] + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
+        }
+        let outside: f64 = roots
+            .iter()
+            .map(|&r| {
+                let [lo, hi] = model.coordinates[r].range;
+                (lo - q[r]).max(0.0) + (q[r] - hi).max(0.0)
+            })
+            .sum();
+        let c = c * (1.0 + 1e-6) + 1e3 * outside;
+        if c < best_cost {
+            best_cost = c;
+            best = q;
+        }
+    }
+    let mut q = best;
+    solve_frame(model, ws, &mut q, meas, w, &all_free, s);
+    q
+}

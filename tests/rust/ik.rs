@@ -1,0 +1,174 @@
+//! Marker IK: round trips q -> markers -> IK -> q on the built-in model (from a global search
+//! on the first frame), missing markers, locked and clamped coordinates, and noise.
+
+use rea_core::builtin::full_body;
+use rea_core::ik::{IkSettings, inverse_kinematics};
+use rea_core::synth::{SynthSettings, synthesize};
+
+#[test]
+fn noise_free_markers_give_back_the_coordinates() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.5,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let nq = model.nq();
+    let w: Vec<f64> = model.markers.iter().map(|m| m.weight).collect();
+    let res = inverse_kinematics(
+        &model,
+        &trial.markers,
+        trial.n_frames(),
+        &w,
+        &IkSettings::default(),
+        None,
+    )
+    .expect("ik");
+    let (mut err, mut at) = (0.0, 0);
+    for (i, (a, b)) in res.q.iter().zip(&trial.q).enumerate() {
+        if (a - b).abs() > err {
+            err = (a - b).abs();
+            at = i;
+        }
+    }
+    assert!(
+        err < 1e-6,
+        "max |q_ik - q| = {err:e} at frame {} coordinate {} (rms {:?})",
+        at / nq,
+        model.coordinates[at % nq].name,
+        &res.rms[..3]
+    );
+    let rms = res.rms.iter().cloned().fold(0.0, f64::max);
+    assert!(rms < 1e-8, "marker rms {rms:e}");
+    assert_eq!(res.q.len(), trial.n_frames() * nq);
+}
+
+#[test]
+fn missing_markers_drop_out_of_their_frame() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.3,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let nm = model.n_markers();
+    let mut markers = trial.markers.clone();
+    // Knock out a third of the torso/arm markers and one pelvis marker in every other frame.
+    for k in (0..trial.n_frames()).step_by(2) {
+        for m in [0usize, 20, 25, 30, 35] {
+            for c in 0..3 {
+                markers[(k * nm + m) * 3 + c] = f64::NAN;
+            }
+        }
+    }
+    let w: Vec<f64> = model.markers.iter().map(|m| m.weight).collect();
+    let res = inverse_kinematics(
+        &model,
+        &markers,
+        trial.n_frames(),
+        &w,
+        &IkSettings::default(),
+        None,
+    )
+    .expect("ik");
+    let err = res
+        .q
+        .iter()
+        .zip(&trial.q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(err < 1e-6, "max error {err:e}");
+    assert_eq!(res.n_used[0], nm - 5);
+    assert!(res.marker_errors[0].is_nan());
+}
+
+#[test]
+fn locked_coordinates_stay_and_clamped_stay_in_range() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mut b = model.clone();
+    let ie = b.coordinate_id("elbow_flex_r").expect("c").0;
+    b.coordinates[ie].locked = true;
+    let ik = b.coordinate_id("knee_angle_r").expect("c").0;
+    b.coordinates[ik].clamped = true;
+    b.coordinates[ik].range = [-0.2, 0.0];
+    let w: Vec<f64> = b.markers.iter().map(|m| m.weight).collect();
+    let res = inverse_kinematics(
+        &b,
+        &trial.markers,
+        trial.n_frames(),
+        &w,
+        &IkSettings::default(),
+        None,
+    )
+    .expect("ik");
+    let nq = b.nq();
+    for k in 0..trial.n_frames() {
+        assert_eq!(res.q[k * nq + ie], b.coordinates[ie].default);
+        let v = res.q[k * nq + ik];
+        assert!((-0.2..=0.0).contains(&v), "knee {v}");
+    }
+}
+
+#[test]
+fn noisy_markers_fit_to_the_noise_level() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let sd = 0.005;
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.3,
+            noise_sd: sd,
+            seed: 11,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let w: Vec<f64> = model.markers.iter().map(|m| m.weight).collect();
+    let res = inverse_kinematics(
+        &model,
+        &trial.markers,
+        trial.n_frames(),
+        &w,
+        &IkSettings::default(),
+        None,
+    )
+    .expect("ik");
+    let mean_rms = res.rms.iter().sum::<f64>() / res.rms.len() as f64;
+    // 3-D noise of SD s per axis has RMS distance s*sqrt(3) = 8.7 mm; the fit absorbs part.
+    assert!(
+        mean_rms > 0.5 * sd && mean_rms < sd * 3f64.sqrt(),
+        "rms {mean_rms}"
+    );
+}
+
+#[test]
+fn bad_shapes_are_errors() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let w = vec![1.0; model.n_markers()];
+    let e = inverse_kinematics(&model, &[0.0; 5], 1, &w, &IkSettings::default(), None).unwrap_err();
+    assert!(e.to_string().contains("markers"), "{e}");
+    let e = inverse_kinematics(
+        &model,
+        &vec![0.0; model.n_markers() * 3],
+        1,
+        &[1.0],
+        &IkSettings::default(),
+        None,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("weights"), "{e}");
+}

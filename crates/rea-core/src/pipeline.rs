@@ -1,0 +1,532 @@
+//! From lab data to REA: marker IK, filtering and differentiation, reactions, trial window,
+//! standard inverse dynamics and REA (issue "lab pipeline"). File reading and writing are
+//! the caller's (CLI, Python); this module works on the parsed data.
+//!
+//! Steps and defaults (each configurable in [`PipelineSettings`]):
+//! 1. Markers are matched to the model's markers by name; model markers absent from the data
+//!    and data markers absent from the model are reported as warnings, and a marker never
+//!    measured is dropped (weight 0).
+//! 2. IK on every frame of the trial ([`crate::ik`]).
+//! 3. Coordinates low-pass filtered zero-lag (4th order, 6 Hz, Remy & Thelen 2009 §2.8) over
+//!    the whole trial, then an interpolating quintic spline gives q̇' and q̈' analytically; the
+//!    same spline is the measured motion REA evaluates between frames.
+//! 4. Each ground reaction is filtered (50 Hz, §2.8) as a wrench (force and moment about the
+//!    origin, both linear in the measurement, unlike the centre of pressure), sampled onto
+//!    the kinematic time base, and turned back into force + free moment at the point on the
+//!    plate plane where the horizontal moment vanishes. A contact is on where its vertical
+//!    force exceeds the threshold (20 N default).
+//! 5. The analysed window (all, a time range, or one gait cycle from the reactions); data
+//!    outside it still feed the filters and splines, so its ends carry no end effects.
+//! 6. REA on the window (the standard inverse dynamics on the same inputs comes with it).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::ik::{IkResult, IkSettings, inverse_kinematics};
+use crate::model::{Model, SegmentId};
+use crate::optimize::{Observer, Progress};
+use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
+use crate::signal::{FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass};
+use crate::spatial::Vec3;
+
+/// Which part of the trial REA analyses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Window {
+    /// The whole trial.
+    All,
+    /// From `start` to `end`, s (frames inside, inclusive).
+    Range { start: f64, end: f64 },
+    /// One full gait cycle: a foot strike to the next strike of the same foot (from the
+    /// reactions), the first such cycle in the trial.
+    Cycle,
+}
+
+/// Pipeline settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PipelineSettings {
+    pub filter: FilterSettings,
+    /// Vertical force above which a contact is on, N. Default 20 N (a common force-plate
+    /// threshold; OpenSim's examples use 10–20 N).
+    pub contact_threshold: f64,
+    /// Filter padding in seconds at each end (odd reflection). Default 0.25 s: longer than
+    /// the 6 Hz filter's settling time (about 1.5 periods of the cutoff).
+    pub pad_seconds: f64,
+    pub window: Window,
+    pub ik: IkSettings,
+    pub rea: ReaSettings,
+}
+
+impl Default for PipelineSettings {
+    fn default() -> Self {
+        Self {
+            filter: FilterSettings::default(),
+            contact_threshold: 20.0,
+            pad_seconds: 0.25,
+            window: Window::All,
+            ik: IkSettings::default(),
+            rea: ReaSettings::default(),
+        }
+    }
+}
+
+/// One ground reaction as measured (world axes), on its own time base.
+#[derive(Clone, Debug)]
+pub struct MeasuredReaction {
+    pub name: String,
+    /// The segment it acts on.
+    pub segment: SegmentId,
+    /// (n) times, s.
+    pub time: Vec<f64>,
+    /// (n) force N, point m, free moment Nm.
+    pub force: Vec<[f64; 3]>,
+    pub point: Vec<[f64; 3]>,
+    pub moment: Vec<[f64; 3]>,
+}
+
+/// Lab data of one trial, parsed.
+#[derive(Clone, Debug)]
+pub struct LabTrial {
+    /// (n_frames) marker times, s.
+    pub time: Vec<f64>,
+    pub marker_names: Vec<String>,
+    /// (n_frames x n_data_markers x 3) m, NaN missing.
+    pub markers: Vec<f64>,
+    pub reactions: Vec<MeasuredReaction>,
+}
+
+/// Everything the pipeline produced.
+#[derive(Clone, Debug, Serialize)]
+pub struct PipelineResult {
+    /// Frames of the trial analysed (indices into the marker frames).
+    pub window: [usize; 2],
+    /// IK over the whole trial.
+    pub ik: IkResult,
+    /// (n_frames x nq) filtered coordinates and their spline derivatives, whole trial.
+    pub q_filtered: Vec<f64>,
+    pub qd_filtered: Vec<f64>,
+    pub qdd_filtered: Vec<f64>,
+    /// The measured reactions on the kinematic time base (whole trial).
+    pub reactions: Vec<ContactInputSer>,
+    /// REA on the window (includes the standard inverse dynamics before).
+    pub rea: ReaResult,
+    /// Warnings (marker matching, data handling).
+    pub warnings: Vec<String>,
+    /// Seconds spent in IK, filtering, REA.
+    pub timings: [f64; 3],
+}
+
+/// Serializable copy of a contact input.
+#[derive(Clone, Debug, Serialize)]
+pub struct ContactInputSer {
+    pub name: String,
+    pub on: Vec<bool>,
+    pub force: Vec<[f64; 3]>,
+    pub point: Vec<[f64; 3]>,
+    pub moment: Vec<[f64; 3]>,
+}
+
+/// The measured motion as the quintic spline of the filtered coordinates (see module docs).
+pub struct SplineMotion<'a> {
+    spline: &'a MultiSpline,
+    time: &'a [f64],
+}
+
+impl MeasuredMotion for SplineMotion<'_> {
+    fn eval(&self, k: usize, tau: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
+        let k = k.min(self.time.len().saturating_sub(2));
+        let t = self.time[k] + tau * (self.time[k + 1] - self.time[k]);
+        if self.spline.eval_all(t, q, qd, qdd).is_err() {
+            q.iter_mut()
+                .chain(qd.iter_mut())
+                .chain(qdd.iter_mut())
+                .for_each(|v| *v = f64::NAN);
+        }
+    }
+}
+
+/// Frames per second of a time vector (median spacing), with a check of regularity.
+fn sample_rate(time: &[f64], what: &str) -> Result<f64> {
+    if time.len() < 2 {
+        return Err(Error::shape(
+            format!("{what} time"),
+            "at least 2 samples",
+            time.len(),
+        ));
+    }
+    let mut d: Vec<f64> = time.windows(2).map(|w| w[1] - w[0]).collect();
+    if let Some(i) = d.iter().position(|v| !(*v > 0.0)) {
+        return Err(Error::invalid(
+            format!("{what} time[{}]", i + 1),
+            "strictly increasing times",
+            time[i + 1],
+        ));
+    }
+    d.sort_by(f64::total_cmp);
+    Ok(1.0 / d[d.len() / 2])
+}
+
+fn filter(settings: &PipelineSettings, cutoff: f64, rate: f64, n: usize) -> Result<ZeroLagLowpass> {
+    let pad = ((settings.pad_seconds * rate).round() as usize).clamp(1, n.saturating_sub(1).max(1));
+    ZeroLagLowpass::new(
+        settings.filter.order,
+        cutoff,
+        rate,
+        Some(pad),
+        settings.filter.cutoff_correction,
+    )
+}
+
+/// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
+/// IK task set; `None` = the model's marker weights).
+pub fn run(
+    model: &Model,
+    trial: &LabTrial,
+    ik_weights: Option<&[f64]>,
+    settings: &PipelineSettings,
+    observer: &mut dyn Observer,
+) -> Result<PipelineResult> {
+    settings.filter.validate()?;
+    settings.ik.validate()?;
+    settings.rea.validate()?;
+    if !(settings.contact_threshold.is_finite() && settings.contact_threshold >= 0.0) {
+        return Err(Error::Settings {
+            name: "contact_threshold".into(),
+            msg: format!("must be >= 0 N, got {}", settings.contact_threshold),
+        });
+    }
+    let nf = trial.time.len();
+    let nm_data = trial.marker_names.len();
+    if trial.markers.len() != nf * nm_data * 3 {
+        return Err(Error::shape(
+            "markers",
+            format!("{nf} frames x {nm_data} markers x 3"),
+            trial.markers.len(),
+        ));
+    }
+    let rate = sample_rate(&trial.time, "marker")?;
+    let mut warnings = Vec::new();
+
+    // 1. Marker matching.
+    let nm = model.n_markers();
+    let nq = model.nq();
+    let mut markers = vec![f64::NAN; nf * nm * 3];
+    let mut weights: Vec<f64> = match ik_weights {
+        Some(w) => {
+            if w.len() != nm {
+                return Err(Error::shape(
+                    "IK marker weights",
+                    format!("{nm} (one per model marker)"),
+                    w.len(),
+                ));
+            }
+            w.to_vec()
+        }
+        None => model.markers.iter().map(|m| m.weight).collect(),
+    };
+    let mut missing_in_data = Vec::new();
+    for (m, mk) in model.markers.iter().enumerate() {
+        match trial.marker_names.iter().position(|n| *n == mk.name) {
+            Some(d) => {
+                for k in 0..nf {
+                    for c in 0..3 {
+                        markers[(k * nm + m) * 3 + c] = trial.markers[(k * nm_data + d) * 3 + c];
+                    }
+                }
+                if (0..nf).all(|k| markers[(k * nm + m) * 3].is_nan()) {
+                    warnings.push(format!(
+                        "marker '{}' is never measured in the trial: not used",
+                        mk.name
+                    ));
+                    weights[m] = 0.0;
+                }
+            }
+            None => {
+                missing_in_data.push(mk.name.clone());
+                weights[m] = 0.0;
+            }
+        }
+    }
+    if !missing_in_data.is_empty() {
+        warnings.push(format!(
+            "{} model markers are not in the marker data (not used): {}",
+            missing_in_data.len(),
+            missing_in_data.join(", ")
+        ));
+    }
+    let extra: Vec<&str> = trial
+        .marker_names
+        .iter()
+        .filter(|n| model.markers.iter().all(|m| m.name != **n))
+        .map(|s| s.as_str())
+        .collect();
+    if !extra.is_empty() {
+        warnings.push(format!(
+            "{} markers in the data are not in the model (ignored): {}",
+            extra.len(),
+            extra.join(", ")
+        ));
+    }
+    if weights.iter().filter(|w| **w > 0.0).count() < 3 {
+        return Err(Error::invalid(
+            "markers",
+            "at least 3 model markers with data and weight > 0",
+            weights.iter().filter(|w| **w > 0.0).count(),
+        ));
+    }
+
+    // 2. IK.
+    let t0 = std::time::Instant::now();
+    let ik = inverse_kinematics(model, &markers, nf, &weights, &settings.ik, None)?;
+    let bad_frames = ik.n_used.iter().filter(|n| **n < 3).count();
+    if bad_frames > 0 {
+        warnings.push(format!("{bad_frames} frames have fewer than 3 markers: their pose is carried over from the previous frame"));
+    }
+    let t_ik = t0.elapsed().as_secs_f64();
+
+    // 3. Filter and differentiate the coordinates.
+    let t1 = std::time::Instant::now();
+    let fq = filter(settings, settings.filter.coordinate_cutoff_hz, rate, nf)?;
+    let q_filtered = fq.apply_channels(&ik.q, nq)?;
+    let spline = MultiSpline::new(SplineKind::QuinticNotAKnot, &trial.time, &q_filtered, nq)?;
+    let mut qd_filtered = vec![0.0; nf * nq];
+    let mut qdd_filtered = vec![0.0; nf * nq];
+    let mut tmp = vec![0.0; nq];
+    for k in 0..nf {
+        let (qd, qdd) = (
+            &mut qd_filtered[k * nq..(k + 1) * nq],
+            &mut qdd_filtered[k * nq..(k + 1) * nq],
+        );
+        spline.eval_all(trial.time[k], &mut tmp, qd, qdd)?;
+    }
+
+    // 4. Reactions onto the kinematic time base.
+    let mut contacts = Vec::new();
+    for r in &trial.reactions {
+        contacts.push(reaction_on_time_base(r, &trial.time, settings)?);
+    }
+    for c in &contacts {
+        if c.on.iter().all(|o| !o) {
+            warnings.push(format!(
+                "reaction '{}' never exceeds the contact threshold of {} N: no load",
+                c.name, settings.contact_threshold
+            ));
+        }
+    }
+    let t_filter = t1.elapsed().as_secs_f64();
+
+    // 5. Window.
+    let (a, b) = match &settings.window {
+        Window::All => (0, nf - 1),
+        Window::Range { start, end } => {
+            if !(start < end) {
+                return Err(Error::invalid(
+                    "trial window",
+                    "start < end",
+                    format!("{start}..{end}"),
+                ));
+            }
+            let a = trial.time.iter().position(|t| *t >= *start - 1e-9);
+            let b = trial.time.iter().rposition(|t| *t <= *end + 1e-9);
+            match (a, b) {
+                (Some(a), Some(b)) if b > a => (a, b),
+                _ => {
+                    return Err(Error::invalid(
+                        "trial window",
+                        format!(
+                            "a range with at least 2 frames inside the trial ({:.3}..{:.3} s)",
+                            trial.time[0],
+                            trial.time[nf - 1]
+                        ),
+                        format!("{start}..{end} s"),
+                    ));
+                }
+            }
+        }
+        Window::Cycle => gait_cycle(&contacts).ok_or_else(|| {
+            Error::invalid(
+                "trial window --cycle",
+                "two strikes of the same foot in the reactions",
+                "fewer",
+            )
+        })?,
+    };
+
+    // 6. REA on the window.
+    let t2 = std::time::Instant::now();
+    let w = a..b + 1;
+    let inputs = TrialInputs {
+        time: trial.time[w.clone()].to_vec(),
+        q: q_filtered[a * nq..(b + 1) * nq].to_vec(),
+        qd: qd_filtered[a * nq..(b + 1) * nq].to_vec(),
+        qdd: qdd_filtered[a * nq..(b + 1) * nq].to_vec(),
+        contacts: contacts
+            .iter()
+            .map(|c| ContactInput {
+                name: c.name.clone(),
+                segment: c.segment,
+                on: c.on[w.clone()].to_vec(),
+                force: c.force[w.clone()].to_vec(),
+                point: c.point[w.clone()].to_vec(),
+                moment: c.moment[w.clone()].to_vec(),
+            })
+            .collect(),
+        markers: markers[a * nm * 3..(b + 1) * nm * 3].to_vec(),
+    };
+    let motion = SplineMotion {
+        spline: &spline,
+        time: &inputs.time,
+    };
+    let mut rea_settings = settings.rea.clone();
+    for (m, mk) in model.markers.iter().enumerate() {
+        if weights[m] == 0.0 {
+            rea_settings.marker_weights.insert(mk.name.clone(), 0.0);
+        }
+    }
+    let mut obs = |p: &Progress| observer.observe(p);
+    let rea = solve(model, &inputs, &motion, &rea_settings, &mut obs)?;
+    let t_rea = t2.elapsed().as_secs_f64();
+    Ok(PipelineResult {
+        window: [a, b],
+        ik,
+        q_filtered,
+        qd_filtered,
+        qdd_filtered,
+        reactions: contacts
+            .into_iter()
+            .map(|c| ContactInputSer {
+                name: c.name,
+                on: c.on,
+                force: c.force,
+                point: c.point,
+                moment: c.moment,
+            })
+            .collect(),
+        rea,
+        warnings,
+        timings: [t_ik, t_filter, t_rea],
+    })
+}
+
+/// Filters one reaction as a wrench, samples it at `time`, and returns it as a contact
+/// (force, point on the plate plane, free moment), on where Fy > threshold.
+fn reaction_on_time_base(
+    r: &MeasuredReaction,
+    time: &[f64],
+    settings: &PipelineSettings,
+) -> Result<ContactInput> {
+    let n = r.time.len();
+    for (what, len) in [
+        ("force", r.force.len()),
+        ("point", r.point.len()),
+        ("moment", r.moment.len()),
+    ] {
+        if len != n {
+            return Err(Error::shape(
+                format!("reaction '{}' {what}", r.name),
+                n,
+                len,
+            ));
+        }
+    }
+    let rate = sample_rate(&r.time, &format!("reaction '{}'", r.name))?;
+    // Wrench samples: F, N = p x F + M; NaN (no data) counts as zero load.
+    let mut w = vec![0.0; n * 6];
+    let mut plane = Vec::new();
+    for k in 0..n {
+        let f = Vec3::from(r.force[k]);
+        let p = Vec3::from(r.point[k]);
+        let m = Vec3::from(r.moment[k]);
+        if !(f.iter().all(|v| v.is_finite())
+            && p.iter().all(|v| v.is_finite())
+            && m.iter().all(|v| v.is_finite()))
+        {
+            continue;
+        }
+        let nn = p.cross(&f) + m;
+        w[k * 6..k * 6 + 3].copy_from_slice(f.as_slice());
+        w[k * 6 + 3..k * 6 + 6].copy_from_slice(nn.as_slice());
+        if f.y > settings.contact_threshold {
+            plane.push(p.y);
+        }
+    }
+    let cutoff = settings.filter.reaction_cutoff_hz;
+    let wf = if cutoff < 0.5 * rate {
+        filter(settings, cutoff, rate, n)?.apply_channels(&w, 6)?
+    } else {
+        w
+    };
+    // Plate plane height: the median point height under load (0 if never loaded).
+    plane.sort_by(f64::total_cmp);
+    let y0 = plane.get(plane.len() / 2).copied().unwrap_or(0.0);
+    let nf = time.len();
+    let mut c = ContactInput {
+        name: r.name.clone(),
+        segment: r.segment,
+        on: vec![false; nf],
+        force: vec![[0.0; 3]; nf],
+        point: vec![[0.0; 3]; nf],
+        moment: vec![[0.0; 3]; nf],
+    };
+    let (t_lo, t_hi) = (r.time[0], r.time[n - 1]);
+    let mut j = 0;
+    for k in 0..nf {
+        let t = time[k];
+        if t < t_lo - 1e-9 || t > t_hi + 1e-9 {
+            continue; // no reaction data at this time: off
+        }
+        while j + 2 < n && r.time[j + 1] <= t {
+            j += 1;
+        }
+        let s = ((t - r.time[j]) / (r.time[j + 1] - r.time[j])).clamp(0.0, 1.0);
+        let mut v = [0.0; 6];
+        for i in 0..6 {
+            v[i] = (1.0 - s) * wf[j * 6 + i] + s * wf[(j + 1) * 6 + i];
+        }
+        let (f, nn) = (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
+        if f.y > settings.contact_threshold {
+            // Point on the plane y = y0 where the horizontal moment vanishes.
+            let x = (nn.z + y0 * f.x) / f.y;
+            let z = (y0 * f.z - nn.x) / f.y;
+            let p = Vec3::new(x, y0, z);
+            let m = nn - p.cross(&f);
+            c.on[k] = true;
+            c.force[k] = [f.x, f.y, f.z];
+            c.point[k] = [p.x, p.y, p.z];
+            c.moment[k] = [m.x, m.y, m.z];
+        }
+    }
+    // Points of frames off contact: nearest on-frame point (used only for interpolation).
+    let on_idx: Vec<usize> = (0..nf).filter(|&k| c.on[k]).collect();
+    if !on_idx.is_empty() {
+        for k in 0..nf {
+            if !c.on[k] {
+                let near = on_idx
+                    .iter()
+                    .min_by_key(|&&i| i.abs_diff(k))
+                    .copied()
+                    .unwrap_or(k);
+                c.point[k] = c.point[near];
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// The first full gait cycle: from a strike (off → on) of one contact to its next strike.
+fn gait_cycle(contacts: &[ContactInput]) -> Option<(usize, usize)> {
+    let mut best: Option<(usize, usize)> = None;
+    for c in contacts {
+        let strikes: Vec<usize> = (1..c.on.len())
+            .filter(|&k| c.on[k] && !c.on[k - 1])
+            .collect();
+        if strikes.len() >= 2 {
+            let cand = (strikes[0], strikes[1]);
+            if best.is_none_or(|b| cand.0 < b.0) {
+                best = Some(cand);
+            }
+        }
+    }
+    best
+}

@@ -1,0 +1,140 @@
+//! The lab pipeline on a synthetic trial made by the project's own generator: noisy markers
+//! and exact reactions -> IK -> filter -> REA. Residuals vanish after REA; the analysed
+//! window is cut from a longer trial; windows and bad input are handled.
+
+use rea_core::builtin::full_body;
+use rea_core::pipeline::{LabTrial, MeasuredReaction, PipelineSettings, Window, run};
+use rea_core::rea::solve::no_observer;
+use rea_core::synth::{SynthSettings, SyntheticTrial, synthesize};
+
+fn lab_trial(trial: &SyntheticTrial) -> LabTrial {
+    LabTrial {
+        time: trial.time.clone(),
+        marker_names: trial.marker_names.clone(),
+        markers: trial.markers.clone(),
+        reactions: trial
+            .contacts
+            .iter()
+            .map(|c| MeasuredReaction {
+                name: c.name.clone(),
+                segment: c.segment,
+                time: trial.time.clone(),
+                force: (0..trial.n_frames())
+                    .map(|k| if c.on[k] { c.force[k] } else { [0.0; 3] })
+                    .collect(),
+                point: c.point.clone(),
+                moment: (0..trial.n_frames())
+                    .map(|k| if c.on[k] { c.moment[k] } else { [0.0; 3] })
+                    .collect(),
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn noisy_synthetic_trial_comes_out_residual_free() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.006,
+            seed: 5,
+            duration: 2.2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let lab = lab_trial(&trial);
+    let settings = PipelineSettings {
+        window: Window::Cycle,
+        ..Default::default()
+    };
+    let res = run(&model, &lab, None, &settings, &mut no_observer()).expect("pipeline");
+    let [a, b] = res.window;
+    assert!(a > 0 && b > a + 100, "cycle window {a}..{b}");
+    let before = res
+        .rea
+        .residual_before
+        .iter()
+        .map(|r| (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt())
+        .fold(0.0, f64::max);
+    let after = res
+        .rea
+        .residual_after
+        .iter()
+        .flat_map(|r| r.iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!(
+        "window {a}..{b}; residual force before max {before:.2} N, after {after:.2e}; REA {:.2} s, {} evaluations",
+        res.timings[2], res.rea.optimizer.evaluations
+    );
+    assert!(
+        before > 1.0,
+        "noisy input should leave residuals, got {before}"
+    );
+    assert!(after < 1e-6, "after REA {after:e}");
+    assert!(res.warnings.is_empty(), "{:?}", res.warnings);
+}
+
+#[test]
+fn time_range_window_and_errors() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 1.0,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let lab = lab_trial(&trial);
+    let mut settings = PipelineSettings {
+        window: Window::Range {
+            start: 0.2,
+            end: 0.6,
+        },
+        ..Default::default()
+    };
+    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    let res = run(&model, &lab, None, &settings, &mut no_observer()).expect("pipeline");
+    assert_eq!(
+        res.rea.time.first().copied(),
+        Some(trial.time[res.window[0]])
+    );
+    assert!((res.rea.time[0] - 0.2).abs() < 1.0 / 120.0 + 1e-9);
+    // Empty window.
+    settings.window = Window::Range {
+        start: 5.0,
+        end: 6.0,
+    };
+    let e = run(&model, &lab, None, &settings, &mut no_observer()).unwrap_err();
+    assert!(e.to_string().contains("window"), "{e}");
+    // A marker that never appears, and a model marker absent from the data: warnings.
+    let mut lab2 = lab.clone();
+    let nm = lab2.marker_names.len();
+    for k in 0..lab2.time.len() {
+        for c in 0..3 {
+            lab2.markers[(k * nm + 3) * 3 + c] = f64::NAN;
+        }
+    }
+    lab2.marker_names[5] = "NotInModel".into();
+    settings.window = Window::All;
+    let res = run(&model, &lab2, None, &settings, &mut no_observer()).expect("pipeline");
+    assert!(
+        res.warnings.iter().any(|w| w.contains("never measured")),
+        "{:?}",
+        res.warnings
+    );
+    assert!(
+        res.warnings
+            .iter()
+            .any(|w| w.contains("not in the marker data")),
+        "{:?}",
+        res.warnings
+    );
+    assert!(
+        res.warnings.iter().any(|w| w.contains("NotInModel")),
+        "{:?}",
+        res.warnings
+    );
+}

@@ -10,6 +10,7 @@ use rea_core::Error;
 use rea_core::model::Model;
 
 mod model_cmd;
+mod run_cmd;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -29,6 +30,88 @@ enum Command {
         #[command(subcommand)]
         command: ModelCommand,
     },
+    /// Lab files -> dynamically consistent, residual-free kinematics, reactions and moments.
+    Run {
+        /// Model: .urdf (with --marker-set) or the built-in model when omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// OpenSim MarkerSet XML for a URDF model.
+        #[arg(long)]
+        marker_set: Option<PathBuf>,
+        /// Marker trajectories (.trc).
+        #[arg(long)]
+        markers: PathBuf,
+        /// Ground reactions (OpenSim .mot).
+        #[arg(long)]
+        grf: PathBuf,
+        /// OpenSim ExternalLoads XML mapping GRF columns to bodies.
+        #[arg(long)]
+        external_loads: PathBuf,
+        /// OpenSim IK task set (or InverseKinematicsTool set-up) giving marker weights.
+        #[arg(long)]
+        ik_tasks: Option<PathBuf>,
+        /// Settings file (TOML, the fields of PipelineSettings).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// What the outer optimisation varies.
+        #[arg(long, value_enum)]
+        optimize: Option<Optimize>,
+        /// Window start, s.
+        #[arg(long)]
+        start: Option<f64>,
+        /// Window end, s.
+        #[arg(long)]
+        end: Option<f64>,
+        /// Analyse one full gait cycle (foot strike to the next strike of the same foot).
+        #[arg(long)]
+        cycle: bool,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress or summary on stderr.
+        #[arg(long)]
+        quiet: bool,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Generate the built-in synthetic walking trial (noise included), write it as TRC + GRF
+    /// .mot + ExternalLoads, and run the whole pipeline on those files.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "rea-demo")]
+        out: PathBuf,
+        /// Marker noise SD, mm.
+        #[arg(long, default_value_t = 6.0)]
+        noise_mm: f64,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_enum, default_value = "pelvis")]
+        optimize: Optimize,
+        #[arg(long)]
+        quiet: bool,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `--optimize` values.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Optimize {
+    Full,
+    Pelvis,
+    None,
+}
+
+impl From<Optimize> for rea_core::rea::OptimizeMode {
+    fn from(o: Optimize) -> Self {
+        match o {
+            Optimize::Full => rea_core::rea::OptimizeMode::Full,
+            Optimize::Pelvis => rea_core::rea::OptimizeMode::Pelvis,
+            Optimize::None => rea_core::rea::OptimizeMode::None,
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -143,6 +226,62 @@ pub(crate) fn load_model(
 
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
+        Command::Run {
+            model,
+            marker_set,
+            markers,
+            grf,
+            external_loads,
+            ik_tasks,
+            config,
+            optimize,
+            start,
+            end,
+            cycle,
+            out,
+            quiet,
+            json,
+        } => {
+            let m = load_model(model.as_deref(), marker_set.as_deref(), 1.70, 70.0)?;
+            let args = run_cmd::RunArgs {
+                markers,
+                grf,
+                external_loads,
+                ik_tasks,
+                config,
+                optimize: optimize.map(Into::into),
+                start,
+                end,
+                cycle,
+                out,
+                quiet: quiet || json,
+            };
+            let s = run_cmd::run(&m, model.as_deref(), &args)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&s).map_err(|e| Failure::input(e.to_string()))?
+                );
+            }
+            Ok(())
+        }
+        Command::Demo {
+            out,
+            noise_mm,
+            seed,
+            optimize,
+            quiet,
+            json,
+        } => {
+            let s = run_cmd::demo(&out, noise_mm, seed, optimize.into(), quiet || json)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&s).map_err(|e| Failure::input(e.to_string()))?
+                );
+            }
+            Ok(())
+        }
         Command::Model { command } => match command {
             ModelCommand::Info {
                 model,

@@ -69,4 +69,6 @@ pub fn read_text(path: &Path) -> Result<String> {
         Ok(String::from_utf8_lossy(e.as_bytes()).into_owned())
     })
 }
+pub mod report;
+pub mod results;
 pub mod urdf;

@@ -1,0 +1,363 @@
+//! `rea run` (lab files -> residual-free results) and `rea demo` (the built-in synthetic
+//! walking trial written as lab files, then the same pipeline).
+
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use rea_core::io::external_loads::{ExternalForce, ExternalLoads, contacts_from_table};
+use rea_core::io::ik_tasks::{IkSetup, IkTaskSet};
+use rea_core::io::results::{InputFiles, file_hash, save, summary};
+use rea_core::io::storage::Table;
+use rea_core::io::trc::Markers;
+use rea_core::model::Model;
+use rea_core::optimize::Progress;
+use rea_core::pipeline::{LabTrial, MeasuredReaction, PipelineSettings, Window};
+use rea_core::rea::OptimizeMode;
+
+use crate::Failure;
+
+/// Arguments of `rea run` after parsing.
+pub(crate) struct RunArgs {
+    pub markers: PathBuf,
+    pub grf: PathBuf,
+    pub external_loads: PathBuf,
+    pub ik_tasks: Option<PathBuf>,
+    pub config: Option<PathBuf>,
+    pub optimize: Option<OptimizeMode>,
+    pub start: Option<f64>,
+    pub end: Option<f64>,
+    pub cycle: bool,
+    pub out: PathBuf,
+    pub quiet: bool,
+}
+
+fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
+    let mut s = match &args.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+            toml::from_str::<PipelineSettings>(&text)
+                .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?
+        }
+        None => PipelineSettings::default(),
+    };
+    if let Some(m) = args.optimize {
+        s.rea.optimize = m;
+    }
+    match (args.start, args.end, args.cycle) {
+        (_, _, true) if args.start.is_some() || args.end.is_some() => {
+            return Err(Failure::input(
+                "give either --cycle or --start/--end, not both",
+            ));
+        }
+        (_, _, true) => s.window = Window::Cycle,
+        (Some(a), Some(b), false) => s.window = Window::Range { start: a, end: b },
+        (Some(a), None, false) => {
+            s.window = Window::Range {
+                start: a,
+                end: f64::INFINITY,
+            }
+        }
+        (None, Some(b), false) => {
+            s.window = Window::Range {
+                start: f64::NEG_INFINITY,
+                end: b,
+            }
+        }
+        (None, None, false) => {}
+    }
+    Ok(s)
+}
+
+/// IK weights per model marker from an OpenSim IK task set (standalone or inside an
+/// InverseKinematicsTool set-up); markers without a task, or with apply = false, get 0.
+fn ik_weights(model: &Model, path: &Path) -> Result<Vec<f64>, Failure> {
+    let tasks: IkTaskSet = match IkSetup::read(path) {
+        Ok(setup) => setup.tasks,
+        Err(_) => IkTaskSet::read(path)?,
+    };
+    Ok(model
+        .markers
+        .iter()
+        .map(|m| match tasks.marker_task(&m.name) {
+            Some(t) if t.apply => t.weight,
+            _ => 0.0,
+        })
+        .collect())
+}
+
+/// Reads the lab files into a [`LabTrial`].
+fn lab_trial(
+    model: &Model,
+    markers: &Path,
+    grf: &Path,
+    loads: &ExternalLoads,
+) -> Result<LabTrial, Failure> {
+    let m = Markers::read(markers)?;
+    let table = Table::read(grf)?;
+    let contacts = contacts_from_table(loads, &table)?;
+    let mut reactions = Vec::new();
+    for c in &contacts.contacts {
+        let seg = model.segment_id(&c.body).map_err(|e| {
+            Failure::input(format!(
+                "ExternalForce '{}' is applied to body '{}': {e}",
+                c.name, c.body
+            ))
+        })?;
+        let n = contacts.n_frames();
+        let tri = |v: &[f64]| {
+            (0..n)
+                .map(|k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
+                .collect::<Vec<_>>()
+        };
+        reactions.push(MeasuredReaction {
+            name: c.name.clone(),
+            segment: seg,
+            time: contacts.time.clone(),
+            force: tri(&c.force),
+            point: tri(&c.point),
+            moment: tri(&c.torque),
+        });
+    }
+    Ok(LabTrial {
+        time: m.time.clone(),
+        marker_names: m.names.clone(),
+        markers: m.positions.clone(),
+        reactions,
+    })
+}
+
+/// `rea run`: returns the summary.
+pub(crate) fn run(
+    model: &Model,
+    model_path: Option<&Path>,
+    args: &RunArgs,
+) -> Result<serde_json::Value, Failure> {
+    let settings = read_settings(args)?;
+    let loads = ExternalLoads::read(&args.external_loads)?;
+    let trial = lab_trial(model, &args.markers, &args.grf, &loads)?;
+    let weights = match &args.ik_tasks {
+        Some(p) => Some(ik_weights(model, p)?),
+        None => None,
+    };
+    let show = !args.quiet && std::io::stderr().is_terminal();
+    if !args.quiet {
+        eprintln!(
+            "rea: {} frames, {} markers, {} reactions; optimising {:?}",
+            trial.time.len(),
+            trial.marker_names.len(),
+            trial.reactions.len(),
+            settings.rea.optimize
+        );
+    }
+    let mut observer = |p: &Progress| {
+        if show {
+            eprint!(
+                "\r  iteration {:>4}  evaluations {:>6}  cost {:.6e}   ",
+                p.iteration, p.evaluations, p.best_cost
+            );
+        }
+        ControlFlow::Continue(())
+    };
+    let res = rea_core::pipeline::run(model, &trial, weights.as_deref(), &settings, &mut observer)
+        .map_err(|e| match e {
+            rea_core::Error::Numerical { .. } => Failure {
+                code: 3,
+                msg: e.to_string(),
+            },
+            other => Failure::from(other),
+        })?;
+    if show {
+        eprintln!();
+    }
+    let mut inputs: InputFiles = Vec::new();
+    for (role, p) in [
+        ("model", model_path),
+        ("markers", Some(args.markers.as_path())),
+        ("grf", Some(args.grf.as_path())),
+        ("external_loads", Some(args.external_loads.as_path())),
+        ("ik_tasks", args.ik_tasks.as_deref()),
+        ("config", args.config.as_deref()),
+    ] {
+        if let Some(p) = p {
+            inputs.push((role.to_string(), p.display().to_string(), file_hash(p)?));
+        }
+    }
+    let settings_json =
+        serde_json::to_value(&settings).map_err(|e| Failure::input(e.to_string()))?;
+    if let Some(d) = res.rea.diverged_at {
+        return Err(Failure {
+            code: 3,
+            msg: format!(
+                "the REA simulation diverged at frame {d} of the window; try --optimize full or a shorter window"
+            ),
+        });
+    }
+    save(
+        &args.out,
+        model,
+        &res,
+        Some(&loads),
+        &settings_json,
+        &inputs,
+    )?;
+    let s = summary(model, &res, &settings_json, &inputs);
+    if !args.quiet {
+        for w in &res.warnings {
+            eprintln!("rea: warning: {w}");
+        }
+        print_summary(&s, &args.out);
+    }
+    Ok(s)
+}
+
+fn print_summary(s: &serde_json::Value, out: &Path) {
+    let row = |v: &serde_json::Value| {
+        ["FX", "FY", "FZ", "MX", "MY", "MZ"]
+            .iter()
+            .map(|c| format!("{:>10.3e}", v[c]["rms"].as_f64().unwrap_or(f64::NAN)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    eprintln!(
+        "pelvis residual RMS      {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "FX N", "FY N", "FZ N", "MX Nm", "MY Nm", "MZ Nm"
+    );
+    eprintln!("  standard ID            {}", row(&s["residuals_before"]));
+    eprintln!("  REA                    {}", row(&s["residuals_after"]));
+    if let Some(m) = s["marker_error_rea"].as_object() {
+        eprintln!(
+            "marker RMS error: IK {:.1} mm, REA {:.1} mm",
+            s["marker_error_ik"]["mean_rms_mm"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
+            m["mean_rms_mm"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    let o = &s["offset_m"];
+    eprintln!(
+        "estimated mocap/force-plate offset: ({:.1}, {:.1}, {:.1}) mm",
+        o[0].as_f64().unwrap_or(0.0) * 1e3,
+        o[1].as_f64().unwrap_or(0.0) * 1e3,
+        o[2].as_f64().unwrap_or(0.0) * 1e3
+    );
+    eprintln!(
+        "optimiser: {} after {} simulations; REA time {:.2} s",
+        s["optimizer"]["status"],
+        s["optimizer"]["evaluations"],
+        s["timings_s"]["rea"].as_f64().unwrap_or(f64::NAN)
+    );
+    eprintln!("results in {}", out.display());
+}
+
+/// `rea demo`: writes the built-in synthetic trial as lab files into `out/input` and runs
+/// the pipeline on them into `out`.
+pub(crate) fn demo(
+    out: &Path,
+    noise_mm: f64,
+    seed: u64,
+    optimize: OptimizeMode,
+    quiet: bool,
+) -> Result<serde_json::Value, Failure> {
+    use rea_core::synth::{SynthSettings, synthesize};
+    let model = rea_core::builtin::full_body(1.75, 72.0)?;
+    if !(noise_mm.is_finite() && noise_mm >= 0.0) {
+        return Err(Failure::input(format!(
+            "--noise-mm must be >= 0, got {noise_mm}"
+        )));
+    }
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: noise_mm * 1e-3,
+            seed,
+            duration: 2.2,
+            ..Default::default()
+        },
+    )?;
+    let input = out.join("input");
+    std::fs::create_dir_all(&input)
+        .map_err(|e| Failure::input(format!("{}: {e}", input.display())))?;
+    // Markers as TRC (mm, like OpenSim's examples).
+    let nf = trial.n_frames();
+    let markers = Markers {
+        names: trial.marker_names.clone(),
+        rate: 120.0,
+        camera_rate: 120.0,
+        time: trial.time.clone(),
+        frame_numbers: (1..=nf as i64).collect(),
+        positions: trial.markers.clone(),
+        original_units: "mm".into(),
+        orig_data_rate: 120.0,
+        orig_data_start_frame: 1,
+        orig_num_frames: nf as i64,
+        file_name: "demo_walk.trc".into(),
+    };
+    markers.write_in(&input.join("demo_walk.trc"), "mm")?;
+    // Reactions as an OpenSim GRF .mot with an ExternalLoads file (one force per foot).
+    let mut labels = Vec::new();
+    let mut forces = Vec::new();
+    for c in &trial.contacts {
+        let p = if c.name.ends_with("_l") || c.name.contains("left") || c.name.contains("calcn_l") {
+            "1_"
+        } else {
+            ""
+        };
+        for id in ["ground_force_v", "ground_force_p", "ground_torque_"] {
+            for ax in ["x", "y", "z"] {
+                labels.push(format!("{p}{id}{ax}"));
+            }
+        }
+        forces.push(ExternalForce {
+            name: c.name.clone(),
+            applies_force: true,
+            applied_to_body: model.segments[c.segment.0].name.clone(),
+            force_expressed_in_body: "ground".into(),
+            point_expressed_in_body: "ground".into(),
+            force_identifier: Some(format!("{p}ground_force_v")),
+            point_identifier: Some(format!("{p}ground_force_p")),
+            torque_identifier: Some(format!("{p}ground_torque_")),
+            data_source_name: Some("demo_walk_grf.mot".into()),
+        });
+    }
+    let mut data = Vec::with_capacity(nf * labels.len());
+    for k in 0..nf {
+        for c in &trial.contacts {
+            let on = c.on[k];
+            data.extend_from_slice(&if on { c.force[k] } else { [0.0; 3] });
+            data.extend_from_slice(&c.point[k]);
+            data.extend_from_slice(&if on { c.moment[k] } else { [0.0; 3] });
+        }
+    }
+    Table::new("demo_walk_grf", labels, trial.time.clone(), data, false)?
+        .write(&input.join("demo_walk_grf.mot"))?;
+    ExternalLoads {
+        name: "externalloads".into(),
+        forces,
+        datafile: Some("demo_walk_grf.mot".into()),
+        external_loads_model_kinematics_file: None,
+        lowpass_cutoff_frequency_for_load_kinematics: None,
+    }
+    .write(&input.join("demo_walk_grf.xml"))?;
+    if !quiet {
+        eprintln!(
+            "rea demo: built-in 12-segment, 27-DOF model (1.75 m, 72 kg), built-in gait, 2.2 s at 120 Hz, marker noise {noise_mm} mm (seed {seed}); inputs in {}",
+            input.display()
+        );
+    }
+    let args = RunArgs {
+        markers: input.join("demo_walk.trc"),
+        grf: input.join("demo_walk_grf.mot"),
+        external_loads: input.join("demo_walk_grf.xml"),
+        ik_tasks: None,
+        config: None,
+        optimize: Some(optimize),
+        start: None,
+        end: None,
+        cycle: true,
+        out: out.to_path_buf(),
+        quiet,
+    };
+    run(&model, None, &args)
+}

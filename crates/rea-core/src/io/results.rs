@@ -1,0 +1,284 @@
+//! Writes a pipeline result into an output folder in OpenSim formats, plus `summary.json`
+//! and a self-contained `report.html`. Every file is written atomically; nothing is written
+//! unless the run succeeded (the caller calls [`save`] only with a result).
+//!
+//! Layout: `kinematics.mot` (REA coordinates, degrees), `speeds.sto`, `accelerations.sto`,
+//! `moments.sto` (`<coordinate>_moment` / `<coordinate>_force`), `grf.mot` + `grf.xml`
+//! (adjusted reactions; column identifiers from the input's ExternalLoads when given),
+//! `standard/ik.mot`, `standard/moments.sto`, `standard/residuals.sto`, `summary.json`,
+//! `report.html`.
+
+use std::path::Path;
+
+use serde_json::{Value, json};
+
+use super::external_loads::{ExternalForce, ExternalLoads};
+use super::storage::Table;
+use crate::error::{Error, Result};
+use crate::model::{CoordinateKind, Model};
+use crate::pipeline::PipelineResult;
+
+/// Residual thresholds of the OpenSim "Simulation with OpenSim – best practices" guide
+/// (Hicks et al. 2015, J. Biomech. Eng. 137(2):020905): peak residual force 10–25 N, RMS
+/// 5–15 N; peak residual moment 75 Nm, RMS 50 Nm. The upper ends are used as pass marks.
+pub const HICKS_PEAK_FORCE: f64 = 25.0;
+pub const HICKS_RMS_FORCE: f64 = 15.0;
+pub const HICKS_PEAK_MOMENT: f64 = 75.0;
+pub const HICKS_RMS_MOMENT: f64 = 50.0;
+
+/// Inputs described in the summary: (role, path, hash).
+pub type InputFiles = Vec<(String, String, String)>;
+
+fn coordinate_table(
+    model: &Model,
+    name: &str,
+    time: &[f64],
+    data: &[f64],
+    degrees: bool,
+) -> Result<Table> {
+    let nq = model.nq();
+    let mut d = data.to_vec();
+    if degrees {
+        for k in 0..time.len() {
+            for (i, c) in model.coordinates.iter().enumerate() {
+                if c.kind == CoordinateKind::Rotational {
+                    d[k * nq + i] = d[k * nq + i].to_degrees();
+                }
+            }
+        }
+    }
+    Table::new(
+        name,
+        model.coordinates.iter().map(|c| c.name.clone()).collect(),
+        time.to_vec(),
+        d,
+        degrees,
+    )
+}
+
+fn moment_labels(model: &Model) -> Vec<String> {
+    model
+        .coordinates
+        .iter()
+        .map(|c| match c.kind {
+            CoordinateKind::Rotational => format!("{}_moment", c.name),
+            CoordinateKind::Translational => format!("{}_force", c.name),
+        })
+        .collect()
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
+}
+
+/// Residual statistics: per component RMS and max |.|, and the Hicks pass marks.
+fn residual_stats(r: &[[f64; 6]]) -> Value {
+    let comps = ["FX", "FY", "FZ", "MX", "MY", "MZ"];
+    let mut out = serde_json::Map::new();
+    let mut pass = true;
+    for (j, c) in comps.iter().enumerate() {
+        let r_rms = rms(r.iter().map(|x| x[j]));
+        let r_max = r.iter().map(|x| x[j].abs()).fold(0.0, f64::max);
+        let (pk, rm) = if j < 3 {
+            (HICKS_PEAK_FORCE, HICKS_RMS_FORCE)
+        } else {
+            (HICKS_PEAK_MOMENT, HICKS_RMS_MOMENT)
+        };
+        pass &= r_max <= pk && r_rms <= rm;
+        out.insert(c.to_string(), json!({ "rms": r_rms, "max": r_max }));
+    }
+    out.insert("hicks_2015_pass".into(), json!(pass));
+    Value::Object(out)
+}
+
+/// The summary (also printed by `rea run --json`).
+pub fn summary(
+    model: &Model,
+    res: &PipelineResult,
+    settings: &Value,
+    inputs: &InputFiles,
+) -> Value {
+    let r = &res.rea;
+    let nq = model.nq();
+    let change: serde_json::Map<String, Value> = model
+        .coordinates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let v = match c.kind {
+                CoordinateKind::Rotational => json!({ "deg": r.rms_change[i].to_degrees() }),
+                CoordinateKind::Translational => json!({ "mm": r.rms_change[i] * 1e3 }),
+            };
+            (c.name.clone(), v)
+        })
+        .collect();
+    let nm = model.n_markers();
+    let marker_rms = |e: &[f64]| -> Value {
+        if e.is_empty() {
+            return Value::Null;
+        }
+        let per_frame: Vec<f64> = e
+            .chunks(nm)
+            .map(|row| rms(row.iter().copied().filter(|v| v.is_finite())))
+            .collect();
+        let mean = per_frame.iter().sum::<f64>() / per_frame.len().max(1) as f64;
+        let max = e
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        json!({ "mean_rms_mm": mean * 1e3, "max_mm": max * 1e3 })
+    };
+    json!({
+        "rea_version": env!("CARGO_PKG_VERSION"),
+        "model": { "name": model.name, "nq": nq, "mass_kg": model.total_mass() },
+        "inputs": inputs.iter().map(|(role, path, hash)| json!({ "role": role, "path": path, "sha256": hash })).collect::<Vec<_>>(),
+        "settings": settings,
+        "window": { "frames": res.window, "start_s": r.time.first(), "end_s": r.time.last() },
+        "residuals_before": residual_stats(&r.residual_before),
+        "residuals_after": residual_stats(&r.residual_after),
+        "residual_frame": "world axes; moments about the pelvis (root segment) origin",
+        "rms_kinematic_change": change,
+        "marker_error_ik": marker_rms(&r.marker_errors_before),
+        "marker_error_rea": marker_rms(&r.marker_errors),
+        "offset_m": r.offset,
+        "optimizer": r.optimizer,
+        "max_equation_violation": r.max_violation,
+        "rank_revealing_frames": r.rank_revealing_frames,
+        "diverged_at_frame": r.diverged_at,
+        "warnings": res.warnings,
+        "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
+    })
+}
+
+/// Writes everything into `dir` (created if needed). `loads` gives the ExternalLoads of the
+/// input (its identifiers are reused for `grf.mot`); `None` makes identifiers from the
+/// contact names.
+pub fn save(
+    dir: &Path,
+    model: &Model,
+    res: &PipelineResult,
+    loads: Option<&ExternalLoads>,
+    settings: &Value,
+    inputs: &InputFiles,
+) -> Result<()> {
+    let std_dir = dir.join("standard");
+    std::fs::create_dir_all(&std_dir).map_err(|e| Error::io(&std_dir, e))?;
+    let r = &res.rea;
+    let nq = model.nq();
+    coordinate_table(model, "Coordinates", &r.time, &r.q, true)?
+        .write(&dir.join("kinematics.mot"))?;
+    coordinate_table(model, "Speeds", &r.time, &r.qd, true)?.write(&dir.join("speeds.sto"))?;
+    coordinate_table(model, "Accelerations", &r.time, &r.qdd, true)?
+        .write(&dir.join("accelerations.sto"))?;
+    Table::new(
+        "Inverse Dynamics",
+        moment_labels(model),
+        r.time.clone(),
+        r.moments.clone(),
+        false,
+    )?
+    .write(&dir.join("moments.sto"))?;
+    // Standard pipeline.
+    let [a, b] = res.window;
+    let ik_t: Vec<f64> = r.time.clone();
+    coordinate_table(
+        model,
+        "Coordinates",
+        &ik_t,
+        &res.ik.q[a * nq..(b + 1) * nq],
+        true,
+    )?
+    .write(&std_dir.join("ik.mot"))?;
+    Table::new(
+        "Inverse Dynamics",
+        moment_labels(model),
+        r.time.clone(),
+        r.moments_before.clone(),
+        false,
+    )?
+    .write(&std_dir.join("moments.sto"))?;
+    let res_labels = ["FX", "FY", "FZ", "MX", "MY", "MZ"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    Table::new(
+        "Residuals",
+        res_labels,
+        r.time.clone(),
+        r.residual_before.iter().flatten().copied().collect(),
+        false,
+    )?
+    .write(&std_dir.join("residuals.sto"))?;
+    // Adjusted reactions in the input's layout.
+    let mut forces = Vec::new();
+    let mut labels = Vec::new();
+    for (c, ct) in r.contacts.iter().enumerate() {
+        let input = loads.and_then(|l| l.forces.iter().find(|f| f.name == ct.name));
+        let fid = input
+            .and_then(|f| f.force_identifier.clone())
+            .unwrap_or(format!("{}_ground_force_v", ct.name));
+        let pid = input
+            .and_then(|f| f.point_identifier.clone())
+            .unwrap_or(format!("{}_ground_force_p", ct.name));
+        let tid = input
+            .and_then(|f| f.torque_identifier.clone())
+            .unwrap_or(format!("{}_ground_torque_", ct.name));
+        for id in [&fid, &pid, &tid] {
+            for ax in ["x", "y", "z"] {
+                labels.push(format!("{id}{ax}"));
+            }
+        }
+        forces.push(ExternalForce {
+            name: ct.name.clone(),
+            applies_force: true,
+            applied_to_body: ct.segment.clone(),
+            force_expressed_in_body: "ground".into(),
+            point_expressed_in_body: "ground".into(),
+            force_identifier: Some(fid),
+            point_identifier: Some(pid),
+            torque_identifier: Some(tid),
+            data_source_name: Some("grf.mot".into()),
+        });
+        let _ = c;
+    }
+    let nf = r.time.len();
+    let mut data = Vec::with_capacity(nf * labels.len());
+    for k in 0..nf {
+        for ct in &r.contacts {
+            let (f, p, m) = if ct.on[k] {
+                (ct.force[k], ct.point[k], ct.moment[k])
+            } else {
+                ([0.0; 3], ct.point[k], [0.0; 3])
+            };
+            data.extend_from_slice(&f);
+            data.extend_from_slice(&p);
+            data.extend_from_slice(&m);
+        }
+    }
+    Table::new("GRF (REA adjusted)", labels, r.time.clone(), data, false)?
+        .write(&dir.join("grf.mot"))?;
+    let xml = ExternalLoads {
+        name: "externalloads".into(),
+        forces,
+        datafile: Some("grf.mot".into()),
+        external_loads_model_kinematics_file: None,
+        lowpass_cutoff_frequency_for_load_kinematics: None,
+    };
+    xml.write(&dir.join("grf.xml"))?;
+    let summary = summary(model, res, settings, inputs);
+    let text = serde_json::to_string_pretty(&summary)
+        .map_err(|e| Error::invalid("summary", "serializable", e))?;
+    super::write_atomic(&dir.join("summary.json"), text.as_bytes())?;
+    let html = super::report::report_html(model, res, &summary);
+    super::write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    Ok(())
+}
+
+/// SHA-256 of a file's bytes, hex.
+pub fn file_hash(path: &Path) -> Result<String> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
+}

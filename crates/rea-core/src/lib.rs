@@ -30,6 +30,7 @@ pub(crate) mod joint;
 pub mod kinematics;
 pub mod model;
 pub mod optimize;
+pub mod paper;
 pub mod pipeline;
 pub mod rea;
 pub mod rng;

@@ -555,6 +555,24 @@ impl PyModel {
     fn marker_names(&self) -> Vec<String> {
         self.model.markers.iter().map(|c| c.name.clone()).collect()
     }
+    /// Markers as `(name, segment_name, (x, y, z), weight)` tuples (the form `from_urdf`
+    /// takes).
+    #[getter]
+    fn markers(&self) -> Vec<(String, String, (f64, f64, f64), f64)> {
+        self.model
+            .markers
+            .iter()
+            .map(|m| {
+                let l = &m.location;
+                (
+                    m.name.clone(),
+                    self.model.segments[m.segment.0].name.clone(),
+                    (l.x, l.y, l.z),
+                    m.weight,
+                )
+            })
+            .collect()
+    }
     #[getter]
     fn total_mass(&self) -> f64 {
         self.model.total_mass()

@@ -1,0 +1,272 @@
+"""Type stubs of the native module ``rea._rea`` (built from ``crates/rea-py``).
+
+Conventions for every method of :class:`Model`:
+
+* Arrays are float64 numpy arrays; SI units (m, kg, N, Nm) and radians. Inputs may be any
+  array-like of real numbers (lists, float32, int, non-contiguous or negative-stride views);
+  they are converted to float64. Complex, boolean, string or object arrays raise ``TypeError``.
+* ``q``, ``qd``, ``qdd``, ``tau`` have shape ``(nq,)`` in the order of
+  ``Model.coordinate_names``. Methods marked *batched* also take ``(n_frames, nq)`` (time axis
+  first) and then return arrays with ``n_frames`` in front; batched calls release the GIL.
+* A wrong shape raises :class:`ShapeError` (naming the argument and ``nq``); NaN or infinite
+  values raise :class:`InvalidValueError` naming the argument, index and coordinate.
+* A segment or marker is given by name (``str``) or index (``int``); an unknown name raises
+  :class:`UnknownNameError` (a ``KeyError``), an index out of range ``IndexError``.
+* 6-vectors and 6-row matrices of motion are ``[angular; linear]`` in world axes; momentum is
+  ``[angular about the world origin; linear]``.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = npt.ArrayLike
+FloatArray = npt.NDArray[np.float64]
+PathLike = Union[str, "os.PathLike[str]"]
+SegmentRef = Union[str, int]
+MarkerTuple = Union[
+    Tuple[str, str, ArrayLike],
+    Tuple[str, str, ArrayLike, float],
+]
+"""``(name, parent_link, (x, y, z)[, weight])``; the location is in the link frame (m)."""
+Wrench = Union[
+    Mapping[str, Any],
+    Tuple[SegmentRef, ArrayLike, ArrayLike],
+    Tuple[SegmentRef, ArrayLike, ArrayLike, ArrayLike],
+]
+"""An external wrench on a segment: ``{"segment", "point", "force"[, "moment"]}`` or the
+tuple ``(segment, point, force[, moment])``. ``point`` is the world point of application (m),
+``force`` (N) and the free ``moment`` (Nm, default zero) are in world axes."""
+
+class ReaError(Exception):
+    """Base class of every error raised by rea (except I/O errors, which are OSError)."""
+
+class ShapeError(ReaError, ValueError):
+    """An array had the wrong shape."""
+
+    what: str
+    expected: str
+    got: str
+
+class UnknownNameError(ReaError, KeyError):
+    """A segment, coordinate, marker, joint or column name was not found."""
+
+    kind: str
+    name: str
+
+class DuplicateNameError(ReaError, ValueError):
+    """A name appeared twice where names must be unique."""
+
+    kind: str
+    name: str
+
+class InvalidValueError(ReaError, ValueError):
+    """A number was NaN, infinite or out of range."""
+
+    what: str
+    expected: str
+    got: str
+
+class ModelError(ReaError, ValueError):
+    """A model could not be built (bad tree, bad inertia, ...)."""
+
+class ParseError(ReaError, ValueError):
+    """A text file could not be parsed; ``line`` and ``column`` are 1-based (0 = unknown)."""
+
+    path: str
+    line: int
+    column: int
+
+class XmlError(ReaError, ValueError):
+    """An XML element could not be used; ``element`` is its path in the document."""
+
+    path: str
+    element: str
+
+class UnsupportedError(ReaError, ValueError):
+    """A feature rea does not support was requested (e.g. a URDF floating joint)."""
+
+class SettingsError(ReaError, ValueError):
+    """Invalid settings."""
+
+    name: str
+
+class NumericalError(ReaError):
+    """A numerical method failed (e.g. a mass matrix that is not positive definite)."""
+
+class Model:
+    """An immutable articulated-body model: segments, joints, coordinates, markers, gravity.
+
+    A model owns one workspace for single-frame calls, so a ``Model`` can be shared between
+    threads; batched calls release the GIL and run in parallel with other threads.
+
+    >>> import numpy as np, rea
+    >>> model = rea.Model.random(seed=1, n_segments=4)
+    >>> q = np.zeros(model.nq)
+    >>> model.marker_positions(q).shape == (model.n_markers, 3)
+    True
+    """
+
+    @staticmethod
+    def random(
+        seed: int, n_segments: int, functions: bool = False, floating: bool = True
+    ) -> Model:
+        """A random tree of ``n_segments`` segments (a test helper: the trees of the Rust tests).
+
+        Joints are revolute, prismatic, fixed or multi-axis; with ``functions`` some axes
+        follow splines/polynomials of their coordinate and some coordinates drive several
+        axes (such models cannot be written as URDF). With ``floating`` the first joint is a
+        6-axis chain (translations x, y, z then rotations x, y, z: coordinates ``q0..q5``).
+        Two markers per segment; gravity (0.3, -9.81, 0.1).
+        """
+
+    @staticmethod
+    def from_urdf(
+        path: PathLike,
+        markers: Optional[Sequence[MarkerTuple]] = None,
+        gravity: ArrayLike = (0.0, -9.80665, 0.0),
+    ) -> Model:
+        """Reads a URDF file.
+
+        Every link becomes a segment (a massless root link ``world`` or ``ground`` is the
+        ground); revolute, continuous and prismatic joints become one coordinate named after
+        the joint; fixed joints weld. URDF has neither markers nor gravity: ``markers`` is a
+        list of ``(name, parent_link, (x, y, z)[, weight])`` tuples (location in the link
+        frame, weight default 1), ``gravity`` a world vector (m/s²).
+
+        Raises ``FileNotFoundError``/``OSError``, :class:`ParseError` (not a URDF document),
+        :class:`UnsupportedError` (floating, planar or spherical joints, ``<mimic>``; the
+        message names the joint), :class:`UnknownNameError` (a marker's link).
+        """
+
+    def to_urdf(self, path: PathLike) -> None:
+        """Writes the model as URDF (atomically). Each internal one-DOF axis becomes a URDF
+        joint named after its coordinate. Raises :class:`UnsupportedError` for coordinates
+        that drive their axis through a function or drive several axes."""
+
+    def to_marker_set(self, path: PathLike) -> None:
+        """Writes the markers as an OpenSim 4 MarkerSet XML file (atomically), parents as
+        ``/bodyset/<segment>``. Marker weights are not part of an OpenSim MarkerSet and are
+        not written."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def nq(self) -> int:
+        """Number of generalized coordinates."""
+    @property
+    def n_segments(self) -> int: ...
+    @property
+    def n_markers(self) -> int: ...
+    @property
+    def coordinate_names(self) -> list[str]:
+        """Coordinate names, in the order of ``q``."""
+    @property
+    def segment_names(self) -> list[str]: ...
+    @property
+    def marker_names(self) -> list[str]: ...
+    @property
+    def markers(self) -> list[Tuple[str, str, Tuple[float, float, float], float]]:
+        """``(name, segment_name, (x, y, z), weight)`` per marker (the form ``from_urdf`` takes)."""
+    @property
+    def total_mass(self) -> float:
+        """Total mass, kg."""
+    @property
+    def gravity(self) -> FloatArray:
+        """Gravity in the world frame, (3,), m/s²."""
+    @property
+    def default_q(self) -> FloatArray:
+        """Default coordinate values, (nq,)."""
+
+    def segment_poses(self, q: ArrayLike) -> Tuple[FloatArray, FloatArray]:
+        """World poses of all segments (*batched*): rotations ``(n_segments, 3, 3)`` (columns
+        are the segment axes in world) and origins ``(n_segments, 3)``."""
+
+    def com_positions(self, q: ArrayLike) -> FloatArray:
+        """World positions of every segment's centre of mass, ``(n_segments, 3)`` (*batched*)."""
+
+    def center_of_mass(self, q: ArrayLike) -> FloatArray:
+        """Whole-body centre of mass, ``(3,)`` (*batched*)."""
+
+    def marker_positions(self, q: ArrayLike) -> FloatArray:
+        """World marker positions, ``(n_markers, 3)`` (*batched*: ``(n_frames, n_markers, 3)``).
+
+        >>> import numpy as np, rea
+        >>> model = rea.Model.random(seed=2, n_segments=3)
+        >>> q = np.zeros((10, model.nq))  # 10 frames
+        >>> model.marker_positions(q).shape
+        (10, 6, 3)
+        """
+
+    def jacobian(
+        self, q: ArrayLike, segment: SegmentRef, point: Optional[ArrayLike] = None
+    ) -> FloatArray:
+        """Jacobian ``(6, nq)`` of a point fixed in a segment (``point`` in the segment frame,
+        default its origin): rows ``[angular; linear velocity of the point]`` in world axes."""
+
+    def marker_jacobian(self, q: ArrayLike, marker: Union[str, int]) -> FloatArray:
+        """Jacobian ``(3, nq)`` of a marker's world position."""
+
+    def bias_acceleration(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        segment: SegmentRef,
+        point: Optional[ArrayLike] = None,
+    ) -> FloatArray:
+        """``J̇ q̇`` of a segment point, ``(6,)``: ``[angular acceleration; classical
+        acceleration of the point]`` in world axes when ``q̈ = 0`` (no gravity)."""
+
+    def mass_matrix(self, q: ArrayLike) -> FloatArray:
+        """Joint-space mass matrix ``(nq, nq)`` (CRBA; symmetric) (*batched*)."""
+
+    def inverse_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        wrenches: Optional[Sequence[Any]] = None,
+    ) -> FloatArray:
+        """Generalized forces ``(nq,)`` (RNEA): ``τ = M q̈ + h − Σ Jᵀ w`` under gravity and the
+        external ``wrenches`` (a list of :data:`Wrench`; for a batch, one list per frame)
+        (*batched*).
+
+        >>> import numpy as np, rea
+        >>> model = rea.Model.random(seed=3, n_segments=3)
+        >>> zero = np.zeros(model.nq)
+        >>> tau = model.inverse_dynamics(zero, zero, zero)
+        >>> np.allclose(model.forward_dynamics(zero, zero, tau), 0.0)
+        True
+        """
+
+    def forward_dynamics(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
+        wrenches: Optional[Sequence[Any]] = None,
+    ) -> FloatArray:
+        """Generalized accelerations ``(nq,)``: ``q̈ = M⁻¹ (τ − h + Σ Jᵀ w)`` (*batched*).
+        Raises :class:`NumericalError` if the mass matrix is not positive definite."""
+
+    def momentum(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
+        """Whole-body spatial momentum ``(6,)``: ``[angular about the world origin; linear]``
+        (*batched*)."""
+
+    def whole_body_equations(
+        self, q: ArrayLike, qd: ArrayLike, points: ArrayLike
+    ) -> Tuple[FloatArray, FloatArray]:
+        """The six whole-body equations ``A x = f`` of Remy & Thelen 2009 (eq. 9-11).
+
+        ``points`` are the world points of application of ``N`` reactions, ``(N, 3)`` (``N``
+        may be 0). Returns ``A`` of shape ``(6, 6N + nq)`` and ``f`` of shape ``(6,)``: rows
+        are the force balance then the moment balance about the world origin (world axes);
+        the columns of ``A`` multiply ``x = [F_1, M_1, ..., F_N, M_N, q̈]``. *Batched*:
+        ``points`` may also be ``(n_frames, N, 3)``.
+        """

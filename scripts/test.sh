@@ -3,7 +3,7 @@
 #   1. a Python virtual environment at .venv (made if missing) with requirements-test.txt,
 #   2. cargo fmt --check,
 #   3. cargo test --workspace --release,
-#   4. the criterion benchmarks in a short mode (a smoke test, not a measurement),
+#   4. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
 #   5. the Python extension built into the venv (maturin develop --release),
 #   6. pytest (tests/python).
 # Every step runs even if an earlier one failed (except when the venv cannot be made); the
@@ -50,11 +50,22 @@ run "cargo fmt --all --check" cargo fmt --all -- --check || true
 run "cargo test --workspace --release" cargo test --workspace --release || true
 
 benches() {
-    if compgen -G "benches/*.rs" >/dev/null; then
-        cargo bench -p rea-core -- --warm-up-time 0.2 --measurement-time 0.5
-    else
-        echo "no benches/*.rs"
+    # Every criterion bench target of the workspace, with short warm-up and measurement
+    # times: a check that they build and run, with indicative numbers. `--profile release`
+    # reuses what `cargo test --release` compiled (the bench profile would compile every
+    # dependency again); `--bench NAME` keeps the criterion options away from libtest.
+    local targets
+    targets=$(cargo metadata --no-deps --format-version 1 | python -c '
+import json, sys
+meta = json.load(sys.stdin)
+print(" ".join("--bench " + t["name"] for p in meta["packages"] for t in p["targets"] if "bench" in t["kind"]))
+')
+    if [ -z "$targets" ]; then
+        echo "no bench targets"
+        return 0
     fi
+    # shellcheck disable=SC2086
+    cargo bench --workspace --profile release $targets -- --warm-up-time 0.2 --measurement-time 0.5
 }
 run "cargo bench (short)" benches || true
 

@@ -107,11 +107,31 @@ class Model:
     threads; batched calls release the GIL and run in parallel with other threads.
 
     >>> import numpy as np, rea
-    >>> model = rea.Model.random(seed=1, n_segments=4)
-    >>> q = np.zeros(model.nq)
-    >>> model.marker_positions(q).shape == (model.n_markers, 3)
+    >>> model = rea.Model.builtin()
+    >>> model.marker_positions(model.default_q).shape
+    (38, 3)
+    >>> feet = model.segment_names.index("calcn_r"), model.segment_names.index("calcn_l")
+    >>> bool(abs(model.center_of_mass(model.default_q)[1] - 0.95) < 0.1)  # COM about 1 m up
     True
     """
+
+    @staticmethod
+    def builtin(height: float = 1.70, mass: float = 70.0) -> Model:
+        """The paper's full-body model (Remy & Thelen 2009, Table 1) scaled to a subject.
+
+        12 segments (OpenSim names: ``pelvis``, ``femur_r``, ``tibia_r``, ``calcn_r``, ...,
+        ``torso``, ``humerus_r``, ``radius_r``, ...), 27 coordinates (``pelvis_tilt`` ...
+        ``elbow_flex_l``), 38 weighted markers; de Leva (1996) male body-segment parameters.
+        ``height`` in m (0.5-2.5), ``mass`` in kg (10-300), else :class:`InvalidValueError`.
+        At ``default_q`` the subject stands with both soles on the floor ``y = 0``.
+
+        >>> import rea
+        >>> model = rea.Model.builtin(height=1.80, mass=75.0)
+        >>> model.nq, model.n_segments, model.n_markers
+        (27, 12, 38)
+        >>> round(model.total_mass, 6)
+        75.0
+        """
 
     @staticmethod
     def random(
@@ -129,20 +149,22 @@ class Model:
     @staticmethod
     def from_urdf(
         path: PathLike,
-        markers: Optional[Sequence[MarkerTuple]] = None,
+        markers: Union[None, PathLike, Sequence[MarkerTuple]] = None,
         gravity: ArrayLike = (0.0, -9.80665, 0.0),
     ) -> Model:
         """Reads a URDF file.
 
         Every link becomes a segment (a massless root link ``world`` or ``ground`` is the
         ground); revolute, continuous and prismatic joints become one coordinate named after
-        the joint; fixed joints weld. URDF has neither markers nor gravity: ``markers`` is a
-        list of ``(name, parent_link, (x, y, z)[, weight])`` tuples (location in the link
-        frame, weight default 1), ``gravity`` a world vector (m/s²).
+        the joint; fixed joints weld. URDF has neither markers nor gravity: ``markers`` is the
+        path of an OpenSim MarkerSet XML file (or ``.osim`` model; parents name links, weights
+        1) or a list of ``(name, parent_link, (x, y, z)[, weight])`` tuples (location in the
+        link frame, weight default 1); ``gravity`` is a world vector (m/s²).
 
         Raises ``FileNotFoundError``/``OSError``, :class:`ParseError` (not a URDF document),
         :class:`UnsupportedError` (floating, planar or spherical joints, ``<mimic>``; the
-        message names the joint), :class:`UnknownNameError` (a marker's link).
+        message names the joint), :class:`UnknownNameError` (a marker's link),
+        :class:`XmlError` (a MarkerSet file that cannot be used).
         """
 
     def to_urdf(self, path: PathLike) -> None:
@@ -152,7 +174,8 @@ class Model:
 
     def to_marker_set(self, path: PathLike) -> None:
         """Writes the markers as an OpenSim 4 MarkerSet XML file (atomically), parents as
-        ``/bodyset/<segment>``. Marker weights are not part of an OpenSim MarkerSet and are
+        ``/bodyset/<segment>``; ``from_urdf(..., markers=path)`` reads it back. Marker
+        weights are not part of an OpenSim MarkerSet (they belong to IK task sets) and are
         not written."""
 
     @property

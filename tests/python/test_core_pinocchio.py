@@ -30,8 +30,9 @@ pin = pytest.importorskip("pinocchio", reason="Pinocchio (PyPI 'pin') is the ora
 
 RTOL = 1e-9
 
-# (seed, n_segments, floating): small and large trees, fixed and 6-DOF-chain roots.
-CASES = [(0, 2, True), (1, 5, True), (2, 8, False), (3, 12, True), (4, 15, False), (5, 20, True)]
+# (seed, n_segments, floating) of random trees: small and large, fixed and 6-DOF-chain roots;
+# and the built-in full-body model.
+CASES = [(0, 2, True), (1, 5, True), (2, 8, False), (3, 12, True), (4, 15, False), (5, 20, True), "builtin"]
 N_STATES = 3
 
 
@@ -53,8 +54,10 @@ def solve_rtol(pair, q):
 class Pair:
     """A rea model, the same model in Pinocchio, and the index maps between them."""
 
-    def __init__(self, model: rea.Model, urdf_path: str):
+    def __init__(self, model: rea.Model, urdf_path: str, root):
         self.rea = model
+        # Names of the six coordinates of a free root chain (None: the root is not free).
+        self.root = root
         self.pin = pin.buildModelFromUrdf(urdf_path)
         self.pin.gravity = pin.Motion(np.asarray(model.gravity), np.zeros(3))
         self.data = self.pin.createData()
@@ -116,16 +119,31 @@ class Pair:
 _PAIRS: dict = {}
 
 
-@pytest.fixture(params=CASES, ids=lambda c: f"seed{c[0]}-n{c[1]}-{'floating' if c[2] else 'fixed'}")
+def case_id(case):
+    if case == "builtin":
+        return "builtin"
+    seed, n, floating = case
+    return f"seed{seed}-n{n}-{'floating' if floating else 'fixed'}"
+
+
+@pytest.fixture(params=CASES, ids=case_id)
 def pair(request, tmp_path_factory):
-    key = request.param
-    if key not in _PAIRS:
-        seed, n, floating = key
-        model = rea.Model.random(seed, n, functions=False, floating=floating)
+    case = request.param
+    if case not in _PAIRS:
+        if case == "builtin":
+            model = rea.Model.builtin(1.75, 72.0)
+            # Ground -> pelvis: translations X, Y, Z then rotations Z, X, Y (paper Table 1).
+            root = ["pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation"]
+        else:
+            seed, n, floating = case
+            model = rea.Model.random(seed, n, functions=False, floating=floating)
+            # Random trees with floating=True start with translations x, y, z then rotations
+            # x, y, z (coordinates q0..q5).
+            root = [f"q{i}" for i in range(6)] if floating else None
         path = tmp_path_factory.mktemp("urdf") / f"{model.name}.urdf"
         model.to_urdf(str(path))
-        _PAIRS[key] = Pair(model, str(path))
-    return _PAIRS[key]
+        _PAIRS[case] = Pair(model, str(path), root)
+    return _PAIRS[case]
 
 
 def test_segment_poses(pair):
@@ -140,15 +158,11 @@ def test_segment_poses(pair):
 
 def test_marker_positions(pair):
     for q, _, _ in pair.states(2):
-        rotations, origins = pair.rea.segment_poses(q)
         pin.framesForwardKinematics(pair.pin, pair.data, pair.to_pin(q))
-        # Markers sit on segments at fixed local points; recompute them from Pinocchio frames.
         markers = pair.rea.marker_positions(q)
-        for k, name in enumerate(pair.rea.marker_names):
-            s = int(name[1:].split("_")[0])  # random trees name markers m<segment>_<k>
-            omf = pair.data.oMf[pair.frame[s]]
-            local = rotations[s].T @ (markers[k] - origins[s])
-            close(markers[k], omf.act(local), f"marker {name}")
+        for k, (name, segment, location, _) in enumerate(pair.rea.markers):
+            omf = pair.data.oMf[pair.frame[pair.rea.segment_names.index(segment)]]
+            close(markers[k], omf.act(np.array(location)), f"marker {name}")
 
 
 def test_point_jacobians(pair):
@@ -313,14 +327,17 @@ def test_whole_body_equations_equal_the_ground_wrench(pair):
 def test_whole_body_equations_hold_for_free_root_dynamics(pair):
     """With zero force on the six root coordinates (a free-floating 'pelvis'), the
     accelerations Pinocchio's ABA gives for known contact wrenches satisfy A x = f."""
-    if not _floating(pair):
-        pytest.skip("needs a 6-DOF root chain (random tree with floating=True)")
+    if pair.root is None:
+        pytest.skip("needs a free 6-DOF root chain (random tree with floating=True)")
+    root = [pair.rea.coordinate_names.index(n) for n in pair.root]
+    kinds = sorted(pair.pin.joints[pair.pin.getJointId(n)].shortname() for n in pair.root)
+    assert kinds == sorted(f"JointModel{k}" for k in ("PX", "PY", "PZ", "RX", "RY", "RZ")), kinds
     rng = np.random.default_rng(13)
     for k, (q, qd, _) in enumerate(pair.states(13)):
         pin.forwardKinematics(pair.pin, pair.data, pair.to_pin(q))
         wrenches, fext = pair.wrenches(30 + k, q)
         tau = rng.uniform(-20.0, 20.0, pair.rea.nq)
-        tau[:6] = 0.0  # nothing acts between the ground and the root segment
+        tau[root] = 0.0  # nothing acts between the ground and the root segment
         qdd = pair.from_pin(
             pin.aba(pair.pin, pair.data, pair.to_pin(q), pair.to_pin(qd), pair.to_pin(tau), fext)
         )
@@ -330,16 +347,6 @@ def test_whole_body_equations_hold_for_free_root_dynamics(pair):
         # x holds ABA's accelerations: their round-off scales with cond(M) (module docs).
         scale = np.abs(a[:, 6 * len(wrenches) :]).max() * np.abs(qdd).max()
         close(a @ x, f, "A x = f", solve_rtol(pair, q) * max(1.0, scale / max(1.0, np.abs(f).max())))
-
-
-def _floating(pair):
-    # Random trees with floating=True start with translations x, y, z then rotations x, y, z
-    # on joint 'joint0'; the URDF export names those joints q0..q5.
-    names = [f"q{i}" for i in range(6)]
-    if not all(pair.pin.existJointName(n) for n in names):
-        return False
-    kinds = [pair.pin.joints[pair.pin.getJointId(n)].shortname() for n in names]
-    return kinds == [f"JointModel{k}" for k in ("PX", "PY", "PZ", "RX", "RY", "RZ")]
 
 
 def test_batched_calls_match_single_frames(pair):

@@ -20,7 +20,7 @@ STUBS = ROOT / "python" / "rea" / "_rea.pyi"
 
 @pytest.fixture(scope="module")
 def model():
-    return rea.Model.random(7, 6, functions=True, floating=True)
+    return rea.Model.random(0, 6, functions=True, floating=True)
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_properties(model):
     assert model.gravity.shape == (3,) and model.gravity.dtype == np.float64
     np.testing.assert_array_equal(model.gravity, [0.3, -9.81, 0.1])
     assert model.total_mass > 0
-    assert model.name == "random7"
+    assert model.name == "random0"
     assert "nq=" in repr(model)
     name, segment, location, weight = model.markers[0]
     assert name == model.marker_names[0] and segment in model.segment_names
@@ -293,6 +293,33 @@ def test_functions_cannot_be_urdf(tmp_path, model):
         model.to_urdf(tmp_path / "m.urdf")
 
 
+def test_builtin_model():
+    model = rea.Model.builtin()
+    assert (model.nq, model.n_segments, model.n_markers) == (27, 12, 38)
+    assert model.total_mass == pytest.approx(70.0, rel=1e-12)
+    assert model.coordinate_names[:6] == [
+        "pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz"
+    ]
+    assert {"pelvis", "femur_r", "tibia_l", "calcn_r", "torso", "radius_l"} <= set(model.segment_names)
+    np.testing.assert_array_equal(model.gravity, [0.0, -9.80665, 0.0])
+    taller = rea.Model.builtin(height=1.90, mass=80.0)
+    assert taller.total_mass == pytest.approx(80.0)
+    assert taller.center_of_mass(taller.default_q)[1] > model.center_of_mass(model.default_q)[1]
+    with pytest.raises(rea.InvalidValueError, match="height"):
+        rea.Model.builtin(height=17.0)
+    with pytest.raises(rea.InvalidValueError, match="mass"):
+        rea.Model.builtin(mass=float("nan"))
+
+
+def test_builtin_standing_still_needs_body_weight():
+    """Hanging still in the air, the ground must hold the pelvis up with the whole weight."""
+    model = rea.Model.builtin(1.70, 70.0)
+    zero = np.zeros(model.nq)
+    tau = model.inverse_dynamics(model.default_q, zero, zero)
+    ty = model.coordinate_names.index("pelvis_ty")
+    assert tau[ty] == pytest.approx(70.0 * 9.80665, rel=1e-12)
+
+
 def test_random_model_arguments():
     with pytest.raises(rea.InvalidValueError, match="n_segments"):
         rea.Model.random(1, 0)
@@ -418,6 +445,39 @@ def test_marker_set_file(tmp_path, plain):
     }
     for name, segment, location, _ in plain.markers:
         assert found[name] == (segment, list(location))
+
+
+def test_marker_set_round_trip(tmp_path, plain):
+    urdf, markers = tmp_path / "model.urdf", tmp_path / "markers.xml"
+    plain.to_urdf(urdf)
+    plain.to_marker_set(markers)
+    for given in (markers, str(markers)):
+        back = rea.Model.from_urdf(urdf, markers=given, gravity=plain.gravity)
+        assert back.marker_names == plain.marker_names
+        assert [m[1:3] for m in back.markers] == [m[1:3] for m in plain.markers]
+        assert all(m[3] == 1.0 for m in back.markers)  # MarkerSets carry no weights
+        q = np.zeros(plain.nq)
+        np.testing.assert_allclose(back.marker_positions(q), plain.marker_positions(q), rtol=0, atol=1e-12)
+
+
+def test_bad_marker_set_files(tmp_path, plain):
+    urdf = tmp_path / "model.urdf"
+    plain.to_urdf(urdf)
+    with pytest.raises(FileNotFoundError):
+        rea.Model.from_urdf(urdf, markers=tmp_path / "missing.xml")
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<OpenSimDocument><Model/></OpenSimDocument>")
+    with pytest.raises(rea.XmlError, match="MarkerSet") as e:
+        rea.Model.from_urdf(urdf, markers=bad)
+    assert e.value.path == str(bad)
+    wrong_link = tmp_path / "wrong.xml"
+    wrong_link.write_text(
+        "<OpenSimDocument Version='40000'><MarkerSet><objects><Marker name='RASI'>"
+        "<socket_parent_frame>/bodyset/pelvis</socket_parent_frame><location>0 0 0</location>"
+        "</Marker></objects></MarkerSet></OpenSimDocument>"
+    )
+    with pytest.raises(rea.UnknownNameError, match="pelvis"):
+        rea.Model.from_urdf(urdf, markers=wrong_link)
 
 
 def test_marker_set_file_reads_in_opensim(tmp_path, plain):

@@ -17,6 +17,7 @@ use rea_core::Error;
 use rea_core::com::{center_of_mass, com_positions, momentum};
 use rea_core::data::Data;
 use rea_core::dynamics::{ExternalWrench, crba, forward_dynamics, rnea};
+use rea_core::io::marker_set::{self, MarkerSpec};
 use rea_core::io::urdf::{MarkerDef, read_urdf, write_urdf};
 use rea_core::jacobian::{marker_jacobian, point_bias_acceleration, point_jacobian};
 use rea_core::kinematics::{
@@ -28,6 +29,9 @@ use rea_core::whole_body::{n_unknowns, whole_body_equations};
 
 use crate::convert::{self, Input, fmt_shape};
 use crate::errors::{IntoPyResult, to_py};
+
+/// A marker as Python sees it: (name, segment name, (x, y, z), weight).
+type MarkerTuple = (String, String, (f64, f64, f64), f64);
 
 /// Two float64 arrays (poses, whole-body equations).
 type ArrayPair<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>);
@@ -374,10 +378,18 @@ fn marker_defs_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<MarkerDef>> {
         return Ok(Vec::new());
     };
     if obj.is_instance_of::<PyString>() || obj.hasattr("__fspath__")? {
-        return Err(PyTypeError::new_err(
-            "markers: reading an OpenSim MarkerSet file is not available yet; pass a list of \
-             (name, parent_link, (x, y, z)[, weight]) tuples",
-        ));
+        // An OpenSim MarkerSet file (or .osim model); the file has no weights: 1 each.
+        let path: PathBuf = obj.extract()?;
+        let specs = obj.py().detach(|| marker_set::read(&path)).py()?;
+        return Ok(specs
+            .into_iter()
+            .map(|m| MarkerDef {
+                name: m.name,
+                parent: m.parent,
+                location: m.location,
+                weight: 1.0,
+            })
+            .collect());
     }
     let mut out = Vec::new();
     for (i, item) in obj.try_iter()?.enumerate() {
@@ -425,47 +437,6 @@ fn marker_defs_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<MarkerDef>> {
     Ok(out)
 }
 
-/// OpenSim 4 MarkerSet XML for the model's markers (parents as `/bodyset/<segment>`).
-/// Marker weights are not part of an OpenSim MarkerSet (they live in IK task sets) and are
-/// not written.
-///
-/// TODO: move to `rea_core::io::marker_set` once that module is on main.
-fn marker_set_xml(model: &Model) -> String {
-    use std::fmt::Write as _;
-    let esc = |s: &str| {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-            .replace('"', "&quot;")
-    };
-    let mut out = String::new();
-    let _ = writeln!(out, "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>");
-    let _ = writeln!(out, "<OpenSimDocument Version=\"40000\">");
-    let _ = writeln!(out, "\t<MarkerSet name=\"{}_markers\">", esc(&model.name));
-    let _ = writeln!(out, "\t\t<objects>");
-    for m in &model.markers {
-        let seg = &model.segments[m.segment.0].name;
-        let _ = writeln!(out, "\t\t\t<Marker name=\"{}\">", esc(&m.name));
-        let _ = writeln!(
-            out,
-            "\t\t\t\t<socket_parent_frame>/bodyset/{}</socket_parent_frame>",
-            esc(seg)
-        );
-        let _ = writeln!(
-            out,
-            "\t\t\t\t<location>{:?} {:?} {:?}</location>",
-            m.location.x, m.location.y, m.location.z
-        );
-        let _ = writeln!(out, "\t\t\t\t<fixed>false</fixed>");
-        let _ = writeln!(out, "\t\t\t</Marker>");
-    }
-    let _ = writeln!(out, "\t\t</objects>");
-    let _ = writeln!(out, "\t\t<groups />");
-    let _ = writeln!(out, "\t</MarkerSet>");
-    let _ = writeln!(out, "</OpenSimDocument>");
-    out
-}
-
 fn put3(out: &mut [f64], v: &Vec3) {
     out[..3].copy_from_slice(v.as_slice());
 }
@@ -481,6 +452,13 @@ fn put_pose(rot: &mut [f64], origin: &mut [f64], t: &Transform) {
 
 #[pymethods]
 impl PyModel {
+    /// The paper's 12-segment, 27-coordinate, 38-marker full-body model scaled to a subject.
+    #[staticmethod]
+    #[pyo3(signature = (height = 1.70, mass = 70.0))]
+    fn builtin(height: f64, mass: f64) -> PyResult<Self> {
+        Ok(Self::new(rea_core::builtin::full_body(height, mass).py()?))
+    }
+
     /// A random articulated tree (a test helper, the same trees as the Rust tests).
     #[staticmethod]
     #[pyo3(signature = (seed, n_segments, functions = false, floating = true))]
@@ -519,8 +497,18 @@ impl PyModel {
 
     /// Writes the markers as an OpenSim 4 MarkerSet XML file (atomically).
     fn to_marker_set(&self, path: PathBuf) -> PyResult<()> {
-        let xml = marker_set_xml(&self.model);
-        rea_core::io::write_atomic(&path, xml.as_bytes()).py()
+        let m = &self.model;
+        let specs: Vec<MarkerSpec> = m
+            .markers
+            .iter()
+            .map(|k| MarkerSpec {
+                name: k.name.clone(),
+                parent: m.segments[k.segment.0].name.clone(),
+                location: [k.location.x, k.location.y, k.location.z],
+                fixed: false,
+            })
+            .collect();
+        marker_set::write(&path, &specs).py()
     }
 
     #[getter]
@@ -558,7 +546,7 @@ impl PyModel {
     /// Markers as `(name, segment_name, (x, y, z), weight)` tuples (the form `from_urdf`
     /// takes).
     #[getter]
-    fn markers(&self) -> Vec<(String, String, (f64, f64, f64), f64)> {
+    fn markers(&self) -> Vec<MarkerTuple> {
         self.model
             .markers
             .iter()

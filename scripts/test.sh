@@ -9,10 +9,10 @@
 # Every step runs even if an earlier one failed (except when the venv cannot be made); the
 # script exits non-zero if any failed and lists which.
 #
-# Release everywhere: the extension must be built optimised anyway, and `cargo test
-# --release` then reuses the same compiled dependencies (nalgebra, faer, pyo3, ...) instead of
-# compiling all of them a second time in the dev profile; on 2 cores that is the faster
-# total, and the property tests on random trees run several times faster optimised.
+# Release everywhere. Measured on 2 cores from a clean target/: `cargo test --workspace
+# --release` built in 283 s and ran in ~2 s, and the benches reuse its artifacts; in the dev
+# profile the build took 456 s, the tests ran 206 s (optimisation and simulation tests are
+# slow unoptimised), and the extension and benches still needed a release build (300 s).
 #
 # Environment: REA_VENV (default .venv), PYTHON (interpreter that makes the venv, default
 # python3), CARGO_TARGET_DIR (default target/).

@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# The one test command of rea (CI runs it through .ci/run):
+#   1. a Python virtual environment at .venv (made if missing) with requirements-test.txt,
+#   2. cargo fmt --check,
+#   3. cargo test --workspace --release,
+#   4. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
+#   5. the Python extension built into the venv (maturin develop --release),
+#   6. pytest (tests/python).
+# Every step runs even if an earlier one failed (except when the venv cannot be made); the
+# script exits non-zero if any failed and lists which.
+#
+# Release everywhere. Measured on 2 cores from a clean target/: `cargo test --workspace
+# --release` built in 283 s and ran in ~2 s, and the benches reuse its artifacts; in the dev
+# profile the build took 456 s, the tests ran 206 s (optimisation and simulation tests are
+# slow unoptimised), and the extension and benches still needed a release build (300 s).
+#
+# Environment: REA_VENV (default .venv), PYTHON (interpreter that makes the venv, default
+# python3), CARGO_TARGET_DIR (default target/).
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT=$PWD
+VENV=${REA_VENV:-$ROOT/.venv}
+PYTHON=${PYTHON:-python3}
+START=$SECONDS
+FAILED=()
+
+step() { printf '\n==> %s  (at %ds)\n' "$1" "$((SECONDS - START))"; }
+run() {
+    local name=$1
+    shift
+    step "$name"
+    if ! "$@"; then
+        echo "!!! FAILED: $name"
+        FAILED+=("$name")
+        return 1
+    fi
+}
+
+step "Python environment in $VENV"
+if [ ! -x "$VENV/bin/python" ]; then
+    "$PYTHON" -m venv "$VENV"
+fi
+# shellcheck disable=SC1091
+source "$VENV/bin/activate"
+python -m pip install --quiet --disable-pip-version-check -r requirements-test.txt
+python --version
+
+run "cargo fmt --all --check" cargo fmt --all -- --check || true
+run "cargo test --workspace --release" cargo test --workspace --release || true
+
+benches() {
+    # Every criterion bench target of the workspace, with short warm-up and measurement
+    # times: a check that they build and run, with indicative numbers. `--profile release`
+    # reuses what `cargo test --release` compiled (the bench profile would compile every
+    # dependency again); `--bench NAME` keeps the criterion options away from libtest.
+    local targets
+    targets=$(cargo metadata --no-deps --format-version 1 | python -c '
+import json, sys
+meta = json.load(sys.stdin)
+print(" ".join("--bench " + t["name"] for p in meta["packages"] for t in p["targets"] if "bench" in t["kind"]))
+')
+    if [ -z "$targets" ]; then
+        echo "no bench targets"
+        return 0
+    fi
+    # shellcheck disable=SC2086
+    cargo bench --workspace --profile release $targets -- --warm-up-time 0.2 --measurement-time 0.5
+}
+run "cargo bench (short)" benches || true
+
+pytest_step() {
+    local rc=0
+    python -m pytest || rc=$?
+    if [ "$rc" -eq 5 ]; then
+        echo "pytest collected no tests (tests/python empty or everything deselected)"
+    fi
+    return "$rc"
+}
+if run "Python extension (maturin develop --release)" maturin develop --release; then
+    run "pytest" pytest_step || true
+else
+    echo "!!! pytest not run: the extension did not build"
+    FAILED+=("pytest (not run)")
+fi
+
+printf '\n==> done in %ds\n' "$((SECONDS - START))"
+if [ "${#FAILED[@]}" -gt 0 ]; then
+    printf '!!! failed steps:\n'
+    printf '  - %s\n' "${FAILED[@]}"
+    exit 1
+fi
+echo "all steps passed"

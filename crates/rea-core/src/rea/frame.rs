@@ -281,6 +281,31 @@ mod tests {
     }
 
     #[test]
+    fn matches_the_svd_pseudo_inverse() {
+        // δ = W (A W)⁺ b with the pseudo-inverse from faer's SVD (paper eq. 17 literally).
+        let (a, var, b) = random_problem(5, 33);
+        let mut fs = FrameStep::new(33);
+        let mut delta = vec![0.0; 33];
+        fs.solve_diagonal(a.as_ref(), &var, &b, &mut delta);
+        let w = Mat::from_fn(33, 33, |i, j| if i == j { var[i].sqrt() } else { 0.0 });
+        let aw = &a * &w;
+        let svd = aw.thin_svd().expect("svd");
+        let (u, s, v) = (svd.U(), svd.S(), svd.V());
+        let bm = Mat::from_fn(6, 1, |i, _| b[i]);
+        let utb = u.transpose() * &bm;
+        let sinv_utb = Mat::from_fn(6, 1, |i, _| utb[(i, 0)] / s[i]);
+        let d2 = &w * (v * &sinv_utb);
+        for j in 0..33 {
+            assert!(
+                (delta[j] - d2[(j, 0)]).abs() < 1e-10 * (1.0 + d2[(j, 0)].abs()),
+                "{j}: {} vs {}",
+                delta[j],
+                d2[(j, 0)]
+            );
+        }
+    }
+
+    #[test]
     fn is_the_minimum_weighted_norm_over_the_feasible_set() {
         // Any feasible δ + z with A z = 0 has a larger weighted norm.
         let (a, var, b) = random_problem(2, 15);

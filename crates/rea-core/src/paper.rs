@@ -313,6 +313,7 @@ pub fn results_markdown(results: &[TrialMetrics], machine: &str, command: &str) 
         .filter(|r| r.offset_mm == 0.0)
         .map(|r| r.noise_mm)
         .collect();
+    noise_levels.sort_by(f64::total_cmp);
     noise_levels.dedup();
     for &n in &noise_levels {
         let trials: Vec<&TrialMetrics> = results
@@ -358,8 +359,12 @@ pub fn results_markdown(results: &[TrialMetrics], machine: &str, command: &str) 
         s,
         "| noise (mm) | offset (mm) | arm | moment RMS all (Nm) | residual F RMS (N) | residual M RMS (Nm) | marker RMS (mm) | pelvis pos. RMS (mm) | joint angle RMS (deg) | offset error (mm) | time (s) |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    let mut groups: Vec<(f64, f64)> = results.iter().map(|r| (r.noise_mm, r.offset_mm)).collect();
-    groups.dedup();
+    let mut groups: Vec<(f64, f64)> = Vec::new();
+    for r in results {
+        if !groups.contains(&(r.noise_mm, r.offset_mm)) {
+            groups.push((r.noise_mm, r.offset_mm));
+        }
+    }
     for (n, o) in groups {
         let trials: Vec<&TrialMetrics> = results
             .iter()

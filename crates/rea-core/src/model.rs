@@ -113,7 +113,9 @@ pub struct Coordinate {
     pub locked: bool,
     /// Clamped to its range (honoured by IK).
     pub clamped: bool,
-    /// The joint this coordinate drives (filled by the builder).
+    /// The joint this coordinate drives (filled by the builder): the first joint, in builder
+    /// order, with an axis it drives. A coordinate may also drive axes of later joints (OpenSim
+    /// coordinates coupled by a `CoordinateCouplerConstraint`, see `io::osim`).
     pub joint: JointId,
 }
 
@@ -421,8 +423,8 @@ impl ModelBuilder {
     /// Checks: unique names; finite numbers; masses >= 0; inertias symmetric with
     /// non-negative principal moments satisfying the triangle inequality (within 1e-9
     /// relative); unit-normalisable axes; every segment has exactly one joint; the joints form
-    /// a tree rooted at the ground; every coordinate drives at least one axis of exactly one
-    /// joint; coordinate ranges ordered and defaults inside them.
+    /// a tree rooted at the ground; every coordinate drives at least one axis (of one or more
+    /// joints); coordinate ranges ordered and finite defaults.
     pub fn build(&self) -> Result<Model> {
         unique("segment", self.segments.iter().map(|s| s.name.as_str()))?;
         unique("joint", self.joints.iter().map(|s| s.name.as_str()))?;
@@ -508,7 +510,7 @@ impl ModelBuilder {
                 )));
             }
         }
-        // Coordinates: each drives axes of exactly one joint.
+        // Coordinates: the first joint each drives.
         let nq = self.coordinates.len();
         let mut coord_joint: Vec<Option<usize>> = vec![None; nq];
         for (j, js) in self.joints.iter().enumerate() {
@@ -528,15 +530,9 @@ impl ModelBuilder {
                             js.name, k, c.0, nq
                         )));
                     }
-                    match coord_joint[c.0] {
-                        Some(other) if other != j => {
-                            return Err(Error::model(format!(
-                                "coordinate '{}' drives both joint '{}' and joint '{}'",
-                                self.coordinates[c.0].name, self.joints[other].name, js.name
-                            )));
-                        }
-                        _ => coord_joint[c.0] = Some(j),
-                    }
+                    // A coordinate may drive axes of several joints (an OpenSim coordinate
+                    // coupled into another joint); its joint is the first of them.
+                    coord_joint[c.0].get_or_insert(j);
                 }
             }
         }

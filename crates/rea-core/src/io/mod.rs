@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 pub mod external_loads;
 pub mod ik_tasks;
 pub mod marker_set;
+pub mod osim;
 pub mod storage;
 pub mod trc;
 

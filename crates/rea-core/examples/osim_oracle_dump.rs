@@ -1,0 +1,110 @@
+//! Dumps rea's numbers for an `.osim` model at fixed random states, for the OpenSim oracle
+//! (`tests/python/test_osim_opensim.py`): marker positions, segment origins and rotations,
+//! and inverse dynamics (no external loads), as JSON.
+//!
+//! ```text
+//! cargo run --release --example osim_oracle_dump -- MODEL.osim OUT.json
+//! cargo run --release --example osim_oracle_dump -- --write-builtin OUT.osim
+//! ```
+//! The second form writes the built-in full-body model (1.75 m, 72 kg) as `.osim`.
+
+use std::path::Path;
+
+use rea_core::data::Data;
+use rea_core::dynamics::rnea;
+use rea_core::io::osim::{read_osim, write_osim};
+use rea_core::kinematics::{forward_kinematics, marker_positions, segment_pose};
+use rea_core::model::{CoordinateKind, SegmentId};
+use rea_core::rng::Rng;
+use rea_core::spatial::Vec3;
+use serde_json::{Value, json};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.as_slice() {
+        [flag, out] if flag == "--write-builtin" => {
+            let model = rea_core::builtin::full_body(1.75, 72.0)?;
+            write_osim(&model, Path::new(out))?;
+            Ok(())
+        }
+        [model, out] => dump(Path::new(model), Path::new(out)),
+        _ => Err("usage: osim_oracle_dump MODEL.osim OUT.json | --write-builtin OUT.osim".into()),
+    }
+}
+
+fn dump(path: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let osim = read_osim(path)?;
+    let model = &osim.model;
+    let nq = model.nq();
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(20240607);
+    let mut states = Vec::new();
+    let mut markers = vec![Vec3::zeros(); model.n_markers()];
+    for k in 0..6 {
+        // State 0: the default pose at rest; then random states inside the coordinate ranges
+        // (rotations within ±1.5 rad), speeds ±2, accelerations ±5.
+        let (q, qd, qdd): (Vec<f64>, Vec<f64>, Vec<f64>) = if k == 0 {
+            (model.default_q(), vec![0.0; nq], vec![0.0; nq])
+        } else {
+            let q = model
+                .coordinates
+                .iter()
+                .map(|c| {
+                    let (mut lo, mut hi) = (c.range[0], c.range[1]);
+                    if c.kind == CoordinateKind::Rotational {
+                        lo = lo.max(-1.5);
+                        hi = hi.min(1.5);
+                    }
+                    if lo >= hi {
+                        c.default
+                    } else {
+                        rng.range(lo, hi)
+                    }
+                })
+                .collect();
+            let qd = (0..nq).map(|_| rng.range(-2.0, 2.0)).collect();
+            let qdd = (0..nq).map(|_| rng.range(-5.0, 5.0)).collect();
+            (q, qd, qdd)
+        };
+        forward_kinematics(model, &mut data, &q);
+        marker_positions(model, &data, &mut markers);
+        let poses: Vec<_> = (0..model.n_segments())
+            .map(|s| segment_pose(model, &data, SegmentId(s)))
+            .collect();
+        // Each dependent coordinate's value and its first and second derivative with respect
+        // to the independent one.
+        let coupled: Vec<[f64; 3]> = osim
+            .couplers
+            .iter()
+            .map(|c| {
+                let (v, d, dd) = c.function.eval(q[c.independent.0]);
+                [v, d, dd]
+            })
+            .collect();
+        let tau = rnea(model, &mut data, &q, &qd, &qdd, &[]).to_vec();
+        states.push(json!({
+            "q": q, "qd": qd, "qdd": qdd,
+            "dependent": coupled,
+            "markers": markers.iter().map(|m| [m.x, m.y, m.z]).collect::<Vec<_>>(),
+            "origins": poses.iter().map(|p| [p.trans.x, p.trans.y, p.trans.z]).collect::<Vec<_>>(),
+            "rotations": poses.iter().map(|p| p.rot.transpose().as_slice().to_vec()).collect::<Vec<_>>(),
+            "tau": tau,
+        }));
+    }
+    let doc: Value = json!({
+        "model": model.name,
+        "coordinates": model.coordinate_names(),
+        "segments": model.segment_names(),
+        "markers": model.marker_names(),
+        "gravity": [model.gravity.x, model.gravity.y, model.gravity.z],
+        "total_mass": model.total_mass(),
+        "couplers": osim.couplers.iter().map(|c| json!({
+            "name": c.name, "dependent": c.dependent,
+            "independent": model.coordinates[c.independent.0].name,
+        })).collect::<Vec<_>>(),
+        "warnings": osim.warnings,
+        "states": states,
+    });
+    std::fs::write(out, serde_json::to_string_pretty(&doc)?)?;
+    Ok(())
+}

@@ -1,0 +1,313 @@
+"""OpenSim 4.6 as the oracle for rea's .osim reader and writer.
+
+For each model, rea (`cargo run --release --example osim_oracle_dump`) reads the .osim and
+writes marker positions, body origins and rotations, and inverse dynamics at six fixed states
+(the default pose at rest, then random states inside the coordinate ranges) to JSON; OpenSim
+loads the same file, is put in the same states (coordinates matched by name) and computes the
+same quantities. Models: gait2354 subject01 and the generic gait2354 from ../shared/data, the
+built-in model written to .osim by rea, and a small model written here that uses every joint
+type, every function type, chains of offset frames and a CoordinateCouplerConstraint.
+
+Tolerances (the brief's): positions 1e-9 m (both sides compute the same closed-form
+kinematics in double precision; the observed error is ~1e-15 m), inverse dynamics 1e-6 of
+the largest |tau| of the state (two different O(n) recursions, rounding only).
+
+Skips, with the reason shown, when `opensim` cannot be imported or ../shared is absent.
+"""
+
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+osim = pytest.importorskip("opensim", reason="the opensim package is not importable")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+DATA = os.path.abspath(os.path.join(ROOT, "..", "shared", "data", "opensim-gait2354-subject01"))
+
+POS_TOL = 1e-9
+TAU_REL_TOL = 1e-6
+
+
+def rea_dump(*args):
+    subprocess.run(
+        ["cargo", "run", "--quiet", "--release", "-p", "rea-core", "--example",
+         "osim_oracle_dump", "--", *args],
+        cwd=ROOT, check=True)
+
+
+def dump(model_path, tmp_path):
+    out = tmp_path / (os.path.basename(model_path) + ".json")
+    rea_dump(str(model_path), str(out))
+    with open(out) as f:
+        return json.load(f)
+
+
+def vec(v):
+    return np.array([v.get(i) for i in range(3)])
+
+
+class OpenSimModel:
+    """An OpenSim model with forces switched off (ID of the skeleton alone)."""
+
+    def __init__(self, path):
+        osim.Logger.setLevelString("Off")
+        self.model = osim.Model(str(path))
+        fs = self.model.getForceSet()
+        for i in range(fs.getSize()):
+            fs.get(i).set_appliesForce(False)
+        self.state = self.model.initSystem()
+        self.coords = self.model.getCoordinateSet()
+        self.nu = self.state.getNU()
+        self.uindex = {}
+        if self.state.getNQ() == self.nu:
+            for i in range(self.coords.getSize()):
+                c = self.coords.get(i)
+                self.state.setU(osim.Vector(self.nu, 0.0))
+                c.setSpeedValue(self.state, 1.0)
+                u = self.state.getU()
+                self.uindex[c.getName()] = [k for k in range(self.nu) if u.get(k) == 1.0][0]
+
+    def set_state(self, values, speeds):
+        for name, v in values.items():
+            self.coords.get(name).setValue(self.state, v, False)
+        for name, v in speeds.items():
+            self.coords.get(name).setSpeedValue(self.state, v)
+        self.model.realizeVelocity(self.state)
+
+    def inverse_dynamics(self, accelerations):
+        udot = osim.Vector(self.nu, 0.0)
+        for name, a in accelerations.items():
+            udot.set(self.uindex[name], a)
+        tau = osim.InverseDynamicsSolver(self.model).solve(self.state, udot)
+        return {name: tau.get(k) for name, k in self.uindex.items()}
+
+
+def compare(model_path, rea, check_id=True):
+    """Max errors (markers, origins, rotations, ID relative) of rea against OpenSim."""
+    om = OpenSimModel(model_path)
+    names = rea["coordinates"]
+    worst = {"markers": 0.0, "origins": 0.0, "rotations": 0.0, "tau": 0.0}
+    for st in rea["states"]:
+        values = dict(zip(names, st["q"]))
+        speeds = dict(zip(names, st["qd"]))
+        accels = dict(zip(names, st["qdd"]))
+        for c, (v, d, dd) in zip(rea["couplers"], st["dependent"]):
+            qi = values[c["independent"]]
+            del qi
+            values[c["dependent"]] = v
+            speeds[c["dependent"]] = d * speeds[c["independent"]]
+            accels[c["dependent"]] = d * accels[c["independent"]] + dd * speeds[c["independent"]] ** 2
+        om.set_state(values, speeds)
+        for name, p in zip(rea["markers"], st["markers"]):
+            got = vec(om.model.getMarkerSet().get(name).getLocationInGround(om.state))
+            worst["markers"] = max(worst["markers"], float(np.abs(got - p).max()))
+        for name, p, r in zip(rea["segments"], st["origins"], st["rotations"]):
+            body = om.model.getBodySet().get(name)
+            x = body.getTransformInGround(om.state)
+            rot = np.array([[x.R().get(i, j) for j in range(3)] for i in range(3)])
+            worst["origins"] = max(worst["origins"], float(np.abs(vec(x.p()) - p).max()))
+            worst["rotations"] = max(
+                worst["rotations"], float(np.abs(rot - np.reshape(r, (3, 3))).max()))
+        if check_id:
+            tau = om.inverse_dynamics(accels)
+            # Coupled coordinates: virtual work maps OpenSim's forces onto the independent one.
+            for c, (v, d, dd) in zip(rea["couplers"], st["dependent"]):
+                tau[c["independent"]] += d * tau.pop(c["dependent"])
+            ours = np.array(st["tau"])
+            theirs = np.array([tau[n] for n in names])
+            scale = max(np.abs(theirs).max(), 1e-12)
+            worst["tau"] = max(worst["tau"], float(np.abs(ours - theirs).max() / scale))
+    return worst
+
+
+def assert_close(worst, check_id=True):
+    print("max errors vs OpenSim:", worst)
+    assert worst["markers"] < POS_TOL, worst
+    assert worst["origins"] < POS_TOL, worst
+    assert worst["rotations"] < POS_TOL, worst
+    if check_id:
+        assert worst["tau"] < TAU_REL_TOL, worst
+
+
+def shared(name):
+    p = os.path.join(DATA, name)
+    if not os.path.isfile(p):
+        pytest.skip(f"shared data {p} not found (clone ../shared beside the repository)")
+    return p
+
+
+@pytest.mark.parametrize("name", ["subject01_simbody.osim", "gait2354_simbody.osim"])
+def test_gait2354_matches_opensim(name, tmp_path):
+    path = shared(name)
+    rea = dump(path, tmp_path)
+    assert len(rea["segments"]) == 12 and len(rea["coordinates"]) == 23
+    assert "Thelen2003Muscle" in rea["warnings"][0]
+    om = OpenSimModel(path)
+    assert sorted(rea["coordinates"]) == sorted(
+        om.coords.get(i).getName() for i in range(om.coords.getSize()))
+    assert math.isclose(rea["total_mass"], om.model.getTotalMass(om.state), rel_tol=1e-12)
+    assert_close(compare(path, rea))
+
+
+def test_builtin_model_exported_to_osim_matches_opensim(tmp_path):
+    path = tmp_path / "builtin.osim"
+    rea_dump("--write-builtin", str(path))
+    rea = dump(path, tmp_path)
+    assert len(rea["coordinates"]) == 27 and len(rea["markers"]) == 38
+    assert_close(compare(path, rea))
+
+
+def s3(v):
+    return " ".join(repr(float(x)) for x in v)
+
+
+def coord(name, lo=-2.0, hi=2.0, default=0.0):
+    return (f'<Coordinate name="{name}"><default_value>{default}</default_value>'
+            f'<range>{lo} {hi}</range></Coordinate>')
+
+
+def offsets(pname, pparent, pt, po, cname, cparent, ct, co):
+    return (f'<frames><PhysicalOffsetFrame name="{pname}"><socket_parent>{pparent}</socket_parent>'
+            f'<translation>{s3(pt)}</translation><orientation>{s3(po)}</orientation></PhysicalOffsetFrame>'
+            f'<PhysicalOffsetFrame name="{cname}"><socket_parent>{cparent}</socket_parent>'
+            f'<translation>{s3(ct)}</translation><orientation>{s3(co)}</orientation></PhysicalOffsetFrame></frames>')
+
+
+def joint(tag, name, parent, child, coords, body=""):
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    pt, po, ct, co = (rng.uniform(-0.3, 0.3, 3) for _ in range(4))
+    return (f'<{tag} name="{name}"><socket_parent_frame>{parent}_offset</socket_parent_frame>'
+            f'<socket_child_frame>{child}_offset</socket_child_frame>'
+            f'<coordinates>{"".join(coords)}</coordinates>'
+            + offsets(f"{parent}_offset", "/ground" if parent == "ground" else f"/bodyset/{parent}", pt, po,
+                      f"{child}_offset", f"/bodyset/{child}", ct, co)
+            + body + f"</{tag}>")
+
+
+def axis(label, coordinate, ax, fxml):
+    return (f'<TransformAxis name="{label}"><coordinates>{coordinate}</coordinates>'
+            f'<axis>{s3(ax)}</axis>{fxml}</TransformAxis>')
+
+
+LIN = '<LinearFunction name="function"><coefficients>1 0</coefficients></LinearFunction>'
+
+
+def const(v):
+    return f'<Constant name="function"><value>{v}</value></Constant>'
+
+
+def all_features_model(with_ball=False):
+    """Every joint type and function type, offset frames, a coordinate coupler."""
+    bodies = ["pelvis", "thigh", "shank", "foot", "toe", "arm", "hand", "head", "tail", "fin"]
+    if with_ball:
+        bodies += ["ball", "free"]
+    rng = np.random.default_rng(7)
+    bx = ""
+    for b in bodies:
+        m = rng.uniform(0.5, 5)
+        i = rng.uniform(0.05, 0.1, 3)
+        bx += (f'<Body name="{b}"><mass>{m}</mass><mass_center>{s3(rng.uniform(-0.1, 0.1, 3))}</mass_center>'
+               f'<inertia>{s3(i)} {s3(rng.uniform(-0.01, 0.01, 3))}</inertia></Body>')
+    spline = ('<SimmSpline name="function"><x>-2 -1 -0.3 0.4 1.2 2</x>'
+              '<y>0.01 0.03 -0.02 0.05 0.04 0.0</y></SimmSpline>')
+    natural = ('<NaturalCubicSpline name="function"><x>-2 -0.5 0.5 2</x>'
+               '<y>-0.3 0.1 0.4 0.2</y></NaturalCubicSpline>')
+    poly = '<PolynomialFunction name="function"><coefficients>0.05 -0.2 0.7 0.01</coefficients></PolynomialFunction>'
+    mult = ('<MultiplierFunction name="function"><function><SimmSpline><x>-2 0 2</x><y>0.1 -0.1 0.3</y>'
+            '</SimmSpline></function><scale>1.3</scale></MultiplierFunction>')
+    st = ("<SpatialTransform>"
+          + axis("rotation1", "knee", [0.1, 0.2, 1.0], LIN)
+          + axis("rotation2", "knee", [1.0, 0.0, 0.1], mult)
+          + axis("rotation3", "", [0.0, 1.0, 0.0], const(0.2))
+          + axis("translation1", "knee", [1.0, 0.0, 0.0], spline)
+          + axis("translation2", "knee", [0.0, 1.0, 0.3], natural)
+          + axis("translation3", "knee_twist", [0.0, 0.0, 1.0], poly)
+          + "</SpatialTransform>")
+    free6 = ("<SpatialTransform>"
+             + "".join(axis(f"rotation{k + 1}", f"p{k}", a, LIN)
+                       for k, a in enumerate([[0, 0, 1], [1, 0, 0], [0, 1, 0]]))
+             + "".join(axis(f"translation{k + 1}", f"p{k + 3}", a, LIN)
+                       for k, a in enumerate([[1, 0, 0], [0, 1, 0], [0, 0, 1]]))
+             + "</SpatialTransform>")
+    js = [
+        joint("CustomJoint", "root", "ground", "pelvis",
+              [coord(f"p{k}", -1.5, 1.5, 0.9 if k == 4 else 0.0) for k in range(6)], free6),
+        joint("UniversalJoint", "hip", "pelvis", "thigh", [coord("hip_a"), coord("hip_b")]),
+        joint("CustomJoint", "knee", "thigh", "shank", [coord("knee"), coord("knee_twist")], st),
+        joint("PinJoint", "ankle", "shank", "foot", [coord("ankle")]),
+        joint("SliderJoint", "toe", "foot", "toe", [coord("toe_slide", -0.1, 0.1)]),
+        joint("GimbalJoint", "shoulder", "pelvis", "arm", [coord("sh_x"), coord("sh_y"), coord("sh_z")]),
+        joint("PlanarJoint", "wrist", "arm", "hand", [coord("w_r"), coord("w_x"), coord("w_y")]),
+        joint("WeldJoint", "neck", "pelvis", "head", []),
+        joint("PinJoint", "tail", "pelvis", "tail", [coord("tail")]),
+        joint("PinJoint", "fin", "tail", "fin", [coord("fin_dep")]),
+    ]
+    if with_ball:
+        js += [joint("BallJoint", "ball", "pelvis", "ball", [coord("b1"), coord("b2"), coord("b3")]),
+               joint("FreeJoint", "free", "ground", "free", [coord(f"f{k}") for k in range(6)])]
+    markers = "".join(
+        f'<Marker name="m_{b}"><socket_parent_frame>/bodyset/{b}</socket_parent_frame>'
+        f'<location>{s3(rng.uniform(-0.2, 0.2, 3))}</location></Marker>' for b in bodies)
+    coupler = ('<CoordinateCouplerConstraint name="fin_follows_tail"><isEnforced>true</isEnforced>'
+               '<coupled_coordinates_function><SimmSpline><x>-2 -1 0 1 2</x><y>-1 -0.4 0.1 0.5 0.8</y>'
+               '</SimmSpline></coupled_coordinates_function>'
+               '<independent_coordinate_names>tail</independent_coordinate_names>'
+               '<dependent_coordinate_name>fin_dep</dependent_coordinate_name>'
+               '<scale_factor>1.5</scale_factor></CoordinateCouplerConstraint>')
+    return f'''<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><Model name="features"><gravity>0.1 -9.8 0.2</gravity>
+<BodySet name="bodyset"><objects>{bx}</objects></BodySet>
+<JointSet name="jointset"><objects>{"".join(js)}</objects></JointSet>
+<ConstraintSet name="constraintset"><objects>{coupler}</objects></ConstraintSet>
+<MarkerSet name="markerset"><objects>{markers}</objects></MarkerSet>
+</Model></OpenSimDocument>'''
+
+
+def test_every_joint_and_function_type_matches_opensim(tmp_path):
+    path = tmp_path / "features.osim"
+    path.write_text(all_features_model())
+    rea = dump(path, tmp_path)
+    assert [c["dependent"] for c in rea["couplers"]] == ["fin_dep"]
+    assert "fin_dep" not in rea["coordinates"]
+    assert_close(compare(path, rea))
+
+
+def test_ball_and_free_joint_kinematics_match_opensim(tmp_path):
+    # OpenSim's speeds of these joints are angular velocities, not q-dot: positions only.
+    path = tmp_path / "ball.osim"
+    path.write_text(all_features_model(with_ball=True))
+    rea = dump(path, tmp_path)
+    assert any("BallJoint" in w for w in rea["warnings"])
+    assert_close(compare(path, rea, check_id=False), check_id=False)
+
+
+def test_coupler_follows_opensim_assembly(tmp_path):
+    """OpenSim's own constraint projection puts the dependent coordinate where rea does."""
+    path = tmp_path / "features.osim"
+    path.write_text(all_features_model())
+    rea = dump(path, tmp_path)
+    om = OpenSimModel(path)
+    for st in rea["states"][1:]:
+        tail = st["q"][rea["coordinates"].index("tail")]
+        om.coords.get("tail").setValue(om.state, tail, True)
+        got = om.coords.get("fin_dep").getValue(om.state)
+        # OpenSim's assembly tolerance (1e-10 here) bounds the difference.
+        assert abs(got - st["dependent"][0][0]) < 1e-8
+
+
+def test_rea_osim_round_trip_through_opensim_writer(tmp_path):
+    """OpenSim re-serialises rea's export of the built-in model; rea reads that file too."""
+    path = tmp_path / "builtin.osim"
+    rea_dump("--write-builtin", str(path))
+    om = OpenSimModel(path)
+    again = tmp_path / "builtin_by_opensim.osim"
+    om.model.printToXML(str(again))
+    a, b = dump(path, tmp_path), dump(again, tmp_path)
+    assert a["coordinates"] == b["coordinates"]
+    for sa, sb in zip(a["states"], b["states"]):
+        assert np.abs(np.array(sa["markers"]) - np.array(sb["markers"])).max() < 1e-12

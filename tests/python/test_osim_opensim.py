@@ -1,8 +1,9 @@
 """OpenSim 4.6 as the oracle for rea's .osim reader and writer.
 
 For each model, rea (`cargo run --release --example osim_oracle_dump`) reads the .osim and
-writes marker positions, body origins and rotations, and inverse dynamics at six fixed states
-(the default pose at rest, then random states inside the coordinate ranges) to JSON; OpenSim
+writes marker positions, body origins and rotations, and inverse dynamics (without, and with
+external wrenches on two segments) at six fixed states (the default pose at rest, then random
+states inside the coordinate ranges) to JSON; OpenSim
 loads the same file, is put in the same states (coordinates matched by name) and computes the
 same quantities. Models: gait2354 subject01 and the generic gait2354 from ../shared/data, the
 built-in model written to .osim by rea, and a small model written here that uses every joint
@@ -79,11 +80,42 @@ class OpenSimModel:
             self.coords.get(name).setSpeedValue(self.state, v)
         self.model.realizeVelocity(self.state)
 
-    def inverse_dynamics(self, accelerations):
+    def inverse_dynamics(self, accelerations, wrenches=()):
+        """Generalized forces by coordinate name. With `wrenches` (dicts of segment, world
+        point, force, free moment) the solver's applied-forces overload is used; that one
+        leaves out the model's own forces, so gravity is applied here as body forces too."""
         udot = osim.Vector(self.nu, 0.0)
         for name, a in accelerations.items():
             udot.set(self.uindex[name], a)
-        tau = osim.InverseDynamicsSolver(self.model).solve(self.state, udot)
+        solver = osim.InverseDynamicsSolver(self.model)
+        if not wrenches:
+            tau = solver.solve(self.state, udot)
+        else:
+            bodies = self.model.getBodySet()
+            forces = {}
+            g = vec(self.model.getGravity())
+
+            def add(body, force, point):
+                # Simbody body forces: [moment about the body origin; force], ground axes.
+                o = vec(body.getPositionInGround(self.state))
+                ix = int(body.getMobilizedBodyIndex())
+                m, f = forces.get(ix, (np.zeros(3), np.zeros(3)))
+                forces[ix] = (m + np.cross(point - o, force), f + force)
+
+            for i in range(bodies.getSize()):
+                b = bodies.get(i)
+                com = vec(b.findStationLocationInGround(self.state, b.getMassCenter()))
+                add(b, b.getMass() * g, com)
+            for w in wrenches:
+                b = bodies.get(w["segment"])
+                add(b, np.array(w["force"]), np.array(w["point"]))
+                ix = int(b.getMobilizedBodyIndex())
+                forces[ix] = (forces[ix][0] + np.array(w["moment"]), forces[ix][1])
+            n = max(forces) + 1
+            applied = osim.VectorOfSpatialVec(n, osim.SpatialVec(osim.Vec3(0), osim.Vec3(0)))
+            for ix, (m, f) in forces.items():
+                applied.set(ix, osim.SpatialVec(osim.Vec3(*m), osim.Vec3(*f)))
+            tau = solver.solve(self.state, udot, osim.Vector(self.nu, 0.0), applied)
         return {name: tau.get(k) for name, k in self.uindex.items()}
 
 
@@ -91,14 +123,12 @@ def compare(model_path, rea, check_id=True):
     """Max errors (markers, origins, rotations, ID relative) of rea against OpenSim."""
     om = OpenSimModel(model_path)
     names = rea["coordinates"]
-    worst = {"markers": 0.0, "origins": 0.0, "rotations": 0.0, "tau": 0.0}
+    worst = {"markers": 0.0, "origins": 0.0, "rotations": 0.0, "tau": 0.0, "tau_ext": 0.0}
     for st in rea["states"]:
         values = dict(zip(names, st["q"]))
         speeds = dict(zip(names, st["qd"]))
         accels = dict(zip(names, st["qdd"]))
         for c, (v, d, dd) in zip(rea["couplers"], st["dependent"]):
-            qi = values[c["independent"]]
-            del qi
             values[c["dependent"]] = v
             speeds[c["dependent"]] = d * speeds[c["independent"]]
             accels[c["dependent"]] = d * accels[c["independent"]] + dd * speeds[c["independent"]] ** 2
@@ -114,14 +144,16 @@ def compare(model_path, rea, check_id=True):
             worst["rotations"] = max(
                 worst["rotations"], float(np.abs(rot - np.reshape(r, (3, 3))).max()))
         if check_id:
-            tau = om.inverse_dynamics(accels)
-            # Coupled coordinates: virtual work maps OpenSim's forces onto the independent one.
-            for c, (v, d, dd) in zip(rea["couplers"], st["dependent"]):
-                tau[c["independent"]] += d * tau.pop(c["dependent"])
-            ours = np.array(st["tau"])
-            theirs = np.array([tau[n] for n in names])
-            scale = max(np.abs(theirs).max(), 1e-12)
-            worst["tau"] = max(worst["tau"], float(np.abs(ours - theirs).max() / scale))
+            for key, wrenches in [("tau", ()), ("tau_ext", st["wrenches"])]:
+                tau = om.inverse_dynamics(accels, wrenches)
+                # A coupled coordinate: virtual work maps OpenSim's force on the dependent
+                # coordinate onto the independent one (d = d dependent / d independent).
+                for c, (v, d, dd) in zip(rea["couplers"], st["dependent"]):
+                    tau[c["independent"]] += d * tau.pop(c["dependent"])
+                ours = np.array(st[key])
+                theirs = np.array([tau[n] for n in names])
+                scale = max(np.abs(theirs).max(), 1e-12)
+                worst[key] = max(worst[key], float(np.abs(ours - theirs).max() / scale))
     return worst
 
 
@@ -132,6 +164,7 @@ def assert_close(worst, check_id=True):
     assert worst["rotations"] < POS_TOL, worst
     if check_id:
         assert worst["tau"] < TAU_REL_TOL, worst
+        assert worst["tau_ext"] < TAU_REL_TOL, worst
 
 
 def shared(name):
@@ -284,6 +317,41 @@ def test_ball_and_free_joint_kinematics_match_opensim(tmp_path):
     rea = dump(path, tmp_path)
     assert any("BallJoint" in w for w in rea["warnings"])
     assert_close(compare(path, rea, check_id=False), check_id=False)
+
+
+def test_opensim_3_layout_matches_opensim(tmp_path):
+    """OpenSim 4.6 converts a 3.x file on loading; rea reads the 3.x layout itself."""
+    names = ["r1", "r2", "r3", "t1", "t2", "t3"]
+    axes = [[0.2, 0.3, 0.9], [1, 0.1, 0], [0.1, 0.5, -0.7], [1, 0.3, 0], [0, 1, 0.2], [0.3, 0.1, 1]]
+    ta = "".join(
+        f'<TransformAxis name="{("rotation%d" % (k + 1)) if k < 3 else ("translation%d" % (k - 2))}">'
+        f'<function><LinearFunction name=""><coefficients>1 0</coefficients></LinearFunction></function>'
+        f'<coordinates>{names[k]}</coordinates><axis>{s3(axes[k])}</axis></TransformAxis>' for k in range(6))
+    coords = "".join(f'<Coordinate name="{n}"><range>-2 2</range></Coordinate>' for n in names)
+    inertia = "".join(f"<inertia_{k}>{v}</inertia_{k}>" for k, v in
+                      zip(["xx", "yy", "zz", "xy", "xz", "yz"], [1, 1.2, 1.3, 0.1, 0.05, 0.02]))
+    # Short decimals: OpenSim 4.6's 3-to-4 conversion keeps 6 significant digits of
+    # location_in_parent (0.12345678901234567 becomes 0.123457).
+    frame = "0.123 -0.2345 0.3456"
+    text = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="30000"><Model name="v3"><gravity>0 -9.80665 0</gravity>
+<BodySet><objects>
+<Body name="ground"><mass>0</mass><Joint /></Body>
+<Body name="b"><mass>2</mass><mass_center>0.1 0.2 0.3</mass_center>{inertia}
+<Joint><CustomJoint name="j"><parent_body>ground</parent_body><location_in_parent>{frame}</location_in_parent>
+<orientation_in_parent>0.3 -0.5 0.7</orientation_in_parent><location>0.05 0.1 -0.2</location><orientation>-0.4 0.2 0.9</orientation>
+<CoordinateSet><objects>{coords}</objects></CoordinateSet><reverse>false</reverse><SpatialTransform>{ta}</SpatialTransform></CustomJoint></Joint></Body>
+<Body name="c"><mass>1</mass><mass_center>0 0.1 0</mass_center>{inertia}
+<Joint><PinJoint name="p"><parent_body>b</parent_body><location_in_parent>0.3 0 0</location_in_parent><orientation_in_parent>0.2 0.1 0</orientation_in_parent>
+<location>0 0.1 0</location><orientation>0 0 0.3</orientation><CoordinateSet><objects><Coordinate name="pa"><range>-3 3</range></Coordinate></objects></CoordinateSet></PinJoint></Joint></Body>
+</objects></BodySet>
+<MarkerSet><objects><Marker name="m1"><body>c</body><location>0.1 0.2 0.3</location></Marker></objects></MarkerSet>
+</Model></OpenSimDocument>"""
+    path = tmp_path / "v3.osim"
+    path.write_text(text)
+    rea = dump(path, tmp_path)
+    assert rea["coordinates"] == names + ["pa"]
+    assert_close(compare(path, rea))
 
 
 def test_coupler_follows_opensim_assembly(tmp_path):

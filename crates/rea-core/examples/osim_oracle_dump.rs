@@ -1,6 +1,6 @@
 //! Dumps rea's numbers for an `.osim` model at fixed random states, for the OpenSim oracle
 //! (`tests/python/test_osim_opensim.py`): marker positions, segment origins and rotations,
-//! and inverse dynamics (no external loads), as JSON.
+//! and inverse dynamics without and with external wrenches on two segments, as JSON.
 //!
 //! ```text
 //! cargo run --release --example osim_oracle_dump -- MODEL.osim OUT.json
@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use rea_core::data::Data;
-use rea_core::dynamics::rnea;
+use rea_core::dynamics::{ExternalWrench, rnea};
 use rea_core::io::osim::{read_osim, write_osim};
 use rea_core::kinematics::{forward_kinematics, marker_positions, segment_pose};
 use rea_core::model::{CoordinateKind, SegmentId};
@@ -82,6 +82,26 @@ fn dump(path: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         let tau = rnea(model, &mut data, &q, &qd, &qdd, &[]).to_vec();
+        // External wrenches (force at a world point plus a free moment) on the last segment
+        // and on the one in the middle, as ground reactions on a foot would be.
+        let ns = model.n_segments();
+        let mut v = || {
+            Vec3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            )
+        };
+        let wrenches: Vec<ExternalWrench> = [ns - 1, ns / 2]
+            .iter()
+            .map(|&s| ExternalWrench {
+                segment: SegmentId(s),
+                point: v(),
+                force: v() * 300.0,
+                moment: v() * 20.0,
+            })
+            .collect();
+        let tau_ext = rnea(model, &mut data, &q, &qd, &qdd, &wrenches).to_vec();
         states.push(json!({
             "q": q, "qd": qd, "qdd": qdd,
             "dependent": coupled,
@@ -89,6 +109,13 @@ fn dump(path: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
             "origins": poses.iter().map(|p| [p.trans.x, p.trans.y, p.trans.z]).collect::<Vec<_>>(),
             "rotations": poses.iter().map(|p| p.rot.transpose().as_slice().to_vec()).collect::<Vec<_>>(),
             "tau": tau,
+            "wrenches": wrenches.iter().map(|w| json!({
+                "segment": model.segments[w.segment.0].name,
+                "point": [w.point.x, w.point.y, w.point.z],
+                "force": [w.force.x, w.force.y, w.force.z],
+                "moment": [w.moment.x, w.moment.y, w.moment.z],
+            })).collect::<Vec<_>>(),
+            "tau_ext": tau_ext,
         }));
     }
     let doc: Value = json!({

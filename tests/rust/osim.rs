@@ -99,7 +99,7 @@ fn subject01_is_read_completely() {
     assert_eq!(m.nq(), 23);
     assert_eq!(m.n_markers(), 39);
     assert!((m.total_mass() - 72.6).abs() < 1e-9, "{}", m.total_mass());
-    assert_eq!(m.gravity, Vec3::new(0.0, -9.8066499999999994, 0.0));
+    assert_eq!(m.gravity, Vec3::new(0.0, -9.80665, 0.0));
     assert!(o.couplers.is_empty(), "gait2354 has an empty ConstraintSet");
     assert_eq!(o.warnings.len(), 1, "{:?}", o.warnings);
     assert!(
@@ -123,11 +123,11 @@ fn subject01_is_read_completely() {
             "pelvis_tz"
         ]
     );
-    assert_eq!(m.default_q()[4], 1.0149999999999999);
+    assert_eq!(m.default_q()[4], 1.015);
     let knee = m.coordinate_id("knee_angle_r").unwrap();
     let c = &m.coordinates[knee.0];
     assert_eq!(c.kind, CoordinateKind::Rotational);
-    assert_eq!(c.range, [-2.0943950999999998, 0.17453293]);
+    assert_eq!(c.range, [-2.0943951, 0.17453293]);
     assert_eq!(m.coordinates[3].kind, CoordinateKind::Translational);
     // The knee translates along splines of the knee angle (scaled by 1.14724).
     let j = &m.joints[m.joint_id("knee_r").unwrap().0];

@@ -120,10 +120,10 @@ impl<'a, 'i> Frames<'a, 'i> {
         if abs == "/ground" || abs == format!("/{}", self.ground) {
             return Ok(ground);
         }
-        if let Some(name) = abs.strip_prefix("/bodyset/") {
-            if self.bodies.contains(name) {
-                return Ok(body(name));
-            }
+        if let Some(name) = abs.strip_prefix("/bodyset/")
+            && self.bodies.contains(name)
+        {
+            return Ok(body(name));
         }
         if let Some(node) = self.offsets.get(&abs) {
             let own = component_path(node);

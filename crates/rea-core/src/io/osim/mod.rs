@@ -11,7 +11,7 @@
 //!   `components`, `ComponentSet`) to a body or the ground; `orientation` is a body-fixed
 //!   X-Y-Z rotation sequence. Joint types: `CustomJoint`, `PinJoint`, `SliderJoint`,
 //!   `WeldJoint`, `UniversalJoint`, `BallJoint`, `GimbalJoint`, `FreeJoint`, `PlanarJoint`
-//!   (their axes are listed in `read::joint_axes`).
+//!   (their axes are listed in `joints::joint_axes`).
 //! - `CustomJoint` `SpatialTransform`: the six `TransformAxis` (`rotation1..3`,
 //!   `translation1..3`) with `LinearFunction` (slope intercept), `Constant`,
 //!   `PolynomialFunction` (highest power first), `SimmSpline` / `NaturalCubicSpline` (both
@@ -71,9 +71,12 @@ use crate::function::Function;
 use crate::model::{CoordinateId, Model};
 use crate::spatial::Vec3;
 
+mod couplers;
 mod frames;
 mod functions;
+mod joints;
 mod read;
+mod skipped;
 mod write;
 
 #[cfg(test)]

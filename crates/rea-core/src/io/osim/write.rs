@@ -1,5 +1,6 @@
 //! The `.osim` writer (see the module docs of [`super`]).
 
+use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 
 use super::super::text::format_number;
@@ -120,12 +121,7 @@ pub(super) fn write(model: &Model) -> Result<String> {
     for m in &model.markers {
         check_name("marker", &m.name)?;
     }
-    let seg_frame = |s: Option<crate::model::SegmentId>| match s {
-        None => "/ground".to_string(),
-        Some(s) => format!("/bodyset/{}", model.segments[s.0].name),
-    };
-    let mut names: std::collections::HashSet<String> =
-        model.coordinates.iter().map(|c| c.name.clone()).collect();
+    let mut names: HashSet<String> = model.coordinates.iter().map(|c| c.name.clone()).collect();
     let mut aliases: Vec<Alias> = Vec::new();
 
     // Joints in the order of their first coordinate, so that OpenSim's coordinate order (by
@@ -140,148 +136,7 @@ pub(super) fn write(model: &Model) -> Result<String> {
 
     let mut joints_xml = String::new();
     for &ji in &order {
-        let j: &Joint = &model.joints[ji];
-        let child = &model.segments[j.child.0].name;
-        let parent_name = j
-            .parent
-            .map(|p| model.segments[p.0].name.clone())
-            .unwrap_or_else(|| "ground".into());
-        let (free, constant): (Vec<&TransformAxis>, Vec<&TransformAxis>) =
-            j.axes.iter().partition(|a| a.coordinate.is_some());
-        let weld = free.is_empty();
-        let parent_from_joint = if weld {
-            let c: Vec<TransformAxis> = constant.iter().map(|a| (*a).clone()).collect();
-            j.parent_from_joint.compose(&constant_transform(&c))
-        } else {
-            j.parent_from_joint
-        };
-        let tag = if weld { "WeldJoint" } else { "CustomJoint" };
-        let pf = format!("{parent_name}_offset");
-        let cf = format!("{child}_offset");
-        let _ = write!(
-            joints_xml,
-            "\t\t\t\t<{tag} name=\"{}\">\n\
-             \t\t\t\t\t<socket_parent_frame>{}</socket_parent_frame>\n\
-             \t\t\t\t\t<socket_child_frame>{}</socket_child_frame>\n",
-            escape(&j.name),
-            escape(&pf),
-            escape(&cf)
-        );
-        // Coordinates of this joint, then aliases of coordinates of other joints.
-        let mut coords_xml = String::new();
-        let mut local_name: std::collections::HashMap<usize, String> = Default::default();
-        for (ci, c) in model.coordinates.iter().enumerate() {
-            if c.joint.0 == ji {
-                local_name.insert(ci, c.name.clone());
-                coordinate_xml(
-                    &mut coords_xml,
-                    &c.name,
-                    c.default,
-                    c.range,
-                    c.locked,
-                    c.clamped,
-                );
-            }
-        }
-        for a in &free {
-            let Some(ci) = a.coordinate.map(|c| c.0) else {
-                continue;
-            };
-            if local_name.contains_key(&ci) {
-                continue;
-            }
-            let c = &model.coordinates[ci];
-            let mut alias = format!("{}_{}", c.name, j.name);
-            while !names.insert(alias.clone()) {
-                alias.push('_');
-            }
-            coordinate_xml(&mut coords_xml, &alias, c.default, c.range, false, false);
-            aliases.push(Alias {
-                name: alias.clone(),
-                original: c.name.clone(),
-            });
-            local_name.insert(ci, alias);
-        }
-        if weld {
-            joints_xml.push_str("\t\t\t\t\t<coordinates />\n");
-        } else {
-            let _ = write!(
-                joints_xml,
-                "\t\t\t\t\t<coordinates>\n{coords_xml}\t\t\t\t\t</coordinates>\n"
-            );
-        }
-        joints_xml.push_str("\t\t\t\t\t<frames>\n");
-        offset_frame(
-            &mut joints_xml,
-            &pf,
-            &seg_frame(j.parent),
-            &parent_from_joint,
-        );
-        offset_frame(
-            &mut joints_xml,
-            &cf,
-            &seg_frame(Some(j.child)),
-            &j.child_from_joint,
-        );
-        joints_xml.push_str("\t\t\t\t\t</frames>\n");
-        if !weld {
-            joints_xml.push_str("\t\t\t\t\t<SpatialTransform>\n");
-            for (kind, label) in [
-                (AxisKind::Rotation, "rotation"),
-                (AxisKind::Translation, "translation"),
-            ] {
-                let axes: Vec<&TransformAxis> = j.axes.iter().filter(|a| a.kind == kind).collect();
-                let dirs: Vec<Vec3> = axes.iter().map(|a| a.axis.normalize()).collect();
-                let bad = axes.len() > 3
-                    || (0..dirs.len())
-                        .any(|a| (a + 1..dirs.len()).any(|b| collinear(&dirs[a], &dirs[b])));
-                if bad {
-                    return Err(Error::Unsupported {
-                        what: format!(
-                            ".osim export: joint '{}' has {} {label} axes, some collinear or more than three; an OpenSim CustomJoint takes three pairwise non-collinear ones",
-                            j.name,
-                            axes.len()
-                        ),
-                    });
-                }
-                for (k, dir) in fill_axes(&dirs).iter().enumerate() {
-                    let (coordinate, function) = match axes.get(k) {
-                        Some(a) => (
-                            a.coordinate
-                                .map(|c| local_name[&c.0].clone())
-                                .unwrap_or_default(),
-                            a.function.clone(),
-                        ),
-                        None => (
-                            String::new(),
-                            Function::Linear {
-                                slope: 0.0,
-                                intercept: 0.0,
-                            },
-                        ),
-                    };
-                    let fx = function_xml(&function, "function").ok_or_else(|| Error::Unsupported {
-                        what: format!(
-                            ".osim export: an axis of joint '{}' follows a composition of functions with a non-affine inner function ({function:?}), which OpenSim cannot represent",
-                            j.name
-                        ),
-                    })?;
-                    let _ = write!(
-                        joints_xml,
-                        "\t\t\t\t\t\t<TransformAxis name=\"{label}{}\">\n\
-                         \t\t\t\t\t\t\t<coordinates>{}</coordinates>\n\
-                         \t\t\t\t\t\t\t<axis>{}</axis>\n\
-                         \t\t\t\t\t\t\t{fx}\n\
-                         \t\t\t\t\t\t</TransformAxis>\n",
-                        k + 1,
-                        escape(&coordinate),
-                        v3(dir)
-                    );
-                }
-            }
-            joints_xml.push_str("\t\t\t\t\t</SpatialTransform>\n");
-        }
-        let _ = writeln!(joints_xml, "\t\t\t\t</{tag}>");
+        write_joint(model, ji, &mut names, &mut aliases, &mut joints_xml)?;
     }
 
     let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n");
@@ -355,6 +210,160 @@ pub(super) fn write(model: &Model) -> Result<String> {
     s.push_str("\t\t\t</objects>\n\t\t\t<groups />\n\t\t</MarkerSet>\n");
     s.push_str("\t</Model>\n</OpenSimDocument>\n");
     Ok(s)
+}
+
+/// Appends the joint `ji` (a `CustomJoint`, or a `WeldJoint` when it has no coordinate) to
+/// `joints_xml`. Coordinates of other joints that drive its axes get an alias coordinate in
+/// this joint (recorded in `aliases`, names reserved in `names`).
+fn write_joint(
+    model: &Model,
+    ji: usize,
+    names: &mut HashSet<String>,
+    aliases: &mut Vec<Alias>,
+    joints_xml: &mut String,
+) -> Result<()> {
+    let seg_frame = |s: Option<crate::model::SegmentId>| match s {
+        None => "/ground".to_string(),
+        Some(s) => format!("/bodyset/{}", model.segments[s.0].name),
+    };
+    let j: &Joint = &model.joints[ji];
+    let child = &model.segments[j.child.0].name;
+    let parent_name = j
+        .parent
+        .map(|p| model.segments[p.0].name.clone())
+        .unwrap_or_else(|| "ground".into());
+    let (free, constant): (Vec<&TransformAxis>, Vec<&TransformAxis>) =
+        j.axes.iter().partition(|a| a.coordinate.is_some());
+    let weld = free.is_empty();
+    let parent_from_joint = if weld {
+        let c: Vec<TransformAxis> = constant.iter().map(|a| (*a).clone()).collect();
+        j.parent_from_joint.compose(&constant_transform(&c))
+    } else {
+        j.parent_from_joint
+    };
+    let tag = if weld { "WeldJoint" } else { "CustomJoint" };
+    let pf = format!("{parent_name}_offset");
+    let cf = format!("{child}_offset");
+    let _ = write!(
+        joints_xml,
+        "\t\t\t\t<{tag} name=\"{}\">\n\
+         \t\t\t\t\t<socket_parent_frame>{}</socket_parent_frame>\n\
+         \t\t\t\t\t<socket_child_frame>{}</socket_child_frame>\n",
+        escape(&j.name),
+        escape(&pf),
+        escape(&cf)
+    );
+    // Coordinates of this joint, then aliases of coordinates of other joints.
+    let mut coords_xml = String::new();
+    let mut local_name: HashMap<usize, String> = HashMap::new();
+    for (ci, c) in model.coordinates.iter().enumerate() {
+        if c.joint.0 == ji {
+            local_name.insert(ci, c.name.clone());
+            coordinate_xml(
+                &mut coords_xml,
+                &c.name,
+                c.default,
+                c.range,
+                c.locked,
+                c.clamped,
+            );
+        }
+    }
+    for a in &free {
+        let Some(ci) = a.coordinate.map(|c| c.0) else {
+            continue;
+        };
+        if local_name.contains_key(&ci) {
+            continue;
+        }
+        let c = &model.coordinates[ci];
+        let mut alias = format!("{}_{}", c.name, j.name);
+        while !names.insert(alias.clone()) {
+            alias.push('_');
+        }
+        coordinate_xml(&mut coords_xml, &alias, c.default, c.range, false, false);
+        aliases.push(Alias {
+            name: alias.clone(),
+            original: c.name.clone(),
+        });
+        local_name.insert(ci, alias);
+    }
+    if weld {
+        joints_xml.push_str("\t\t\t\t\t<coordinates />\n");
+    } else {
+        let _ = write!(
+            joints_xml,
+            "\t\t\t\t\t<coordinates>\n{coords_xml}\t\t\t\t\t</coordinates>\n"
+        );
+    }
+    joints_xml.push_str("\t\t\t\t\t<frames>\n");
+    offset_frame(joints_xml, &pf, &seg_frame(j.parent), &parent_from_joint);
+    offset_frame(
+        joints_xml,
+        &cf,
+        &seg_frame(Some(j.child)),
+        &j.child_from_joint,
+    );
+    joints_xml.push_str("\t\t\t\t\t</frames>\n");
+    if !weld {
+        joints_xml.push_str("\t\t\t\t\t<SpatialTransform>\n");
+        for (kind, label) in [
+            (AxisKind::Rotation, "rotation"),
+            (AxisKind::Translation, "translation"),
+        ] {
+            let axes: Vec<&TransformAxis> = j.axes.iter().filter(|a| a.kind == kind).collect();
+            let dirs: Vec<Vec3> = axes.iter().map(|a| a.axis.normalize()).collect();
+            let bad = axes.len() > 3
+                || (0..dirs.len())
+                    .any(|a| (a + 1..dirs.len()).any(|b| collinear(&dirs[a], &dirs[b])));
+            if bad {
+                return Err(Error::Unsupported {
+                    what: format!(
+                        ".osim export: joint '{}' has {} {label} axes, some collinear or more than three; an OpenSim CustomJoint takes three pairwise non-collinear ones",
+                        j.name,
+                        axes.len()
+                    ),
+                });
+            }
+            for (k, dir) in fill_axes(&dirs).iter().enumerate() {
+                let (coordinate, function) = match axes.get(k) {
+                    Some(a) => (
+                        a.coordinate
+                            .map(|c| local_name[&c.0].clone())
+                            .unwrap_or_default(),
+                        a.function.clone(),
+                    ),
+                    None => (
+                        String::new(),
+                        Function::Linear {
+                            slope: 0.0,
+                            intercept: 0.0,
+                        },
+                    ),
+                };
+                let fx = function_xml(&function, "function").ok_or_else(|| Error::Unsupported {
+                    what: format!(
+                        ".osim export: an axis of joint '{}' follows a composition of functions with a non-affine inner function ({function:?}), which OpenSim cannot represent",
+                        j.name
+                    ),
+                })?;
+                let _ = write!(
+                    joints_xml,
+                    "\t\t\t\t\t\t<TransformAxis name=\"{label}{}\">\n\
+                     \t\t\t\t\t\t\t<coordinates>{}</coordinates>\n\
+                     \t\t\t\t\t\t\t<axis>{}</axis>\n\
+                     \t\t\t\t\t\t\t{fx}\n\
+                     \t\t\t\t\t\t</TransformAxis>\n",
+                    k + 1,
+                    escape(&coordinate),
+                    v3(dir)
+                );
+            }
+        }
+        joints_xml.push_str("\t\t\t\t\t</SpatialTransform>\n");
+    }
+    let _ = writeln!(joints_xml, "\t\t\t\t</{tag}>");
+    Ok(())
 }
 
 fn coordinate_xml(

@@ -195,6 +195,25 @@ def test_builtin_model_exported_to_osim_matches_opensim(tmp_path):
     assert_close(compare(path, rea))
 
 
+def test_joint_chain_export_matches_opensim(tmp_path):
+    """A joint beyond one SpatialTransform is written as a chain of CustomJoints through
+    massless bodies with coupled alias coordinates; OpenSim and rea agree on the result."""
+    path = tmp_path / "chain.osim"
+    rea_dump("--write-chain", str(path))
+    rea = dump(path, tmp_path)
+    assert len(rea["couplers"]) == 2 and len(rea["segments"]) == 4
+    assert_close(compare(path, rea))
+
+
+def test_random_tree_export_matches_opensim(tmp_path):
+    """rea's natural cubic splines, polynomials and shared coordinates on random axes, as
+    written to .osim (a natural spline becomes a SimmSpline with extra end knots)."""
+    path = tmp_path / "random.osim"
+    rea_dump("--write-random", str(path))
+    rea = dump(path, tmp_path)
+    assert_close(compare(path, rea))
+
+
 def s3(v):
     return " ".join(repr(float(x)) for x in v)
 

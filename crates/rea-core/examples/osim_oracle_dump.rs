@@ -5,8 +5,14 @@
 //! ```text
 //! cargo run --release --example osim_oracle_dump -- MODEL.osim OUT.json
 //! cargo run --release --example osim_oracle_dump -- --write-builtin OUT.osim
+//! cargo run --release --example osim_oracle_dump -- --write-chain OUT.osim
+//! cargo run --release --example osim_oracle_dump -- --write-random OUT.osim
 //! ```
-//! The second form writes the built-in full-body model (1.75 m, 72 kg) as `.osim`.
+//! The second form writes the built-in full-body model (1.75 m, 72 kg) as `.osim`, the third
+//! a model whose first joint OpenSim cannot take as one CustomJoint (four rotations, two of
+//! them about the same axis, and two translations along the same axis), which the writer
+//! turns into a chain of CustomJoints; the fourth the first `testing::random_tree(seed, 9,
+//! true, true)` with natural cubic splines and polynomials on random axes.
 
 use std::path::Path;
 
@@ -27,9 +33,100 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             write_osim(&model, Path::new(out))?;
             Ok(())
         }
+        [flag, out] if flag == "--write-random" => {
+            // The first random tree with coordinate functions that has both a natural cubic
+            // spline and a polynomial axis (and linear ones, shared coordinates).
+            use rea_core::function::Function;
+            for seed in 0..1000 {
+                let m = rea_core::testing::random_tree(seed, 9, true, true)?;
+                let has = |f: fn(&Function) -> bool| {
+                    m.joints.iter().flat_map(|j| &j.axes).any(|a| f(&a.function))
+                };
+                if has(|f| matches!(f, Function::NaturalCubicSpline { .. }))
+                    && has(|f| matches!(f, Function::Polynomial { .. }))
+                {
+                    write_osim(&m, Path::new(out))?;
+                    return Ok(());
+                }
+            }
+            Err("no random tree with splines and polynomials".into())
+        }
+        [flag, out] if flag == "--write-chain" => {
+            write_osim(&chain_model()?, Path::new(out))?;
+            Ok(())
+        }
         [model, out] => dump(Path::new(model), Path::new(out)),
-        _ => Err("usage: osim_oracle_dump MODEL.osim OUT.json | --write-builtin OUT.osim".into()),
+        _ => Err(
+            "usage: osim_oracle_dump MODEL.osim OUT.json | --write-builtin|--write-chain|--write-random OUT.osim"
+                .into(),
+        ),
     }
+}
+
+fn chain_model() -> rea_core::Result<rea_core::model::Model> {
+    use rea_core::function::Function;
+    use rea_core::model::{
+        AxisKind::{Rotation as R, Translation as T},
+        CoordinateSpec, JointKind, JointSpec, ModelBuilder, SegmentSpec, TransformAxis,
+    };
+    use rea_core::spatial::{Mat3, Transform, body_fixed_xyz};
+    let mut b = ModelBuilder::new("chain");
+    let seg = |b: &mut ModelBuilder, name: &str| {
+        b.add_segment(SegmentSpec {
+            name: name.into(),
+            mass: 2.0,
+            com: Vec3::new(0.1, 0.2, 0.0),
+            inertia: Mat3::from_diagonal(&Vec3::new(0.1, 0.2, 0.25)),
+        })
+    };
+    let (a, c) = (seg(&mut b, "a"), seg(&mut b, "c"));
+    let q1 = b.add_coordinate(CoordinateSpec::new("q1", CoordinateKind::Rotational));
+    let q2 = b.add_coordinate(CoordinateSpec::new("q2", CoordinateKind::Rotational));
+    let t = b.add_coordinate(CoordinateSpec::new("t", CoordinateKind::Translational));
+    let k = b.add_coordinate(CoordinateSpec::new("k", CoordinateKind::Rotational));
+    let ax = |kind, axis, c, function| TransformAxis {
+        kind,
+        axis,
+        coordinate: Some(c),
+        function,
+    };
+    let lin = |slope, intercept| Function::Linear { slope, intercept };
+    b.add_joint(JointSpec {
+        name: "j".into(),
+        kind: JointKind::Custom,
+        parent: None,
+        child: a,
+        parent_from_joint: Transform::new(
+            body_fixed_xyz([0.1, -0.2, 0.3]),
+            Vec3::new(0.0, 1.0, 0.0),
+        ),
+        child_from_joint: Transform::from_translation(Vec3::new(0.0, 0.3, 0.0)),
+        axes: vec![
+            ax(T, Vec3::x(), t, Function::Identity),
+            ax(T, Vec3::x(), q1, lin(0.2, 0.0)),
+            ax(R, Vec3::z(), q1, Function::Identity),
+            ax(R, Vec3::x(), q2, Function::Identity),
+            ax(R, Vec3::z(), q2, lin(-0.5, 0.1)),
+            ax(R, Vec3::y(), t, Function::Identity),
+        ],
+    });
+    b.add_joint(JointSpec {
+        name: "k".into(),
+        kind: JointKind::Revolute,
+        parent: Some(a),
+        child: c,
+        parent_from_joint: Transform::from_translation(Vec3::new(0.2, -0.3, 0.1)),
+        child_from_joint: Transform::identity(),
+        axes: vec![ax(
+            R,
+            Vec3::new(0.3, 0.4, 0.5).normalize(),
+            k,
+            Function::Identity,
+        )],
+    });
+    b.add_marker("ma", a, Vec3::new(0.1, 0.0, 0.2), 1.0);
+    b.add_marker("mc", c, Vec3::new(-0.1, 0.1, 0.0), 1.0);
+    b.build()
 }
 
 fn dump(path: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {

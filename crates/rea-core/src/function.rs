@@ -83,9 +83,10 @@ impl Function {
     /// Computations*, routine `SPLINE`); with three knots the parabola through them, with two
     /// the line. Errors unless `x` is strictly increasing and has at least two finite knots.
     ///
-    /// Checked against OpenSim 4.6 (a `SimmSpline` and a `NaturalCubicSpline` driving a joint
-    /// of a loaded model, 2 to 10 random knots, 61 points inside and outside the knots): equal
-    /// to the last bit (`tests/python/test_osim_opensim.py` keeps the check).
+    /// Checked against OpenSim 4.6: a `SimmSpline` and a `NaturalCubicSpline` driving a joint
+    /// of a loaded model (2 to 10 random knots, 61 points inside and outside the knots) were
+    /// equal to this to the last bit; the unit tests keep OpenSim's values and derivatives for
+    /// three knot sets, `tests/python/test_osim_opensim.py` the joint kinematics.
     pub fn simm_spline(x: Vec<f64>, y: Vec<f64>) -> Result<Self> {
         check_knots(&x, &y)?;
         let n = x.len();

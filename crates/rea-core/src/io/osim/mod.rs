@@ -49,17 +49,25 @@
 //! Every segment a `Body`; every joint a `CustomJoint` with a full `SpatialTransform`
 //! (unused slots get `Constant` 0 on axes completing the used ones, as OpenSim refuses
 //! collinear axes) and the functions written exactly (see `functions::function_xml`), or a
-//! `WeldJoint` when it has no coordinate; parent and child `PhysicalOffsetFrame`s; the
-//! coordinates with range, default, `locked`, `clamped`; a coordinate that also drives an
-//! axis of another joint appears there as a coordinate `<name>_<joint>` coupled to it by a
-//! `CoordinateCouplerConstraint` with the identity; the `MarkerSet`; gravity. Marker
-//! weights have no place in an `.osim` (they belong to IK task sets). Not writable (an
-//! [`Error::Unsupported`]): a joint with more than three, or collinear, axes of one kind; a
-//! composition with a non-affine inner function; names OpenSim refuses.
+//! `WeldJoint` when it has no coordinate (constant axes folded into its parent frame);
+//! parent and child `PhysicalOffsetFrame`s; the coordinates with range, default, `locked`,
+//! `clamped`; the `MarkerSet`; gravity. Joints are written in the order of their first
+//! coordinate, so OpenSim's coordinate order is rea's when rea's coordinates are grouped by
+//! joint. A joint that one `SpatialTransform` cannot hold (more than three, or collinear,
+//! axes of one kind) becomes a chain of CustomJoints `<joint>_part1, ..., <joint>` through
+//! massless bodies `<joint>_frame1, ...`. A coordinate that drives axes of another joint (or
+//! of a later link of such a chain) appears there as a coordinate `<name>_<joint>` coupled
+//! to it by a `CoordinateCouplerConstraint` with the identity, which the reader folds back.
+//! Marker weights have no place in an `.osim` (they belong to IK task sets). Not writable
+//! ([`Error::Unsupported`]): a [`Function::Composed`] whose inner function is not affine;
+//! names OpenSim refuses (whitespace, `/ \ * +`); a segment called `ground`.
 //!
-//! Checked against OpenSim 4.6 by `tests/python/test_osim_opensim.py` (marker positions,
-//! body origins and inverse dynamics of rea and OpenSim on the same states, for gait2354
-//! subject01 and the built-in model written with this module).
+//! Checked against OpenSim 4.6 by `tests/python/test_osim_opensim.py`: marker positions,
+//! body poses and inverse dynamics (with and without external wrenches) of rea and OpenSim
+//! at the same states, for gait2354 subject01 and the generic gait2354, the built-in model
+//! and a joint chain written by this module, a model with every joint and function type and
+//! a coupler, and the OpenSim 3 layout; all agree to ~1e-15 (positions in m, forces relative
+//! to the largest).
 
 use std::path::Path;
 

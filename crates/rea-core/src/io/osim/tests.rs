@@ -429,40 +429,91 @@ fn errors_name_the_element() {
 }
 
 #[test]
-fn writer_refuses_what_opensim_cannot_hold() {
-    let mut b = ModelBuilder::new("bad");
+fn writer_refuses_names_opensim_refuses() {
+    let mut m = crate::builtin::full_body(1.7, 70.0).unwrap();
+    m.segments[3].name = "calcn r".into();
+    let e = model_to_osim_string(&m).unwrap_err().to_string();
+    assert!(e.contains("segment name 'calcn r'"), "{e}");
+    let mut m = crate::builtin::full_body(1.7, 70.0).unwrap();
+    m.segments[0].name = "ground".into();
+    assert!(model_to_osim_string(&m).is_err());
+}
+
+/// A joint OpenSim cannot take as one CustomJoint (four rotations, two of them collinear;
+/// collinear translations) is written as a chain of CustomJoints through massless bodies
+/// whose coordinates are coupled to the original ones; the kinematics are unchanged.
+#[test]
+fn joints_beyond_a_spatial_transform_become_chains() {
+    let mut b = ModelBuilder::new("chain");
     let s = b.add_segment(SegmentSpec {
-        name: "a b".into(),
-        mass: 1.0,
-        com: Vec3::zeros(),
-        inertia: Mat3::identity() * 0.1,
+        name: "a".into(),
+        mass: 2.0,
+        com: Vec3::new(0.1, 0.2, 0.0),
+        inertia: Mat3::from_diagonal(&Vec3::new(0.1, 0.2, 0.25)),
     });
-    let c = b.add_coordinate(CoordinateSpec::new("q", CoordinateKind::Rotational));
-    let axis = |a: Vec3| TransformAxis {
-        kind: AxisKind::Rotation,
+    let q1 = b.add_coordinate(CoordinateSpec::new("q1", CoordinateKind::Rotational));
+    let q2 = b.add_coordinate(CoordinateSpec::new("q2", CoordinateKind::Rotational));
+    let t = b.add_coordinate(CoordinateSpec::new("t", CoordinateKind::Translational));
+    let ax = |kind, a: Vec3, c, function| TransformAxis {
+        kind,
         axis: a,
         coordinate: Some(c),
-        function: Function::Identity,
+        function,
     };
+    use AxisKind::{Rotation as R, Translation as T};
     b.add_joint(JointSpec {
         name: "j".into(),
         kind: JointKind::Custom,
         parent: None,
         child: s,
-        parent_from_joint: Transform::identity(),
-        child_from_joint: Transform::identity(),
-        axes: vec![axis(Vec3::x()), axis(Vec3::x())],
+        parent_from_joint: Transform::new(
+            body_fixed_xyz([0.1, -0.2, 0.3]),
+            Vec3::new(0.0, 1.0, 0.0),
+        ),
+        child_from_joint: Transform::from_translation(Vec3::new(0.0, 0.3, 0.0)),
+        axes: vec![
+            ax(T, Vec3::x(), t, Function::Identity),
+            ax(
+                T,
+                Vec3::x(),
+                q1,
+                Function::Linear {
+                    slope: 0.2,
+                    intercept: 0.0,
+                },
+            ),
+            ax(R, Vec3::z(), q1, Function::Identity),
+            ax(R, Vec3::x(), q2, Function::Identity),
+            ax(
+                R,
+                Vec3::z(),
+                q2,
+                Function::Linear {
+                    slope: -0.5,
+                    intercept: 0.1,
+                },
+            ),
+            ax(R, Vec3::y(), t, Function::Identity),
+        ],
     });
+    b.add_marker("m", s, Vec3::new(0.1, 0.0, 0.2), 1.0);
     let m = b.build().unwrap();
-    let e = model_to_osim_string(&m).unwrap_err().to_string();
-    assert!(e.contains("segment name 'a b'"), "{e}");
-    let renamed = {
-        let mut m = m.clone();
-        m.segments[0].name = "ab".into();
-        m
-    };
-    let e = model_to_osim_string(&renamed).unwrap_err().to_string();
-    assert!(e.contains("joint 'j' has 2 rotation axes"), "{e}");
+    let text = model_to_osim_string(&m).unwrap();
+    let back = read(&text);
+    assert_eq!(back.model.coordinate_names(), ["t", "q1", "q2"]);
+    assert_eq!(back.couplers.len(), 2, "{:?}", back.couplers);
+    assert_eq!(back.model.n_segments(), 3, "two massless links");
+    let mut d1 = Data::new(&m);
+    let mut d2 = Data::new(&back.model);
+    for q in [[0.3, -0.4, 0.5], [-1.0, 0.7, 0.2]] {
+        let q2 = [q[2], q[0], q[1]];
+        forward_kinematics(&m, &mut d1, &q);
+        forward_kinematics(&back.model, &mut d2, &q2);
+        let (mut a, mut c) = ([Vec3::zeros()], [Vec3::zeros()]);
+        marker_positions(&m, &d1, &mut a);
+        marker_positions(&back.model, &d2, &mut c);
+        assert!((a[0] - c[0]).norm() < 1e-14, "{} vs {}", a[0], c[0]);
+    }
 }
 
 /// A weld with constant axes bakes them into the parent offset frame.

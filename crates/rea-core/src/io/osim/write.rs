@@ -12,11 +12,12 @@ use crate::model::{AxisKind, Joint, Model, TransformAxis};
 use crate::spatial::{Transform, Vec3, axis_angle, matrix_to_body_fixed_xyz};
 
 fn v3(v: &Vec3) -> String {
+    // `+ 0.0` writes -0 as 0.
     format!(
         "{} {} {}",
-        format_number(v.x),
-        format_number(v.y),
-        format_number(v.z)
+        format_number(v.x + 0.0),
+        format_number(v.y + 0.0),
+        format_number(v.z + 0.0)
     )
 }
 
@@ -135,8 +136,16 @@ pub(super) fn write(model: &Model) -> Result<String> {
     order.sort_by_key(|&j| (first_coordinate(j), j));
 
     let mut joints_xml = String::new();
+    let mut extra_bodies: Vec<String> = Vec::new();
     for &ji in &order {
-        write_joint(model, ji, &mut names, &mut aliases, &mut joints_xml)?;
+        write_joint(
+            model,
+            ji,
+            &mut names,
+            &mut aliases,
+            &mut extra_bodies,
+            &mut joints_xml,
+        )?;
     }
 
     let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n");
@@ -168,6 +177,13 @@ pub(super) fn write(model: &Model) -> Result<String> {
             format_number(i[(0, 1)]),
             format_number(i[(0, 2)]),
             format_number(i[(1, 2)])
+        );
+    }
+    for b in &extra_bodies {
+        let _ = write!(
+            s,
+            "\t\t\t\t<Body name=\"{}\">\n\t\t\t\t\t<mass>0</mass>\n\t\t\t\t\t<mass_center>0 0 0</mass_center>\n\t\t\t\t\t<inertia>0 0 0 0 0 0</inertia>\n\t\t\t\t</Body>\n",
+            escape(b)
         );
     }
     s.push_str("\t\t\t</objects>\n\t\t\t<groups />\n\t\t</BodySet>\n");
@@ -212,158 +228,249 @@ pub(super) fn write(model: &Model) -> Result<String> {
     Ok(s)
 }
 
-/// Appends the joint `ji` (a `CustomJoint`, or a `WeldJoint` when it has no coordinate) to
-/// `joints_xml`. Coordinates of other joints that drive its axes get an alias coordinate in
-/// this joint (recorded in `aliases`, names reserved in `names`).
+/// Splits a joint's axes (in rea's order: translations, then rotations) into stages that
+/// each fit one OpenSim `SpatialTransform`: at most three pairwise non-collinear axes of each
+/// kind, translations before rotations. A single stage for every joint OpenSim can take as
+/// it is; more stages become a chain of CustomJoints through massless bodies. The frames
+/// between translation stages are not rotated, so later translations keep their axes.
+fn stages(axes: &[TransformAxis]) -> Vec<Vec<&TransformAxis>> {
+    let mut out: Vec<Vec<&TransformAxis>> = vec![Vec::new()];
+    let trans = axes.iter().filter(|a| a.kind == AxisKind::Translation);
+    let rots = axes.iter().filter(|a| a.kind == AxisKind::Rotation);
+    for a in trans.chain(rots) {
+        let fits = out.last().is_some_and(|stage| {
+            let same: Vec<_> = stage.iter().filter(|b| b.kind == a.kind).collect();
+            same.len() < 3 && same.iter().all(|b| !collinear(&a.axis, &b.axis))
+        });
+        if !fits {
+            out.push(Vec::new());
+        }
+        if let Some(stage) = out.last_mut() {
+            stage.push(a);
+        }
+    }
+    out
+}
+
+/// Where a joint of the written chain starts or ends: offset frame name, the body (or
+/// ground) it sits on and the transform from that body.
+#[derive(Clone)]
+struct End {
+    frame: String,
+    on: String,
+    transform: Transform,
+}
+
+/// Appends the joint `ji` to `joints_xml`: a `WeldJoint` when it has no coordinate,
+/// otherwise a `CustomJoint` (or a chain of them through massless bodies, whose names are
+/// pushed to `bodies`, see [`stages`]). A coordinate of another joint (or of an earlier link
+/// of the chain) that drives an axis gets an alias coordinate here, recorded in `aliases`
+/// with its name reserved in `names`.
 fn write_joint(
     model: &Model,
     ji: usize,
     names: &mut HashSet<String>,
     aliases: &mut Vec<Alias>,
+    bodies: &mut Vec<String>,
     joints_xml: &mut String,
 ) -> Result<()> {
-    let seg_frame = |s: Option<crate::model::SegmentId>| match s {
-        None => "/ground".to_string(),
-        Some(s) => format!("/bodyset/{}", model.segments[s.0].name),
-    };
     let j: &Joint = &model.joints[ji];
-    let child = &model.segments[j.child.0].name;
-    let parent_name = j
+    let seg = |s: crate::model::SegmentId| model.segments[s.0].name.clone();
+    let parent_name = j.parent.map(seg).unwrap_or_else(|| "ground".into());
+    let parent_path = j
         .parent
-        .map(|p| model.segments[p.0].name.clone())
-        .unwrap_or_else(|| "ground".into());
-    let (free, constant): (Vec<&TransformAxis>, Vec<&TransformAxis>) =
-        j.axes.iter().partition(|a| a.coordinate.is_some());
-    let weld = free.is_empty();
-    let parent_from_joint = if weld {
-        let c: Vec<TransformAxis> = constant.iter().map(|a| (*a).clone()).collect();
-        j.parent_from_joint.compose(&constant_transform(&c))
-    } else {
-        j.parent_from_joint
+        .map(|p| format!("/bodyset/{}", seg(p)))
+        .unwrap_or_else(|| "/ground".into());
+    let child_name = seg(j.child);
+    let child_end = End {
+        frame: format!("{child_name}_offset"),
+        on: format!("/bodyset/{child_name}"),
+        transform: j.child_from_joint,
     };
-    let tag = if weld { "WeldJoint" } else { "CustomJoint" };
-    let pf = format!("{parent_name}_offset");
-    let cf = format!("{child}_offset");
-    let _ = write!(
-        joints_xml,
-        "\t\t\t\t<{tag} name=\"{}\">\n\
-         \t\t\t\t\t<socket_parent_frame>{}</socket_parent_frame>\n\
-         \t\t\t\t\t<socket_child_frame>{}</socket_child_frame>\n",
-        escape(&j.name),
-        escape(&pf),
-        escape(&cf)
-    );
-    // Coordinates of this joint, then aliases of coordinates of other joints.
-    let mut coords_xml = String::new();
-    let mut local_name: HashMap<usize, String> = HashMap::new();
-    for (ci, c) in model.coordinates.iter().enumerate() {
-        if c.joint.0 == ji {
-            local_name.insert(ci, c.name.clone());
-            coordinate_xml(
-                &mut coords_xml,
-                &c.name,
-                c.default,
-                c.range,
-                c.locked,
-                c.clamped,
-            );
-        }
-    }
-    for a in &free {
-        let Some(ci) = a.coordinate.map(|c| c.0) else {
-            continue;
+    if j.axes.iter().all(|a| a.coordinate.is_none()) {
+        let parent_end = End {
+            frame: format!("{parent_name}_offset"),
+            on: parent_path,
+            transform: j.parent_from_joint.compose(&constant_transform(&j.axes)),
         };
-        if local_name.contains_key(&ci) {
-            continue;
-        }
-        let c = &model.coordinates[ci];
-        let mut alias = format!("{}_{}", c.name, j.name);
-        while !names.insert(alias.clone()) {
-            alias.push('_');
-        }
-        coordinate_xml(&mut coords_xml, &alias, c.default, c.range, false, false);
-        aliases.push(Alias {
-            name: alias.clone(),
-            original: c.name.clone(),
-        });
-        local_name.insert(ci, alias);
+        return joint_xml(&j.name, &parent_end, &child_end, None, joints_xml);
     }
-    if weld {
-        joints_xml.push_str("\t\t\t\t\t<coordinates />\n");
-    } else {
-        let _ = write!(
-            joints_xml,
-            "\t\t\t\t\t<coordinates>\n{coords_xml}\t\t\t\t\t</coordinates>\n"
-        );
-    }
-    joints_xml.push_str("\t\t\t\t\t<frames>\n");
-    offset_frame(joints_xml, &pf, &seg_frame(j.parent), &parent_from_joint);
-    offset_frame(
-        joints_xml,
-        &cf,
-        &seg_frame(Some(j.child)),
-        &j.child_from_joint,
-    );
-    joints_xml.push_str("\t\t\t\t\t</frames>\n");
-    if !weld {
-        joints_xml.push_str("\t\t\t\t\t<SpatialTransform>\n");
-        for (kind, label) in [
-            (AxisKind::Rotation, "rotation"),
-            (AxisKind::Translation, "translation"),
-        ] {
-            let axes: Vec<&TransformAxis> = j.axes.iter().filter(|a| a.kind == kind).collect();
-            let dirs: Vec<Vec3> = axes.iter().map(|a| a.axis.normalize()).collect();
-            let bad = axes.len() > 3
-                || (0..dirs.len())
-                    .any(|a| (a + 1..dirs.len()).any(|b| collinear(&dirs[a], &dirs[b])));
-            if bad {
-                return Err(Error::Unsupported {
-                    what: format!(
-                        ".osim export: joint '{}' has {} {label} axes, some collinear or more than three; an OpenSim CustomJoint takes three pairwise non-collinear ones",
-                        j.name,
-                        axes.len()
-                    ),
-                });
+    let stages = stages(&j.axes);
+    let n = stages.len();
+    let mut declared: HashSet<usize> = HashSet::new();
+    let mut parent_end = End {
+        frame: format!("{parent_name}_offset"),
+        on: parent_path,
+        transform: j.parent_from_joint,
+    };
+    for (k, stage) in stages.iter().enumerate() {
+        let last = k + 1 == n;
+        let name = if last {
+            j.name.clone()
+        } else {
+            format!("{}_part{}", j.name, k + 1)
+        };
+        let end = if last {
+            child_end.clone()
+        } else {
+            let mut body = format!("{}_frame{}", j.name, k + 1);
+            while model.segments.iter().any(|s| s.name == body) || bodies.contains(&body) {
+                body.push('_');
             }
-            for (k, dir) in fill_axes(&dirs).iter().enumerate() {
-                let (coordinate, function) = match axes.get(k) {
-                    Some(a) => (
-                        a.coordinate
-                            .map(|c| local_name[&c.0].clone())
-                            .unwrap_or_default(),
-                        a.function.clone(),
-                    ),
-                    None => (
-                        String::new(),
-                        Function::Linear {
-                            slope: 0.0,
-                            intercept: 0.0,
-                        },
-                    ),
-                };
-                let fx = function_xml(&function, "function").ok_or_else(|| Error::Unsupported {
-                    what: format!(
-                        ".osim export: an axis of joint '{}' follows a composition of functions with a non-affine inner function ({function:?}), which OpenSim cannot represent",
-                        j.name
-                    ),
-                })?;
-                let _ = write!(
-                    joints_xml,
-                    "\t\t\t\t\t\t<TransformAxis name=\"{label}{}\">\n\
-                     \t\t\t\t\t\t\t<coordinates>{}</coordinates>\n\
-                     \t\t\t\t\t\t\t<axis>{}</axis>\n\
-                     \t\t\t\t\t\t\t{fx}\n\
-                     \t\t\t\t\t\t</TransformAxis>\n",
-                    k + 1,
-                    escape(&coordinate),
-                    v3(dir)
+            bodies.push(body.clone());
+            End {
+                frame: format!("{body}_offset"),
+                on: format!("/bodyset/{body}"),
+                transform: Transform::identity(),
+            }
+        };
+        // This link's coordinates: the joint's own at their first use, then aliases.
+        let mut coords_xml = String::new();
+        let mut local: HashMap<usize, String> = HashMap::new();
+        let used: Vec<usize> = stage
+            .iter()
+            .filter_map(|a| a.coordinate.map(|c| c.0))
+            .collect();
+        for (ci, c) in model.coordinates.iter().enumerate() {
+            if c.joint.0 == ji && used.contains(&ci) && declared.insert(ci) {
+                local.insert(ci, c.name.clone());
+                coordinate_xml(
+                    &mut coords_xml,
+                    &c.name,
+                    c.default,
+                    c.range,
+                    c.locked,
+                    c.clamped,
                 );
             }
         }
-        joints_xml.push_str("\t\t\t\t\t</SpatialTransform>\n");
+        for &ci in &used {
+            if local.contains_key(&ci) {
+                continue;
+            }
+            let c = &model.coordinates[ci];
+            let mut alias = format!("{}_{}", c.name, name);
+            while !names.insert(alias.clone()) {
+                alias.push('_');
+            }
+            coordinate_xml(&mut coords_xml, &alias, c.default, c.range, false, false);
+            aliases.push(Alias {
+                name: alias.clone(),
+                original: c.name.clone(),
+            });
+            local.insert(ci, alias);
+        }
+        let transform = spatial_transform_xml(&j.name, stage, &local)?;
+        joint_xml(
+            &name,
+            &parent_end,
+            &end,
+            Some((&coords_xml, &transform)),
+            joints_xml,
+        )?;
+        parent_end = End {
+            frame: format!("{}_parent", end.frame),
+            on: end.on,
+            transform: Transform::identity(),
+        };
     }
-    let _ = writeln!(joints_xml, "\t\t\t\t</{tag}>");
     Ok(())
+}
+
+/// One joint element; `custom` holds the coordinates and the `SpatialTransform` of a
+/// CustomJoint, `None` writes a WeldJoint.
+fn joint_xml(
+    name: &str,
+    parent: &End,
+    child: &End,
+    custom: Option<(&str, &str)>,
+    out: &mut String,
+) -> Result<()> {
+    let tag = if custom.is_some() {
+        "CustomJoint"
+    } else {
+        "WeldJoint"
+    };
+    let _ = write!(
+        out,
+        "\t\t\t\t<{tag} name=\"{}\">\n\
+         \t\t\t\t\t<socket_parent_frame>{}</socket_parent_frame>\n\
+         \t\t\t\t\t<socket_child_frame>{}</socket_child_frame>\n",
+        escape(name),
+        escape(&parent.frame),
+        escape(&child.frame)
+    );
+    match custom {
+        Some((coords, _)) => {
+            let _ = write!(
+                out,
+                "\t\t\t\t\t<coordinates>\n{coords}\t\t\t\t\t</coordinates>\n"
+            );
+        }
+        None => out.push_str("\t\t\t\t\t<coordinates />\n"),
+    }
+    out.push_str("\t\t\t\t\t<frames>\n");
+    offset_frame(out, &parent.frame, &parent.on, &parent.transform);
+    offset_frame(out, &child.frame, &child.on, &child.transform);
+    out.push_str("\t\t\t\t\t</frames>\n");
+    if let Some((_, transform)) = custom {
+        out.push_str(transform);
+    }
+    let _ = writeln!(out, "\t\t\t\t</{tag}>");
+    Ok(())
+}
+
+/// The `SpatialTransform` of one link: its axes in their slots, the other slots `Constant`
+/// 0 on axes completing the used ones (OpenSim refuses collinear axes). `local` names the
+/// coordinate of each axis in this link.
+fn spatial_transform_xml(
+    joint: &str,
+    axes: &[&TransformAxis],
+    local: &HashMap<usize, String>,
+) -> Result<String> {
+    let mut out = String::from("\t\t\t\t\t<SpatialTransform>\n");
+    for (kind, label) in [
+        (AxisKind::Rotation, "rotation"),
+        (AxisKind::Translation, "translation"),
+    ] {
+        let axes: Vec<&&TransformAxis> = axes.iter().filter(|a| a.kind == kind).collect();
+        let dirs: Vec<Vec3> = axes.iter().map(|a| a.axis.normalize()).collect();
+        for (k, dir) in fill_axes(&dirs).iter().enumerate() {
+            let (coordinate, function) = match axes.get(k) {
+                Some(a) => (
+                    a.coordinate
+                        .map(|c| local[&c.0].clone())
+                        .unwrap_or_default(),
+                    a.function.clone(),
+                ),
+                None => (
+                    String::new(),
+                    Function::Linear {
+                        slope: 0.0,
+                        intercept: 0.0,
+                    },
+                ),
+            };
+            let fx = function_xml(&function, "function").ok_or_else(|| Error::Unsupported {
+                what: format!(
+                    ".osim export: an axis of joint '{joint}' follows a composition of functions with a non-affine inner function ({function:?}), which OpenSim cannot represent"
+                ),
+            })?;
+            let _ = write!(
+                out,
+                "\t\t\t\t\t\t<TransformAxis name=\"{label}{}\">\n\
+                 \t\t\t\t\t\t\t<coordinates>{}</coordinates>\n\
+                 \t\t\t\t\t\t\t<axis>{}</axis>\n\
+                 \t\t\t\t\t\t\t{fx}\n\
+                 \t\t\t\t\t\t</TransformAxis>\n",
+                k + 1,
+                escape(&coordinate),
+                v3(dir)
+            );
+        }
+    }
+    out.push_str("\t\t\t\t\t</SpatialTransform>\n");
+    Ok(out)
 }
 
 fn coordinate_xml(

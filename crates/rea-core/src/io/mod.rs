@@ -23,6 +23,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod c3d;
 pub mod external_loads;
 pub mod ik_tasks;
 pub mod marker_set;

@@ -1,0 +1,633 @@
+//! The C3D reader: header, parameters, data section.
+
+use std::path::Path;
+
+use super::bytes::{BLOCK, Bytes, Processor};
+use super::params::{Parameters, parse_parameters};
+use super::{
+    Analogs, C3dData, Event, ForcePlate, file_name_of, per_metre, unique_names, unit_symbol,
+};
+use crate::error::{Error, Result};
+use crate::io::trc::Markers;
+
+/// Reads a C3D file (see the [module docs](super) for what is returned and checked).
+pub fn read_c3d(path: &Path) -> Result<C3dData> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_c3d(&bytes, path)
+}
+
+/// Reads only the parameter section of a C3D file (every group and parameter as stored).
+pub fn read_c3d_parameters(path: &Path) -> Result<Parameters> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_c3d_parameters(&bytes, path)
+}
+
+/// Parses the parameter section of C3D bytes; `path` is used in error messages only.
+pub fn parse_c3d_parameters(bytes: &[u8], path: &Path) -> Result<Parameters> {
+    let b = Bytes { data: bytes, path };
+    let h = Header::parse(&b)?;
+    parse_parameters(&b, h.param_offset, h.param_end(b.len()))
+}
+
+/// The header block, decoded with the processor named in the parameter section.
+struct Header {
+    processor: Processor,
+    param_offset: usize,
+    n_points: usize,
+    /// Word 3: analog values per frame, all channels (channels x samples per frame).
+    analog_values: usize,
+    first_frame: usize,
+    last_frame: usize,
+    scale: f64,
+    data_start: usize,
+    /// Word 10: analog samples per frame per channel.
+    samples_per_frame: usize,
+    rate: f64,
+    events: Vec<Event>,
+}
+
+impl Header {
+    fn parse(b: &Bytes) -> Result<Self> {
+        if b.len() < BLOCK {
+            return Err(b.err_at(
+                0,
+                format!(
+                    "file truncated: {} bytes, but a C3D file starts with a {BLOCK}-byte header block",
+                    b.len()
+                ),
+            ));
+        }
+        let key = b.u8(1, "the header")?;
+        if key != 0x50 {
+            return Err(b.err_at(
+                1,
+                format!("not a C3D file: byte 2 is 0x{key:02x}, expected 0x50"),
+            ));
+        }
+        let param_block = usize::from(b.u8(0, "the header")?);
+        if param_block < 2 {
+            return Err(b.err_at(
+                0,
+                format!(
+                    "the header says the parameter section starts at block {param_block} \
+                     (expected 2 or later)"
+                ),
+            ));
+        }
+        let param_offset = (param_block - 1) * BLOCK;
+        let code = b.u8(param_offset + 3, "the parameter section header")?;
+        let processor = Processor::from_code(code).ok_or_else(|| {
+            b.err_at(
+                param_offset + 3,
+                format!(
+                    "unknown processor type {code} in the parameter section header (expected 84 \
+                     Intel, 85 DEC or 86 MIPS)"
+                ),
+            )
+        })?;
+        let w = |k: usize| -> Result<usize> {
+            Ok(usize::from(
+                processor.u16(b.arr2((k - 1) * 2, "the header")?),
+            ))
+        };
+        let f = |offset: usize| -> Result<f64> { Ok(processor.f32(b.arr4(offset, "the header")?)) };
+        let n_events = w(151)?.min(18);
+        let mut events = Vec::with_capacity(n_events);
+        for i in 0..n_events {
+            let time = f(304 + 4 * i)?;
+            let label = b.get(396 + 4 * i, 4, "the header event labels")?;
+            events.push(Event {
+                context: String::new(),
+                label: String::from_utf8_lossy(label)
+                    .trim_matches([' ', '\0'])
+                    .to_string(),
+                time,
+            });
+        }
+        Ok(Header {
+            processor,
+            param_offset,
+            n_points: w(2)?,
+            analog_values: w(3)?,
+            first_frame: w(4)?,
+            last_frame: w(5)?,
+            scale: f(12)?,
+            data_start: w(9)?,
+            samples_per_frame: w(10)?,
+            rate: f(20)?,
+            events,
+        })
+    }
+
+    /// Where the parameter section must end: the data start when it is after the
+    /// parameters, else the end of the file.
+    fn param_end(&self, len: usize) -> usize {
+        let ds = self.data_start.saturating_sub(1).saturating_mul(BLOCK);
+        if ds > self.param_offset { ds } else { len }
+    }
+}
+
+/// Parses C3D bytes; `path` is used in error messages and as the markers' file name.
+pub fn parse_c3d(bytes: &[u8], path: &Path) -> Result<C3dData> {
+    let b = Bytes { data: bytes, path };
+    let h = Header::parse(&b)?;
+    let p = parse_parameters(&b, h.param_offset, h.param_end(b.len()))?;
+    let processor = h.processor;
+    let perr = |group: &str, name: &str, msg: String| -> Error {
+        let offset = p.get(group, name).map_or(h.param_offset, |x| x.offset);
+        b.err_at(offset, format!("{group}:{name}: {msg}"))
+    };
+
+    // Storage format and scale: the header's sign decides (it lays out the data); POINT:SCALE
+    // must agree and gives the magnitude when present.
+    let param_scale = p
+        .get("POINT", "SCALE")
+        .and_then(|x| x.first_number())
+        .filter(|s| s.is_finite() && *s != 0.0);
+    let sign_source = if h.scale != 0.0 && h.scale.is_finite() {
+        h.scale
+    } else {
+        param_scale.unwrap_or(-1.0)
+    };
+    let is_float = sign_source < 0.0;
+    if let Some(ps) = param_scale
+        && (ps < 0.0) != is_float
+    {
+        return Err(perr(
+            "POINT",
+            "SCALE",
+            format!(
+                "{ps} disagrees with the header scale factor {} on integer vs float storage",
+                h.scale
+            ),
+        ));
+    }
+    let scale = param_scale.unwrap_or(h.scale).abs();
+    if !(is_float || scale.is_finite() && scale > 0.0) {
+        return Err(b.err_at(
+            12,
+            format!(
+                "integer data needs a positive scale factor, got {}",
+                h.scale
+            ),
+        ));
+    }
+
+    let rate = p
+        .get("POINT", "RATE")
+        .and_then(|x| x.first_number())
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .unwrap_or(h.rate);
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(b.err_at(
+            20,
+            format!("the point rate (header and POINT:RATE) must be positive, got {rate}"),
+        ));
+    }
+
+    let data_start = if h.data_start != 0 {
+        h.data_start
+    } else {
+        p.get("POINT", "DATA_START")
+            .and_then(|x| x.unsigned_ints().first().copied())
+            .and_then(|v| usize::try_from(v).ok())
+            .unwrap_or(0)
+    };
+    let param_block = h.param_offset / BLOCK + 1;
+    if data_start <= param_block {
+        return Err(b.err_at(
+            16,
+            format!(
+                "the data section starts at block {data_start}, which is not after the \
+                 parameter section (block {param_block})"
+            ),
+        ));
+    }
+    let data_offset = (data_start - 1) * BLOCK;
+
+    // Analog layout.
+    let spf = h.samples_per_frame;
+    let n_channels = if spf == 0 {
+        if h.analog_values != 0 {
+            return Err(b.err_at(
+                18,
+                format!(
+                    "header word 10 (analog samples per frame) is 0 but word 3 says {} analog \
+                     values per frame",
+                    h.analog_values
+                ),
+            ));
+        }
+        0
+    } else {
+        if h.analog_values % spf != 0 {
+            return Err(b.err_at(
+                4,
+                format!(
+                    "header word 3 ({} analog values per frame) is not a multiple of word 10 \
+                     ({spf} samples per frame)",
+                    h.analog_values
+                ),
+            ));
+        }
+        h.analog_values / spf
+    };
+
+    // Frame count: the header's, or POINT:FRAMES / TRIAL:ACTUAL_END_FIELD when the header's
+    // last frame is saturated at 65535 (files longer than 65535 frames).
+    let first = h.first_frame.max(1);
+    let mut n_frames = (h.last_frame + 1).saturating_sub(first);
+    if h.first_frame == 0 {
+        n_frames = h.last_frame + 1; // zero-based writers (ezc3d's option)
+    }
+    let word = if is_float { 4usize } else { 2 };
+    let frame_bytes = h
+        .n_points
+        .checked_mul(4 * word)
+        .and_then(|pt| h.analog_values.checked_mul(word).map(|a| (pt, a)))
+        .and_then(|(pt, a)| pt.checked_add(a))
+        .unwrap_or(usize::MAX);
+    if h.last_frame == 65535 && frame_bytes > 0 {
+        let from_points = p
+            .get("POINT", "FRAMES")
+            .map(|x| x.unsigned_ints())
+            .and_then(|v| v.first().copied())
+            .and_then(|v| usize::try_from(v).ok())
+            .unwrap_or(0);
+        let field = |name: &str| {
+            p.get("TRIAL", name)
+                .map(|x| x.unsigned_ints())
+                .and_then(|v| match v[..] {
+                    [lo, hi, ..] => usize::try_from(lo + (hi << 16)).ok(),
+                    _ => None,
+                })
+        };
+        let from_trial = match (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
+            (Some(s), Some(e)) if e >= s => e - s + 1,
+            _ => 0,
+        };
+        n_frames = n_frames.max(from_points).max(from_trial);
+    }
+    let needed = n_frames.saturating_mul(frame_bytes);
+    let available = b.len().saturating_sub(data_offset);
+    if needed > available {
+        return Err(b.err_at(
+            data_offset.min(b.len()),
+            format!(
+                "file truncated: the header declares {n_frames} frames of {frame_bytes} bytes \
+                 ({} points, {} analog values per frame) from block {data_start}, {needed} bytes, \
+                 but the file has {available} bytes there",
+                h.n_points, h.analog_values
+            ),
+        ));
+    }
+
+    // Points.
+    let units = p
+        .get("POINT", "UNITS")
+        .and_then(|x| x.strings().into_iter().next())
+        .unwrap_or_default();
+    let units = units.trim().to_string();
+    let Some(unit_per_metre) = per_metre(&units) else {
+        return Err(Error::Unsupported {
+            what: format!(
+                "{}: POINT:UNITS '{units}' (rea reads mm, cm and m)",
+                path.display()
+            ),
+        });
+    };
+    let symbol = unit_symbol(unit_per_metre);
+    let np = h.n_points;
+    let mut labels = p.strings_continued("POINT", "LABELS");
+    labels.resize(np, String::new());
+    let names = unique_names(labels, "Point");
+    let mut positions = Vec::with_capacity(n_frames * np * 3);
+    let mut residuals = Vec::with_capacity(n_frames * np);
+    let mut analog_raw: Vec<f64> = Vec::with_capacity(n_frames * h.analog_values);
+    let data = b.get(data_offset, needed, "the data section")?;
+    let point_bytes = np * 4 * word;
+    for frame in data.chunks_exact(frame_bytes.max(1)).take(n_frames) {
+        let (pts, analog) = frame.split_at(point_bytes.min(frame.len()));
+        for pt in pts.chunks_exact(4 * word) {
+            let (xyz, residual) = decode_point(pt, processor, is_float, scale);
+            if residual < 0.0 || xyz.iter().any(|v| !v.is_finite()) {
+                positions.extend_from_slice(&[f64::NAN; 3]);
+                residuals.push(if residual < 0.0 { -1.0 } else { residual });
+            } else {
+                positions.extend(xyz.iter().map(|v| v / unit_per_metre));
+                residuals.push(residual);
+            }
+        }
+        analog_raw.extend(analog.chunks_exact(word).map(|c| match c {
+            [a, b0, c0, d] => processor.f32([*a, *b0, *c0, *d]),
+            [a, b0] => f64::from(processor.i16([*a, *b0])),
+            _ => f64::NAN,
+        }));
+    }
+    if frame_bytes == 0 {
+        n_frames = n_frames.min(65536); // nothing stored per frame: the count only sets time
+    }
+    let frame_numbers: Vec<i64> = (0..n_frames).map(|i| (first + i) as i64).collect();
+    let time: Vec<f64> = frame_numbers
+        .iter()
+        .map(|&f| (f - 1) as f64 / rate)
+        .collect();
+    let markers = Markers {
+        names,
+        rate,
+        camera_rate: rate,
+        time,
+        frame_numbers,
+        positions,
+        original_units: symbol.to_string(),
+        orig_data_rate: rate,
+        orig_data_start_frame: first as i64,
+        orig_num_frames: n_frames as i64,
+        file_name: file_name_of(path),
+    };
+
+    // Analogs.
+    let unsigned = p
+        .get("ANALOG", "FORMAT")
+        .and_then(|x| x.strings().into_iter().next())
+        .is_some_and(|f| f.trim().eq_ignore_ascii_case("UNSIGNED"));
+    let scales = p.numbers_continued("ANALOG", "SCALE");
+    let offsets = p.ints_continued("ANALOG", "OFFSET", unsigned);
+    let gen_scale = p
+        .get("ANALOG", "GEN_SCALE")
+        .and_then(|x| x.first_number())
+        .unwrap_or(1.0);
+    let analog_rate = if spf > 0 {
+        rate * spf as f64
+    } else {
+        p.get("ANALOG", "RATE")
+            .and_then(|x| x.first_number())
+            .filter(|r| r.is_finite() && *r > 0.0)
+            .unwrap_or(rate)
+    };
+    let mut analog_data = analog_raw;
+    if n_channels > 0 {
+        for row in analog_data.chunks_mut(n_channels) {
+            for (k, v) in row.iter_mut().enumerate() {
+                let raw = if !is_float && unsigned {
+                    f64::from(*v as i16 as u16)
+                } else {
+                    *v
+                };
+                let offset = offsets.get(k).copied().unwrap_or(0) as f64;
+                let s = scales.get(k).copied().unwrap_or(1.0);
+                *v = (raw - offset) * s * gen_scale;
+            }
+        }
+    }
+    let n_samples = analog_data.len().checked_div(n_channels).unwrap_or(0);
+    let t0 = (first - 1) as f64 / rate;
+    let fixed = |mut v: Vec<String>| {
+        v.resize(n_channels, String::new());
+        v
+    };
+    let analog = Analogs {
+        labels: unique_names(fixed(p.strings_continued("ANALOG", "LABELS")), "Analog"),
+        units: fixed(p.strings_continued("ANALOG", "UNITS")),
+        descriptions: fixed(p.strings_continued("ANALOG", "DESCRIPTIONS")),
+        rate: analog_rate,
+        time: (0..n_samples)
+            .map(|k| t0 + k as f64 / analog_rate)
+            .collect(),
+        data: analog_data,
+    };
+
+    let force_plates = read_force_plates(&p, n_channels, unit_per_metre, &perr)?;
+    let events = read_events(&p, h.events, &perr)?;
+    Ok(C3dData {
+        markers,
+        residuals,
+        analog,
+        force_plates,
+        events,
+    })
+}
+
+/// One point record: (x, y, z in point units, residual in point units or -1 when missing).
+///
+/// The fourth word, as the C3D user guide defines it: in float storage a float to be
+/// converted to a signed integer, in integer storage a signed integer; negative means the
+/// point is missing; otherwise the high byte is the camera mask and the low byte the
+/// residual in units of `|POINT:SCALE|`. (ezc3d 1.7.2 reads the two bytes the other way
+/// round; both agree on which points are missing.)
+fn decode_point(pt: &[u8], processor: Processor, is_float: bool, scale: f64) -> ([f64; 3], f64) {
+    let mut xyz = [0.0; 3];
+    let word: f64 = if is_float {
+        for (k, v) in xyz.iter_mut().enumerate() {
+            *v = match pt.get(4 * k..4 * k + 4) {
+                Some([a, b, c, d]) => processor.f32([*a, *b, *c, *d]),
+                _ => f64::NAN,
+            };
+        }
+        match pt.get(12..16) {
+            Some([a, b, c, d]) => processor.f32([*a, *b, *c, *d]).round(),
+            _ => -1.0,
+        }
+    } else {
+        for (k, v) in xyz.iter_mut().enumerate() {
+            *v = match pt.get(2 * k..2 * k + 2) {
+                Some([a, b]) => f64::from(processor.i16([*a, *b])) * scale,
+                _ => f64::NAN,
+            };
+        }
+        match pt.get(6..8) {
+            Some([a, b]) => f64::from(processor.i16([*a, *b])),
+            _ => -1.0,
+        }
+    };
+    if word.is_nan() || word < 0.0 {
+        return (xyz, -1.0);
+    }
+    let w = word.min(32767.0) as u16;
+    (xyz, f64::from(w & 0xff) * scale)
+}
+
+/// Signals each plate type needs (`None`: a type rea does not turn into forces).
+pub(crate) fn channels_needed(plate_type: i32) -> Option<usize> {
+    match plate_type {
+        1 | 2 | 4 => Some(6),
+        3 => Some(8),
+        _ => None,
+    }
+}
+
+fn read_force_plates(
+    p: &Parameters,
+    n_channels: usize,
+    per_metre: f64,
+    perr: &dyn Fn(&str, &str, String) -> Error,
+) -> Result<Vec<ForcePlate>> {
+    let used = p
+        .get("FORCE_PLATFORM", "USED")
+        .and_then(|x| x.ints().first().copied())
+        .unwrap_or(0);
+    if used <= 0 {
+        return Ok(Vec::new());
+    }
+    let used = used as usize; // i64 from an int16: at most 32767
+    let need = |name: &str, per_plate: usize| -> Result<Vec<f64>> {
+        let v = p
+            .get("FORCE_PLATFORM", name)
+            .map(|x| x.numbers())
+            .unwrap_or_default();
+        if v.len() < per_plate * used {
+            return Err(perr(
+                "FORCE_PLATFORM",
+                name,
+                format!(
+                    "has {} values but FORCE_PLATFORM:USED = {used} plates need {}",
+                    v.len(),
+                    per_plate * used
+                ),
+            ));
+        }
+        Ok(v)
+    };
+    let types = need("TYPE", 1)?;
+    let corners = need("CORNERS", 12)?;
+    let origins = need("ORIGIN", 3)?;
+    let channel_param = p.get("FORCE_PLATFORM", "CHANNEL");
+    let channel_values = channel_param.map(|x| x.ints()).unwrap_or_default();
+    let rows = match channel_param.map(|x| x.dims.as_slice()) {
+        Some([r, _, ..]) => *r,
+        _ => channel_values.len() / used,
+    };
+    if rows == 0 || channel_values.len() < rows * used {
+        return Err(perr(
+            "FORCE_PLATFORM",
+            "CHANNEL",
+            format!(
+                "has {} values in {rows} rows but FORCE_PLATFORM:USED = {used} plates need one \
+                 column each",
+                channel_values.len()
+            ),
+        ));
+    }
+    let cal = p.get("FORCE_PLATFORM", "CAL_MATRIX");
+    let mut plates = Vec::with_capacity(used);
+    for k in 0..used {
+        let plate_type = types.get(k).copied().unwrap_or(0.0);
+        if plate_type.fract() != 0.0 || plate_type.abs() > 1.0e6 {
+            return Err(perr(
+                "FORCE_PLATFORM",
+                "TYPE",
+                format!("plate {}: type {plate_type} is not an integer", k + 1),
+            ));
+        }
+        let plate_type = plate_type as i32;
+        let column = channel_values.get(k * rows..(k + 1) * rows).unwrap_or(&[]);
+        let channels: Vec<usize> = match channels_needed(plate_type) {
+            Some(n) => {
+                if n > rows {
+                    return Err(perr(
+                        "FORCE_PLATFORM",
+                        "CHANNEL",
+                        format!(
+                            "plate {} (type {plate_type}) needs {n} channels but the parameter \
+                             has {rows} rows",
+                            k + 1
+                        ),
+                    ));
+                }
+                let mut out = Vec::with_capacity(n);
+                for (r, &c) in column.iter().take(n).enumerate() {
+                    if c < 1 || c as usize > n_channels {
+                        return Err(perr(
+                            "FORCE_PLATFORM",
+                            "CHANNEL",
+                            format!(
+                                "plate {}, signal {}: channel {c} is not an analog channel \
+                                 (the file has {n_channels})",
+                                k + 1,
+                                r + 1
+                            ),
+                        ));
+                    }
+                    out.push(c as usize - 1);
+                }
+                out
+            }
+            None => column
+                .iter()
+                .filter(|&&c| c >= 1 && (c as usize) <= n_channels)
+                .map(|&c| c as usize - 1)
+                .collect(),
+        };
+        let mut c = [[0.0; 3]; 4];
+        for (i, corner) in c.iter_mut().enumerate() {
+            for (j, v) in corner.iter_mut().enumerate() {
+                *v = corners.get(12 * k + 3 * i + j).copied().unwrap_or(f64::NAN) / per_metre;
+            }
+        }
+        let mut origin = [0.0; 3];
+        for (j, v) in origin.iter_mut().enumerate() {
+            *v = origins.get(3 * k + j).copied().unwrap_or(f64::NAN) / per_metre;
+        }
+        let cal_matrix = cal.and_then(|m| match m.dims.as_slice() {
+            [6, 6, ..] => {
+                let v = m.numbers();
+                let block = v.get(36 * k..36 * (k + 1))?;
+                let mut out = [[0.0; 6]; 6];
+                for (i, row) in out.iter_mut().enumerate() {
+                    for (j, x) in row.iter_mut().enumerate() {
+                        *x = block.get(i + 6 * j).copied().unwrap_or(0.0);
+                    }
+                }
+                Some(out)
+            }
+            _ => None,
+        });
+        plates.push(ForcePlate {
+            plate_type,
+            corners: c,
+            origin,
+            channels,
+            cal_matrix,
+        });
+    }
+    Ok(plates)
+}
+
+fn read_events(
+    p: &Parameters,
+    header_events: Vec<Event>,
+    perr: &dyn Fn(&str, &str, String) -> Error,
+) -> Result<Vec<Event>> {
+    let Some(used) = p
+        .get("EVENT", "USED")
+        .and_then(|x| x.ints().first().copied())
+    else {
+        return Ok(header_events);
+    };
+    let used = used.max(0) as usize;
+    let times = p
+        .get("EVENT", "TIMES")
+        .map(|x| x.numbers())
+        .unwrap_or_default();
+    if times.len() < 2 * used {
+        return Err(perr(
+            "EVENT",
+            "TIMES",
+            format!(
+                "has {} values but EVENT:USED = {used} events need {} (minutes, seconds)",
+                times.len(),
+                2 * used
+            ),
+        ));
+    }
+    let labels = p.strings_continued("EVENT", "LABELS");
+    let contexts = p.strings_continued("EVENT", "CONTEXTS");
+    Ok((0..used)
+        .map(|i| Event {
+            context: contexts.get(i).map_or("", |s| s.trim()).to_string(),
+            label: labels.get(i).map_or("", |s| s.trim()).to_string(),
+            time: times.get(2 * i).copied().unwrap_or(0.0) * 60.0
+                + times.get(2 * i + 1).copied().unwrap_or(0.0),
+        })
+        .collect())
+}

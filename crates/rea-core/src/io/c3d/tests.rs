@@ -1,0 +1,1 @@
+//! Unit tests of the C3D reader and writer.

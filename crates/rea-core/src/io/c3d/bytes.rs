@@ -190,6 +190,7 @@ impl<'a> Bytes<'a> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

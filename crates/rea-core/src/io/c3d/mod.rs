@@ -135,7 +135,8 @@ pub struct ForcePlate {
     /// type 3 (Fx12 Fx34 Fy14 Fy23 Fz1 Fz2 Fz3 Fz4); other types keep the non-zero entries.
     pub channels: Vec<usize>,
     /// `FORCE_PLATFORM:CAL_MATRIX` of this plate, row-major (`[row][column]`, the file's
-    /// first dimension is the row), when the file has one. Type 4 needs it.
+    /// first dimension is the row), when the file has one for this plate (an all-zero block
+    /// counts as none). Type 4 needs it.
     pub cal_matrix: Option<[[f64; 6]; 6]>,
 }
 

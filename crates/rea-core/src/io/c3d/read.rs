@@ -572,6 +572,9 @@ fn read_force_plates(
             [6, 6, ..] => {
                 let v = m.numbers();
                 let block = v.get(36 * k..36 * (k + 1))?;
+                if block.iter().all(|x| *x == 0.0) {
+                    return None; // a zero block: no calibration (writers fill unused plates so)
+                }
                 let mut out = [[0.0; 6]; 6];
                 for (i, row) in out.iter_mut().enumerate() {
                     for (j, x) in row.iter_mut().enumerate() {

@@ -5,11 +5,12 @@ tests/rust/c3d.rs (when REA_EZC3D_PYTHON names a Python with ezc3d). Nothing her
 output of rea.
 
 The trial (``make_trial``): 60 frames at 100 Hz, 5 points in mm (one missing for frames 5-9,
-one missing throughout, residuals > 0 elsewhere, POINT:SCALE -0.01), 20 analog channels at
-1000 Hz with per-channel ANALOG:SCALE, ANALOG:OFFSET and ANALOG:GEN_SCALE 2, three force
+one missing throughout, residuals > 0 elsewhere, POINT:SCALE -0.01), 28 analog channels at
+1000 Hz with per-channel ANALOG:SCALE, ANALOG:OFFSET and ANALOG:GEN_SCALE 2, four force
 plates - type 2 aligned with the lab, type 2 turned 180 degrees about the vertical with its
 ORIGIN stored with a positive z (the sign rule), type 4 turned 90 degrees with a
-non-diagonal calibration matrix - and three events. Each plate's signals are built from a
+non-diagonal calibration matrix, type 3 (Kistler, 8 channels) turned -90 degrees - and three
+events. Each plate's signals are built from a
 chosen force, centre of pressure and free moment in its frame (``plate_truth``), so the
 expected outputs are known in closed form as well as from ezc3d.
 """
@@ -38,6 +39,8 @@ PLATES = [
          origin=(-0.5, 1.0, 41.0)),  # positive z: readers must flip it
     dict(centre=(550.0, 900.0, 2.0), size=(500.0, 500.0), turn=90.0, type=4,
          origin=(0.0, 0.0, -45.0)),
+    dict(centre=(1300.0, 250.0, 0.0), size=(400.0, 600.0), turn=-90.0, type=3,
+         origin=(120.0, 200.0, -48.0)),  # Kistler: a, b, az0
 ]
 # Per analog channel: label, unit, ANALOG:SCALE, ANALOG:OFFSET (non-negative: ezc3d 1.7.2
 # subtracts |OFFSET|, the C3D guide the signed value; rea follows the guide).
@@ -46,6 +49,8 @@ for k in (1, 2):
     CHANNELS += [(f"Fx{k}", "N", 0.5, 12), (f"Fy{k}", "N", 0.5, 7), (f"Fz{k}", "N", 1.25, 30),
                  (f"Mx{k}", "Nmm", 40.0, 5), (f"My{k}", "Nmm", 40.0, 0), (f"Mz{k}", "Nmm", 20.0, 9)]
 CHANNELS += [(f"Ch{j}_3", "V", 0.001, 0) for j in range(1, 7)]
+CHANNELS += [(f"{s}_4", "N", 0.25, 3) for s in
+             ("Fx12", "Fx34", "Fy14", "Fy23", "Fz1", "Fz2", "Fz3", "Fz4")]
 CHANNELS += [("EMG1", "V", 0.0005, 100), ("EMG2", "V", 0.002, 250)]
 # Type-4 calibration matrix (plate 3): channels (V) -> [F (N); M (N mm)].
 CAL = np.array([
@@ -111,19 +116,37 @@ def sensor_moment(f, cop, tz, origin_stored):
     return m_c - np.cross(f, o)
 
 
+def kistler_channels(f, cop, tz, origin_stored):
+    """Eight type-3 channels (N) giving this force, COP (mm) and free moment (N mm)."""
+    o = np.array(origin_stored, dtype=float)
+    if o[2] > 0:
+        o = -o
+    a, b, az0 = o
+    m_c = np.column_stack([cop[:, 1] * f[:, 2], -cop[:, 0] * f[:, 2],
+                           tz - f[:, 0] * cop[:, 1] + f[:, 1] * cop[:, 0]])
+    m = m_c - np.cross(f, np.array([0.0, 0.0, az0]))
+    s, p, q = f[:, 2], m[:, 0] / b, m[:, 1] / a
+    return np.column_stack([f[:, 0] / 2 - m[:, 2] / (2 * b), f[:, 0] / 2 + m[:, 2] / (2 * b),
+                            f[:, 1] / 2, f[:, 1] / 2,
+                            (s + p - q) / 4, (s + p + q) / 4, (s - p + q) / 4, (s - p - q) / 4])
+
+
 def analog_signals():
     """All channels in physical units (N, N mm, V), n_samples x n_channels."""
     a = np.zeros((N_SAMPLES, len(CHANNELS)))
     for k, plate in enumerate(PLATES):
         f, cop, tz, _ = plate_truth(k)
+        if plate["type"] == 3:
+            a[:, 18:26] = kistler_channels(f, cop, tz, plate["origin"])
+            continue
         m = sensor_moment(f, cop, tz, plate["origin"])
         fm = np.column_stack([f, m])
         if plate["type"] == 4:
             fm = np.linalg.solve(CAL, fm.T).T  # the volts that CAL turns into f, m
         a[:, 6 * k:6 * k + 6] = fm
     t = np.arange(N_SAMPLES) / ANALOG_RATE
-    a[:, 18] = 0.2 * np.sin(2 * math.pi * 30 * t)
-    a[:, 19] = 0.5 * np.cos(2 * math.pi * 7 * t) + 0.1
+    a[:, 26] = 0.2 * np.sin(2 * math.pi * 30 * t)
+    a[:, 27] = 0.5 * np.cos(2 * math.pi * 7 * t) + 0.1
     return a
 
 
@@ -188,10 +211,13 @@ def make_trial(path):
         "CORNERS", np.concatenate([corners(p).T.ravel() for p in PLATES]), "float", [3, 4, n]))
     s.parameter("FORCE_PLATFORM", _param(
         "ORIGIN", np.concatenate([p["origin"] for p in PLATES]), "float", [3, n]))
-    s.parameter("FORCE_PLATFORM", _param(
-        "CHANNEL", [6 * k + j + 1 for k in range(n) for j in range(6)], "int", [6, n]))
+    channel = []
+    for k in range(n):
+        used = 8 if PLATES[k]["type"] == 3 else 6
+        channel += [6 * k + j + 1 if j < used else 0 for j in range(8)]
+    s.parameter("FORCE_PLATFORM", _param("CHANNEL", channel, "int", [8, n]))
     cal = np.zeros((6, 6, n))
-    cal[:, :, 2] = CAL
+    cal[:, :, 2] = CAL  # [row, column, plate]
     s.parameter("FORCE_PLATFORM", _param(
         "CAL_MATRIX", cal.transpose(2, 1, 0).ravel(), "float", [6, 6, n]))
     s.write(path)

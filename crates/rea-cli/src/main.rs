@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use rea_core::Error;
 use rea_core::model::Model;
 
+mod convert_cmd;
 mod model_cmd;
 mod run_cmd;
 
@@ -74,6 +75,36 @@ enum Command {
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// A C3D trial to OpenSim files: markers (.trc), force plates as GRF (.mot) and the
+    /// ExternalLoads (.xml) that read them.
+    Convert {
+        /// The C3D file.
+        input: PathBuf,
+        /// Write the points here as TRC.
+        #[arg(long)]
+        markers: Option<PathBuf>,
+        /// Write the force plates here as an OpenSim GRF .mot (columns `{k}_ground_force_vx`,
+        /// `{k}_ground_force_px`, `{k}_ground_torque_x`, ... for plate k = 1, 2, ...).
+        #[arg(long)]
+        grf: Option<PathBuf>,
+        /// Write an OpenSim ExternalLoads XML reading the GRF columns here (needs --grf).
+        #[arg(long)]
+        external_loads: Option<PathBuf>,
+        /// The body a plate pushes, PLATE=BODY (e.g. `--assign 1=calcn_r --assign 2=calcn_l`);
+        /// unassigned plates get the placeholder body `plate{k}`.
+        #[arg(long, value_name = "PLATE=BODY")]
+        assign: Vec<String>,
+        /// Smallest normal force for a centre of pressure, N (below it the plate is unloaded
+        /// and its GRF columns are zero).
+        #[arg(long, default_value_t = 10.0)]
+        cop_min_force: f64,
+        /// TRC units: mm, cm or m.
+        #[arg(long, default_value = "mm")]
+        trc_units: String,
+        /// Turn a z-up lab into OpenSim's y-up axes (x kept, y = z, z = -y).
+        #[arg(long)]
+        z_up_to_y_up: bool,
     },
     /// Generate the built-in synthetic walking trial (noise included), write it as TRC + GRF
     /// .mot + ExternalLoads, and run the whole pipeline on those files.
@@ -226,6 +257,25 @@ pub(crate) fn load_model(
 
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
+        Command::Convert {
+            input,
+            markers,
+            grf,
+            external_loads,
+            assign,
+            cop_min_force,
+            trc_units,
+            z_up_to_y_up,
+        } => convert_cmd::convert(&convert_cmd::ConvertArgs {
+            input,
+            markers,
+            grf,
+            external_loads,
+            assign,
+            cop_min_force,
+            trc_units,
+            z_up_to_y_up,
+        }),
         Command::Run {
             model,
             marker_set,

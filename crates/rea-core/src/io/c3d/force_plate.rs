@@ -33,7 +33,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::read::channels_needed;
+use super::groups::channels_needed;
 use super::{C3dData, ForcePlate, per_metre};
 use crate::error::{Error, Result};
 

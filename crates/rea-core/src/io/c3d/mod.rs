@@ -18,7 +18,8 @@
 //!   [`C3dData::residuals`];
 //! - analog channels in physical units, `(raw - ANALOG:OFFSET) * ANALOG:SCALE *
 //!   ANALOG:GEN_SCALE` ([`Analogs`]), the offset signed unless `ANALOG:FORMAT` is
-//!   `UNSIGNED` (then data and offsets are unsigned);
+//!   `UNSIGNED` (then data and offsets are unsigned); a channel without a label, scale or
+//!   offset gets `Analog{k}`, 1 and 0 (the layout comes from the header, words 3 and 10);
 //! - the `FORCE_PLATFORM` group ([`ForcePlate`]), turned into lab-frame force, centre of
 //!   pressure and free moment by [`force_plate_outputs`] (types 2, 3 and 4);
 //! - events from the `EVENT` group, or the header's event table when the group is absent.
@@ -41,6 +42,7 @@ use crate::error::{Error, Result};
 mod bytes;
 mod force_plate;
 mod grf;
+mod groups;
 pub mod params;
 mod read;
 mod write;

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::bytes::{BLOCK, Processor};
-use super::read::channels_needed;
+use super::groups::channels_needed;
 use super::{C3dData, per_metre, unit_symbol};
 use crate::error::{Error, Result};
 

@@ -1,0 +1,193 @@
+//! The `FORCE_PLATFORM` and `EVENT` groups of the parameter section.
+
+use super::params::Parameters;
+use super::{Event, ForcePlate};
+use crate::error::{Error, Result};
+
+/// Signals each plate type needs (`None`: a type rea does not turn into forces).
+pub(crate) fn channels_needed(plate_type: i32) -> Option<usize> {
+    match plate_type {
+        1 | 2 | 4 => Some(6),
+        3 => Some(8),
+        _ => None,
+    }
+}
+
+pub(crate) fn read_force_plates(
+    p: &Parameters,
+    n_channels: usize,
+    per_metre: f64,
+    perr: &dyn Fn(&str, &str, String) -> Error,
+) -> Result<Vec<ForcePlate>> {
+    let used = p
+        .get("FORCE_PLATFORM", "USED")
+        .and_then(|x| x.ints().first().copied())
+        .unwrap_or(0);
+    if used <= 0 {
+        return Ok(Vec::new());
+    }
+    let used = used as usize; // i64 from an int16: at most 32767
+    let need = |name: &str, per_plate: usize| -> Result<Vec<f64>> {
+        let v = p
+            .get("FORCE_PLATFORM", name)
+            .map(|x| x.numbers())
+            .unwrap_or_default();
+        if v.len() < per_plate * used {
+            return Err(perr(
+                "FORCE_PLATFORM",
+                name,
+                format!(
+                    "has {} values but FORCE_PLATFORM:USED = {used} plates need {}",
+                    v.len(),
+                    per_plate * used
+                ),
+            ));
+        }
+        Ok(v)
+    };
+    let types = need("TYPE", 1)?;
+    let corners = need("CORNERS", 12)?;
+    let origins = need("ORIGIN", 3)?;
+    let channel_param = p.get("FORCE_PLATFORM", "CHANNEL");
+    let channel_values = channel_param.map(|x| x.ints()).unwrap_or_default();
+    let rows = match channel_param.map(|x| x.dims.as_slice()) {
+        Some([r, _, ..]) => *r,
+        _ => channel_values.len() / used,
+    };
+    if rows == 0 || channel_values.len() < rows * used {
+        return Err(perr(
+            "FORCE_PLATFORM",
+            "CHANNEL",
+            format!(
+                "has {} values in {rows} rows but FORCE_PLATFORM:USED = {used} plates need one \
+                 column each",
+                channel_values.len()
+            ),
+        ));
+    }
+    let cal = p.get("FORCE_PLATFORM", "CAL_MATRIX");
+    let mut plates = Vec::with_capacity(used);
+    for k in 0..used {
+        let plate_type = types.get(k).copied().unwrap_or(0.0);
+        if plate_type.fract() != 0.0 || plate_type.abs() > 1.0e6 {
+            return Err(perr(
+                "FORCE_PLATFORM",
+                "TYPE",
+                format!("plate {}: type {plate_type} is not an integer", k + 1),
+            ));
+        }
+        let plate_type = plate_type as i32;
+        let column = channel_values.get(k * rows..(k + 1) * rows).unwrap_or(&[]);
+        let channels: Vec<usize> = match channels_needed(plate_type) {
+            Some(n) => {
+                if n > rows {
+                    return Err(perr(
+                        "FORCE_PLATFORM",
+                        "CHANNEL",
+                        format!(
+                            "plate {} (type {plate_type}) needs {n} channels but the parameter \
+                             has {rows} rows",
+                            k + 1
+                        ),
+                    ));
+                }
+                let mut out = Vec::with_capacity(n);
+                for (r, &c) in column.iter().take(n).enumerate() {
+                    if c < 1 || c as usize > n_channels {
+                        return Err(perr(
+                            "FORCE_PLATFORM",
+                            "CHANNEL",
+                            format!(
+                                "plate {}, signal {}: channel {c} is not an analog channel \
+                                 (the file has {n_channels})",
+                                k + 1,
+                                r + 1
+                            ),
+                        ));
+                    }
+                    out.push(c as usize - 1);
+                }
+                out
+            }
+            None => column
+                .iter()
+                .filter(|&&c| c >= 1 && (c as usize) <= n_channels)
+                .map(|&c| c as usize - 1)
+                .collect(),
+        };
+        let mut c = [[0.0; 3]; 4];
+        for (i, corner) in c.iter_mut().enumerate() {
+            for (j, v) in corner.iter_mut().enumerate() {
+                *v = corners.get(12 * k + 3 * i + j).copied().unwrap_or(f64::NAN) / per_metre;
+            }
+        }
+        let mut origin = [0.0; 3];
+        for (j, v) in origin.iter_mut().enumerate() {
+            *v = origins.get(3 * k + j).copied().unwrap_or(f64::NAN) / per_metre;
+        }
+        let cal_matrix = cal.and_then(|m| match m.dims.as_slice() {
+            [6, 6, ..] => {
+                let v = m.numbers();
+                let block = v.get(36 * k..36 * (k + 1))?;
+                if block.iter().all(|x| *x == 0.0) {
+                    return None; // a zero block: no calibration (writers fill unused plates so)
+                }
+                let mut out = [[0.0; 6]; 6];
+                for (i, row) in out.iter_mut().enumerate() {
+                    for (j, x) in row.iter_mut().enumerate() {
+                        *x = block.get(i + 6 * j).copied().unwrap_or(0.0);
+                    }
+                }
+                Some(out)
+            }
+            _ => None,
+        });
+        plates.push(ForcePlate {
+            plate_type,
+            corners: c,
+            origin,
+            channels,
+            cal_matrix,
+        });
+    }
+    Ok(plates)
+}
+
+pub(crate) fn read_events(
+    p: &Parameters,
+    header_events: Vec<Event>,
+    perr: &dyn Fn(&str, &str, String) -> Error,
+) -> Result<Vec<Event>> {
+    let Some(used) = p
+        .get("EVENT", "USED")
+        .and_then(|x| x.ints().first().copied())
+    else {
+        return Ok(header_events);
+    };
+    let used = used.max(0) as usize;
+    let times = p
+        .get("EVENT", "TIMES")
+        .map(|x| x.numbers())
+        .unwrap_or_default();
+    if times.len() < 2 * used {
+        return Err(perr(
+            "EVENT",
+            "TIMES",
+            format!(
+                "has {} values but EVENT:USED = {used} events need {} (minutes, seconds)",
+                times.len(),
+                2 * used
+            ),
+        ));
+    }
+    let labels = p.strings_continued("EVENT", "LABELS");
+    let contexts = p.strings_continued("EVENT", "CONTEXTS");
+    Ok((0..used)
+        .map(|i| Event {
+            context: contexts.get(i).map_or("", |s| s.trim()).to_string(),
+            label: labels.get(i).map_or("", |s| s.trim()).to_string(),
+            time: times.get(2 * i).copied().unwrap_or(0.0) * 60.0
+                + times.get(2 * i + 1).copied().unwrap_or(0.0),
+        })
+        .collect())
+}

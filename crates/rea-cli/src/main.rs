@@ -274,8 +274,32 @@ pub(crate) fn load_model(
                 &defs,
             )?)
         }
+        "osim" => {
+            let o = rea_core::io::osim::read_osim(path)?;
+            for w in &o.warnings {
+                eprintln!("rea: note: {w}");
+            }
+            if markers.is_empty() {
+                Ok(o.model)
+            } else {
+                // A MarkerSet file replaces the model's own markers.
+                let mut ms = Vec::new();
+                for m in &markers {
+                    let seg = o
+                        .model
+                        .segment_id(m.parent.strip_prefix("/bodyset/").unwrap_or(&m.parent))?;
+                    ms.push(rea_core::model::Marker {
+                        name: m.name.clone(),
+                        segment: seg,
+                        location: rea_core::spatial::Vec3::from(m.location),
+                        weight: 1.0,
+                    });
+                }
+                Ok(o.model.with_markers(ms)?)
+            }
+        }
         _ => Err(Failure::input(format!(
-            "{}: unknown model format '.{ext}' (expected .urdf)",
+            "{}: unknown model format '.{ext}' (expected .osim or .urdf)",
             path.display()
         ))),
     }

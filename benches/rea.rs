@@ -9,8 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use rea_core::builtin::full_body;
 use rea_core::rea::solve::no_observer;
 use rea_core::rea::{
-    ContactInput, OptimizeMode, QuinticHermiteMotion, ReaSettings, SimOutput, Simulator,
-    TrialInputs, solve,
+    OptimizeMode, QuinticHermiteMotion, ReaSettings, SimOutput, Simulator, TrialInputs, solve,
 };
 use rea_core::synth::{SynthSettings, synthesize};
 
@@ -25,29 +24,7 @@ fn inputs() -> (rea_core::model::Model, TrialInputs) {
         },
     )
     .expect("synth");
-    let n = 133;
-    let nq = model.nq();
-    let nm = model.n_markers();
-    let f = 0..n;
-    let inputs = TrialInputs {
-        time: trial.time[f.clone()].to_vec(),
-        q: trial.q[..n * nq].to_vec(),
-        qd: trial.qd[..n * nq].to_vec(),
-        qdd: trial.qdd[..n * nq].to_vec(),
-        contacts: trial
-            .contacts
-            .iter()
-            .map(|c| ContactInput {
-                name: c.name.clone(),
-                segment: c.segment,
-                on: c.on[f.clone()].to_vec(),
-                force: c.force[f.clone()].to_vec(),
-                point: c.point[f.clone()].to_vec(),
-                moment: c.moment[f.clone()].to_vec(),
-            })
-            .collect(),
-        markers: trial.markers[..n * nm * 3].to_vec(),
-    };
+    let inputs = trial.trial_inputs(0..133);
     (model, inputs)
 }
 

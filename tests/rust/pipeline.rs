@@ -3,33 +3,9 @@
 //! window is cut from a longer trial; windows and bad input are handled.
 
 use rea_core::builtin::full_body;
-use rea_core::pipeline::{LabTrial, MeasuredReaction, PipelineSettings, Window, run};
+use rea_core::pipeline::{PipelineSettings, Window, run};
 use rea_core::rea::solve::no_observer;
-use rea_core::synth::{SynthSettings, SyntheticTrial, synthesize};
-
-fn lab_trial(trial: &SyntheticTrial) -> LabTrial {
-    LabTrial {
-        time: trial.time.clone(),
-        marker_names: trial.marker_names.clone(),
-        markers: trial.markers.clone(),
-        reactions: trial
-            .contacts
-            .iter()
-            .map(|c| MeasuredReaction {
-                name: c.name.clone(),
-                segment: c.segment,
-                time: trial.time.clone(),
-                force: (0..trial.n_frames())
-                    .map(|k| if c.on[k] { c.force[k] } else { [0.0; 3] })
-                    .collect(),
-                point: c.point.clone(),
-                moment: (0..trial.n_frames())
-                    .map(|k| if c.on[k] { c.moment[k] } else { [0.0; 3] })
-                    .collect(),
-            })
-            .collect(),
-    }
-}
+use rea_core::synth::{SynthSettings, synthesize};
 
 #[test]
 fn noisy_synthetic_trial_comes_out_residual_free() {
@@ -44,7 +20,7 @@ fn noisy_synthetic_trial_comes_out_residual_free() {
         },
     )
     .expect("synth");
-    let lab = lab_trial(&trial);
+    let lab = trial.lab_trial();
     let settings = PipelineSettings {
         window: Window::Cycle,
         ..Default::default()
@@ -87,7 +63,7 @@ fn time_range_window_and_errors() {
         },
     )
     .expect("synth");
-    let lab = lab_trial(&trial);
+    let lab = trial.lab_trial();
     let mut settings = PipelineSettings {
         window: Window::Range {
             start: 0.2,

@@ -7,34 +7,9 @@ use rea_core::builtin::full_body;
 use rea_core::model::{CoordinateKind, Model};
 use rea_core::rea::solve::no_observer;
 use rea_core::rea::{
-    ContactInput, OptimizeMode, QuinticHermiteMotion, ReaResult, ReaSettings, TrialInputs, solve,
+    OptimizeMode, QuinticHermiteMotion, ReaResult, ReaSettings, TrialInputs, solve,
 };
 use rea_core::synth::{SynthSettings, SyntheticTrial, synthesize};
-
-fn inputs_from(trial: &SyntheticTrial, frames: std::ops::Range<usize>) -> TrialInputs {
-    let nq = trial.nq();
-    let nm = trial.n_markers();
-    let r = |v: &[f64], w: usize| v[frames.start * w..frames.end * w].to_vec();
-    TrialInputs {
-        time: trial.time[frames.clone()].to_vec(),
-        q: r(&trial.q, nq),
-        qd: r(&trial.qd, nq),
-        qdd: r(&trial.qdd, nq),
-        contacts: trial
-            .contacts
-            .iter()
-            .map(|c| ContactInput {
-                name: c.name.clone(),
-                segment: c.segment,
-                on: c.on[frames.clone()].to_vec(),
-                force: c.force[frames.clone()].to_vec(),
-                point: c.point[frames.clone()].to_vec(),
-                moment: c.moment[frames.clone()].to_vec(),
-            })
-            .collect(),
-        markers: r(&trial.markers, nm * 3),
-    }
-}
 
 fn run(model: &Model, inputs: &TrialInputs, mode: OptimizeMode) -> ReaResult {
     let motion =
@@ -95,7 +70,7 @@ fn noise_free_gait_returns_the_truth() {
     let model = full_body(1.75, 72.0).expect("model");
     let trial = synthesize(&model, &SynthSettings::default()).expect("synth");
     let frames = 0..133; // one 1.1 s cycle at 120 Hz
-    let inputs = inputs_from(&trial, frames.clone());
+    let inputs = trial.trial_inputs(frames.clone());
     for mode in [OptimizeMode::Pelvis, OptimizeMode::Full] {
         let res = run(&model, &inputs, mode);
         eprintln!(
@@ -128,7 +103,7 @@ fn offset_is_recovered_on_gait() {
         },
     )
     .expect("synth");
-    let inputs = inputs_from(&trial, 0..133);
+    let inputs = trial.trial_inputs(0..133);
     let res = run(&model, &inputs, OptimizeMode::Pelvis);
     // The synthetic offset is added to the markers; REA estimates the offset to add to the
     // measured markers to put them back: the negative.
@@ -183,7 +158,7 @@ fn forward_dynamics_with_rea_moments_reproduces_the_rea_motion() {
         },
     )
     .expect("synth");
-    let inputs = inputs_from(&trial, 0..133);
+    let inputs = trial.trial_inputs(0..133);
     let res = run(&model, &inputs, OptimizeMode::Pelvis);
     let nq = model.nq();
     let nf = inputs.n_frames();

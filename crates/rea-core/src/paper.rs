@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::builtin::full_body;
 use crate::error::Result;
 use crate::model::{CoordinateKind, Model};
-use crate::pipeline::{LabTrial, MeasuredReaction, PipelineResult, PipelineSettings, Window, run};
+use crate::pipeline::{PipelineResult, PipelineSettings, Window, run};
 use crate::rea::OptimizeMode;
 use crate::rea::solve::no_observer;
 use crate::synth::{SynthSettings, SyntheticTrial, synthesize};
@@ -50,31 +50,6 @@ pub struct TrialMetrics {
     pub offset_mm: f64,
     pub seed: u64,
     pub arms: Vec<ArmMetrics>,
-}
-
-fn lab_trial(trial: &SyntheticTrial) -> LabTrial {
-    let n = trial.n_frames();
-    LabTrial {
-        time: trial.time.clone(),
-        marker_names: trial.marker_names.clone(),
-        markers: trial.markers.clone(),
-        reactions: trial
-            .contacts
-            .iter()
-            .map(|c| MeasuredReaction {
-                name: c.name.clone(),
-                segment: c.segment,
-                time: trial.time.clone(),
-                force: (0..n)
-                    .map(|k| if c.on[k] { c.force[k] } else { [0.0; 3] })
-                    .collect(),
-                point: c.point.clone(),
-                moment: (0..n)
-                    .map(|k| if c.on[k] { c.moment[k] } else { [0.0; 3] })
-                    .collect(),
-            })
-            .collect(),
-    }
 }
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
@@ -201,7 +176,7 @@ pub fn run_trial(model: &Model, noise_mm: f64, offset_mm: f64, seed: u64) -> Res
             ..Default::default()
         },
     )?;
-    let lab = lab_trial(&truth);
+    let lab = truth.lab_trial();
     let mut arms = Vec::new();
     for (arm, mode) in [
         ("full", OptimizeMode::Full),

@@ -182,6 +182,59 @@ pub struct SyntheticTrial {
 }
 
 impl SyntheticTrial {
+    /// Frames `frames` as REA inputs: the exact q, q̇, q̈ of the truth, the synthetic
+    /// reactions (zero wrench off contact) and the (noisy) markers.
+    pub fn trial_inputs(&self, frames: std::ops::Range<usize>) -> crate::rea::TrialInputs {
+        let (nq, nm) = (self.nq(), self.n_markers());
+        let rows = |v: &[f64], w: usize| v[frames.start * w..frames.end * w].to_vec();
+        crate::rea::TrialInputs {
+            time: self.time[frames.clone()].to_vec(),
+            q: rows(&self.q, nq),
+            qd: rows(&self.qd, nq),
+            qdd: rows(&self.qdd, nq),
+            contacts: self
+                .contacts
+                .iter()
+                .map(|c| crate::rea::ContactInput {
+                    name: c.name.clone(),
+                    segment: c.segment,
+                    on: c.on[frames.clone()].to_vec(),
+                    force: c.force[frames.clone()].to_vec(),
+                    point: c.point[frames.clone()].to_vec(),
+                    moment: c.moment[frames.clone()].to_vec(),
+                })
+                .collect(),
+            markers: rows(&self.markers, nm * 3),
+        }
+    }
+
+    /// The whole trial as lab data for [`crate::pipeline::run`]: the (noisy) markers and the
+    /// reactions as measured (zero force and moment off contact).
+    pub fn lab_trial(&self) -> crate::pipeline::LabTrial {
+        let n = self.n_frames();
+        crate::pipeline::LabTrial {
+            time: self.time.clone(),
+            marker_names: self.marker_names.clone(),
+            markers: self.markers.clone(),
+            reactions: self
+                .contacts
+                .iter()
+                .map(|c| crate::pipeline::MeasuredReaction {
+                    name: c.name.clone(),
+                    segment: c.segment,
+                    time: self.time.clone(),
+                    force: (0..n)
+                        .map(|k| if c.on[k] { c.force[k] } else { [0.0; 3] })
+                        .collect(),
+                    point: c.point.clone(),
+                    moment: (0..n)
+                        .map(|k| if c.on[k] { c.moment[k] } else { [0.0; 3] })
+                        .collect(),
+                })
+                .collect(),
+        }
+    }
+
     pub fn n_frames(&self) -> usize {
         self.time.len()
     }

@@ -293,3 +293,88 @@ class Model:
         the columns of ``A`` multiply ``x = [F_1, M_1, ..., F_N, M_N, q̈]``. *Batched*:
         ``points`` may also be ``(n_frames, N, 3)``.
         """
+
+# ----------------------------------------------------------------------------------------
+# Native functions behind the facade ``rea._api`` (``rea.solve``, ``rea.run``, ...; see its
+# docstrings for the public API). Settings arrive as JSON text of the serde structs
+# (``ReaSettings``, ``IkSettings``, ``PipelineSettings``); results are dicts of float64 arrays
+# with the time axis first, wrapped by the facade's result classes.
+
+Progress = Any
+"""``progress(iteration: int, evaluations: int, cost: float)``; raising cancels."""
+
+def _solve(
+    model: Model,
+    time: ArrayLike,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    contacts: Optional[Sequence[Mapping[str, Any]]],
+    markers: Optional[ArrayLike],
+    settings_json: str,
+    progress: Optional[Progress],
+) -> dict[str, Any]:
+    """REA on arrays; the dict of ``rea.ReaResult``. Releases the GIL."""
+
+def _inverse_kinematics(
+    model: Model, markers: ArrayLike, weights: Optional[ArrayLike], settings_json: str
+) -> dict[str, Any]:
+    """Marker IK per frame; the dict of ``rea.IkResult``. Releases the GIL."""
+
+def _filter(x: ArrayLike, cutoff_hz: float, rate_hz: float, order: int = 4) -> FloatArray:
+    """Zero-lag Butterworth low-pass along axis 0 of a (n,) or (n, channels) array."""
+
+def _synthesize(
+    model: Model,
+    duration: float,
+    noise_sd: float,
+    offset: ArrayLike,
+    seed: int,
+    rate_hz: float,
+    start: float,
+) -> dict[str, Any]:
+    """The built-in synthetic walking trial (test and benchmark support)."""
+
+class _PipelineRun:
+    """The core pipeline result of ``rea.run`` (wrapped by ``rea.RunResult``)."""
+
+    def rea(self) -> dict[str, Any]: ...
+    def ik(self) -> dict[str, Any]: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    @property
+    def window(self) -> Tuple[int, int]: ...
+    def summary(self) -> dict[str, Any]: ...
+    def save(self, dir: PathLike) -> None: ...
+
+def _run(
+    model: Model,
+    markers: PathLike,
+    grf: PathLike,
+    external_loads: PathLike,
+    ik_tasks: Optional[PathLike],
+    pipeline_json: str,
+    rea_json: str,
+    progress: Optional[Progress],
+) -> _PipelineRun:
+    """The lab pipeline of ``rea run`` on files. Releases the GIL."""
+
+def _read_trc(path: PathLike) -> dict[str, Any]: ...
+def _read_storage(path: PathLike) -> dict[str, Any]: ...
+def _read_grf(mot: PathLike, external_loads: PathLike) -> list[dict[str, Any]]: ...
+def _write_trc(
+    path: PathLike,
+    positions: ArrayLike,
+    names: Sequence[str],
+    rate: float,
+    units: str = "mm",
+    time: Optional[ArrayLike] = None,
+) -> None: ...
+def _write_storage(
+    path: PathLike,
+    time: ArrayLike,
+    data: ArrayLike,
+    labels: Sequence[str],
+    in_degrees: bool = False,
+    name: str = "",
+) -> None: ...

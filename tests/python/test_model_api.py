@@ -60,7 +60,18 @@ def test_exception_hierarchy():
 def test_stubs_match_the_runtime_api():
     tree = ast.parse(STUBS.read_text())
     classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
-    assert set(rea.__all__) - {"__version__"} == set(classes)
+    native = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    facade = ast.parse((STUBS.parent / "_api.py").read_text())
+    facade_names = {
+        n.name
+        for n in facade.body
+        if isinstance(n, (ast.ClassDef, ast.FunctionDef)) and not n.name.startswith("_")
+    }
+    public_classes = {c for c in classes if not c.startswith("_")}
+    assert set(rea.__all__) - {"__version__"} == public_classes | facade_names
+    # Every native function and class of the stubs exists in the extension, and back.
+    runtime_native = {n for n in dir(rea._rea) if n.startswith("_") and not n.startswith("__")}
+    assert native | {c for c in classes if c.startswith("_")} == runtime_native
     stub_members = {
         n.name for n in classes["Model"].body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
     }

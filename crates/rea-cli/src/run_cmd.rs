@@ -5,14 +5,14 @@ use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use rea_core::io::external_loads::{ExternalForce, ExternalLoads, contacts_from_table};
-use rea_core::io::ik_tasks::{IkSetup, IkTaskSet};
-use rea_core::io::results::{InputFiles, file_hash, save, summary};
+use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
+use rea_core::io::lab::{ik_task_weights, input_files, read_lab_trial};
+use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::Progress;
-use rea_core::pipeline::{LabTrial, MeasuredReaction, PipelineSettings, Window};
+use rea_core::pipeline::{PipelineSettings, Window};
 use rea_core::rea::OptimizeMode;
 
 use crate::Failure;
@@ -70,64 +70,6 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     Ok(s)
 }
 
-/// IK weights per model marker from an OpenSim IK task set (standalone or inside an
-/// InverseKinematicsTool set-up); markers without a task, or with apply = false, get 0.
-fn ik_weights(model: &Model, path: &Path) -> Result<Vec<f64>, Failure> {
-    let tasks: IkTaskSet = match IkSetup::read(path) {
-        Ok(setup) => setup.tasks,
-        Err(_) => IkTaskSet::read(path)?,
-    };
-    Ok(model
-        .markers
-        .iter()
-        .map(|m| match tasks.marker_task(&m.name) {
-            Some(t) if t.apply => t.weight,
-            _ => 0.0,
-        })
-        .collect())
-}
-
-/// Reads the lab files into a [`LabTrial`].
-fn lab_trial(
-    model: &Model,
-    markers: &Path,
-    grf: &Path,
-    loads: &ExternalLoads,
-) -> Result<LabTrial, Failure> {
-    let m = Markers::read(markers)?;
-    let table = Table::read(grf)?;
-    let contacts = contacts_from_table(loads, &table)?;
-    let mut reactions = Vec::new();
-    for c in &contacts.contacts {
-        let seg = model.segment_id(&c.body).map_err(|e| {
-            Failure::input(format!(
-                "ExternalForce '{}' is applied to body '{}': {e}",
-                c.name, c.body
-            ))
-        })?;
-        let n = contacts.n_frames();
-        let tri = |v: &[f64]| {
-            (0..n)
-                .map(|k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
-                .collect::<Vec<_>>()
-        };
-        reactions.push(MeasuredReaction {
-            name: c.name.clone(),
-            segment: seg,
-            time: contacts.time.clone(),
-            force: tri(&c.force),
-            point: tri(&c.point),
-            moment: tri(&c.torque),
-        });
-    }
-    Ok(LabTrial {
-        time: m.time.clone(),
-        marker_names: m.names.clone(),
-        markers: m.positions.clone(),
-        reactions,
-    })
-}
-
 /// `rea run`: returns the summary.
 pub(crate) fn run(
     model: &Model,
@@ -136,9 +78,9 @@ pub(crate) fn run(
 ) -> Result<serde_json::Value, Failure> {
     let settings = read_settings(args)?;
     let loads = ExternalLoads::read(&args.external_loads)?;
-    let trial = lab_trial(model, &args.markers, &args.grf, &loads)?;
+    let trial = read_lab_trial(model, &args.markers, &args.grf, &loads)?;
     let weights = match &args.ik_tasks {
-        Some(p) => Some(ik_weights(model, p)?),
+        Some(p) => Some(ik_task_weights(model, p)?),
         None => None,
     };
     let show = !args.quiet && std::io::stderr().is_terminal();
@@ -171,19 +113,14 @@ pub(crate) fn run(
     if show {
         eprintln!();
     }
-    let mut inputs: InputFiles = Vec::new();
-    for (role, p) in [
+    let inputs = input_files(&[
         ("model", model_path),
         ("markers", Some(args.markers.as_path())),
         ("grf", Some(args.grf.as_path())),
         ("external_loads", Some(args.external_loads.as_path())),
         ("ik_tasks", args.ik_tasks.as_deref()),
         ("config", args.config.as_deref()),
-    ] {
-        if let Some(p) = p {
-            inputs.push((role.to_string(), p.display().to_string(), file_hash(p)?));
-        }
-    }
+    ])?;
     let settings_json =
         serde_json::to_value(&settings).map_err(|e| Failure::input(e.to_string()))?;
     if let Some(d) = res.rea.diverged_at {

@@ -1,9 +1,12 @@
 //! pyo3 glue of rea: conversion and error mapping only (the algorithms are in `rea-core`).
 //! The module is private (`rea._rea`); users import the facade package `rea`.
 
+mod common;
 mod convert;
 mod errors;
+mod files;
 mod model;
+mod trial;
 
 use pyo3::prelude::*;
 
@@ -12,5 +15,16 @@ fn _rea(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
     m.add_class::<model::PyModel>()?;
+    m.add_class::<trial::PyPipelineRun>()?;
+    m.add_function(wrap_pyfunction!(trial::_solve, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::_inverse_kinematics, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::_filter, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::_synthesize, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::_run, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_trc, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_storage, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_grf, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_write_trc, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_write_storage, m)?)?;
     Ok(())
 }

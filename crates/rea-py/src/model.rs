@@ -37,7 +37,7 @@ type MarkerTuple = (String, String, (f64, f64, f64), f64);
 type ArrayPair<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>);
 
 /// Why a computation stopped: a core error or a panic (a bug, reported as RuntimeError).
-enum Failure {
+pub(crate) enum Failure {
     Core(Error),
     Panic(String),
 }
@@ -60,7 +60,7 @@ impl From<Failure> for PyErr {
 }
 
 /// Runs `f`, turning a panic into [`Failure::Panic`] so that none reaches Python.
-fn guard<T>(f: impl FnOnce() -> Result<T, Failure>) -> Result<T, Failure> {
+pub(crate) fn guard<T>(f: impl FnOnce() -> Result<T, Failure>) -> Result<T, Failure> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
         Err(p) => {
@@ -126,6 +126,11 @@ impl PyModel {
             model: Arc::new(model),
             data: Mutex::new(data),
         }
+    }
+
+    /// The core model (shared, immutable).
+    pub(crate) fn core(&self) -> &Arc<Model> {
+        &self.model
     }
 
     /// Runs `f` with the shared workspace (GIL held, lock never held across `detach`).

@@ -25,6 +25,7 @@ use crate::error::{Error, Result};
 
 pub mod external_loads;
 pub mod ik_tasks;
+pub mod lab;
 pub mod marker_set;
 pub mod storage;
 pub mod trc;

@@ -1,0 +1,540 @@
+//! REA on arrays (`rea.solve`), marker IK, zero-lag filtering, the synthetic trial, and the
+//! lab-file pipeline (`rea.run`). The Python facade (`python/rea/_api.py`) turns the dicts
+//! returned here into result objects; the algorithms are all in `rea-core`.
+//!
+//! Long calls release the GIL. A `progress` callable is called from the optimiser's observer
+//! with the GIL reacquired; if it raises (or a signal such as Ctrl-C arrives), the
+//! optimisation is cancelled and the exception is re-raised once the core returns.
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rea_core::Error;
+use rea_core::ik::{IkResult, IkSettings, inverse_kinematics};
+use rea_core::io::external_loads::ExternalLoads;
+use rea_core::io::lab::{ik_task_weights, input_files, read_lab_trial};
+use rea_core::io::results::{InputFiles, save, summary};
+use rea_core::model::Model;
+use rea_core::optimize::{Observer, Progress};
+use rea_core::pipeline::{PipelineResult, PipelineSettings};
+use rea_core::rea::{
+    ContactInput, QuinticHermiteMotion, ReaResult, ReaSettings, TrialInputs, solve,
+};
+use rea_core::signal::ZeroLagLowpass;
+use rea_core::synth::{SynthSettings, synthesize};
+
+use crate::common::{
+    bools, json_to_py, read_shape, read_vec3s, segment_arg, settings_from_json, to_py_object,
+    vec3s, vec6s,
+};
+use crate::convert::{self, fmt_shape};
+use crate::errors::{IntoPyResult, to_py};
+use crate::model::{Failure, PyModel, guard};
+
+/// An observer calling the optional Python `progress(iteration, evaluations, cost)`; stores
+/// the first exception (callback or signal) and cancels.
+fn observe(
+    callback: Option<&Py<PyAny>>,
+    error: &mut Option<PyErr>,
+    p: &Progress,
+) -> ControlFlow<()> {
+    if error.is_some() {
+        return ControlFlow::Break(());
+    }
+    let r = Python::attach(|py| -> PyResult<()> {
+        py.check_signals()?;
+        if let Some(f) = callback {
+            f.call1(py, (p.iteration, p.evaluations, p.best_cost))?;
+        }
+        Ok(())
+    });
+    match r {
+        Ok(()) => ControlFlow::Continue(()),
+        Err(e) => {
+            *error = Some(e);
+            ControlFlow::Break(())
+        }
+    }
+}
+
+/// Runs `f` without the GIL with an observer; re-raises a callback's exception.
+fn with_observer<T: Send>(
+    py: Python<'_>,
+    progress: Option<&Bound<'_, PyAny>>,
+    f: impl FnOnce(&mut dyn Observer) -> rea_core::Result<T> + Send,
+) -> PyResult<T> {
+    let callback = progress
+        .filter(|p| !p.is_none())
+        .map(|p| p.clone().unbind());
+    let (result, error) = py.detach(|| {
+        let mut error: Option<PyErr> = None;
+        let result = guard(|| {
+            let mut obs = |p: &Progress| observe(callback.as_ref(), &mut error, p);
+            Ok(f(&mut obs)?)
+        });
+        (result, error)
+    });
+    if let Some(e) = error {
+        return Err(e);
+    }
+    Ok(result?)
+}
+
+fn required<'py>(d: &Bound<'py, PyDict>, k: &str, i: usize) -> PyResult<Bound<'py, PyAny>> {
+    d.get_item(k)?
+        .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(format!("contacts[{i}] has no '{k}'")))
+}
+
+fn contact_inputs(
+    model: &Model,
+    obj: Option<&Bound<'_, PyAny>>,
+    n: usize,
+) -> PyResult<Vec<ContactInput>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for (i, item) in obj.try_iter()?.enumerate() {
+        let item = item?;
+        let d = item.cast::<PyDict>().map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "contacts[{i}] must be a dict with keys segment, force, point[, name, on, moment]"
+            ))
+        })?;
+        let get = |k: &str| required(d, k, i);
+        let segment = segment_arg(model, &get("segment")?)?;
+        let name = match d.get_item("name")? {
+            Some(v) if !v.is_none() => v.extract::<String>()?,
+            _ => model.segments[segment.0].name.clone(),
+        };
+        let what = |k: &str| format!("contacts[{i}] ('{name}') {k}");
+        let force = read_vec3s(&get("force")?, &what("force"), n)?;
+        let point = read_vec3s(&get("point")?, &what("point"), n)?;
+        let moment = match d.get_item("moment")? {
+            Some(v) if !v.is_none() => read_vec3s(&v, &what("moment"), n)?,
+            _ => vec![[0.0; 3]; n],
+        };
+        let on = match d.get_item("on")? {
+            Some(v) if !v.is_none() => read_shape(&v, &what("on"), &[n], "n_frames")?
+                .iter()
+                .map(|x| *x != 0.0)
+                .collect(),
+            _ => vec![true; n],
+        };
+        out.push(ContactInput {
+            name,
+            segment,
+            on,
+            force,
+            point,
+            moment,
+        });
+    }
+    Ok(out)
+}
+
+/// The dict of a core `ReaResult` (arrays time-first).
+pub fn rea_result_dict<'py>(
+    py: Python<'py>,
+    model: &Model,
+    r: &ReaResult,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = r.time.len();
+    let nq = r.coordinate_names.len();
+    let nm = r.marker_names.len();
+    let d = PyDict::new(py);
+    d.set_item("time", convert::vector(py, r.time.clone()))?;
+    d.set_item("coordinate_names", r.coordinate_names.clone())?;
+    d.set_item("marker_names", r.marker_names.clone())?;
+    for (k, v) in [
+        ("q", &r.q),
+        ("qd", &r.qd),
+        ("qdd", &r.qdd),
+        ("moments", &r.moments),
+        ("moments_before", &r.moments_before),
+    ] {
+        d.set_item(k, convert::array(py, &[n, nq], v.clone())?)?;
+    }
+    for (k, v) in [
+        ("marker_errors", &r.marker_errors),
+        ("marker_errors_before", &r.marker_errors_before),
+    ] {
+        let cols = if v.is_empty() { 0 } else { nm };
+        d.set_item(k, convert::array(py, &[n, cols], v.clone())?)?;
+    }
+    d.set_item("residual_before", vec6s(py, &r.residual_before)?)?;
+    d.set_item("residual_after", vec6s(py, &r.residual_after)?)?;
+    d.set_item("rms_change", convert::vector(py, r.rms_change.clone()))?;
+    d.set_item("offset", convert::vector(py, r.offset.to_vec()))?;
+    let contacts = PyList::empty(py);
+    for c in &r.contacts {
+        let cd = PyDict::new(py);
+        cd.set_item("name", &c.name)?;
+        cd.set_item("segment", &c.segment)?;
+        cd.set_item("on", bools(py, &c.on))?;
+        cd.set_item("force", vec3s(py, &c.force)?)?;
+        cd.set_item("point", vec3s(py, &c.point)?)?;
+        cd.set_item("moment", vec3s(py, &c.moment)?)?;
+        contacts.append(cd)?;
+    }
+    d.set_item("contacts", contacts)?;
+    d.set_item("optimizer", to_py_object(py, &r.optimizer)?)?;
+    d.set_item("timings", to_py_object(py, &r.timings)?)?;
+    d.set_item("max_violation", r.max_violation)?;
+    d.set_item("rank_revealing_frames", r.rank_revealing_frames)?;
+    d.set_item("diverged_at", r.diverged_at)?;
+    let kinds: Vec<bool> = model
+        .coordinates
+        .iter()
+        .map(|c| c.kind == rea_core::model::CoordinateKind::Rotational)
+        .collect();
+    d.set_item("rotational", kinds)?;
+    Ok(d)
+}
+
+/// `rea.solve` (see `python/rea/_api.py`).
+#[pyfunction]
+#[pyo3(signature = (model, time, q, qd, qdd, contacts, markers, settings_json, progress))]
+#[allow(clippy::too_many_arguments)]
+pub fn _solve<'py>(
+    py: Python<'py>,
+    model: &PyModel,
+    time: &Bound<'py, PyAny>,
+    q: &Bound<'py, PyAny>,
+    qd: &Bound<'py, PyAny>,
+    qdd: &Bound<'py, PyAny>,
+    contacts: Option<&Bound<'py, PyAny>>,
+    markers: Option<&Bound<'py, PyAny>>,
+    settings_json: &str,
+    progress: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = model.core().clone();
+    let settings: ReaSettings = settings_from_json(settings_json, "settings").py()?;
+    let t = convert::read(time, "time")?;
+    if t.shape.len() != 1 {
+        return Err(to_py(Error::shape(
+            "time",
+            "shape (n_frames,)",
+            format!("shape {}", fmt_shape(&t.shape)),
+        )));
+    }
+    let n = t.shape[0];
+    let nq = m.nq();
+    let desc = format!("n_frames x nq = {n} x {nq}");
+    let q = read_shape(q, "q", &[n, nq], &desc)?;
+    let qd = read_shape(qd, "qd", &[n, nq], &desc)?;
+    let qdd = read_shape(qdd, "qdd", &[n, nq], &desc)?;
+    let contacts = contact_inputs(&m, contacts, n)?;
+    let markers = match markers.filter(|o| !o.is_none()) {
+        Some(o) => read_shape(
+            o,
+            "markers",
+            &[n, m.n_markers(), 3],
+            &format!("n_frames x n_markers x 3 = {n} x {} x 3", m.n_markers()),
+        )?,
+        None => Vec::new(),
+    };
+    let inputs = TrialInputs {
+        time: t.values,
+        q,
+        qd,
+        qdd,
+        contacts,
+        markers,
+    };
+    inputs.validate(&m).py()?;
+    let result = with_observer(py, progress, |obs| {
+        let motion =
+            QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, nq);
+        solve(&m, &inputs, &motion, &settings, obs)
+    })?;
+    rea_result_dict(py, &m, &result)
+}
+
+fn ik_dict<'py>(
+    py: Python<'py>,
+    r: &IkResult,
+    n: usize,
+    nq: usize,
+    nm: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("q", convert::array(py, &[n, nq], r.q.clone())?)?;
+    d.set_item(
+        "marker_errors",
+        convert::array(py, &[n, nm], r.marker_errors.clone())?,
+    )?;
+    d.set_item("rms", convert::vector(py, r.rms.clone()))?;
+    d.set_item("max_error", convert::vector(py, r.max_error.clone()))?;
+    d.set_item(
+        "max_marker",
+        PyArray1::from_vec(py, r.max_marker.iter().map(|&v| v as u64).collect()),
+    )?;
+    d.set_item(
+        "iterations",
+        PyArray1::from_vec(py, r.iterations.iter().map(|&v| v as u64).collect()),
+    )?;
+    d.set_item(
+        "n_used",
+        PyArray1::from_vec(py, r.n_used.iter().map(|&v| v as u64).collect()),
+    )?;
+    Ok(d)
+}
+
+/// `rea.inverse_kinematics`.
+#[pyfunction]
+#[pyo3(signature = (model, markers, weights, settings_json))]
+pub fn _inverse_kinematics<'py>(
+    py: Python<'py>,
+    model: &PyModel,
+    markers: &Bound<'py, PyAny>,
+    weights: Option<&Bound<'py, PyAny>>,
+    settings_json: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = model.core().clone();
+    let settings: IkSettings = settings_from_json(settings_json, "settings").py()?;
+    let nm = m.n_markers();
+    let a = convert::read(markers, "markers")?;
+    if a.shape.len() != 3 || a.shape[1] != nm || a.shape[2] != 3 {
+        return Err(to_py(Error::shape(
+            "markers",
+            format!("shape (n_frames, {nm}, 3) (model marker order)"),
+            format!("shape {}", fmt_shape(&a.shape)),
+        )));
+    }
+    let n = a.shape[0];
+    let w = match weights.filter(|o| !o.is_none()) {
+        Some(o) => convert::read_vec(o, "weights", nm)?,
+        None => m.markers.iter().map(|mk| mk.weight).collect(),
+    };
+    let values = a.values;
+    let r = py.detach(|| guard(|| Ok(inverse_kinematics(&m, &values, n, &w, &settings, None)?)))?;
+    ik_dict(py, &r, n, m.nq(), nm)
+}
+
+/// `rea.filter`: zero-lag Butterworth along axis 0.
+#[pyfunction]
+#[pyo3(signature = (x, cutoff_hz, rate_hz, order = 4))]
+pub fn _filter<'py>(
+    py: Python<'py>,
+    x: &Bound<'py, PyAny>,
+    cutoff_hz: f64,
+    rate_hz: f64,
+    order: usize,
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
+    let a = convert::read(x, "x")?;
+    let f = ZeroLagLowpass::new(order, cutoff_hz, rate_hz, None, false).py()?;
+    let shape = a.shape.clone();
+    let values = a.values;
+    let y = match shape.as_slice() {
+        [_] => py.detach(|| guard(|| Ok(f.apply(&values)?)))?,
+        [_, c] => {
+            let c = *c;
+            py.detach(|| guard(|| Ok(f.apply_channels(&values, c)?)))?
+        }
+        _ => {
+            return Err(to_py(Error::shape(
+                "x",
+                "a 1-D (n,) or 2-D (n, channels) array",
+                format!("shape {}", fmt_shape(&shape)),
+            )));
+        }
+    };
+    convert::array(py, &shape, y)
+}
+
+/// `rea.synthesize` (test and benchmark support).
+#[pyfunction]
+#[pyo3(signature = (model, duration, noise_sd, offset, seed, rate_hz, start))]
+#[allow(clippy::too_many_arguments)]
+pub fn _synthesize<'py>(
+    py: Python<'py>,
+    model: &PyModel,
+    duration: f64,
+    noise_sd: f64,
+    offset: &Bound<'py, PyAny>,
+    seed: u64,
+    rate_hz: f64,
+    start: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = model.core().clone();
+    let o = convert::read_vec(offset, "offset", 3)?;
+    let s = SynthSettings {
+        rate_hz,
+        duration,
+        start,
+        noise_sd,
+        offset: [o[0], o[1], o[2]],
+        seed,
+        ..Default::default()
+    };
+    let t = py.detach(|| guard(|| Ok(synthesize(&m, &s)?)))?;
+    let (n, nq, nm) = (t.n_frames(), t.nq(), t.n_markers());
+    let d = PyDict::new(py);
+    d.set_item("time", convert::vector(py, t.time.clone()))?;
+    d.set_item("coordinate_names", t.coordinate_names.clone())?;
+    d.set_item("marker_names", t.marker_names.clone())?;
+    for (k, v) in [("q", &t.q), ("qd", &t.qd), ("qdd", &t.qdd), ("tau", &t.tau)] {
+        d.set_item(k, convert::array(py, &[n, nq], v.clone())?)?;
+    }
+    d.set_item(
+        "markers",
+        convert::array(py, &[n, nm, 3], t.markers.clone())?,
+    )?;
+    d.set_item(
+        "markers_true",
+        convert::array(py, &[n, nm, 3], t.markers_true.clone())?,
+    )?;
+    let contacts = PyList::empty(py);
+    for c in &t.contacts {
+        let cd = PyDict::new(py);
+        cd.set_item("name", &c.name)?;
+        cd.set_item("segment", &m.segments[c.segment.0].name)?;
+        cd.set_item("on", bools(py, &c.on))?;
+        cd.set_item("force", vec3s(py, &c.force)?)?;
+        cd.set_item("point", vec3s(py, &c.point)?)?;
+        cd.set_item("moment", vec3s(py, &c.moment)?)?;
+        contacts.append(cd)?;
+    }
+    d.set_item("contacts", contacts)?;
+    d.set_item("seed", t.seed)?;
+    d.set_item("noise_sd", t.noise_sd)?;
+    d.set_item("offset", convert::vector(py, t.offset.to_vec()))?;
+    Ok(d)
+}
+
+/// The result of `rea.run`: the core pipeline result with what `save` and `summary` need.
+#[pyclass(name = "_PipelineRun", module = "rea", frozen)]
+pub struct PyPipelineRun {
+    model: Arc<Model>,
+    result: PipelineResult,
+    loads: ExternalLoads,
+    settings: serde_json::Value,
+    inputs: InputFiles,
+    marker_time: Vec<f64>,
+}
+
+#[pymethods]
+impl PyPipelineRun {
+    /// The REA result dict (the analysed window).
+    fn rea<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        rea_result_dict(py, &self.model, &self.result.rea)
+    }
+
+    /// The IK dict (whole trial) with its time and the filtered coordinates.
+    fn ik<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = &self.result;
+        let (n, nq) = (self.marker_time.len(), self.model.nq());
+        let d = ik_dict(py, &r.ik, n, nq, self.model.n_markers())?;
+        d.set_item("time", convert::vector(py, self.marker_time.clone()))?;
+        d.set_item(
+            "q_filtered",
+            convert::array(py, &[n, nq], r.q_filtered.clone())?,
+        )?;
+        d.set_item(
+            "qd_filtered",
+            convert::array(py, &[n, nq], r.qd_filtered.clone())?,
+        )?;
+        d.set_item(
+            "qdd_filtered",
+            convert::array(py, &[n, nq], r.qdd_filtered.clone())?,
+        )?;
+        Ok(d)
+    }
+
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.result.warnings.clone()
+    }
+
+    /// First and last frame (indices into the marker frames) of the analysed window.
+    #[getter]
+    fn window(&self) -> (usize, usize) {
+        (self.result.window[0], self.result.window[1])
+    }
+
+    /// The summary dict (`summary.json`).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let s = summary(&self.model, &self.result, &self.settings, &self.inputs);
+        json_to_py(py, &s)
+    }
+
+    /// Writes the results into `dir` like `rea run` (raises NumericalError if the REA
+    /// simulation diverged, as the CLI does).
+    fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
+        if let Some(d) = self.result.rea.diverged_at {
+            return Err(to_py(Error::Numerical {
+                what: "REA simulation".into(),
+                msg: format!(
+                    "diverged at frame {d} of the window; try optimize='full' or a shorter window"
+                ),
+            }));
+        }
+        Ok(py.detach(|| {
+            guard(|| {
+                Ok(save(
+                    &dir,
+                    &self.model,
+                    &self.result,
+                    Some(&self.loads),
+                    &self.settings,
+                    &self.inputs,
+                )?)
+            })
+        })?)
+    }
+}
+
+/// `rea.run`: lab files through IK, filtering and REA.
+#[pyfunction]
+#[pyo3(signature = (model, markers, grf, external_loads, ik_tasks, pipeline_json, rea_json, progress))]
+#[allow(clippy::too_many_arguments)]
+pub fn _run(
+    py: Python<'_>,
+    model: &PyModel,
+    markers: PathBuf,
+    grf: PathBuf,
+    external_loads: PathBuf,
+    ik_tasks: Option<PathBuf>,
+    pipeline_json: &str,
+    rea_json: &str,
+    progress: Option<&Bound<'_, PyAny>>,
+) -> PyResult<PyPipelineRun> {
+    let m = model.core().clone();
+    let mut settings: PipelineSettings = settings_from_json(pipeline_json, "settings").py()?;
+    settings.rea = settings_from_json(rea_json, "settings").py()?;
+    let (loads, trial, weights, inputs) = py.detach(|| {
+        guard(|| {
+            let loads = ExternalLoads::read(&external_loads)?;
+            let trial = read_lab_trial(&m, &markers, &grf, &loads)?;
+            let weights = match &ik_tasks {
+                Some(p) => Some(ik_task_weights(&m, p)?),
+                None => None,
+            };
+            let inputs = input_files(&[
+                ("markers", Some(markers.as_path())),
+                ("grf", Some(grf.as_path())),
+                ("external_loads", Some(external_loads.as_path())),
+                ("ik_tasks", ik_tasks.as_deref()),
+            ])?;
+            Ok::<_, Failure>((loads, trial, weights, inputs))
+        })
+    })?;
+    let result = with_observer(py, progress, |obs| {
+        rea_core::pipeline::run(&m, &trial, weights.as_deref(), &settings, obs)
+    })?;
+    let settings_json = serde_json::to_value(&settings)
+        .map_err(|e| to_py(Error::invalid("settings", "serializable", e.to_string())))?;
+    Ok(PyPipelineRun {
+        model: m,
+        result,
+        loads,
+        settings: settings_json,
+        inputs,
+        marker_time: trial.time,
+    })
+}

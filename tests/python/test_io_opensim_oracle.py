@@ -1,8 +1,9 @@
 """OpenSim 4.6 as an oracle for rea's readers and writers, from Python.
 
-NOT RUNNABLE YET: the Python bindings (`rea`) do not exist. Every test is skipped until
-`import rea` works; the names of the `rea` calls below are the intended facade and will
-need adjusting to the bindings as built. Today the same cross-checks run from Rust:
+The storage and TRC readers/writers are the bindings' `rea.read_storage`, `rea.read_trc`,
+`rea.write_trc`. ExternalLoads and MarkerSet have no Python reader objects yet (their tests
+are skipped; `rea.read_grf` and `Model.from_urdf(markers=...)` use them). The same
+cross-checks also run from Rust:
 tests/rust/io_formats.rs compares rea against facts about the files that OpenSim agrees on
 (see tests/python/opensim_oracle_facts.py), and tests/rust/io_formats/opensim.rs has OpenSim
 read the files rea writes (set REA_OPENSIM_PYTHON).
@@ -28,7 +29,7 @@ def _path(name):
 
 @pytest.mark.parametrize("name", ["subject01_walk1_ik.mot", "subject01_walk1_grf.mot"])
 def test_storage_matches_opensim(name):
-    ours = rea.io.read_storage(_path(name))
+    ours = rea.read_storage(_path(name))
     theirs = osim.TimeSeriesTable(_path(name))
     assert ours.labels == list(theirs.getColumnLabels())
     assert list(ours.time) == pytest.approx(list(theirs.getIndependentColumn()), abs=0)
@@ -40,7 +41,7 @@ def test_storage_matches_opensim(name):
 
 @pytest.mark.parametrize("name", ["subject01_walk1.trc", "subject01_static.trc"])
 def test_trc_matches_opensim_in_metres(name):
-    ours = rea.io.read_trc(_path(name))
+    ours = rea.read_trc(_path(name))
     theirs = osim.TimeSeriesTableVec3(_path(name))  # in the file's units (mm)
     assert ours.names == list(theirs.getColumnLabels())
     assert ours.positions.shape == (theirs.getNumRows(), theirs.getNumColumns(), 3)
@@ -53,6 +54,7 @@ def test_trc_matches_opensim_in_metres(name):
                 assert (math.isnan(want) and math.isnan(got)) or got == pytest.approx(want, rel=1e-15)
 
 
+@pytest.mark.skip(reason="no Python ExternalLoads reader object yet (rea.read_grf uses it)")
 def test_external_loads_match_opensim():
     ours = rea.io.read_external_loads(_path("subject01_walk1_grf.xml"))
     theirs = osim.ExternalLoads(_path("subject01_walk1_grf.xml"), True)
@@ -62,6 +64,7 @@ def test_external_loads_match_opensim():
         assert f.applied_to_body == theirs.get(i).get_applied_to_body()
 
 
+@pytest.mark.skip(reason="no Python MarkerSet reader object yet (Model.from_urdf(markers=...) uses it)")
 @pytest.mark.parametrize("name", ["gait2354_Scale_MarkerSet.xml", "subject01_simbody.osim"])
 def test_marker_set_matches_opensim(name):
     ours = rea.io.read_marker_set(_path(name))
@@ -79,8 +82,8 @@ def test_marker_set_matches_opensim(name):
 
 
 def test_opensim_reads_rea_written_trc(tmp_path):
-    markers = rea.io.read_trc(_path("subject01_walk1.trc"))
+    markers = rea.read_trc(_path("subject01_walk1.trc"))
     out = tmp_path / "walk1.trc"
-    markers.save(str(out))
+    rea.write_trc(out, markers.positions, markers.names, markers.rate, units=markers.units, time=markers.time)
     theirs = osim.TimeSeriesTableVec3(str(out))
     assert theirs.getNumRows() == 151 and theirs.getNumColumns() == 41

@@ -391,3 +391,20 @@ def test_run_settings_and_errors(tmp_path, trial):
     res = rea.run(MODEL, **files, window=(0.1, 0.4), optimize="none", filter={"coordinate_cutoff_hz": 8.0})
     assert res.rea.time[0] >= 0.1 - 1e-9 and res.rea.time[-1] <= 0.4 + 1e-9
     assert res.summary()["settings"]["filter"]["coordinate_cutoff_hz"] == 8.0
+
+
+def test_solve_releases_the_gil(trial):
+    import threading
+
+    out = {}
+    markers = trial["markers_true"] + 0.002
+    th = threading.Thread(
+        target=lambda: out.setdefault("res", rea.solve(MODEL, markers=markers, **solve_args(trial)))
+    )
+    ticks = 0
+    th.start()
+    while th.is_alive():
+        ticks += 1
+        th.join(0.001)
+    assert "res" in out
+    assert ticks > 5, ticks  # the main thread ran while REA was solving

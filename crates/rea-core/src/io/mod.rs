@@ -26,6 +26,7 @@ use crate::error::{Error, Result};
 pub mod c3d;
 pub mod external_loads;
 pub mod ik_tasks;
+pub mod lab;
 pub mod marker_set;
 pub mod osim;
 pub mod storage;

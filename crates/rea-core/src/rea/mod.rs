@@ -8,6 +8,25 @@
 //! - [`solve`]: the outer optimisation over the initial state and offset, and the result.
 //!
 //! Inputs are arrays ([`TrialInputs`]); the lab-file pipeline builds them from files.
+//!
+//! ```
+//! use rea_core::builtin::full_body;
+//! use rea_core::rea::{OptimizeMode, QuinticHermiteMotion, ReaSettings, solve, solve::no_observer};
+//! use rea_core::synth::{SynthSettings, synthesize};
+//!
+//! let model = full_body(1.75, 72.0).unwrap();
+//! // Synthetic truth (made without REA) with 5 mm marker noise; 0.5 s of it.
+//! let truth = synthesize(&model, &SynthSettings { noise_sd: 0.005, duration: 0.5, ..Default::default() }).unwrap();
+//! let inputs = truth.trial_inputs(0..truth.n_frames());
+//! // The measured motion between frames (here the quintic Hermite of q', q̇', q̈').
+//! let motion = QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+//! let settings = ReaSettings { optimize: OptimizeMode::Pelvis, ..Default::default() };
+//! let res = solve(&model, &inputs, &motion, &settings, &mut no_observer()).unwrap();
+//! // Residual-free: the six whole-body equations hold at every frame.
+//! let worst = res.residual_after.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+//! assert!(worst < 1e-6);
+//! println!("offset {:?} m after {} simulations", res.offset, res.optimizer.evaluations);
+//! ```
 
 pub mod cost;
 pub mod frame;

@@ -114,3 +114,59 @@ fn time_range_window_and_errors() {
         res.warnings
     );
 }
+
+#[test]
+fn rounded_time_stamps_are_put_on_the_uniform_grid_and_dropped_frames_are_an_error() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.0,
+            seed: 2,
+            duration: 1.2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mut settings = PipelineSettings::default();
+    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    let exact = run(
+        &model,
+        &trial.lab_trial(),
+        None,
+        &settings,
+        &mut no_observer(),
+    )
+    .expect("run");
+    // Times written to 1 ms, as TRC files often are (120 Hz: up to 0.42 ms off the grid).
+    let mut rounded = trial.lab_trial();
+    rounded
+        .time
+        .iter_mut()
+        .for_each(|t| *t = (*t * 1e3).round() / 1e3);
+    assert!(rounded.time != trial.time);
+    let res = run(&model, &rounded, None, &settings, &mut no_observer()).expect("run");
+    assert!(
+        res.warnings.iter().any(|w| w.contains("uniform")),
+        "{:?}",
+        res.warnings
+    );
+    // Same accelerations as with the exact times: the rounding is not differentiated.
+    let d = exact
+        .qdd_filtered
+        .iter()
+        .zip(&res.qdd_filtered)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(d < 1e-6, "q̈ differs by {d}");
+    // A dropped frame (a gap of two steps) is not a rounding: clear error.
+    let mut dropped = trial.lab_trial();
+    let nm = dropped.marker_names.len();
+    dropped.time.remove(40);
+    dropped.markers.drain(40 * nm * 3..41 * nm * 3);
+    let err = run(&model, &dropped, None, &settings, &mut no_observer()).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("uniformly sampled") && msg.contains("frame"),
+        "{msg}"
+    );
+}

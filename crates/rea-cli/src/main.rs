@@ -39,9 +39,15 @@ enum Command {
         /// OpenSim MarkerSet XML for a URDF model.
         #[arg(long)]
         marker_set: Option<PathBuf>,
-        /// Marker trajectories (.trc).
+        /// Marker trajectories (.trc). Optional with --kinematics.
         #[arg(long)]
-        markers: PathBuf,
+        markers: Option<PathBuf>,
+        /// Coordinates computed elsewhere (e.g. OpenSim's IK .mot), mapped by name: rea's IK
+        /// is skipped and these are filtered and used as the measured motion (as RRA's
+        /// desired kinematics). With --markers REA still tracks the markers, without it the
+        /// coordinates.
+        #[arg(long)]
+        kinematics: Option<PathBuf>,
         /// Ground reactions (OpenSim .mot).
         #[arg(long)]
         grf: PathBuf,
@@ -330,6 +336,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             model,
             marker_set,
             markers,
+            kinematics,
             grf,
             external_loads,
             ik_tasks,
@@ -345,6 +352,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             let m = load_model(model.as_deref(), marker_set.as_deref(), 1.70, 70.0)?;
             let args = run_cmd::RunArgs {
                 markers,
+                kinematics,
                 grf,
                 external_loads,
                 ik_tasks,

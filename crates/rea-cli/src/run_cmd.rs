@@ -6,20 +6,24 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
-use rea_core::io::lab::{ik_task_weights, input_files, read_lab_trial};
+use rea_core::io::lab::{
+    ik_task_weights, input_files, read_coordinates, read_lab_trial, read_reactions,
+    with_coordinates,
+};
 use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::Progress;
-use rea_core::pipeline::{PipelineSettings, Window};
+use rea_core::pipeline::{LabTrial, PipelineSettings, Window};
 use rea_core::rea::OptimizeMode;
 
 use crate::Failure;
 
 /// Arguments of `rea run` after parsing.
 pub(crate) struct RunArgs {
-    pub markers: PathBuf,
+    pub markers: Option<PathBuf>,
+    pub kinematics: Option<PathBuf>,
     pub grf: PathBuf,
     pub external_loads: PathBuf,
     pub ik_tasks: Option<PathBuf>,
@@ -78,7 +82,36 @@ pub(crate) fn run(
 ) -> Result<serde_json::Value, Failure> {
     let settings = read_settings(args)?;
     let loads = ExternalLoads::read(&args.external_loads)?;
-    let trial = read_lab_trial(model, &args.markers, &args.grf, &loads)?;
+    let trial = match (&args.markers, &args.kinematics) {
+        (Some(m), None) => read_lab_trial(model, m, &args.grf, &loads)?,
+        (markers, Some(k)) => {
+            let coords = read_coordinates(model, k)?;
+            if !args.quiet && !coords.missing.is_empty() {
+                eprintln!(
+                    "rea: warning: {} has no column for {} model coordinates (held at their defaults): {}",
+                    k.display(),
+                    coords.missing.len(),
+                    coords.missing.join(", ")
+                );
+            }
+            let trial = match markers {
+                Some(m) => read_lab_trial(model, m, &args.grf, &loads)?,
+                None => LabTrial {
+                    time: Vec::new(),
+                    marker_names: Vec::new(),
+                    markers: Vec::new(),
+                    reactions: read_reactions(model, &args.grf, &loads)?,
+                    coordinates: None,
+                },
+            };
+            with_coordinates(trial, &coords)
+        }
+        (None, None) => {
+            return Err(Failure::input(
+                "give the motion: --markers T.trc, --kinematics IK.mot, or both",
+            ));
+        }
+    };
     let weights = match &args.ik_tasks {
         Some(p) => Some(ik_task_weights(model, p)?),
         None => None,
@@ -115,7 +148,8 @@ pub(crate) fn run(
     }
     let inputs = input_files(&[
         ("model", model_path),
-        ("markers", Some(args.markers.as_path())),
+        ("markers", args.markers.as_deref()),
+        ("kinematics", args.kinematics.as_deref()),
         ("grf", Some(args.grf.as_path())),
         ("external_loads", Some(args.external_loads.as_path())),
         ("ik_tasks", args.ik_tasks.as_deref()),
@@ -284,7 +318,8 @@ pub(crate) fn demo(
         );
     }
     let args = RunArgs {
-        markers: input.join("demo_walk.trc"),
+        markers: Some(input.join("demo_walk.trc")),
+        kinematics: None,
         grf: input.join("demo_walk_grf.mot"),
         external_loads: input.join("demo_walk_grf.xml"),
         ik_tasks: None,

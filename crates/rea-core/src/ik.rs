@@ -359,29 +359,96 @@ pub fn inverse_kinematics(
             out.iterations[k] = it;
         }
         out.q[k * nq..(k + 1) * nq].copy_from_slice(&q);
-        forward_kinematics(model, &mut ws.data, &q);
-        marker_positions(model, &ws.data, &mut ws.pts);
-        let (mut ss, mut n, mut mx, mut imx) = (0.0, 0, f64::NAN, 0);
-        for m in 0..nm {
-            let r = &meas[3 * m..3 * m + 3];
-            if weights[m] > 0.0 && r.iter().all(|v| v.is_finite()) {
-                let e = (ws.pts[m] - Vec3::new(r[0], r[1], r[2])).norm();
-                out.marker_errors[k * nm + m] = e;
-                ss += e * e;
-                n += 1;
-                if !(e <= mx) {
-                    mx = e;
-                    imx = m;
-                }
-            }
-        }
-        if n > 0 {
-            out.rms[k] = (ss / n as f64).sqrt();
-            out.max_error[k] = mx;
-            out.max_marker[k] = imx;
-        }
+        record_marker_errors(model, &mut ws, &q, meas, weights, k, &mut out);
     }
     Ok(out)
+}
+
+/// The marker errors of given coordinates (e.g. an IK solution computed elsewhere) in
+/// the form of an [`IkResult`] (`iterations` are 0). Arguments as [`inverse_kinematics`];
+/// `q` is (n_frames x nq).
+pub fn marker_errors(
+    model: &Model,
+    q: &[f64],
+    markers: &[f64],
+    n_frames: usize,
+    weights: &[f64],
+) -> Result<IkResult> {
+    let (nq, nm) = (model.nq(), model.n_markers());
+    if q.len() != n_frames * nq {
+        return Err(Error::shape(
+            "coordinates",
+            format!("{n_frames} frames x {nq}"),
+            q.len(),
+        ));
+    }
+    if markers.len() != n_frames * nm * 3 || weights.len() != nm {
+        return Err(Error::shape(
+            "markers",
+            format!("{n_frames} frames x {nm} markers x 3 and {nm} weights"),
+            format!("{} values and {} weights", markers.len(), weights.len()),
+        ));
+    }
+    let mut ws = IkWorkspace::new(model);
+    let mut out = IkResult {
+        q: q.to_vec(),
+        marker_errors: vec![f64::NAN; n_frames * nm],
+        rms: vec![f64::NAN; n_frames],
+        max_error: vec![f64::NAN; n_frames],
+        max_marker: vec![0; n_frames],
+        iterations: vec![0; n_frames],
+        n_used: vec![0; n_frames],
+    };
+    for k in 0..n_frames {
+        let meas = &markers[k * nm * 3..(k + 1) * nm * 3];
+        out.n_used[k] = (0..nm)
+            .filter(|&m| weights[m] > 0.0 && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite()))
+            .count();
+        record_marker_errors(
+            model,
+            &mut ws,
+            &q[k * nq..(k + 1) * nq],
+            meas,
+            weights,
+            k,
+            &mut out,
+        );
+    }
+    Ok(out)
+}
+
+/// Frame `k`'s marker distances, RMS and largest error of pose `q` into `out`.
+fn record_marker_errors(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    q: &[f64],
+    meas: &[f64],
+    weights: &[f64],
+    k: usize,
+    out: &mut IkResult,
+) {
+    let nm = model.n_markers();
+    forward_kinematics(model, &mut ws.data, q);
+    marker_positions(model, &ws.data, &mut ws.pts);
+    let (mut ss, mut n, mut mx, mut imx) = (0.0, 0, f64::NAN, 0);
+    for m in 0..nm {
+        let r = &meas[3 * m..3 * m + 3];
+        if weights[m] > 0.0 && r.iter().all(|v| v.is_finite()) {
+            let e = (ws.pts[m] - Vec3::new(r[0], r[1], r[2])).norm();
+            out.marker_errors[k * nm + m] = e;
+            ss += e * e;
+            n += 1;
+            if !(e <= mx) {
+                mx = e;
+                imx = m;
+            }
+        }
+    }
+    if n > 0 {
+        out.rms[k] = (ss / n as f64).sqrt();
+        out.max_error[k] = mx;
+        out.max_marker[k] = imx;
+    }
 }
 
 /// First-frame global search: root-only fits from several root orientations (root

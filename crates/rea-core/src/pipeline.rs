@@ -6,7 +6,8 @@
 //! 1. Markers are matched to the model's markers by name; model markers absent from the data
 //!    and data markers absent from the model are reported as warnings, and a marker never
 //!    measured is dropped (weight 0).
-//! 2. IK on every frame of the trial ([`crate::ik`]).
+//! 2. IK on every frame of the trial ([`crate::ik`]), unless the trial brings its own
+//!    coordinates ([`LabTrial::coordinates`]).
 //! 3. Coordinates low-pass filtered zero-lag (4th order, 6 Hz, Remy & Thelen 2009 §2.8) over
 //!    the whole trial, then an interpolating quintic spline gives q̇' and q̈' analytically; the
 //!    same spline is the measured motion REA evaluates between frames.
@@ -22,7 +23,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::ik::{IkResult, IkSettings, inverse_kinematics};
+use crate::ik::{IkResult, IkSettings, inverse_kinematics, marker_errors};
 use crate::model::{Model, SegmentId};
 use crate::optimize::{Observer, Progress};
 use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
@@ -94,6 +95,11 @@ pub struct LabTrial {
     /// (n_frames x n_data_markers x 3) m, NaN missing.
     pub markers: Vec<f64>,
     pub reactions: Vec<MeasuredReaction>,
+    /// (n_frames x nq) coordinates on `time` (rad, m) computed elsewhere, e.g. OpenSim's
+    /// IK: when given, the pipeline's IK is skipped and these are filtered and used as the
+    /// measured motion (as OpenSim's RRA takes its desired kinematics). Markers are then
+    /// optional: with markers REA tracks them, without it tracks these coordinates.
+    pub coordinates: Option<Vec<f64>>,
 }
 
 /// Everything the pipeline produced.
@@ -167,6 +173,52 @@ fn sample_rate(time: &[f64], what: &str) -> Result<f64> {
     Ok(1.0 / d[d.len() / 2])
 }
 
+/// The kinematic time base: the frame times when they are uniform; when they deviate from
+/// the uniform grid through the first and last time by at most a quarter step (time stamps
+/// rounded in the file: `subject01_walk1.trc` writes 60 Hz times to 1 ms, off the grid by
+/// up to 0.33 ms), that grid, with a warning. The frames are samples of a uniform clock;
+/// fitting the interpolating spline through the rounded times instead turns the rounding
+/// into acceleration noise (measured on subject01: standard-ID pelvis residual forces of
+/// 27-48 N RMS instead of the 13-25 N that OpenSim, which resamples to a uniform step
+/// before filtering, reports on the same kinematics). Larger deviations (dropped or
+/// duplicated frames) are an error: the filters assume uniform sampling. Also returns the
+/// sample rate of that grid (the median spacing of rounded times is off: 17 ms, 58.8 Hz).
+fn uniform_time_base(
+    time: &[f64],
+    what: &str,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<f64>, f64)> {
+    let n = time.len();
+    let dt = (time[n - 1] - time[0]) / (n - 1) as f64;
+    let grid: Vec<f64> = (0..n).map(|k| time[0] + k as f64 * dt).collect();
+    let (k, dev) = time
+        .iter()
+        .zip(&grid)
+        .map(|(t, g)| (t - g).abs())
+        .enumerate()
+        .fold((0, 0.0), |b, (k, d)| if d > b.1 { (k, d) } else { b });
+    if dev > 0.25 * dt {
+        return Err(Error::invalid(
+            format!("{what} time of frame {} ({} s)", k + 1, time[k]),
+            format!(
+                "uniformly sampled frames ({:.4} s apart; a dropped frame should be a row of missing values)",
+                dt
+            ),
+            format!("{:.4} s off the uniform grid", time[k] - grid[k]),
+        ));
+    }
+    if dev > 1e-9 * dt.max(1.0) {
+        warnings.push(format!(
+            "{what} times deviate from a uniform {:.3} Hz grid by up to {:.3} ms (rounded time stamps?): the uniform grid is used",
+            1.0 / dt,
+            dev * 1e3
+        ));
+        Ok((grid, 1.0 / dt))
+    } else {
+        Ok((time.to_vec(), 1.0 / dt))
+    }
+}
+
 fn filter(settings: &PipelineSettings, cutoff: f64, rate: f64, n: usize) -> Result<ZeroLagLowpass> {
     let pad = ((settings.pad_seconds * rate).round() as usize).clamp(1, n.saturating_sub(1).max(1));
     ZeroLagLowpass::new(
@@ -205,8 +257,9 @@ pub fn run(
             trial.markers.len(),
         ));
     }
-    let rate = sample_rate(&trial.time, "marker")?;
+    sample_rate(&trial.time, "marker")?;
     let mut warnings = Vec::new();
+    let (time, rate) = uniform_time_base(&trial.time, "marker", &mut warnings)?;
 
     // 1. Marker matching.
     let nm = model.n_markers();
@@ -268,7 +321,8 @@ pub fn run(
             extra.join(", ")
         ));
     }
-    if weights.iter().filter(|w| **w > 0.0).count() < 3 {
+    let given = trial.coordinates.as_deref();
+    if given.is_none() && weights.iter().filter(|w| **w > 0.0).count() < 3 {
         return Err(Error::invalid(
             "markers",
             "at least 3 model markers with data and weight > 0",
@@ -278,9 +332,32 @@ pub fn run(
 
     // 2. IK.
     let t0 = std::time::Instant::now();
-    let ik = inverse_kinematics(model, &markers, nf, &weights, &settings.ik, None)?;
+    let ik = match given {
+        None => inverse_kinematics(model, &markers, nf, &weights, &settings.ik, None)?,
+        Some(q) => {
+            if q.len() != nf * nq {
+                return Err(Error::shape(
+                    "trial coordinates",
+                    format!("{nf} frames x {nq} coordinates"),
+                    q.len(),
+                ));
+            }
+            if let Some(i) = q.iter().position(|v| !v.is_finite()) {
+                return Err(Error::invalid(
+                    format!(
+                        "trial coordinates: frame {}, coordinate '{}'",
+                        i / nq + 1,
+                        model.coordinates[i % nq].name
+                    ),
+                    "a finite value",
+                    q[i],
+                ));
+            }
+            marker_errors(model, q, &markers, nf, &weights)?
+        }
+    };
     let bad_frames = ik.n_used.iter().filter(|n| **n < 3).count();
-    if bad_frames > 0 {
+    if given.is_none() && bad_frames > 0 {
         warnings.push(format!("{bad_frames} frames have fewer than 3 markers: their pose is carried over from the previous frame"));
     }
     let t_ik = t0.elapsed().as_secs_f64();
@@ -289,7 +366,7 @@ pub fn run(
     let t1 = std::time::Instant::now();
     let fq = filter(settings, settings.filter.coordinate_cutoff_hz, rate, nf)?;
     let q_filtered = fq.apply_channels(&ik.q, nq)?;
-    let spline = MultiSpline::new(SplineKind::QuinticNotAKnot, &trial.time, &q_filtered, nq)?;
+    let spline = MultiSpline::new(SplineKind::QuinticNotAKnot, &time, &q_filtered, nq)?;
     let mut qd_filtered = vec![0.0; nf * nq];
     let mut qdd_filtered = vec![0.0; nf * nq];
     let mut tmp = vec![0.0; nq];
@@ -298,13 +375,13 @@ pub fn run(
             &mut qd_filtered[k * nq..(k + 1) * nq],
             &mut qdd_filtered[k * nq..(k + 1) * nq],
         );
-        spline.eval_all(trial.time[k], &mut tmp, qd, qdd)?;
+        spline.eval_all(time[k], &mut tmp, qd, qdd)?;
     }
 
     // 4. Reactions onto the kinematic time base.
     let mut contacts = Vec::new();
     for r in &trial.reactions {
-        contacts.push(reaction_on_time_base(r, &trial.time, settings)?);
+        contacts.push(reaction_on_time_base(r, &time, settings)?);
     }
     for c in &contacts {
         if c.on.iter().all(|o| !o) {
@@ -327,8 +404,8 @@ pub fn run(
                     format!("{start}..{end}"),
                 ));
             }
-            let a = trial.time.iter().position(|t| *t >= *start - 1e-9);
-            let b = trial.time.iter().rposition(|t| *t <= *end + 1e-9);
+            let a = time.iter().position(|t| *t >= *start - 1e-9);
+            let b = time.iter().rposition(|t| *t <= *end + 1e-9);
             match (a, b) {
                 (Some(a), Some(b)) if b > a => (a, b),
                 _ => {
@@ -336,8 +413,8 @@ pub fn run(
                         "trial window",
                         format!(
                             "a range with at least 2 frames inside the trial ({:.3}..{:.3} s)",
-                            trial.time[0],
-                            trial.time[nf - 1]
+                            time[0],
+                            time[nf - 1]
                         ),
                         format!("{start}..{end} s"),
                     ));
@@ -357,7 +434,7 @@ pub fn run(
     let t2 = std::time::Instant::now();
     let w = a..b + 1;
     let inputs = TrialInputs {
-        time: trial.time[w.clone()].to_vec(),
+        time: time[w.clone()].to_vec(),
         q: q_filtered[a * nq..(b + 1) * nq].to_vec(),
         qd: qd_filtered[a * nq..(b + 1) * nq].to_vec(),
         qdd: qdd_filtered[a * nq..(b + 1) * nq].to_vec(),
@@ -372,7 +449,12 @@ pub fn run(
                 moment: c.moment[w.clone()].to_vec(),
             })
             .collect(),
-        markers: markers[a * nm * 3..(b + 1) * nm * 3].to_vec(),
+        // No tracked marker (coordinates given without markers): REA tracks coordinates.
+        markers: if weights.iter().any(|w| *w > 0.0) {
+            markers[a * nm * 3..(b + 1) * nm * 3].to_vec()
+        } else {
+            Vec::new()
+        },
     };
     let motion = SplineMotion {
         spline: &spline,
@@ -430,7 +512,10 @@ fn reaction_on_time_base(
             ));
         }
     }
-    let rate = sample_rate(&r.time, &format!("reaction '{}'", r.name))?;
+    let what = format!("reaction '{}'", r.name);
+    sample_rate(&r.time, &what)?;
+    // The filter needs the true rate; the samples stay at their own times.
+    let (_, rate) = uniform_time_base(&r.time, &what, &mut Vec::new())?;
     // Wrench samples: F, N = p x F + M; NaN (no data) counts as zero load.
     let mut w = vec![0.0; n * 6];
     let mut plane = Vec::new();

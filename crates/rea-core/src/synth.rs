@@ -232,6 +232,7 @@ impl SyntheticTrial {
                         .collect(),
                 })
                 .collect(),
+            coordinates: None,
         }
     }
 

@@ -15,8 +15,7 @@ use crate::model::Model;
 use crate::pipeline::{LabTrial, MeasuredReaction};
 
 /// Reads the markers (`.trc`) and the reactions (a GRF `.mot`/`.sto` with the
-/// ExternalLoads that names its columns) into a [`LabTrial`]. Each ExternalForce must be
-/// applied to a segment of `model` ([`Error::UnknownName`] naming the force otherwise).
+/// ExternalLoads that names its columns, see [`read_reactions`]) into a [`LabTrial`].
 pub fn read_lab_trial(
     model: &Model,
     markers: &Path,
@@ -24,6 +23,23 @@ pub fn read_lab_trial(
     loads: &ExternalLoads,
 ) -> Result<LabTrial> {
     let m = Markers::read(markers)?;
+    Ok(LabTrial {
+        time: m.time,
+        marker_names: m.names,
+        markers: m.positions,
+        reactions: read_reactions(model, grf, loads)?,
+        coordinates: None,
+    })
+}
+
+/// Reads the reactions of a GRF `.mot`/`.sto` as the ExternalLoads names its columns. Each
+/// ExternalForce must be applied to a segment of `model` ([`Error::UnknownName`] naming
+/// the force otherwise).
+pub fn read_reactions(
+    model: &Model,
+    grf: &Path,
+    loads: &ExternalLoads,
+) -> Result<Vec<MeasuredReaction>> {
     let table = Table::read(grf)?;
     let contacts = contacts_from_table(loads, &table)?;
     let mut reactions = Vec::new();
@@ -55,12 +71,40 @@ pub fn read_lab_trial(
             moment: tri(&c.torque),
         });
     }
-    Ok(LabTrial {
-        time: m.time,
-        marker_names: m.names,
-        markers: m.positions,
-        reactions,
-    })
+    Ok(reactions)
+}
+
+/// Puts given coordinates into a trial: the trial's time base becomes the coordinates'
+/// (markers, when the trial has any, are carried onto it: copied where the times agree to
+/// 1e-6 s, linearly interpolated between frames otherwise, NaN (missing) outside the marker
+/// time span or next to a missing sample). The pipeline then skips its IK.
+pub fn with_coordinates(mut trial: LabTrial, coords: &CoordinateTrajectory) -> LabTrial {
+    let nm = trial.marker_names.len();
+    if nm > 0 && trial.time != coords.time {
+        let src = &trial.time;
+        let mut out = vec![f64::NAN; coords.time.len() * nm * 3];
+        for (k, &t) in coords.time.iter().enumerate() {
+            let i = src.partition_point(|&ts| ts <= t + 1e-6);
+            if i == 0 {
+                continue; // before the first marker frame
+            }
+            let i0 = i - 1;
+            let row = |j: usize| &trial.markers[j * nm * 3..(j + 1) * nm * 3];
+            let dst = &mut out[k * nm * 3..(k + 1) * nm * 3];
+            if (src[i0] - t).abs() <= 1e-6 {
+                dst.copy_from_slice(row(i0));
+            } else if i < src.len() {
+                let w = (t - src[i0]) / (src[i] - src[i0]);
+                for (d, (a, b)) in dst.iter_mut().zip(row(i0).iter().zip(row(i))) {
+                    *d = a + w * (b - a); // NaN if either is missing
+                }
+            }
+        }
+        trial.markers = out;
+    }
+    trial.time = coords.time.clone();
+    trial.coordinates = Some(coords.q.clone());
+    trial
 }
 
 /// IK weights per model marker from an OpenSim IK task set (standalone or inside an
@@ -89,4 +133,129 @@ pub fn input_files(files: &[(&str, Option<&Path>)]) -> Result<InputFiles> {
         }
     }
     Ok(inputs)
+}
+
+/// Generalized coordinates of a trial read from an OpenSim motion (`.mot`/`.sto`, e.g. an IK
+/// result), mapped onto `model` by coordinate name.
+#[derive(Clone, Debug)]
+pub struct CoordinateTrajectory {
+    /// (n_frames) times, s.
+    pub time: Vec<f64>,
+    /// (n_frames x nq) coordinates in model order, SI (rad, m).
+    pub q: Vec<f64>,
+    /// Model coordinates the file does not have (held at their default values).
+    pub missing: Vec<String>,
+    /// File columns that are not model coordinates (ignored).
+    pub ignored: Vec<String>,
+}
+
+/// Reads coordinates from an OpenSim motion or states table. Columns are matched by name,
+/// either plain (`hip_flexion_r`, as IK writes them) or as an OpenSim 4 state path
+/// (`/jointset/hip_r/hip_flexion_r/value`). Rotational columns are converted from degrees
+/// when the header says `inDegrees=yes`. Model coordinates absent from the file hold their
+/// default value and are listed in [`CoordinateTrajectory::missing`]; a file that matches
+/// no coordinate at all, or holds a non-finite value in a used column, is an error naming
+/// the file, row and column.
+pub fn read_coordinates(model: &Model, path: &Path) -> Result<CoordinateTrajectory> {
+    let table = Table::read(path)?;
+    coordinates_from_table(model, &table, path)
+}
+
+/// [`read_coordinates`] on a table already read (`path` is for messages).
+pub fn coordinates_from_table(
+    model: &Model,
+    table: &Table,
+    path: &Path,
+) -> Result<CoordinateTrajectory> {
+    use crate::model::CoordinateKind;
+    let nq = model.nq();
+    let nf = table.n_rows();
+    let plain = |label: &str| -> String {
+        // "/jointset/hip_r/hip_flexion_r/value" -> "hip_flexion_r"
+        let parts: Vec<&str> = label.split('/').filter(|s| !s.is_empty()).collect();
+        match parts.as_slice() {
+            [.., name, "value"] if parts.len() >= 2 => name.to_string(),
+            _ => label.to_string(),
+        }
+    };
+    let mut col_of = vec![None; nq];
+    let mut ignored = Vec::new();
+    for (j, label) in table.labels.iter().enumerate() {
+        if label.eq_ignore_ascii_case("time") {
+            continue;
+        }
+        if label.ends_with("/speed") {
+            ignored.push(label.clone());
+            continue;
+        }
+        match model.coordinate_id(&plain(label)).ok() {
+            Some(c) if col_of[c.0].is_none() => col_of[c.0] = Some(j),
+            Some(_) => {
+                return Err(Error::invalid(
+                    format!("{}: column {} '{label}'", path.display(), j + 2),
+                    "each coordinate once",
+                    "a second column for the same coordinate",
+                ));
+            }
+            None => ignored.push(label.clone()),
+        }
+    }
+    if col_of.iter().all(|c| c.is_none()) {
+        return Err(Error::invalid(
+            format!("{}: columns", path.display()),
+            format!(
+                "coordinate columns named as the model's ({})",
+                model.coordinate_names()[..nq.min(4)].join(", ")
+            ),
+            table
+                .labels
+                .iter()
+                .take(4)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+        ));
+    }
+    let mut q = vec![0.0; nf * nq];
+    let mut missing = Vec::new();
+    for (i, c) in model.coordinates.iter().enumerate() {
+        let scale = if table.in_degrees && c.kind == CoordinateKind::Rotational {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        };
+        match col_of[i] {
+            Some(j) => {
+                for k in 0..nf {
+                    let v = table.get(k, j).unwrap_or(f64::NAN);
+                    if !v.is_finite() {
+                        return Err(Error::invalid(
+                            format!(
+                                "{}: data row {} (time {}), column '{}'",
+                                path.display(),
+                                k + 1,
+                                table.time[k],
+                                table.labels[j]
+                            ),
+                            "a finite coordinate value",
+                            v,
+                        ));
+                    }
+                    q[k * nq + i] = v * scale;
+                }
+            }
+            None => {
+                missing.push(c.name.clone());
+                for k in 0..nf {
+                    q[k * nq + i] = c.default;
+                }
+            }
+        }
+    }
+    Ok(CoordinateTrajectory {
+        time: table.time.clone(),
+        q,
+        missing,
+        ignored,
+    })
 }

@@ -1,0 +1,181 @@
+//! The lab pipeline on real data: OpenSim's Gait2354 subject01 (`../shared/data`, skipped
+//! with a visible reason when absent), against OpenSim 4.6's own inverse dynamics.
+//!
+//! Oracle: `opensim-outputs/ResultsInverseDynamics/inverse_dynamics.sto`, OpenSim's
+//! InverseDynamicsTool run with `subject01_Setup_InverseDynamics.xml` on OpenSim's IK
+//! (`subject01_walk1_ik.mot`, 6 Hz). rea gets the same IK through `LabTrial::coordinates`
+//! (what `rea run --kinematics` does) and its standard inverse dynamics is compared column
+//! by column. The rigid-body dynamics alone agree with OpenSim to ~1e-12 on identical
+//! q, q̇, q̈ (tests/python/test_osim_opensim.py); what remains here is the processing of the
+//! kinematics (filter, padding, derivatives), so the tolerances are relative to each
+//! column's RMS and their reasons are written beside them.
+
+use std::path::{Path, PathBuf};
+
+use rea_core::io::external_loads::ExternalLoads;
+use rea_core::io::lab::{read_coordinates, read_lab_trial, with_coordinates};
+use rea_core::io::osim::read_osim;
+use rea_core::io::storage::Table;
+use rea_core::model::{CoordinateKind, Model};
+use rea_core::pipeline::{LabTrial, PipelineResult, PipelineSettings, Window, run};
+use rea_core::rea::OptimizeMode;
+use rea_core::rea::solve::no_observer;
+
+fn data_dir() -> Option<PathBuf> {
+    let p = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/opensim-gait2354-subject01"
+    ));
+    if p.join("subject01_simbody.osim").is_file() {
+        Some(p)
+    } else {
+        eprintln!(
+            "SKIPPED: {} not found; clone shared/ beside the repository",
+            p.display()
+        );
+        None
+    }
+}
+
+fn trial_on_opensim_ik(d: &Path) -> (Model, LabTrial) {
+    let model = read_osim(&d.join("subject01_simbody.osim"))
+        .expect("osim")
+        .model;
+    let loads = ExternalLoads::read(&d.join("subject01_walk1_grf.xml")).expect("loads");
+    let lab = read_lab_trial(
+        &model,
+        &d.join("subject01_walk1.trc"),
+        &d.join("subject01_walk1_grf.mot"),
+        &loads,
+    )
+    .expect("trial");
+    let ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
+    assert!(ik.missing.is_empty(), "IK lacks {:?}", ik.missing);
+    (model, with_coordinates(lab, &ik))
+}
+
+fn settings(window: (f64, f64)) -> PipelineSettings {
+    let mut s = PipelineSettings {
+        window: Window::Range {
+            start: window.0,
+            end: window.1,
+        },
+        ..Default::default()
+    };
+    s.rea.optimize = OptimizeMode::Pelvis;
+    s.rea.estimate_offset = false;
+    s
+}
+
+/// OpenSim's ID column `name` at `t` (linear interpolation).
+fn opensim_at(id: &Table, name: &str, t: f64) -> f64 {
+    let c = id.column(name).expect("column");
+    let k = id
+        .time
+        .partition_point(|x| *x <= t)
+        .clamp(1, id.time.len() - 1);
+    let w = (t - id.time[k - 1]) / (id.time[k] - id.time[k - 1]);
+    c[k - 1] + w * (c[k] - c[k - 1])
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0), |(s, n), x| (s + x * x, n + 1));
+    (s / n as f64).sqrt()
+}
+
+/// (column, RMS of OpenSim's ID, RMS of rea - OpenSim) over the window.
+fn compare(model: &Model, res: &PipelineResult, id: &Table) -> Vec<(String, f64, f64)> {
+    let nq = model.nq();
+    let r = &res.rea;
+    model
+        .coordinates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let name = match c.kind {
+                CoordinateKind::Rotational => format!("{}_moment", c.name),
+                CoordinateKind::Translational => format!("{}_force", c.name),
+            };
+            let os: Vec<f64> = r.time.iter().map(|t| opensim_at(id, &name, *t)).collect();
+            let d = rms((0..r.time.len()).map(|k| r.moments_before[k * nq + i] - os[k]));
+            (name, rms(os.iter().copied()), d)
+        })
+        .collect()
+}
+
+#[test]
+fn standard_id_on_opensim_ik_matches_opensim_id_and_rea_removes_the_residuals() {
+    let Some(d) = data_dir() else { return };
+    let (model, lab) = trial_on_opensim_ik(&d);
+    let id = Table::read(&d.join("opensim-outputs/ResultsInverseDynamics/inverse_dynamics.sto"))
+        .expect("OpenSim ID");
+    // Processing as OpenSim's InverseDynamicsTool does it: Signal::LowpassIIR is a 3rd-order
+    // Butterworth run forward and backward (order 6 here), after padding the coordinates by
+    // half their length; the reactions are used unfiltered and without a threshold.
+    let mut s = settings((0.5, 1.5));
+    s.filter.order = 6;
+    s.pad_seconds = 0.6;
+    s.filter.reaction_cutoff_hz = 1e9;
+    s.contact_threshold = 0.0;
+    let res = run(&model, &lab, None, &s, &mut no_observer()).expect("pipeline");
+    assert!(
+        res.warnings.iter().any(|w| w.contains("uniform")),
+        "the rounded time stamps are reported: {:?}",
+        res.warnings
+    );
+    for (name, scale, diff) in compare(&model, &res, &id) {
+        eprintln!("{name:26} OpenSim RMS {scale:8.2}   rea - OpenSim RMS {diff:7.3}");
+        if scale < 1.0 {
+            // mtp moments (~0.06 Nm): absolute bound.
+            assert!(diff < 0.05, "{name}: {diff}");
+            continue;
+        }
+        // Measured 1.5-8 % (pelvis forces largest: they carry the whole-body acceleration).
+        // What remains is OpenSim resampling the coordinates to its smallest time step and
+        // fitting GCV splines, where rea interpolates on the uniform grid; a processing error
+        // (e.g. splines through the rounded time stamps: 20-70 %) fails this.
+        assert!(
+            diff < 0.12 * scale,
+            "{name}: rea - OpenSim RMS {diff} vs scale {scale}"
+        );
+    }
+    let after = res
+        .rea
+        .residual_after
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(after < 1e-6, "residual after REA {after:e}");
+}
+
+#[test]
+fn default_pipeline_residuals_are_opensims() {
+    // rea's defaults (4th-order filter, 50 Hz reactions, 20 N threshold) on OpenSim's IK:
+    // the residual force RMS over RRA's window equals what OpenSim's ID leaves within 12 %
+    // (measured 1-8 %); before the uniform time base it was 27-48 N against 11-25 N.
+    let Some(d) = data_dir() else { return };
+    let (model, lab) = trial_on_opensim_ik(&d);
+    let id = Table::read(&d.join("opensim-outputs/ResultsInverseDynamics/inverse_dynamics.sto"))
+        .expect("OpenSim ID");
+    let res = run(
+        &model,
+        &lab,
+        None,
+        &settings((0.75, 1.25)),
+        &mut no_observer(),
+    )
+    .expect("pipeline");
+    let r = &res.rea;
+    for (j, name) in ["pelvis_tx_force", "pelvis_ty_force", "pelvis_tz_force"]
+        .iter()
+        .enumerate()
+    {
+        let ours = rms(r.residual_before.iter().map(|w| w[j]));
+        let theirs = rms(r.time.iter().map(|t| opensim_at(&id, name, *t)));
+        eprintln!("{name}: rea {ours:.2} N, OpenSim {theirs:.2} N");
+        assert!(
+            (ours - theirs).abs() < 0.12 * theirs,
+            "{name}: {ours} vs {theirs}"
+        );
+    }
+}

@@ -172,3 +172,80 @@ fn bad_shapes_are_errors() {
     .unwrap_err();
     assert!(e.to_string().contains("weights"), "{e}");
 }
+
+#[test]
+fn coordinate_tasks_pull_toward_their_targets_at_a_stationary_point_of_the_whole_cost() {
+    use rea_core::data::Data;
+    use rea_core::ik::CoordinateTask;
+    use rea_core::kinematics::{forward_kinematics, marker_positions};
+    use rea_core::spatial::Vec3;
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.05,
+            noise_sd: 0.01,
+            seed: 4,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let (nq, nm) = (model.nq(), model.n_markers());
+    let w: Vec<f64> = model.markers.iter().map(|m| m.weight).collect();
+    let one = &trial.markers[..nm * 3];
+    let knee = model.coordinate_id("knee_angle_r").expect("knee").0;
+    let hip = model.coordinate_id("hip_flexion_l").expect("hip").0;
+    let mut s = IkSettings::default();
+    let plain = inverse_kinematics(&model, one, 1, &w, &s, None).expect("ik");
+    s.coordinate_tasks = vec![
+        CoordinateTask {
+            coordinate: "knee_angle_r".into(),
+            weight: 0.05,
+            value: Some(plain.q[knee] + 0.3),
+        },
+        // No value: the coordinate's default.
+        CoordinateTask {
+            coordinate: "hip_flexion_l".into(),
+            weight: 0.05,
+            value: None,
+        },
+    ];
+    let res = inverse_kinematics(&model, one, 1, &w, &s, None).expect("ik");
+    let q = &res.q[..nq];
+    let dk = q[knee] - plain.q[knee];
+    assert!(dk > 0.01 && dk < 0.3, "knee moved {dk} toward +0.3");
+    let hip0 = model.coordinates[hip].default;
+    assert!((q[hip] - hip0).abs() < (plain.q[hip] - hip0).abs());
+    // Independent check of the optimum: central differences of the whole cost (markers by
+    // forward kinematics + tasks) vanish in every free coordinate.
+    let meas = &trial.markers[..nm * 3];
+    let mut data = Data::new(&model);
+    let mut pts = vec![Vec3::zeros(); nm];
+    let mut total = |q: &[f64]| {
+        forward_kinematics(&model, &mut data, q);
+        marker_positions(&model, &data, &mut pts);
+        let mk: f64 = (0..nm)
+            .map(|m| {
+                w[m] * (pts[m] - Vec3::new(meas[3 * m], meas[3 * m + 1], meas[3 * m + 2]))
+                    .norm_squared()
+            })
+            .sum();
+        mk + 0.05 * (q[knee] - (plain.q[knee] + 0.3)).powi(2) + 0.05 * (q[hip] - hip0).powi(2)
+    };
+    let h = 1e-6;
+    for i in 0..nq {
+        let (mut a, mut b) = (q.to_vec(), q.to_vec());
+        a[i] += h;
+        b[i] -= h;
+        let g = (total(&a) - total(&b)) / (2.0 * h);
+        assert!(
+            g.abs() < 1e-6,
+            "d cost / d {} = {g:e}",
+            model.coordinates[i].name
+        );
+    }
+    // Unknown coordinate: an error naming it.
+    s.coordinate_tasks[0].coordinate = "knee_angle_x".into();
+    let e = inverse_kinematics(&model, one, 1, &w, &s, None).unwrap_err();
+    assert!(e.to_string().contains("knee_angle_x"), "{e}");
+}

@@ -13,7 +13,9 @@
 use std::path::{Path, PathBuf};
 
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{read_coordinates, read_lab_trial, with_coordinates};
+use rea_core::io::lab::{
+    ik_coordinate_tasks, ik_task_weights, read_coordinates, read_lab_trial, with_coordinates,
+};
 use rea_core::io::osim::read_osim;
 use rea_core::io::storage::Table;
 use rea_core::model::{CoordinateKind, Model};
@@ -178,4 +180,71 @@ fn default_pipeline_residuals_are_opensims() {
             "{name}: {ours} vs {theirs}"
         );
     }
+}
+
+#[test]
+fn ik_matches_opensim_ik() {
+    // rea's IK with the set-up's task set (marker weights and the IKCoordinateTasks that
+    // hold subtalar and mtp at 0 with weight 1000) against OpenSim 4.6's IK of the same
+    // set-up. Issue target: 0.5 deg RMS per coordinate and the marker RMS error within
+    // 0.5 mm of OpenSim's. Measured: <= 0.06 deg and <= 0.04 mm RMS (OpenSim stops at its
+    // `accuracy` 1e-5; rea converges further).
+    let Some(d) = data_dir() else { return };
+    let model = read_osim(&d.join("subject01_simbody.osim"))
+        .expect("osim")
+        .model;
+    let loads = ExternalLoads::read(&d.join("subject01_walk1_grf.xml")).expect("loads");
+    let setup = d.join("subject01_Setup_IK.xml");
+    let lab = read_lab_trial(
+        &model,
+        &d.join("subject01_walk1.trc"),
+        &d.join("subject01_walk1_grf.mot"),
+        &loads,
+    )
+    .expect("trial");
+    let mut s = settings((0.4, 1.6));
+    s.rea.optimize = OptimizeMode::None;
+    s.ik.coordinate_tasks = ik_coordinate_tasks(&model, &setup).expect("tasks");
+    assert_eq!(s.ik.coordinate_tasks.len(), 4);
+    let w = ik_task_weights(&model, &setup).expect("weights");
+    let res = run(&model, &lab, Some(&w), &s, &mut no_observer()).expect("pipeline");
+    let theirs = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
+    let errors = Table::read(&d.join("opensim-outputs/ResultsIK/subject01_ik_marker_errors.sto"))
+        .expect("marker errors");
+    let nq = model.nq();
+    let frame = |t: f64| {
+        lab.time
+            .iter()
+            .position(|x| (x - t).abs() < 1e-6)
+            .expect("IK time is a marker frame")
+    };
+    for (i, c) in model.coordinates.iter().enumerate() {
+        let diff = rms(theirs
+            .time
+            .iter()
+            .enumerate()
+            .map(|(k, t)| res.ik.q[frame(*t) * nq + i] - theirs.q[k * nq + i]));
+        let (v, unit, tol) = match c.kind {
+            CoordinateKind::Rotational => (diff.to_degrees(), "deg", 0.5),
+            // Pelvis translations: 0.5 mm (the issue gives no figure; markers are fitted
+            // to tens of mm, so sub-mm agreement means the same optimum).
+            CoordinateKind::Translational => (diff * 1e3, "mm", 0.5),
+        };
+        eprintln!("{:20} rea - OpenSim RMS {v:.4} {unit}", c.name);
+        assert!(v < tol, "{}: {v} {unit}", c.name);
+    }
+    let rms_os = errors.column("marker_error_RMS").expect("column");
+    let mean_os = rms_os.iter().sum::<f64>() / rms_os.len() as f64;
+    let mean_rea = theirs
+        .time
+        .iter()
+        .map(|t| res.ik.rms[frame(*t)])
+        .sum::<f64>()
+        / theirs.time.len() as f64;
+    eprintln!(
+        "marker RMS error (mean per frame): rea {:.3} mm, OpenSim {:.3} mm",
+        mean_rea * 1e3,
+        mean_os * 1e3
+    );
+    assert!((mean_rea - mean_os).abs() < 0.5e-3);
 }

@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
 use rea_core::io::lab::{
-    ik_task_weights, input_files, read_coordinates, read_lab_trial, read_reactions,
-    with_coordinates,
+    apply_ik_tasks, input_files, read_coordinates, read_lab_trial, read_reactions, with_coordinates,
 };
 use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
@@ -112,8 +111,9 @@ pub(crate) fn run(
             ));
         }
     };
+    let mut settings = settings;
     let weights = match &args.ik_tasks {
-        Some(p) => Some(ik_task_weights(model, p)?),
+        Some(p) => Some(apply_ik_tasks(model, p, &mut settings.ik)?),
         None => None,
     };
     let show = !args.quiet && std::io::stderr().is_terminal();

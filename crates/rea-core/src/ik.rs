@@ -1,6 +1,8 @@
 //! Marker inverse kinematics: per frame, the coordinates that minimise the weighted sum of
-//! squared distances between model and measured markers (OpenSim's IK objective without
-//! coordinate tasks), by Levenberg–Marquardt with analytic marker Jacobians, warm-started
+//! squared distances between model and measured markers plus weighted squared deviations
+//! of chosen coordinates from targets (OpenSim's IK objective: IKMarkerTask and
+//! IKCoordinateTask; marker distances in m, coordinates in rad or m, as OpenSim mixes
+//! them), by Levenberg–Marquardt with analytic marker Jacobians, warm-started
 //! from the previous frame. The first frame starts from a global search over the root
 //! orientation (several starts of the root rotational coordinates, root-only fit, best
 //! kept). Missing markers (NaN) drop out of their frame; locked coordinates stay at their
@@ -36,6 +38,23 @@ pub struct IkSettings {
     /// Starting values tried for each root rotational coordinate in the first frame's global
     /// search, rad. Default 0, ±90°, 180°.
     pub global_starts: Vec<f64>,
+    /// Coordinate tasks (OpenSim's IKCoordinateTask): `weight (q - value)²` is added to
+    /// every frame's cost. Default none. `rea run --ik-tasks` adds the task set's.
+    pub coordinate_tasks: Vec<CoordinateTask>,
+}
+
+/// One coordinate task of the IK cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoordinateTask {
+    /// Coordinate name.
+    pub coordinate: String,
+    /// Weight (OpenSim's `<weight>`), >= 0.
+    pub weight: f64,
+    /// Target, rad or m; `None` = the coordinate's default value (OpenSim's
+    /// `default_value`).
+    #[serde(default)]
+    pub value: Option<f64>,
 }
 
 impl Default for IkSettings {
@@ -51,6 +70,7 @@ impl Default for IkSettings {
                 -std::f64::consts::FRAC_PI_2,
                 std::f64::consts::PI,
             ],
+            coordinate_tasks: Vec::new(),
         }
     }
 }
@@ -77,6 +97,18 @@ impl IkSettings {
         }
         if self.global_starts.iter().any(|v| !v.is_finite()) {
             return bad("global_starts", "must be finite".into());
+        }
+        for t in &self.coordinate_tasks {
+            if !(t.weight.is_finite() && t.weight >= 0.0) || t.value.is_some_and(|v| !v.is_finite())
+            {
+                return bad(
+                    "coordinate_tasks",
+                    format!(
+                        "task '{}': weight must be finite and >= 0 and value finite, got {} and {:?}",
+                        t.coordinate, t.weight, t.value
+                    ),
+                );
+            }
         }
         Ok(())
     }
@@ -134,8 +166,40 @@ impl IkWorkspace {
     }
 }
 
-/// Weighted cost Σ w |r(q) − r'|² over present markers; `meas` is (n_markers x 3).
-fn cost(model: &Model, ws: &mut IkWorkspace, q: &[f64], meas: &[f64], w: &[f64]) -> f64 {
+/// A coordinate task resolved against the model: (coordinate index, weight, target).
+type Task = (usize, f64, f64);
+
+/// Resolves the settings' coordinate tasks (unknown names are an error).
+fn resolve_tasks(model: &Model, s: &IkSettings) -> Result<Vec<Task>> {
+    s.coordinate_tasks
+        .iter()
+        .filter(|t| t.weight > 0.0)
+        .map(|t| {
+            let c = model.coordinate_id(&t.coordinate)?.0;
+            Ok((c, t.weight, t.value.unwrap_or(model.coordinates[c].default)))
+        })
+        .collect()
+}
+
+/// Weighted cost Σ w |r(q) − r'|² over present markers plus Σ w_c (q_c − v_c)² over the
+/// coordinate tasks; `meas` is (n_markers x 3).
+fn cost(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    q: &[f64],
+    meas: &[f64],
+    w: &[f64],
+    tasks: &[Task],
+) -> f64 {
+    let c: f64 = tasks
+        .iter()
+        .map(|&(i, wc, v)| wc * (q[i] - v).powi(2))
+        .sum();
+    c + marker_cost(model, ws, q, meas, w)
+}
+
+/// The marker part of [`cost`].
+fn marker_cost(model: &Model, ws: &mut IkWorkspace, q: &[f64], meas: &[f64], w: &[f64]) -> f64 {
     forward_kinematics(model, &mut ws.data, q);
     marker_positions(model, &ws.data, &mut ws.pts);
     let mut c = 0.0;
@@ -159,12 +223,13 @@ fn solve_frame(
     q: &mut [f64],
     meas: &[f64],
     w: &[f64],
+    tasks: &[Task],
     free: &[bool],
     s: &IkSettings,
 ) -> (f64, usize) {
     let nq = model.nq();
     let mut lambda = s.initial_damping;
-    let mut c = cost(model, ws, q, meas, w);
+    let mut c = cost(model, ws, q, meas, w, tasks);
     let mut it = 0;
     while it < s.max_iterations {
         it += 1;
@@ -194,6 +259,12 @@ fn solve_frame(
                         ws.jtj[(a, b)] += v;
                     }
                 }
+            }
+        }
+        for &(i, wc, v) in tasks {
+            if free[i] {
+                ws.g[(i, 0)] -= wc * (q[i] - v);
+                ws.jtj[(i, i)] += wc;
             }
         }
         let mut accepted = false;
@@ -256,7 +327,7 @@ fn solve_frame(
                 step = step.max((v - q[a]).abs());
             }
             let q_try = std::mem::take(&mut ws.q_try);
-            let c_try = cost(model, ws, &q_try, meas, w);
+            let c_try = cost(model, ws, &q_try, meas, w, tasks);
             ws.q_try = q_try;
             if c_try.is_finite() && c_try <= c {
                 let rel = (c - c_try) / c.max(1e-300);
@@ -276,7 +347,7 @@ fn solve_frame(
         }
         if !accepted {
             // Restore the kinematics at q for the caller and stop: no descent possible.
-            cost(model, ws, q, meas, w);
+            cost(model, ws, q, meas, w, tasks);
             break;
         }
     }
@@ -325,6 +396,7 @@ pub fn inverse_kinematics(
             w,
         ));
     }
+    let tasks = resolve_tasks(model, settings)?;
     let mut ws = IkWorkspace::new(model);
     let free: Vec<bool> = model.coordinates.iter().map(|c| !c.locked).collect();
     let mut q = match q0 {
@@ -350,12 +422,14 @@ pub fn inverse_kinematics(
             .count();
         out.n_used[k] = used;
         if k == 0 && q0.is_none() && used > 0 {
-            q = global_start(model, &mut ws, meas, weights, settings);
+            q = global_start(model, &mut ws, meas, weights, &tasks, settings);
         }
         if used == 0 {
             // Nothing measured: keep the previous pose (reported through n_used = 0).
         } else {
-            let (_, it) = solve_frame(model, &mut ws, &mut q, meas, weights, &free, settings);
+            let (_, it) = solve_frame(
+                model, &mut ws, &mut q, meas, weights, &tasks, &free, settings,
+            );
             out.iterations[k] = it;
         }
         out.q[k * nq..(k + 1) * nq].copy_from_slice(&q);
@@ -458,6 +532,7 @@ fn global_start(
     ws: &mut IkWorkspace,
     meas: &[f64],
     w: &[f64],
+    tasks: &[Task],
     s: &IkSettings,
 ) -> Vec<f64> {
     let nq = model.nq();
@@ -488,12 +563,15 @@ fn global_start(
     };
     for combo in 0..n_combos {
         let mut q = model.default_q();
+        for &(i, _, v) in tasks {
+            q[i] = v;
+        }
         let mut idx = combo;
         for &r in &rot_roots {
             q[r] = model.coordinates[r].default + starts[idx % starts.len()];
             idx /= starts.len();
         }
-        let (c, _) = solve_frame(model, ws, &mut q, meas, w, &root_free, &quick);
+        let (c, _) = solve_frame(model, ws, &mut q, meas, w, tasks, &root_free, &quick);
         // Equivalent Euler branches (e.g. tilt + π, π − list, rotation + π) fit equally
         // well: wrap to (−π, π] and prefer the branch inside the coordinate ranges.
         for &r in &rot_roots {
@@ -514,6 +592,6 @@ fn global_start(
         }
     }
     let mut q = best;
-    solve_frame(model, ws, &mut q, meas, w, &all_free, s);
+    solve_frame(model, ws, &mut q, meas, w, tasks, &all_free, s);
     q
 }

@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList};
 use rea_core::Error;
 use rea_core::ik::{IkResult, IkSettings, inverse_kinematics};
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{ik_task_weights, input_files, read_lab_trial};
+use rea_core::io::lab::{apply_ik_tasks, input_files, read_lab_trial};
 use rea_core::io::results::{InputFiles, save, summary};
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
@@ -507,12 +507,12 @@ pub fn _run(
     let m = model.core().clone();
     let mut settings: PipelineSettings = settings_from_json(pipeline_json, "settings").py()?;
     settings.rea = settings_from_json(rea_json, "settings").py()?;
-    let (loads, trial, weights, inputs) = py.detach(|| {
+    let (loads, trial, weights, inputs, settings) = py.detach(|| {
         guard(|| {
             let loads = ExternalLoads::read(&external_loads)?;
             let trial = read_lab_trial(&m, &markers, &grf, &loads)?;
             let weights = match &ik_tasks {
-                Some(p) => Some(ik_task_weights(&m, p)?),
+                Some(p) => Some(apply_ik_tasks(&m, p, &mut settings.ik)?),
                 None => None,
             };
             let inputs = input_files(&[
@@ -521,7 +521,7 @@ pub fn _run(
                 ("external_loads", Some(external_loads.as_path())),
                 ("ik_tasks", ik_tasks.as_deref()),
             ])?;
-            Ok::<_, Failure>((loads, trial, weights, inputs))
+            Ok::<_, Failure>((loads, trial, weights, inputs, settings))
         })
     })?;
     let result = with_observer(py, progress, |obs| {

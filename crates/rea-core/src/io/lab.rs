@@ -6,8 +6,9 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::ik::CoordinateTask;
 use crate::io::external_loads::{ExternalLoads, contacts_from_table};
-use crate::io::ik_tasks::{IkSetup, IkTaskSet};
+use crate::io::ik_tasks::{CoordinateValueType, IkSetup, IkTaskSet};
 use crate::io::results::{InputFiles, file_hash};
 use crate::io::storage::Table;
 use crate::io::trc::Markers;
@@ -122,6 +123,63 @@ pub fn ik_task_weights(model: &Model, path: &Path) -> Result<Vec<f64>> {
             _ => 0.0,
         })
         .collect())
+}
+
+/// The coordinate tasks (IKCoordinateTask with apply = true) of an OpenSim IK task set
+/// (standalone or inside an InverseKinematicsTool set-up) for [`crate::ik::IkSettings`].
+/// `default_value` targets the model's default, `manual_value` the task's value; a task
+/// naming a coordinate the model lacks, or `from_file` (rea takes given coordinates through
+/// [`with_coordinates`] instead), is an error naming the task and the file.
+pub fn ik_coordinate_tasks(model: &Model, path: &Path) -> Result<Vec<CoordinateTask>> {
+    let tasks: IkTaskSet = match IkSetup::read(path) {
+        Ok(setup) => setup.tasks,
+        Err(_) => IkTaskSet::read(path)?,
+    };
+    let mut out = Vec::new();
+    for t in tasks.coordinate_tasks.iter().filter(|t| t.apply) {
+        model.coordinate_id(&t.name).map_err(|_| {
+            Error::invalid(
+                format!("{}: IKCoordinateTask '{}'", path.display(), t.name),
+                "a coordinate of the model",
+                format!("'{}', which the model does not have", t.name),
+            )
+        })?;
+        let value = match t.value_type {
+            CoordinateValueType::DefaultValue => None,
+            CoordinateValueType::ManualValue => Some(t.value),
+            CoordinateValueType::FromFile => {
+                return Err(Error::invalid(
+                    format!(
+                        "{}: IKCoordinateTask '{}' value_type",
+                        path.display(),
+                        t.name
+                    ),
+                    "default_value or manual_value (give measured coordinates with --kinematics)",
+                    "from_file",
+                ));
+            }
+        };
+        out.push(CoordinateTask {
+            coordinate: t.name.clone(),
+            weight: t.weight,
+            value,
+        });
+    }
+    Ok(out)
+}
+
+/// Both parts of an IK task set: the marker weights ([`ik_task_weights`]) and the
+/// coordinate tasks ([`ik_coordinate_tasks`]), the latter appended to `settings`.
+pub fn apply_ik_tasks(
+    model: &Model,
+    path: &Path,
+    settings: &mut crate::ik::IkSettings,
+) -> Result<Vec<f64>> {
+    let weights = ik_task_weights(model, path)?;
+    settings
+        .coordinate_tasks
+        .extend(ik_coordinate_tasks(model, path)?);
+    Ok(weights)
 }
 
 /// (role, path, SHA-256) of each given input file, in order; `None` paths are skipped.

@@ -170,3 +170,88 @@ fn rounded_time_stamps_are_put_on_the_uniform_grid_and_dropped_frames_are_an_err
         "{msg}"
     );
 }
+
+#[test]
+fn force_plates_are_assigned_to_the_feet_and_summed_per_foot() {
+    use rea_core::assign::PlateReaction;
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.002,
+            seed: 9,
+            duration: 2.2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mapped = trial.lab_trial();
+    let mut settings = PipelineSettings {
+        window: Window::Cycle,
+        ..Default::default()
+    };
+    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    let reference = run(&model, &mapped, None, &settings, &mut no_observer()).expect("run");
+    // The same reactions as anonymous plates, in swapped order, and the first foot's load
+    // split between two plates at an arbitrary sample (its wrench sums back exactly), plus
+    // an unloaded plate and a plate loaded far from both feet (reported, not applied).
+    let mut unassigned = mapped.clone();
+    let r = std::mem::take(&mut unassigned.reactions);
+    let n = r[0].time.len();
+    let split =
+        |keep: &dyn Fn(usize) -> bool, src: &rea_core::pipeline::MeasuredReaction, name: &str| {
+            PlateReaction {
+                name: name.into(),
+                time: src.time.clone(),
+                force: (0..n)
+                    .map(|k| if keep(k) { src.force[k] } else { [0.0; 3] })
+                    .collect(),
+                point: src.point.clone(),
+                moment: (0..n)
+                    .map(|k| if keep(k) { src.moment[k] } else { [0.0; 3] })
+                    .collect(),
+            }
+        };
+    let cut = n / 3;
+    let mut far = split(&|_| false, &r[0], "far");
+    for k in 10..40 {
+        far.force[k] = [0.0, 300.0, 0.0];
+        far.point[k] = [5.0, 0.0, 5.0];
+    }
+    unassigned.plates = vec![
+        split(&|_| true, &r[1], "plate_b"),
+        split(&|k| k < cut, &r[0], "plate_a1"),
+        split(&|k| k >= cut, &r[0], "plate_a2"),
+        split(&|_| false, &r[0], "empty"),
+        far,
+    ];
+    let res = run(&model, &unassigned, None, &settings, &mut no_observer()).expect("run");
+    let foot0 = model.segments[r[0].segment.0].name.clone();
+    let foot1 = model.segments[r[1].segment.0].name.clone();
+    for a in &res.assignments {
+        let expect = match a.plate.as_str() {
+            "plate_a1" | "plate_a2" => Some(foot0.clone()),
+            "plate_b" => Some(foot1.clone()),
+            "far" => None,
+            other => panic!("unexpected stance on '{other}'"),
+        };
+        assert_eq!(a.foot, expect, "{a:?}");
+    }
+    assert!(res.assignments.iter().any(|a| a.plate == "plate_a2"));
+    assert!(
+        res.warnings
+            .iter()
+            .any(|w| w.contains("'far'") && w.contains("not applied")),
+        "{:?}",
+        res.warnings
+    );
+    // Same standard inverse dynamics as with the mapping (the split sums back).
+    let d = reference
+        .rea
+        .residual_before
+        .iter()
+        .zip(&res.rea.residual_before)
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0f64, f64::max);
+    assert!(d < 1e-6, "residuals differ by {d}");
+}

@@ -81,8 +81,10 @@ fn known_offset_is_recovered() {
     );
     let motion =
         QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+    // All three components, as the paper estimates them.
     let settings = ReaSettings {
         optimize: OptimizeMode::Pelvis,
+        offset_bound: [0.05; 3],
         ..Default::default()
     };
     let res = solve(&model, &inputs, &motion, &settings, &mut no_observer()).expect("solve");
@@ -94,6 +96,24 @@ fn known_offset_is_recovered() {
         );
     }
     assert!(max_abs_diff(&res.q, &inputs.q) < 1e-3);
+    // rea's default leaves the vertical component out (bound 0): held at 0 exactly, the
+    // horizontal ones still found.
+    let offset = [0.012, 0.0, 0.008];
+    let inputs = with_markers(
+        &model,
+        consistent_trial(&model, SegmentId(2), 121, 120.0, 0.0),
+        offset,
+    );
+    let settings = ReaSettings {
+        optimize: OptimizeMode::Pelvis,
+        ..Default::default()
+    };
+    assert_eq!(settings.offset_bound[1], 0.0);
+    let res = solve(&model, &inputs, &motion, &settings, &mut no_observer()).expect("solve");
+    assert_eq!(res.offset[1], 0.0);
+    for k in [0, 2] {
+        assert!((res.offset[k] - offset[k]).abs() < 2e-4, "{:?}", res.offset);
+    }
 }
 
 #[test]

@@ -20,6 +20,8 @@ use rea_core::io::c3d::{
     read_c3d,
 };
 
+use rea_core::io::lab::z_up_to_y_up;
+
 use crate::Failure;
 
 /// Arguments of `rea convert` after parsing.
@@ -67,15 +69,6 @@ fn parse_assign(values: &[String], n_plates: usize) -> Result<Vec<Option<String>
         }
     }
     Ok(bodies)
-}
-
-/// (x, y, z) -> (x, z, -y): a z-up lab in OpenSim's y-up axes.
-fn to_y_up(v: &mut [f64]) {
-    for p in v.chunks_exact_mut(3) {
-        let (y, z) = (p[1], p[2]);
-        p[1] = z;
-        p[2] = -y;
-    }
 }
 
 /// The GRF `<datafile>` as seen from the XML's folder: the file name when both are in the
@@ -130,7 +123,7 @@ pub(crate) fn convert(args: &ConvertArgs) -> Result<(), Failure> {
     if let Some(out) = &args.markers {
         let mut m = data.markers.clone();
         if args.z_up_to_y_up {
-            to_y_up(&mut m.positions);
+            z_up_to_y_up(&mut m.positions);
         }
         if let Some(name) = out.file_name() {
             m.file_name = name.to_string_lossy().into_owned();
@@ -157,9 +150,9 @@ pub(crate) fn convert(args: &ConvertArgs) -> Result<(), Failure> {
                     &mut o.moment_at_centre,
                     &mut o.moment_at_lab_origin,
                 ] {
-                    to_y_up(v);
+                    z_up_to_y_up(v);
                 }
-                to_y_up(&mut o.centre);
+                z_up_to_y_up(&mut o.centre);
             }
         }
         let mut table = grf_table(&outputs)?;
@@ -209,7 +202,7 @@ mod tests {
     #[test]
     fn z_up_becomes_y_up() {
         let mut v = vec![1.0, 2.0, 3.0];
-        to_y_up(&mut v);
+        z_up_to_y_up(&mut v);
         assert_eq!(v, [1.0, 3.0, -2.0]);
     }
 }

@@ -48,12 +48,22 @@ enum Command {
         /// coordinates.
         #[arg(long)]
         kinematics: Option<PathBuf>,
-        /// Ground reactions (OpenSim .mot).
+        /// Ground reactions (OpenSim .mot). Without --external-loads, its force plates
+        /// (`ground_force_v*`, `1_ground_force_v*`, ... columns) are assigned to the feet
+        /// automatically from the kinematics.
         #[arg(long)]
-        grf: PathBuf,
+        grf: Option<PathBuf>,
         /// OpenSim ExternalLoads XML mapping GRF columns to bodies.
         #[arg(long)]
-        external_loads: PathBuf,
+        external_loads: Option<PathBuf>,
+        /// A C3D trial: its points are the markers and its force plates the reactions,
+        /// assigned to the feet automatically (with --grf, the GRF file's reactions are
+        /// used instead of the plates).
+        #[arg(long)]
+        c3d: Option<PathBuf>,
+        /// The C3D lab is z-up: turn it into OpenSim's y-up axes (x kept, y = z, z = -y).
+        #[arg(long)]
+        z_up_to_y_up: bool,
         /// OpenSim IK task set (or InverseKinematicsTool set-up) giving marker weights.
         #[arg(long)]
         ik_tasks: Option<PathBuf>,
@@ -339,6 +349,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             kinematics,
             grf,
             external_loads,
+            c3d,
+            z_up_to_y_up,
             ik_tasks,
             config,
             optimize,
@@ -355,6 +367,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 kinematics,
                 grf,
                 external_loads,
+                c3d,
+                z_up_to_y_up,
                 ik_tasks,
                 config,
                 optimize: optimize.map(Into::into),

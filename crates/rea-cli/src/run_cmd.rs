@@ -5,9 +5,11 @@ use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
+use rea_core::io::c3d::ForcePlateSettings;
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
 use rea_core::io::lab::{
-    apply_ik_tasks, input_files, read_coordinates, read_lab_trial, read_reactions, with_coordinates,
+    apply_ik_tasks, input_files, plates_from_table, read_c3d_trial, read_coordinates,
+    read_reactions, with_coordinates,
 };
 use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
@@ -23,8 +25,10 @@ use crate::Failure;
 pub(crate) struct RunArgs {
     pub markers: Option<PathBuf>,
     pub kinematics: Option<PathBuf>,
-    pub grf: PathBuf,
-    pub external_loads: PathBuf,
+    pub grf: Option<PathBuf>,
+    pub external_loads: Option<PathBuf>,
+    pub c3d: Option<PathBuf>,
+    pub z_up_to_y_up: bool,
     pub ik_tasks: Option<PathBuf>,
     pub config: Option<PathBuf>,
     pub optimize: Option<OptimizeMode>,
@@ -73,17 +77,75 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     Ok(s)
 }
 
-/// `rea run`: returns the summary.
-pub(crate) fn run(
-    model: &Model,
-    model_path: Option<&Path>,
-    args: &RunArgs,
-) -> Result<serde_json::Value, Failure> {
-    let settings = read_settings(args)?;
-    let loads = ExternalLoads::read(&args.external_loads)?;
-    let trial = match (&args.markers, &args.kinematics) {
-        (Some(m), None) => read_lab_trial(model, m, &args.grf, &loads)?,
-        (markers, Some(k)) => {
+/// Reads the motion (markers from a TRC or a C3D, and/or given coordinates) and the
+/// reactions (a GRF file with its ExternalLoads, or force plates assigned to the feet
+/// automatically: a C3D's plates or a GRF file given alone).
+fn read_trial(model: &Model, args: &RunArgs) -> Result<(LabTrial, Option<ExternalLoads>), Failure> {
+    let loads = match &args.external_loads {
+        Some(x) if args.grf.is_some() => Some(ExternalLoads::read(x)?),
+        Some(_) => {
+            return Err(Failure::input(
+                "--external-loads names the columns of a GRF file: give --grf too",
+            ));
+        }
+        None => None,
+    };
+    let reactions = |trial: &mut LabTrial| -> Result<(), Failure> {
+        if let Some(g) = &args.grf {
+            match &loads {
+                Some(l) => trial.reactions = read_reactions(model, g, l)?,
+                None => trial.plates = plates_from_table(&Table::read(g)?, g)?,
+            }
+        }
+        Ok(())
+    };
+    let mut trial = match (&args.c3d, &args.markers) {
+        (Some(_), Some(_)) => {
+            return Err(Failure::input(
+                "give the markers once: --c3d or --markers, not both",
+            ));
+        }
+        (Some(c), None) => {
+            let mut t = read_c3d_trial(c, &ForcePlateSettings::default(), args.z_up_to_y_up)?;
+            if args.grf.is_some() {
+                // Reactions from the GRF file instead of the C3D's plates.
+                t.plates.clear();
+            } else if t.plates.is_empty() {
+                return Err(Failure::input(format!(
+                    "{}: no force plates (FORCE_PLATFORM:USED is 0 or absent); give the reactions with --grf",
+                    c.display()
+                )));
+            }
+            t
+        }
+        (None, Some(m)) => {
+            let mk = Markers::read(m)?;
+            LabTrial {
+                time: mk.time,
+                marker_names: mk.names,
+                markers: mk.positions,
+                reactions: Vec::new(),
+                coordinates: None,
+                plates: Vec::new(),
+            }
+        }
+        (None, None) => LabTrial {
+            time: Vec::new(),
+            marker_names: Vec::new(),
+            markers: Vec::new(),
+            reactions: Vec::new(),
+            coordinates: None,
+            plates: Vec::new(),
+        },
+    };
+    if args.c3d.is_none() && args.grf.is_none() {
+        return Err(Failure::input(
+            "give the ground reactions: --grf G.mot [--external-loads X.xml], or --c3d C.c3d",
+        ));
+    }
+    reactions(&mut trial)?;
+    match &args.kinematics {
+        Some(k) => {
             let coords = read_coordinates(model, k)?;
             if !args.quiet && !coords.missing.is_empty() {
                 eprintln!(
@@ -93,24 +155,26 @@ pub(crate) fn run(
                     coords.missing.join(", ")
                 );
             }
-            let trial = match markers {
-                Some(m) => read_lab_trial(model, m, &args.grf, &loads)?,
-                None => LabTrial {
-                    time: Vec::new(),
-                    marker_names: Vec::new(),
-                    markers: Vec::new(),
-                    reactions: read_reactions(model, &args.grf, &loads)?,
-                    coordinates: None,
-                },
-            };
-            with_coordinates(trial, &coords)
+            trial = with_coordinates(trial, &coords);
         }
-        (None, None) => {
+        None if trial.marker_names.is_empty() => {
             return Err(Failure::input(
-                "give the motion: --markers T.trc, --kinematics IK.mot, or both",
+                "give the motion: --markers T.trc or --c3d C.c3d, --kinematics IK.mot, or both",
             ));
         }
-    };
+        None => {}
+    }
+    Ok((trial, loads))
+}
+
+/// `rea run`: returns the summary.
+pub(crate) fn run(
+    model: &Model,
+    model_path: Option<&Path>,
+    args: &RunArgs,
+) -> Result<serde_json::Value, Failure> {
+    let settings = read_settings(args)?;
+    let (trial, loads) = read_trial(model, args)?;
     let mut settings = settings;
     let weights = match &args.ik_tasks {
         Some(p) => Some(apply_ik_tasks(model, p, &mut settings.ik)?),
@@ -150,8 +214,9 @@ pub(crate) fn run(
         ("model", model_path),
         ("markers", args.markers.as_deref()),
         ("kinematics", args.kinematics.as_deref()),
-        ("grf", Some(args.grf.as_path())),
-        ("external_loads", Some(args.external_loads.as_path())),
+        ("c3d", args.c3d.as_deref()),
+        ("grf", args.grf.as_deref()),
+        ("external_loads", args.external_loads.as_deref()),
         ("ik_tasks", args.ik_tasks.as_deref()),
         ("config", args.config.as_deref()),
     ])?;
@@ -169,7 +234,7 @@ pub(crate) fn run(
         &args.out,
         model,
         &res,
-        Some(&loads),
+        loads.as_ref(),
         &settings_json,
         &inputs,
     )?;
@@ -320,8 +385,10 @@ pub(crate) fn demo(
     let args = RunArgs {
         markers: Some(input.join("demo_walk.trc")),
         kinematics: None,
-        grf: input.join("demo_walk_grf.mot"),
-        external_loads: input.join("demo_walk_grf.xml"),
+        grf: Some(input.join("demo_walk_grf.mot")),
+        external_loads: Some(input.join("demo_walk_grf.xml")),
+        c3d: None,
+        z_up_to_y_up: false,
         ik_tasks: None,
         config: None,
         optimize: Some(optimize),

@@ -187,6 +187,9 @@ pub fn run_trial(model: &Model, noise_mm: f64, offset_mm: f64, seed: u64) -> Res
             ..Default::default()
         };
         s.rea.optimize = mode;
+        // The paper estimates all three offset components (rea's default leaves the
+        // vertical one out; see ReaSettings::offset_bound).
+        s.rea.offset_bound = [0.05; 3];
         let t0 = std::time::Instant::now();
         let res = run(model, &lab, None, &s, &mut no_observer())?;
         let secs = t0.elapsed().as_secs_f64();

@@ -22,6 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::assign::{Assignment, PlateReaction, assign_plates, find_feet};
 use crate::error::{Error, Result};
 use crate::ik::{IkResult, IkSettings, inverse_kinematics, marker_errors};
 use crate::model::{Model, SegmentId};
@@ -55,6 +56,14 @@ pub struct PipelineSettings {
     /// the 6 Hz filter's settling time (about 1.5 periods of the cutoff).
     pub pad_seconds: f64,
     pub window: Window,
+    /// Foot segments for the automatic force-plate assignment; empty (default) = found by
+    /// name ([`crate::assign::find_feet`]).
+    pub feet: Vec<String>,
+    /// Largest mean horizontal distance from a plate's centre of pressure to a foot for the
+    /// stance to be assigned to that foot, m. Default 0.3: one foot length (0.152 x body
+    /// height, Winter 2009 Fig. 4.1, 0.27 m at 1.75 m) plus margin, since the centre of
+    /// pressure lies under the foot.
+    pub plate_foot_distance: f64,
     pub ik: IkSettings,
     pub rea: ReaSettings,
 }
@@ -66,6 +75,8 @@ impl Default for PipelineSettings {
             contact_threshold: 20.0,
             pad_seconds: 0.25,
             window: Window::All,
+            feet: Vec::new(),
+            plate_foot_distance: 0.3,
             ik: IkSettings::default(),
             rea: ReaSettings::default(),
         }
@@ -100,6 +111,10 @@ pub struct LabTrial {
     /// measured motion (as OpenSim's RRA takes its desired kinematics). Markers are then
     /// optional: with markers REA tracks them, without it tracks these coordinates.
     pub coordinates: Option<Vec<f64>>,
+    /// Force plates without an ExternalLoads mapping (a C3D's plates, a GRF file given
+    /// alone): assigned to the feet from the kinematics ([`crate::assign`]) and added to
+    /// `reactions`.
+    pub plates: Vec<PlateReaction>,
 }
 
 /// Everything the pipeline produced.
@@ -117,6 +132,8 @@ pub struct PipelineResult {
     pub reactions: Vec<ContactInputSer>,
     /// REA on the window (includes the standard inverse dynamics before).
     pub rea: ReaResult,
+    /// How the force plates' stances were assigned to the feet (empty without plates).
+    pub assignments: Vec<Assignment>,
     /// Warnings (marker matching, data handling).
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
@@ -379,8 +396,31 @@ pub fn run(
     }
 
     // 4. Reactions onto the kinematic time base.
+    let mut assignments = Vec::new();
+    let mut assigned = Vec::new();
+    if !trial.plates.is_empty() {
+        if !(settings.plate_foot_distance.is_finite() && settings.plate_foot_distance > 0.0) {
+            return Err(Error::Settings {
+                name: "plate_foot_distance".into(),
+                msg: format!("must be > 0 m, got {}", settings.plate_foot_distance),
+            });
+        }
+        let feet = find_feet(model, &settings.feet)?;
+        let (r, a, w) = assign_plates(
+            model,
+            &feet,
+            &time,
+            &q_filtered,
+            &trial.plates,
+            settings.contact_threshold,
+            settings.plate_foot_distance,
+        )?;
+        assigned = r;
+        assignments = a;
+        warnings.extend(w);
+    }
     let mut contacts = Vec::new();
-    for r in &trial.reactions {
+    for r in trial.reactions.iter().chain(&assigned) {
         contacts.push(reaction_on_time_base(r, &time, settings)?);
     }
     for c in &contacts {
@@ -461,9 +501,20 @@ pub fn run(
         time: &inputs.time,
     };
     let mut rea_settings = settings.rea.clone();
+    if rea_settings.coordinate_tasks.is_empty() {
+        // REA tracks what IK tracked (see ReaSettings::coordinate_tasks).
+        rea_settings.coordinate_tasks = settings.ik.coordinate_tasks.clone();
+    }
+    // REA weighs the markers as IK did (task-set weights when given, else the model's),
+    // except where the REA settings override a marker; markers without data get 0.
     for (m, mk) in model.markers.iter().enumerate() {
         if weights[m] == 0.0 {
             rea_settings.marker_weights.insert(mk.name.clone(), 0.0);
+        } else {
+            rea_settings
+                .marker_weights
+                .entry(mk.name.clone())
+                .or_insert(weights[m]);
         }
     }
     let mut obs = |p: &Progress| observer.observe(p);
@@ -486,6 +537,7 @@ pub fn run(
             })
             .collect(),
         rea,
+        assignments,
         warnings,
         timings: [t_ik, t_filter, t_rea],
     })

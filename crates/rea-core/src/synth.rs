@@ -233,6 +233,7 @@ impl SyntheticTrial {
                 })
                 .collect(),
             coordinates: None,
+            plates: Vec::new(),
         }
     }
 

@@ -5,8 +5,10 @@
 
 use std::path::Path;
 
+use crate::assign::PlateReaction;
 use crate::error::{Error, Result};
 use crate::ik::CoordinateTask;
+use crate::io::c3d::{ForcePlateSettings, force_plate_outputs_with, read_c3d};
 use crate::io::external_loads::{ExternalLoads, contacts_from_table};
 use crate::io::ik_tasks::{CoordinateValueType, IkSetup, IkTaskSet};
 use crate::io::results::{InputFiles, file_hash};
@@ -30,6 +32,7 @@ pub fn read_lab_trial(
         markers: m.positions,
         reactions: read_reactions(model, grf, loads)?,
         coordinates: None,
+        plates: Vec::new(),
     })
 }
 
@@ -315,5 +318,111 @@ pub fn coordinates_from_table(
         q,
         missing,
         ignored,
+    })
+}
+
+/// The force plates of a GRF table read without an ExternalLoads file, for the automatic
+/// assignment to the feet: every column prefix `P` with `Pground_force_vx/vy/vz` and
+/// `Pground_force_px/py/pz` is one plate named `Pground_force` (OpenSim's GRF naming, as
+/// in `subject01_walk1_grf.mot` and as `rea convert` writes: `1_ground_force_vx`, ...);
+/// `Pground_torque_x/y/z` is its free moment (zero when absent). Points of unloaded
+/// samples do not matter (the vertical force decides). No such column is an error.
+pub fn plates_from_table(table: &Table, path: &Path) -> Result<Vec<PlateReaction>> {
+    let mut plates = Vec::new();
+    for label in &table.labels {
+        let Some(prefix) = label.strip_suffix("ground_force_vx") else {
+            continue;
+        };
+        let col = |name: String| -> Result<Vec<f64>> {
+            table.column(&name).map_err(|_| {
+                Error::invalid(
+                    format!("{}: force plate '{prefix}ground_force'", path.display()),
+                    format!("a column '{name}'"),
+                    "none",
+                )
+            })
+        };
+        let tri = |stem: &str, required: bool| -> Result<Vec<[f64; 3]>> {
+            let mut v = Vec::new();
+            for ax in ["x", "y", "z"] {
+                let name = format!("{prefix}{stem}{ax}");
+                v.push(if required || table.column_index(&name).is_ok() {
+                    col(name)?
+                } else {
+                    vec![0.0; table.n_rows()]
+                });
+            }
+            Ok((0..table.n_rows())
+                .map(|k| [v[0][k], v[1][k], v[2][k]])
+                .collect())
+        };
+        plates.push(PlateReaction {
+            name: format!("{prefix}ground_force"),
+            time: table.time.clone(),
+            force: tri("ground_force_v", true)?,
+            point: tri("ground_force_p", true)?,
+            moment: tri("ground_torque_", false)?,
+        });
+    }
+    if plates.is_empty() {
+        return Err(Error::invalid(
+            format!("{}: columns", path.display()),
+            "force plate columns named as OpenSim's GRF files (ground_force_vx, 1_ground_force_vx, ...), or an ExternalLoads file naming the columns",
+            table
+                .labels
+                .iter()
+                .take(6)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+        ));
+    }
+    Ok(plates)
+}
+
+/// (x, y, z) -> (x, z, -y) in place for a flat list of 3-vectors: a z-up lab (most C3D
+/// files) in OpenSim's y-up axes, x kept (a rotation of -90 deg about x).
+pub fn z_up_to_y_up(v: &mut [f64]) {
+    for p in v.chunks_exact_mut(3) {
+        let (y, z) = (p[1], p[2]);
+        p[1] = z;
+        p[2] = -y;
+    }
+}
+
+/// A C3D trial as lab data: the points as markers (metres) and every force plate (force,
+/// centre of pressure, free moment in the lab frame; unloaded below
+/// `plates.cop_min_force`) as an unassigned plate for the automatic foot assignment.
+/// `y_up` turns a z-up lab into OpenSim's y-up axes ([`z_up_to_y_up`]).
+pub fn read_c3d_trial(path: &Path, plates: &ForcePlateSettings, y_up: bool) -> Result<LabTrial> {
+    let data = read_c3d(path)?;
+    let mut outputs = force_plate_outputs_with(&data, plates)?;
+    let mut m = data.markers;
+    if y_up {
+        z_up_to_y_up(&mut m.positions);
+        for o in &mut outputs {
+            z_up_to_y_up(&mut o.force);
+            z_up_to_y_up(&mut o.cop);
+            z_up_to_y_up(&mut o.free_moment);
+        }
+    }
+    let tri =
+        |v: &[f64]| -> Vec<[f64; 3]> { v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect() };
+    Ok(LabTrial {
+        time: m.time,
+        marker_names: m.names,
+        markers: m.positions,
+        reactions: Vec::new(),
+        coordinates: None,
+        plates: outputs
+            .iter()
+            .map(|o| PlateReaction {
+                name: format!("plate{}", o.plate),
+                time: o.time.clone(),
+                force: tri(&o.force),
+                point: tri(&o.cop),
+                moment: tri(&o.free_moment),
+            })
+            .collect(),
     })
 }

@@ -140,6 +140,7 @@ pub fn summary(
         "residuals_after": residual_stats(&r.residual_after),
         "residual_frame": "world axes; moments about the pelvis (root segment) origin",
         "rms_kinematic_change": change,
+        "root_origin_change_net_of_offset_mm": r.root_change_net_of_offset.map(|v| v * 1e3),
         "marker_error_ik": marker_rms(&r.marker_errors_before),
         "marker_error_rea": marker_rms(&r.marker_errors),
         "offset_m": r.offset,
@@ -147,6 +148,7 @@ pub fn summary(
         "max_equation_violation": r.max_violation,
         "rank_revealing_frames": r.rank_revealing_frames,
         "diverged_at_frame": r.diverged_at,
+        "plate_assignments": res.assignments,
         "warnings": res.warnings,
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
     })

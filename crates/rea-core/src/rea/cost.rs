@@ -7,7 +7,9 @@
 //!
 //! with trapezoid time weights `ω_k` (s), coordinate weights `w^q`, marker weights `w^r`
 //! and the mocap/force-plate offset `o` added to the measured markers (section 2.7). A
-//! marker missing at a frame (NaN) contributes nothing there.
+//! marker missing at a frame (NaN) contributes nothing there. With markers, the coordinate
+//! tasks of [`ReaSettings::coordinate_tasks`] add `ω_k Σ_c w_c (q_kc − v_c)²` (IK's
+//! objective, integrated).
 
 use super::TrialInputs;
 use super::settings::{CostKind, ReaSettings};
@@ -27,6 +29,9 @@ pub struct CostSpec {
     pub marker_weights: Vec<f64>,
     pub use_markers: bool,
     pub use_coordinates: bool,
+    /// Coordinate tasks added to the marker cost: (coordinate, weight, target); empty
+    /// unless markers are tracked.
+    pub tasks: Vec<(usize, f64, f64)>,
 }
 
 impl CostSpec {
@@ -48,12 +53,26 @@ impl CostSpec {
             CostKind::Coordinates => (false, true),
             CostKind::Both => (has_markers, true),
         };
+        let tasks = if use_markers {
+            settings
+                .coordinate_tasks
+                .iter()
+                .filter(|t| t.weight > 0.0)
+                .filter_map(|t| {
+                    let c = model.coordinate_id(&t.coordinate).ok()?.0;
+                    Some((c, t.weight, t.value.unwrap_or(model.coordinates[c].default)))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         Self {
             time_weights,
             coordinate_weights: settings.coordinate_cost_weights(model),
             marker_weights: settings.marker_cost_weights(model),
             use_markers,
             use_coordinates,
+            tasks,
         }
     }
 
@@ -65,7 +84,7 @@ impl CostSpec {
             r += n * model.nq();
         }
         if self.use_markers {
-            r += n * model.n_markers() * 3;
+            r += n * (model.n_markers() * 3 + self.tasks.len());
         }
         r
     }
@@ -114,6 +133,10 @@ impl CostSpec {
                         };
                         r += 1;
                     }
+                }
+                for &(i, w, v) in &self.tasks {
+                    out[r] = sw * w.sqrt() * (q[k * nq + i] - v);
+                    r += 1;
                 }
             }
         }

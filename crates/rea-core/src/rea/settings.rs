@@ -72,6 +72,13 @@ pub struct ReaSettings {
     /// Marker weight overrides by name (the model's weights otherwise; paper Fig. 2 uses
     /// 5 for pelvis/lower-limb anatomical markers and 1 for the rest).
     pub marker_weights: BTreeMap<String, f64>,
+    /// Coordinate tasks added to the marker cost, `weight (q - value)²` per frame (IK's
+    /// IKCoordinateTask, same units: the REA cost is then the IK objective integrated over
+    /// the trial). Default none; the lab pipeline copies its IK's tasks here when this is
+    /// empty, so that REA does not move coordinates the IK held (e.g. subtalar and mtp of
+    /// the gait models, which no marker constrains: measured on subject01, `full` moved
+    /// mtp 35 deg without them).
+    pub coordinate_tasks: Vec<crate::ik::CoordinateTask>,
     /// Coordinate cost weight for rotational coordinates, 1/rad². Default 1/(1 deg)²
     /// (rea's choice: 1 deg weighs like 1 cm of a translational coordinate).
     pub rotation_weight: f64,
@@ -88,8 +95,15 @@ pub struct ReaSettings {
     /// Initial (or, with estimate_offset = false, fixed) offset added to the measured
     /// markers, m.
     pub offset: [f64; 3],
-    /// Bound on each offset component, m. Default 0.05 (rea's choice: calibration errors of
-    /// a working lab are well below 5 cm; METHOD-NOTES item 5: unbounded offsets ran away).
+    /// Bound on each offset component (x, y, z), m; a component with bound 0 is not
+    /// estimated (held at `offset`). Default (0.05, 0, 0.05): horizontal components within
+    /// 5 cm (rea's choice: calibration errors of a working lab are well below 5 cm;
+    /// METHOD-NOTES item 5: unbounded offsets ran away), the vertical one not estimated —
+    /// a deviation from the paper, which estimates all three: the vertical offset is barely
+    /// observable (it trades with pelvis height; only the horizontal moment arms of the
+    /// reactions separate them, METHOD-NOTES item 4), and on real data (subject01) it ran
+    /// to its 5 cm bound and moved the pelvis 54 mm. Set (0.05, 0.05, 0.05) to estimate it
+    /// as the paper does (`rea bench paper` does).
     pub offset_bound: [f64; 3],
     /// Outer optimiser. Default Levenberg–Marquardt (the cost is a sum of squares).
     pub method: Method,
@@ -127,13 +141,14 @@ impl Default for ReaSettings {
             substeps: 1,
             cost: CostKind::Auto,
             marker_weights: BTreeMap::new(),
+            coordinate_tasks: Vec::new(),
             rotation_weight: 1.0 / (1f64.to_radians() * 1f64.to_radians()),
             translation_weight: 1.0 / (0.01 * 0.01),
             coordinate_weights: BTreeMap::new(),
             optimize: OptimizeMode::Pelvis,
             estimate_offset: true,
             offset: [0.0; 3],
-            offset_bound: [0.05; 3],
+            offset_bound: [0.05, 0.0, 0.05],
             method: Method::LevenbergMarquardt,
             max_evaluations: 4000,
             f_tol: 1e-10,
@@ -197,6 +212,18 @@ impl ReaSettings {
                 msg: format!("must be 1..=1000, got {}", self.substeps),
             });
         }
+        for t in &self.coordinate_tasks {
+            non_negative(
+                &format!("coordinate_tasks.{}.weight", t.coordinate),
+                t.weight,
+            )?;
+            if t.value.is_some_and(|v| !v.is_finite()) {
+                return Err(Error::Settings {
+                    name: format!("coordinate_tasks.{}.value", t.coordinate),
+                    msg: format!("must be finite, got {:?}", t.value),
+                });
+            }
+        }
         for (k, v) in &self.marker_weights {
             non_negative(&format!("marker_weights.{k}"), *v)?;
         }
@@ -239,6 +266,7 @@ impl ReaSettings {
             .acceleration_sd
             .keys()
             .chain(self.coordinate_weights.keys())
+            .chain(self.coordinate_tasks.iter().map(|t| &t.coordinate))
         {
             model.coordinate_id(name)?;
         }

@@ -93,6 +93,11 @@ pub struct ReaResult {
     pub marker_errors_before: Vec<f64>,
     /// (nq) RMS of q − q' per coordinate (rad or m).
     pub rms_change: Vec<f64>,
+    /// (x, y, z) RMS change of the root segment's origin net of the offset,
+    /// |p_REA − (p_measured + offset)| per world axis, m: how far REA moved the body
+    /// beyond shifting it into the force-plate frame (the root translations in
+    /// `rms_change` include that shift).
+    pub root_change_net_of_offset: [f64; 3],
     /// Estimated (or fixed) offset added to the measured markers, m.
     pub offset: [f64; 3],
     pub optimizer: OptimizerReport,
@@ -108,7 +113,8 @@ pub struct ReaResult {
 /// Variable layout of the search.
 struct Layout {
     coords: Vec<usize>,
-    offset: bool,
+    /// Offset components searched (those with a bound > 0).
+    offset_axes: Vec<usize>,
     scale: Vec<f64>,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -121,8 +127,12 @@ impl Layout {
             OptimizeMode::Pelvis => model.root_coordinates(),
             OptimizeMode::None => Vec::new(),
         };
-        let offset =
-            use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None;
+        let offset_axes: Vec<usize> =
+            if use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None {
+                (0..3).filter(|&k| settings.offset_bound[k] > 0.0).collect()
+            } else {
+                Vec::new()
+            };
         let mut scale = Vec::new();
         let kind_scale = |c: usize, s: &[f64; 2]| match model.coordinates[c].kind {
             CoordinateKind::Rotational => s[0],
@@ -135,25 +145,21 @@ impl Layout {
             scale.push(kind_scale(c, &settings.qd_scale));
         }
         let n_state = scale.len();
-        if offset {
-            scale.extend([settings.offset_scale; 3]);
-        }
+        scale.extend(offset_axes.iter().map(|_| settings.offset_scale));
         // Bounds in scaled units: the state within ±50 scales of the measured start
         // (50 deg / 25 cm; 500 deg/s / 2.5 m/s with the default scales), the offset within
         // its bound around the initial offset.
         let mut lower = vec![-50.0; n_state];
         let mut upper = vec![50.0; n_state];
-        if offset {
-            for k in 0..3 {
-                let b = settings.offset_bound[k] / settings.offset_scale;
-                let o0 = settings.offset[k] / settings.offset_scale;
-                lower.push(-b - o0);
-                upper.push(b - o0);
-            }
+        for &k in &offset_axes {
+            let b = settings.offset_bound[k] / settings.offset_scale;
+            let o0 = settings.offset[k] / settings.offset_scale;
+            lower.push(-b - o0);
+            upper.push(b - o0);
         }
         Self {
             coords,
-            offset,
+            offset_axes,
             scale,
             lower,
             upper,
@@ -183,10 +189,8 @@ impl Layout {
             q0[c] += x[j] * self.scale[j];
             qd0[c] += x[nc + j] * self.scale[nc + j];
         }
-        if self.offset {
-            for k in 0..3 {
-                offset[k] += x[2 * nc + k] * self.scale[2 * nc + k];
-            }
+        for (j, &k) in self.offset_axes.iter().enumerate() {
+            offset[k] += x[2 * nc + j] * self.scale[2 * nc + j];
         }
     }
 }
@@ -420,6 +424,20 @@ pub fn solve(
                 .sqrt()
         })
         .collect();
+    let mut root_change_net_of_offset = [0.0f64; 3];
+    for k in 0..nf {
+        let rows = k * nq..(k + 1) * nq;
+        forward_kinematics(model, &mut data, &inputs.q[rows.clone()]);
+        let p0 = segment_pose(model, &data, root_seg).trans;
+        forward_kinematics(model, &mut data, &out.q[rows]);
+        let p1 = segment_pose(model, &data, root_seg).trans;
+        for a in 0..3 {
+            root_change_net_of_offset[a] += (p1[a] - p0[a] - offset[a]).powi(2) / nf as f64;
+        }
+    }
+    root_change_net_of_offset
+        .iter_mut()
+        .for_each(|v| *v = v.sqrt());
     let contacts = inputs
         .contacts
         .iter()
@@ -449,6 +467,7 @@ pub fn solve(
         marker_errors,
         marker_errors_before,
         rms_change,
+        root_change_net_of_offset,
         offset,
         optimizer: report,
         max_violation: out.max_violation,

@@ -4,7 +4,8 @@ The articulated-body model and its algorithms (kinematics, Jacobians, inverse an
 dynamics, the six whole-body equations of the paper) are implemented in Rust (``rea-core``)
 and exposed here through :class:`Model`; REA itself through :func:`solve` (arrays) and
 :func:`run` (lab files: TRC markers, GRF .mot, ExternalLoads XML), with :func:`inverse_kinematics`,
-:func:`filter`, the lab-file readers/writers and :func:`synthesize` (test support). Arrays are float64 numpy arrays in SI units and
+:func:`filter`, the lab-file readers/writers (TRC, storage, GRF + ExternalLoads, MarkerSet, IK
+tasks, C3D; :mod:`rea._files`) and :func:`synthesize` (test support). Arrays are float64 numpy arrays in SI units and
 radians; batched calls take the time axis first, ``q`` of shape ``(n_frames, nq)``.
 
 Errors: every error rea raises is a :class:`ReaError`; the subclasses also derive from the
@@ -32,24 +33,52 @@ from ._api import (
     IkResult,
     ReaResult,
     RunResult,
-    StorageTable,
-    TrcData,
     filter,
     inverse_kinematics,
-    read_grf,
-    read_storage,
-    read_trc,
     run,
     solve,
     synthesize,
+)
+from ._files import (
+    C3dData,
+    C3dEvent,
+    ExternalForce,
+    ExternalLoads,
+    ForcePlate,
+    IkCoordinateTask,
+    IkMarkerTask,
+    IkTaskSet,
+    MarkerSpec,
+    StorageTable,
+    TrcData,
+    read_c3d,
+    read_external_loads,
+    read_grf,
+    read_ik_tasks,
+    read_marker_set,
+    read_storage,
+    read_trc,
+    write_c3d,
+    write_external_loads,
+    write_grf,
+    write_marker_set,
     write_storage,
     write_trc,
 )
 
 __all__ = [
+    "C3dData",
+    "C3dEvent",
     "DuplicateNameError",
+    "ExternalForce",
+    "ExternalLoads",
+    "ForcePlate",
+    "IkCoordinateTask",
+    "IkMarkerTask",
     "IkResult",
+    "IkTaskSet",
     "InvalidValueError",
+    "MarkerSpec",
     "Model",
     "ModelError",
     "NumericalError",
@@ -67,12 +96,20 @@ __all__ = [
     "__version__",
     "filter",
     "inverse_kinematics",
+    "read_c3d",
+    "read_external_loads",
     "read_grf",
+    "read_ik_tasks",
+    "read_marker_set",
     "read_storage",
     "read_trc",
     "run",
     "solve",
     "synthesize",
+    "write_c3d",
+    "write_external_loads",
+    "write_grf",
+    "write_marker_set",
     "write_storage",
     "write_trc",
 ]

@@ -167,6 +167,46 @@ class Model:
         :class:`XmlError` (a MarkerSet file that cannot be used).
         """
 
+    @staticmethod
+    def from_osim(
+        path: PathLike,
+        markers: Union[None, PathLike, Sequence[MarkerTuple]] = None,
+    ) -> Model:
+        """Reads an OpenSim ``.osim`` model (OpenSim 4 layout; 3.x where it costs little).
+
+        Bodies become segments, joints (Custom, Pin, Slider, Weld, Universal, Ball, Gimbal,
+        Free, Planar) their axes, coordinates keep their names, ranges and defaults; the
+        MarkerSet gives the markers (weights 1). Enforced ``CoordinateCouplerConstraint``\ s
+        are folded in: the dependent coordinate leaves ``q`` (see :attr:`couplers`,
+        :meth:`coupled_coordinates`). Muscles, geometry, wrap objects and other forces are
+        read past and summed up in :attr:`import_warnings`. ``markers`` (a MarkerSet file
+        or ``(name, body, (x, y, z)[, weight])`` tuples) replaces the model's MarkerSet.
+
+        Raises ``FileNotFoundError``/``OSError``, :class:`ParseError` (not XML),
+        :class:`XmlError` (bad content, with its element path), :class:`UnsupportedError`
+        (an unsupported joint, function or constraint type; kinematic loops),
+        :class:`UnknownNameError` (a marker's body).
+        """
+
+    def to_osim(self, path: PathLike) -> None:
+        """Writes the model as an OpenSim 4 ``.osim`` (atomically): every joint a
+        ``CustomJoint`` (or ``WeldJoint``), functions written exactly; OpenSim 4.6 computes
+        the same kinematics and dynamics. Marker weights are not written (they belong to IK
+        task sets). Raises :class:`UnsupportedError` for what OpenSim cannot hold (names
+        with whitespace or ``/ \\ * +``, a segment called ``ground``)."""
+
+    @property
+    def import_warnings(self) -> list[str]:
+        """What :meth:`from_osim` read past (one summary line), else empty."""
+    @property
+    def couplers(self) -> list[Tuple[str, str, str]]:
+        """``(constraint name, dependent coordinate, independent coordinate)`` for each
+        coupling folded in by :meth:`from_osim`."""
+
+    def coupled_coordinates(self, q: ArrayLike) -> dict[str, float]:
+        """Values of the coupled (dependent) coordinates at ``q`` (``(nq,)``), by name: the
+        state to give OpenSim alongside ``q``."""
+
     def to_urdf(self, path: PathLike) -> None:
         """Writes the model as URDF (atomically). Each internal one-DOF axis becomes a URDF
         joint named after its coordinate. Raises :class:`UnsupportedError` for coordinates
@@ -378,3 +418,18 @@ def _write_storage(
     in_degrees: bool = False,
     name: str = "",
 ) -> None: ...
+def _read_external_loads(path: PathLike) -> dict[str, Any]: ...
+def _write_external_loads(path: PathLike, loads: Any) -> None: ...
+def _read_marker_set(path: PathLike) -> list[Tuple[str, str, Tuple[float, float, float], bool]]: ...
+def _write_marker_set(
+    path: PathLike, markers: Sequence[Tuple[str, str, ArrayLike, bool]]
+) -> None: ...
+def _read_ik_tasks(path: PathLike) -> dict[str, Any]: ...
+def _read_c3d(path: PathLike, force_plates: bool = True, cop_min_force: float = 10.0) -> dict[str, Any]: ...
+def _write_c3d(path: PathLike, data: Any, processor: str = "intel", integer: bool = False) -> None: ...
+def _c3d_grf(
+    data: Any,
+    bodies: Sequence[Optional[str]],
+    cop_min_force: float = 10.0,
+    datafile: Optional[str] = None,
+) -> Tuple[dict[str, Any], dict[str, Any]]: ...

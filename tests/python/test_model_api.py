@@ -61,10 +61,10 @@ def test_stubs_match_the_runtime_api():
     tree = ast.parse(STUBS.read_text())
     classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
     native = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-    facade = ast.parse((STUBS.parent / "_api.py").read_text())
     facade_names = {
         n.name
-        for n in facade.body
+        for module in ("_api.py", "_files.py")
+        for n in ast.parse((STUBS.parent / module).read_text()).body
         if isinstance(n, (ast.ClassDef, ast.FunctionDef)) and not n.name.startswith("_")
     }
     public_classes = {c for c in classes if not c.startswith("_")}

@@ -1,6 +1,7 @@
 //! pyo3 glue of rea: conversion and error mapping only (the algorithms are in `rea-core`).
 //! The module is private (`rea._rea`); users import the facade package `rea`.
 
+mod c3d;
 mod common;
 mod convert;
 mod errors;
@@ -26,5 +27,13 @@ fn _rea(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(files::_read_grf, m)?)?;
     m.add_function(wrap_pyfunction!(files::_write_trc, m)?)?;
     m.add_function(wrap_pyfunction!(files::_write_storage, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_external_loads, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_write_external_loads, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_marker_set, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_write_marker_set, m)?)?;
+    m.add_function(wrap_pyfunction!(files::_read_ik_tasks, m)?)?;
+    m.add_function(wrap_pyfunction!(c3d::_read_c3d, m)?)?;
+    m.add_function(wrap_pyfunction!(c3d::_write_c3d, m)?)?;
+    m.add_function(wrap_pyfunction!(c3d::_c3d_grf, m)?)?;
     Ok(())
 }

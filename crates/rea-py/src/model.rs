@@ -18,12 +18,13 @@ use rea_core::com::{center_of_mass, com_positions, momentum};
 use rea_core::data::Data;
 use rea_core::dynamics::{ExternalWrench, crba, forward_dynamics, rnea};
 use rea_core::io::marker_set::{self, MarkerSpec};
+use rea_core::io::osim::{Coupler, read_osim, write_osim};
 use rea_core::io::urdf::{MarkerDef, read_urdf, write_urdf};
 use rea_core::jacobian::{marker_jacobian, point_bias_acceleration, point_jacobian};
 use rea_core::kinematics::{
     forward_kinematics, forward_kinematics_velocity, marker_positions, segment_poses,
 };
-use rea_core::model::{MarkerId, Model, STANDARD_GRAVITY, SegmentId};
+use rea_core::model::{Marker, MarkerId, Model, STANDARD_GRAVITY, SegmentId};
 use rea_core::spatial::{Transform, Vec3};
 use rea_core::whole_body::{n_unknowns, whole_body_equations};
 
@@ -117,14 +118,24 @@ impl Wrenches {
 pub struct PyModel {
     model: Arc<Model>,
     data: Mutex<Data>,
+    /// What the .osim import read past (empty for other models).
+    import_warnings: Vec<String>,
+    /// The CoordinateCouplerConstraints folded into the model by the .osim import.
+    couplers: Vec<Coupler>,
 }
 
 impl PyModel {
     pub fn new(model: Model) -> Self {
+        Self::imported(model, Vec::new(), Vec::new())
+    }
+
+    fn imported(model: Model, import_warnings: Vec<String>, couplers: Vec<Coupler>) -> Self {
         let data = Data::new(&model);
         Self {
             model: Arc::new(model),
             data: Mutex::new(data),
+            import_warnings,
+            couplers,
         }
     }
 
@@ -492,6 +503,81 @@ impl PyModel {
         let defs = marker_defs_arg(markers)?;
         let model = py.detach(|| guard(|| Ok(read_urdf(&path, g, &defs)?)))?;
         Ok(Self::new(model))
+    }
+
+    /// Reads an OpenSim `.osim` model (OpenSim 4 layout, and 3.x); `markers` (a MarkerSet
+    /// file or tuples, as `from_urdf` takes) replaces the model's own MarkerSet.
+    #[staticmethod]
+    #[pyo3(signature = (path, markers = None))]
+    fn from_osim(
+        py: Python<'_>,
+        path: PathBuf,
+        markers: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let defs = marker_defs_arg(markers)?;
+        let o = py.detach(|| guard(|| Ok(read_osim(&path)?)))?;
+        let model = if defs.is_empty() && markers.is_none_or(|m| m.is_none()) {
+            o.model
+        } else {
+            // As `rea run --markers`: the given markers replace the model's MarkerSet.
+            let mut ms = Vec::with_capacity(defs.len());
+            for d in &defs {
+                let parent = d.parent.strip_prefix("/bodyset/").unwrap_or(&d.parent);
+                ms.push(Marker {
+                    name: d.name.clone(),
+                    segment: o.model.segment_id(parent).py()?,
+                    location: Vec3::from(d.location),
+                    weight: d.weight,
+                });
+            }
+            o.model.with_markers(ms).py()?
+        };
+        Ok(Self::imported(model, o.warnings, o.couplers))
+    }
+
+    /// Writes the model as an OpenSim 4 `.osim` (atomically).
+    fn to_osim(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let model: &Model = &self.model;
+        Ok(py.detach(|| guard(|| Ok(write_osim(model, &path)?)))?)
+    }
+
+    /// What the .osim import read past (muscles, geometry, ...): one summary line, or empty.
+    #[getter]
+    fn import_warnings(&self) -> Vec<String> {
+        self.import_warnings.clone()
+    }
+
+    /// The coordinate couplings of an imported .osim: (name, dependent, independent).
+    #[getter]
+    fn couplers(&self) -> Vec<(String, String, String)> {
+        self.couplers
+            .iter()
+            .map(|c| {
+                (
+                    c.name.clone(),
+                    c.dependent.clone(),
+                    self.model.coordinates[c.independent.0].name.clone(),
+                )
+            })
+            .collect()
+    }
+
+    /// Values of the coupled (dependent) coordinates at `q`, by name.
+    fn coupled_coordinates(
+        &self,
+        q: &Bound<'_, PyAny>,
+    ) -> PyResult<std::collections::BTreeMap<String, f64>> {
+        let q = self.frames(q, "q", false)?;
+        Ok(self
+            .couplers
+            .iter()
+            .map(|c| {
+                (
+                    c.dependent.clone(),
+                    c.function.eval(q.frame(0)[c.independent.0]).0,
+                )
+            })
+            .collect())
     }
 
     /// Writes the model as URDF (atomically).

@@ -139,6 +139,16 @@ def test_ezc3d_reads_what_rea_writes(rea_dump, trial, tmp_path, variant):
     args = ["rewrite", trial, out, "--processor", processor] + (["--integer"] if integer else [])
     rea_dump(*args)
     ref, new = fx.ezc3d_reading(trial), fx.ezc3d_reading(out)
+    assert_same_trial(new, ref, integer, tol, derived_tol)
+    # And rea reads its own file as ezc3d does.
+    ours = json.loads(rea_dump("dump", out))
+    assert rel_dev(ours["markers"]["positions"], new["points"]) < 1e-12
+    assert rel_dev(ours["analog"]["data"], new["analogs"]) < 1e-12
+
+
+def assert_same_trial(new, ref, integer, tol, derived_tol):
+    """ezc3d's reading `new` of a file rea wrote equals its reading `ref` of the original,
+    to the storage tolerances of the module docs."""
     assert new["point_labels"] == ref["point_labels"]
     assert new["analog_labels"] == ref["analog_labels"]
     assert new["point_rate"] == ref["point_rate"] and new["analog_rate"] == ref["analog_rate"]
@@ -156,7 +166,169 @@ def test_ezc3d_reads_what_rea_writes(rea_dump, trial, tmp_path, variant):
         np.testing.assert_allclose(n["corners"], r["corners"], rtol=1e-7, atol=1e-9)
         np.testing.assert_allclose(n["origin"], r["origin"], rtol=1e-7, atol=1e-9)
     assert new["events"] == ref["events"]
-    # And rea reads its own file as ezc3d does.
-    ours = json.loads(rea_dump("dump", out))
-    assert rel_dev(ours["markers"]["positions"], new["points"]) < 1e-12
-    assert rel_dev(ours["analog"]["data"], new["analogs"]) < 1e-12
+
+
+# ----------------------------------------------------------------------------- the bindings
+# The same comparisons through rea's Python API (rea.read_c3d, rea.write_c3d, C3dData).
+
+
+@pytest.fixture(scope="session")
+def rea_py():
+    return pytest.importorskip("rea", reason="rea Python bindings not built (maturin develop)")
+
+
+def test_read_c3d_matches_ezc3d(rea_py, trial):
+    c = rea_py.read_c3d(trial)
+    theirs = fx.ezc3d_reading(trial)
+    assert c.point_labels == theirs["point_labels"] == fx.MARKERS
+    assert c.point_rate == theirs["point_rate"] == fx.POINT_RATE
+    assert c.point_units == "mm" and c.first_frame == 1
+    assert c.points.shape == (fx.N_FRAMES, len(fx.MARKERS), 3) and c.points.dtype == np.float64
+    assert rel_dev(c.points, theirs["points"]) < 1e-12
+    np.testing.assert_allclose(c.point_time, np.arange(fx.N_FRAMES) / fx.POINT_RATE, rtol=0, atol=1e-15)
+    # Missing: LHEE frames 5-9 and GONE throughout; the residual word says the same.
+    assert c.missing.sum() == 5 + fx.N_FRAMES
+    np.testing.assert_array_equal(c.missing, np.isnan(arr(theirs["points"])[:, :, 0]))
+    np.testing.assert_array_equal(c.residuals < 0, arr(theirs["residuals"]) < 0)
+    np.testing.assert_array_equal(c.missing, c.residuals < 0)
+
+    assert c.analog_labels == theirs["analog_labels"] == [ch[0] for ch in fx.CHANNELS]
+    assert c.analog_units == [ch[1] for ch in fx.CHANNELS]
+    assert c.analog_rate == theirs["analog_rate"] == fx.ANALOG_RATE
+    assert c.analogs.shape == (fx.N_SAMPLES, len(fx.CHANNELS))
+    assert rel_dev(c.analogs, theirs["analogs"]) < 1e-12
+    assert rel_dev(c.analogs, fx.analog_signals()) < 1e-6
+    np.testing.assert_allclose(np.diff(c.analog_time), 1.0 / fx.ANALOG_RATE, rtol=1e-12)
+
+    assert [p.plate_type for p in c.force_plates] == [p["type"] for p in fx.PLATES]
+    for k, (p, e) in enumerate(zip(c.force_plates, theirs["plates"])):
+        assert p.force.shape == (fx.N_SAMPLES, 3)
+        assert rel_dev(p.force, e["force"]) < 1e-12, k
+        assert rel_dev(p.moment_at_centre, e["moment"]) < 1e-12, k
+        loaded = np.isfinite(p.cop[:, 0])
+        assert loaded.sum() > 250
+        assert rel_dev(p.cop[loaded], arr(e["center_of_pressure"])[loaded]) < 1e-12, k
+        assert rel_dev(p.free_moment[loaded], arr(e["Tz"])[loaded]) < 1e-12, k
+        np.testing.assert_allclose(p.corners, e["corners"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(p.centre, arr(e["corners"]).mean(axis=0), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(p.moment_at_lab_origin, p.moment_at_centre + np.cross(p.centre, p.force),
+                                   rtol=0, atol=1e-9)
+    assert [(ev.context, ev.label, ev.time) for ev in c.events] == \
+        [(ev["context"], ev["label"], ev["time"]) for ev in theirs["events"]]
+    assert "60 frames" in repr(c)
+
+
+def test_read_c3d_cop_threshold_and_plates_off(rea_py, trial):
+    c = rea_py.read_c3d(trial, cop_min_force=0.0)
+    e = fx.ezc3d_reading(trial)["plates"][0]
+    # Without a threshold rea's COP is ezc3d's wherever ezc3d's is finite (|Fz| > 0).
+    finite = np.isfinite(arr(e["center_of_pressure"])[:, 0]) & (np.abs(arr(e["force"])[:, 2]) > 1e-9)
+    assert rel_dev(c.force_plates[0].cop[finite], arr(e["center_of_pressure"])[finite]) < 1e-9
+    bare = rea_py.read_c3d(trial, force_plates=False)
+    assert all(p.force is None for p in bare.force_plates) and len(bare.force_plates) == 4
+    assert bare.force_plates[2].cal_matrix.shape == (6, 6)
+    with pytest.raises(rea_py.SettingsError):
+        rea_py.read_c3d(trial, cop_min_force=-1.0)
+
+
+@pytest.mark.parametrize("variant", [
+    ("intel", False, 1e-6, 1e-5), ("dec", False, 1e-6, 1e-5),
+    ("intel", True, 1.0 / 16000, 5e-3)])
+def test_ezc3d_reads_what_write_c3d_writes(rea_py, trial, tmp_path, variant):
+    processor, integer, tol, derived_tol = variant
+    out = str(tmp_path / f"py_{processor}_{'int' if integer else 'float'}.c3d")
+    rea_py.write_c3d(out, rea_py.read_c3d(trial), processor=processor, integer=integer)
+    assert_same_trial(fx.ezc3d_reading(out), fx.ezc3d_reading(trial), integer, tol, derived_tol)
+
+
+def test_mips_file_reads_as_the_intel_file(rea_py, trial, tmp_path):
+    """ezc3d 1.7.2 refuses MIPS (big-endian) files, so there is no oracle here: the same
+    trial written big-endian must read back bit for bit as the Intel file does."""
+    c = rea_py.read_c3d(trial)
+    intel, mips = str(tmp_path / "intel.c3d"), str(tmp_path / "mips.c3d")
+    rea_py.write_c3d(intel, c)
+    rea_py.write_c3d(mips, c, processor="mips")
+    a, b = rea_py.read_c3d(intel), rea_py.read_c3d(mips)
+    for key in ("points", "residuals", "analogs"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    with open(mips, "rb") as f:
+        head = f.read(1024)
+    assert head[512 + 3] == 86  # processor code 83 + 3 = MIPS
+
+
+def test_c3d_built_from_arrays_is_read_by_ezc3d(rea_py, tmp_path):
+    rng = np.random.default_rng(5)
+    n, spf = 25, 4
+    points = rng.uniform(-1.0, 2.0, (n, 3, 3))
+    points[3:6, 1] = np.nan
+    analogs = rng.normal(0.0, 50.0, (n * spf, 2))
+    c = rea_py.C3dData(points, ["A", "B", "C"], 50.0, point_units="m", first_frame=11,
+                       analogs=analogs, analog_labels=["emg", "sync"], analog_units=["V", "V"],
+                       analog_rate=200.0,
+                       events=[rea_py.C3dEvent("Left", "Foot Strike", 0.25)])
+    out = str(tmp_path / "built.c3d")
+    rea_py.write_c3d(out, c)
+    e = ezc3d.c3d(out)
+    assert e["parameters"]["POINT"]["LABELS"]["value"] == ["A", "B", "C"]
+    assert e["parameters"]["POINT"]["UNITS"]["value"] == ["m"]
+    assert e["header"]["points"]["first_frame"] == 10  # ezc3d counts from 0
+    theirs = e["data"]["points"][:3].transpose(2, 1, 0)
+    np.testing.assert_array_equal(np.isnan(theirs), np.isnan(points))
+    ok = ~np.isnan(points)
+    # 4-byte float storage.
+    np.testing.assert_allclose(theirs[ok], points[ok], rtol=2 ** -23, atol=0)
+    np.testing.assert_allclose(e["data"]["analogs"][0].T, analogs, rtol=2 ** -23, atol=1e-12)
+    assert float(e["header"]["analogs"]["frame_rate"]) == 200.0
+    assert e["parameters"]["EVENT"]["LABELS"]["value"] == ["Foot Strike"]
+    back = rea_py.read_c3d(out)
+    np.testing.assert_array_equal(back.points, points.astype(np.float32).astype(float))
+    np.testing.assert_allclose(back.point_time, (10 + np.arange(n)) / 50.0, rtol=1e-15)
+    with pytest.raises(rea_py.ShapeError):
+        rea_py.write_c3d(out, rea_py.C3dData(points, ["A", "B"], 50.0))
+    with pytest.raises(rea_py.InvalidValueError):
+        rea_py.write_c3d(out, c, processor="sparc")
+
+
+def test_c3d_to_opensim_files(rea_py, trial, tmp_path):
+    """C3D -> TRC + GRF .mot + ExternalLoads, as `rea convert` writes them; rea's own
+    readers (those rea.run uses) get ezc3d's forces back where the plates are loaded."""
+    c = rea_py.read_c3d(trial)
+    trc = tmp_path / "trial.trc"
+    c.to_markers().write(trc)
+    m = rea_py.read_trc(trc)
+    assert m.names == fx.MARKERS and m.units == "mm" and m.rate == fx.POINT_RATE
+    np.testing.assert_array_equal(np.isnan(m.positions), c.missing[:, :, None].repeat(3, axis=2))
+    ok = ~np.isnan(c.points)
+    np.testing.assert_allclose(m.positions[ok], c.points[ok], rtol=1e-15, atol=0)
+
+    table, loads = c.to_grf({1: "calcn_r", 2: "calcn_l"}, datafile="grf.mot")
+    assert [f.applied_to_body for f in loads.forces] == ["calcn_r", "calcn_l", "plate3", "plate4"]
+    assert table.labels[:3] == ["1_ground_force_vx", "1_ground_force_vy", "1_ground_force_vz"]
+    table.write(tmp_path / "grf.mot")
+    loads.write(tmp_path / "grf.xml")
+    grf = rea_py.read_grf(tmp_path / "grf.mot", tmp_path / "grf.xml")
+    theirs = fx.ezc3d_reading(trial)["plates"]
+    for k, g in enumerate(grf):
+        p = c.force_plates[k]
+        loaded = np.isfinite(p.cop[:, 0])
+        assert rel_dev(g["force"][loaded], arr(theirs[k]["force"])[loaded]) < 1e-12
+        assert rel_dev(g["point"][loaded], arr(theirs[k]["center_of_pressure"])[loaded]) < 1e-12
+        assert np.all(g["force"][~loaded] == 0.0)
+    with pytest.raises(rea_py.InvalidValueError):
+        c.to_grf({5: "calcn_r"})
+
+
+def test_read_c3d_errors(rea_py, trial, tmp_path):
+    with pytest.raises(FileNotFoundError):
+        rea_py.read_c3d(tmp_path / "missing.c3d")
+    with open(trial, "rb") as f:
+        data = f.read()
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(rea_py.ParseError) as e:
+        rea_py.read_c3d(cut)
+    assert "truncated" in str(e.value) and e.value.path == str(cut) and e.value.line > 0
+    junk = tmp_path / "junk.c3d"
+    junk.write_bytes(b"\x02\x51" + bytes(1000))
+    with pytest.raises(rea_py.ParseError, match="not a C3D file"):
+        rea_py.read_c3d(junk)

@@ -398,3 +398,109 @@ def test_rea_osim_round_trip_through_opensim_writer(tmp_path):
     assert a["coordinates"] == b["coordinates"]
     for sa, sb in zip(a["states"], b["states"]):
         assert np.abs(np.array(sa["markers"]) - np.array(sb["markers"])).max() < 1e-12
+
+
+# ----------------------------------------------------------------------------- the bindings
+# rea.Model.from_osim / Model.to_osim from Python against OpenSim (1e-9 m, as above).
+
+
+@pytest.fixture(scope="module")
+def rea_py():
+    return pytest.importorskip("rea", reason="rea Python bindings not built (maturin develop)")
+
+
+def compare_bindings(model, path, n_states=8, seed=11):
+    """Max |rea - OpenSim| of marker positions, body origins and rotations, with `model`
+    (a rea.Model) and OpenSim's model of `path` at the default pose and at random states
+    drawn inside OpenSim's coordinate ranges (translations within +-1 m)."""
+    om = OpenSimModel(path)
+    names = model.coordinate_names
+    lo = np.array([max(om.coords.get(n).getRangeMin(), -1.0) for n in names])
+    hi = np.array([min(om.coords.get(n).getRangeMax(), 1.0) for n in names])
+    rng = np.random.default_rng(seed)
+    worst = {"markers": 0.0, "origins": 0.0, "rotations": 0.0}
+    for k in range(n_states):
+        q = model.default_q if k == 0 else rng.uniform(lo, hi)
+        values = dict(zip(names, q))
+        values.update(model.coupled_coordinates(q))
+        om.set_state(values, {})
+        for name, p in zip(model.marker_names, model.marker_positions(q)):
+            got = vec(om.model.getMarkerSet().get(name).getLocationInGround(om.state))
+            worst["markers"] = max(worst["markers"], float(np.abs(got - p).max()))
+        rot, org = model.segment_poses(q)
+        for name, r, o in zip(model.segment_names, rot, org):
+            x = om.model.getBodySet().get(name).getTransformInGround(om.state)
+            theirs = np.array([[x.R().get(i, j) for j in range(3)] for i in range(3)])
+            worst["origins"] = max(worst["origins"], float(np.abs(vec(x.p()) - o).max()))
+            worst["rotations"] = max(worst["rotations"], float(np.abs(theirs - r).max()))
+    return worst
+
+
+def test_from_osim_subject01_matches_opensim(rea_py):
+    path = shared("subject01_simbody.osim")
+    model = rea_py.Model.from_osim(path)
+    om = OpenSimModel(path)
+    assert sorted(model.coordinate_names) == sorted(
+        om.coords.get(i).getName() for i in range(om.coords.getSize()))
+    assert model.marker_names == [om.model.getMarkerSet().get(i).getName()
+                                  for i in range(om.model.getMarkerSet().getSize())]
+    assert math.isclose(model.total_mass, om.model.getTotalMass(om.state), rel_tol=1e-12)
+    np.testing.assert_array_equal(model.gravity, vec(om.model.getGravity()))
+    assert "Thelen2003Muscle" in model.import_warnings[0] and model.couplers == []
+    assert_close(compare_bindings(model, path), check_id=False)
+
+
+def test_builtin_to_osim_round_trip_matches_opensim(rea_py, tmp_path):
+    builtin = rea_py.Model.builtin()
+    path = tmp_path / "builtin.osim"
+    builtin.to_osim(path)
+    model = rea_py.Model.from_osim(path)
+    assert model.coordinate_names == builtin.coordinate_names
+    assert model.marker_names == builtin.marker_names
+    assert_close(compare_bindings(model, path), check_id=False)
+    # OpenSim against the original (not re-read) model, too.
+    assert_close(compare_bindings(builtin, path), check_id=False)
+
+
+def test_from_osim_coupler_state_matches_opensim(rea_py, tmp_path):
+    """The coupled coordinate that leaves q is given to OpenSim through
+    `coupled_coordinates`; the poses then agree."""
+    path = tmp_path / "features.osim"
+    path.write_text(all_features_model())
+    model = rea_py.Model.from_osim(path)
+    assert model.couplers == [("fin_follows_tail", "fin_dep", "tail")]
+    assert "fin_dep" not in model.coordinate_names
+    assert_close(compare_bindings(model, path), check_id=False)
+
+
+def test_from_osim_marker_override_and_errors(rea_py, tmp_path):
+    path = shared("subject01_simbody.osim")
+    scale_set = shared("gait2354_Scale_MarkerSet.xml")
+    model = rea_py.Model.from_osim(path, markers=scale_set)
+    specs = rea_py.read_marker_set(scale_set)
+    assert model.marker_names == [m.name for m in specs]
+    for (name, seg, loc, weight), m in zip(model.markers, specs):
+        assert seg == m.parent and weight == 1.0
+        np.testing.assert_array_equal(loc, m.location)
+    few = rea_py.Model.from_osim(path, markers=[("toe", "toes_r", (0.05, 0.0, 0.0), 2.0)])
+    assert few.markers == [("toe", "toes_r", (0.05, 0.0, 0.0), 2.0)]
+    with pytest.raises(rea_py.UnknownNameError, match="toes"):
+        rea_py.Model.from_osim(path, markers=[("m", "toes", (0, 0, 0))])
+    with pytest.raises(FileNotFoundError):
+        rea_py.Model.from_osim(tmp_path / "missing.osim")
+    with open(path) as f:
+        text = f.read()
+    cut = tmp_path / "cut.osim"
+    cut.write_text(text[: len(text) // 3])
+    with pytest.raises(rea_py.ParseError) as e:
+        rea_py.Model.from_osim(cut)
+    assert e.value.line > 0
+    text = all_features_model()
+    start = text.index('<PinJoint name="tail">')
+    end = text.index("</PinJoint>", start)
+    bad = tmp_path / "bad_joint.osim"
+    bad.write_text(text[:start] + '<EllipsoidJoint name="tail">' + text[start + 22:end]
+                   + "</EllipsoidJoint>" + text[end + 11:])
+    with pytest.raises(rea_py.UnsupportedError) as e:
+        rea_py.Model.from_osim(bad)
+    assert "EllipsoidJoint" in str(e.value) and "tail" in str(e.value)

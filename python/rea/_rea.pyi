@@ -176,7 +176,7 @@ class Model:
 
         Bodies become segments, joints (Custom, Pin, Slider, Weld, Universal, Ball, Gimbal,
         Free, Planar) their axes, coordinates keep their names, ranges and defaults; the
-        MarkerSet gives the markers (weights 1). Enforced ``CoordinateCouplerConstraint``\ s
+        MarkerSet gives the markers (weights 1). Enforced coordinate coupler constraints
         are folded in: the dependent coordinate leaves ``q`` (see :attr:`couplers`,
         :meth:`coupled_coordinates`). Muscles, geometry, wrap objects and other forces are
         read past and summed up in :attr:`import_warnings`. ``markers`` (a MarkerSet file
@@ -193,7 +193,7 @@ class Model:
         ``CustomJoint`` (or ``WeldJoint``), functions written exactly; OpenSim 4.6 computes
         the same kinematics and dynamics. Marker weights are not written (they belong to IK
         task sets). Raises :class:`UnsupportedError` for what OpenSim cannot hold (names
-        with whitespace or ``/ \\ * +``, a segment called ``ground``)."""
+        with whitespace, slashes, ``*`` or ``+``; a segment called ``ground``)."""
 
     @property
     def import_warnings(self) -> list[str]:

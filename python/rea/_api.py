@@ -26,7 +26,15 @@ Progress = Callable[[int, int, float], Any]
 
 RESIDUAL_LABELS = ("FX", "FY", "FZ", "MX", "MY", "MZ")
 # Top-level keys of PipelineSettings other than "rea" (everything else goes to ReaSettings).
-_PIPELINE_KEYS = ("filter", "contact_threshold", "pad_seconds", "window", "ik")
+_PIPELINE_KEYS = (
+    "filter",
+    "contact_threshold",
+    "pad_seconds",
+    "window",
+    "ik",
+    "feet",
+    "plate_foot_distance",
+)
 
 
 def _plain(value: Any) -> Any:
@@ -352,35 +360,48 @@ def _window_arg(window: Any) -> Any:
 
 def run(
     model: Model,
-    markers: PathLike = "trial.trc",
-    grf: PathLike = "grf.mot",
-    external_loads: PathLike = "grf.xml",
+    markers: Optional[PathLike] = None,
+    grf: Optional[PathLike] = None,
+    external_loads: Optional[PathLike] = None,
     ik_tasks: Optional[PathLike] = None,
     window: Union[None, str, Tuple[Optional[float], Optional[float]]] = None,
     optimize: str = "pelvis",
     progress: Optional[Progress] = None,
+    *,
+    kinematics: Optional[PathLike] = None,
+    c3d: Optional[PathLike] = None,
+    z_up_to_y_up: bool = False,
     **settings: Any,
 ) -> RunResult:
-    """The lab pipeline of ``rea run``: markers (TRC) → IK → zero-lag filtering and spline
-    derivatives → reactions from the GRF file named by the ExternalLoads XML → REA.
+    """The lab pipeline of ``rea run``: markers (TRC, or the points of a C3D) → IK →
+    zero-lag filtering and spline derivatives → reactions → REA.
 
+    Reactions: the GRF file named by the ExternalLoads XML; a GRF file alone or a C3D's force
+    plates are assigned to the feet automatically (``summary["plate_assignments"]``).
+    ``kinematics``: coordinates computed elsewhere (e.g. OpenSim's IK ``.mot``) instead of
+    rea's IK; markers are then optional. ``z_up_to_y_up``: the C3D lab is z-up.
     ``window``: None (whole trial), ``"cycle"`` (the first gait cycle found from the
     reactions) or ``(start, end)`` s (None for open). ``optimize``: ``"pelvis"``, ``"full"``
     or ``"none"``. Keyword arguments are ``ReaSettings`` fields, or the pipeline's
-    ``filter`` (dict), ``contact_threshold``, ``pad_seconds``, ``ik`` (dict)."""
+    ``filter`` (dict), ``contact_threshold``, ``pad_seconds``, ``feet``,
+    ``plate_foot_distance``, ``ik`` (dict)."""
     pipeline = {k: settings.pop(k) for k in list(settings) if k in _PIPELINE_KEYS}
     if "window" in pipeline:
         raise TypeError("give the window as the 'window' argument")
     pipeline["window"] = _window_arg(window)
     settings["optimize"] = optimize
+    path = lambda p: None if p is None else os.fspath(p)  # noqa: E731
     native = _rea._run(
         model,
-        os.fspath(markers),
-        os.fspath(grf),
-        os.fspath(external_loads),
-        None if ik_tasks is None else os.fspath(ik_tasks),
+        path(markers),
+        path(grf),
+        path(external_loads),
+        path(ik_tasks),
         _settings_json(None, pipeline),
         _settings_json(None, settings),
         progress,
+        kinematics=path(kinematics),
+        c3d=path(c3d),
+        z_up_to_y_up=z_up_to_y_up,
     )
     return RunResult(native, model)

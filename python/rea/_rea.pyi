@@ -389,13 +389,16 @@ class _PipelineRun:
 
 def _run(
     model: Model,
-    markers: PathLike,
-    grf: PathLike,
-    external_loads: PathLike,
+    markers: Optional[PathLike],
+    grf: Optional[PathLike],
+    external_loads: Optional[PathLike],
     ik_tasks: Optional[PathLike],
     pipeline_json: str,
     rea_json: str,
     progress: Optional[Progress],
+    kinematics: Optional[PathLike] = None,
+    c3d: Optional[PathLike] = None,
+    z_up_to_y_up: bool = False,
 ) -> _PipelineRun:
     """The lab pipeline of ``rea run`` on files. Releases the GIL."""
 

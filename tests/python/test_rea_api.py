@@ -126,7 +126,9 @@ def test_progress_callback_is_called(trial):
         MODEL,
         markers=markers,
         progress=lambda i, e, c: calls.append((i, e, c)),
-        settings={"optimize": "pelvis", "max_evaluations": 200},
+        # All three offset components, as the paper estimates them (rea's default leaves
+        # the vertical one out).
+        settings={"optimize": "pelvis", "max_evaluations": 200, "offset_bound": [0.05] * 3},
         **solve_args(trial),
     )
     assert calls, "progress was never called"
@@ -375,6 +377,24 @@ def test_run_plot(lab_run):
     assert isinstance(fig, Figure)
     assert len([a for a in fig.axes if a.has_data()]) >= 5
     plt.close(fig)
+
+
+def test_run_from_given_kinematics_and_auto_assigned_plates(lab_run, tmp_path):
+    d, t, ref, _ = lab_run
+    # The IK result of the reference run as the given kinematics (OpenSim layout, degrees).
+    ref.save(tmp_path / "ref")
+    ik = tmp_path / "ref" / "standard" / "ik.mot"
+    # (standard/ik.mot holds the analysed window only: run all of it.)
+    res = rea.run(MODEL, grf=d / "grf.mot", external_loads=d / "grf.xml", kinematics=ik)
+    assert np.max(np.abs(res.rea.residual_after)) < 1e-6
+    assert {i["role"] for i in res.summary()["inputs"]} == {"kinematics", "grf", "external_loads"}
+    # The GRF file alone: its two plates go to the feet the ExternalLoads would name.
+    res = rea.run(MODEL, markers=d / "trial.trc", grf=d / "grf.mot", window="cycle")
+    feet = {a["plate"]: a["foot"] for a in res.summary()["plate_assignments"]}
+    assert feet == {"ground_force": "calcn_r", "1_ground_force": "calcn_l"}
+    np.testing.assert_allclose(res.rea.residual_before, ref.rea.residual_before, atol=1e-6)
+    with pytest.raises(rea.ReaError, match="motion"):
+        rea.run(MODEL, grf=d / "grf.mot")
 
 
 def test_run_settings_and_errors(tmp_path, trial):

@@ -5,18 +5,14 @@ use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use rea_core::io::c3d::ForcePlateSettings;
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
-use rea_core::io::lab::{
-    apply_ik_tasks, input_files, plates_from_table, read_c3d_trial, read_coordinates,
-    read_reactions, with_coordinates,
-};
+use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
 use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::Progress;
-use rea_core::pipeline::{LabTrial, PipelineSettings, Window};
+use rea_core::pipeline::{PipelineSettings, Window};
 use rea_core::rea::OptimizeMode;
 
 use crate::Failure;
@@ -77,96 +73,6 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     Ok(s)
 }
 
-/// Reads the motion (markers from a TRC or a C3D, and/or given coordinates) and the
-/// reactions (a GRF file with its ExternalLoads, or force plates assigned to the feet
-/// automatically: a C3D's plates or a GRF file given alone).
-fn read_trial(model: &Model, args: &RunArgs) -> Result<(LabTrial, Option<ExternalLoads>), Failure> {
-    let loads = match &args.external_loads {
-        Some(x) if args.grf.is_some() => Some(ExternalLoads::read(x)?),
-        Some(_) => {
-            return Err(Failure::input(
-                "--external-loads names the columns of a GRF file: give --grf too",
-            ));
-        }
-        None => None,
-    };
-    let reactions = |trial: &mut LabTrial| -> Result<(), Failure> {
-        if let Some(g) = &args.grf {
-            match &loads {
-                Some(l) => trial.reactions = read_reactions(model, g, l)?,
-                None => trial.plates = plates_from_table(&Table::read(g)?, g)?,
-            }
-        }
-        Ok(())
-    };
-    let mut trial = match (&args.c3d, &args.markers) {
-        (Some(_), Some(_)) => {
-            return Err(Failure::input(
-                "give the markers once: --c3d or --markers, not both",
-            ));
-        }
-        (Some(c), None) => {
-            let mut t = read_c3d_trial(c, &ForcePlateSettings::default(), args.z_up_to_y_up)?;
-            if args.grf.is_some() {
-                // Reactions from the GRF file instead of the C3D's plates.
-                t.plates.clear();
-            } else if t.plates.is_empty() {
-                return Err(Failure::input(format!(
-                    "{}: no force plates (FORCE_PLATFORM:USED is 0 or absent); give the reactions with --grf",
-                    c.display()
-                )));
-            }
-            t
-        }
-        (None, Some(m)) => {
-            let mk = Markers::read(m)?;
-            LabTrial {
-                time: mk.time,
-                marker_names: mk.names,
-                markers: mk.positions,
-                reactions: Vec::new(),
-                coordinates: None,
-                plates: Vec::new(),
-            }
-        }
-        (None, None) => LabTrial {
-            time: Vec::new(),
-            marker_names: Vec::new(),
-            markers: Vec::new(),
-            reactions: Vec::new(),
-            coordinates: None,
-            plates: Vec::new(),
-        },
-    };
-    if args.c3d.is_none() && args.grf.is_none() {
-        return Err(Failure::input(
-            "give the ground reactions: --grf G.mot [--external-loads X.xml], or --c3d C.c3d",
-        ));
-    }
-    reactions(&mut trial)?;
-    match &args.kinematics {
-        Some(k) => {
-            let coords = read_coordinates(model, k)?;
-            if !args.quiet && !coords.missing.is_empty() {
-                eprintln!(
-                    "rea: warning: {} has no column for {} model coordinates (held at their defaults): {}",
-                    k.display(),
-                    coords.missing.len(),
-                    coords.missing.join(", ")
-                );
-            }
-            trial = with_coordinates(trial, &coords);
-        }
-        None if trial.marker_names.is_empty() => {
-            return Err(Failure::input(
-                "give the motion: --markers T.trc or --c3d C.c3d, --kinematics IK.mot, or both",
-            ));
-        }
-        None => {}
-    }
-    Ok((trial, loads))
-}
-
 /// `rea run`: returns the summary.
 pub(crate) fn run(
     model: &Model,
@@ -174,7 +80,20 @@ pub(crate) fn run(
     args: &RunArgs,
 ) -> Result<serde_json::Value, Failure> {
     let settings = read_settings(args)?;
-    let (trial, loads) = read_trial(model, args)?;
+    let files = TrialFiles {
+        markers: args.markers.clone(),
+        kinematics: args.kinematics.clone(),
+        grf: args.grf.clone(),
+        external_loads: args.external_loads.clone(),
+        c3d: args.c3d.clone(),
+        z_up_to_y_up: args.z_up_to_y_up,
+    };
+    let (trial, loads, notes) = read_trial(model, &files)?;
+    if !args.quiet {
+        for n in &notes {
+            eprintln!("rea: warning: {n}");
+        }
+    }
     let mut settings = settings;
     let weights = match &args.ik_tasks {
         Some(p) => Some(apply_ik_tasks(model, p, &mut settings.ik)?),

@@ -94,7 +94,7 @@ fn run_from_given_kinematics_with_and_without_markers() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--kinematics"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the motion"));
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&d);
 }

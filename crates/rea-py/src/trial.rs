@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList};
 use rea_core::Error;
 use rea_core::ik::{IkResult, IkSettings, inverse_kinematics};
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{apply_ik_tasks, input_files, read_lab_trial};
+use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
 use rea_core::io::results::{InputFiles, save, summary};
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
@@ -412,7 +412,7 @@ pub fn _synthesize<'py>(
 pub struct PyPipelineRun {
     model: Arc<Model>,
     result: PipelineResult,
-    loads: ExternalLoads,
+    loads: Option<ExternalLoads>,
     settings: serde_json::Value,
     inputs: InputFiles,
     marker_time: Vec<f64>,
@@ -480,7 +480,7 @@ impl PyPipelineRun {
                     &dir,
                     &self.model,
                     &self.result,
-                    Some(&self.loads),
+                    self.loads.as_ref(),
                     &self.settings,
                     &self.inputs,
                 )?)
@@ -491,39 +491,57 @@ impl PyPipelineRun {
 
 /// `rea.run`: lab files through IK, filtering and REA.
 #[pyfunction]
-#[pyo3(signature = (model, markers, grf, external_loads, ik_tasks, pipeline_json, rea_json, progress))]
+#[pyo3(signature = (model, markers, grf, external_loads, ik_tasks, pipeline_json, rea_json, progress, kinematics=None, c3d=None, z_up_to_y_up=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run(
     py: Python<'_>,
     model: &PyModel,
-    markers: PathBuf,
-    grf: PathBuf,
-    external_loads: PathBuf,
+    markers: Option<PathBuf>,
+    grf: Option<PathBuf>,
+    external_loads: Option<PathBuf>,
     ik_tasks: Option<PathBuf>,
     pipeline_json: &str,
     rea_json: &str,
     progress: Option<&Bound<'_, PyAny>>,
+    kinematics: Option<PathBuf>,
+    c3d: Option<PathBuf>,
+    z_up_to_y_up: bool,
 ) -> PyResult<PyPipelineRun> {
     let m = model.core().clone();
     let mut settings: PipelineSettings = settings_from_json(pipeline_json, "settings").py()?;
     settings.rea = settings_from_json(rea_json, "settings").py()?;
-    let (loads, trial, weights, inputs, settings) = py.detach(|| {
+    let files = TrialFiles {
+        markers,
+        kinematics,
+        grf,
+        external_loads,
+        c3d,
+        z_up_to_y_up,
+    };
+    let (loads, trial, weights, inputs, settings, notes) = py.detach(|| {
         guard(|| {
-            let loads = ExternalLoads::read(&external_loads)?;
-            let trial = read_lab_trial(&m, &markers, &grf, &loads)?;
+            let (trial, loads, notes) = read_trial(&m, &files)?;
             let weights = match &ik_tasks {
                 Some(p) => Some(apply_ik_tasks(&m, p, &mut settings.ik)?),
                 None => None,
             };
             let inputs = input_files(&[
-                ("markers", Some(markers.as_path())),
-                ("grf", Some(grf.as_path())),
-                ("external_loads", Some(external_loads.as_path())),
+                ("markers", files.markers.as_deref()),
+                ("kinematics", files.kinematics.as_deref()),
+                ("c3d", files.c3d.as_deref()),
+                ("grf", files.grf.as_deref()),
+                ("external_loads", files.external_loads.as_deref()),
                 ("ik_tasks", ik_tasks.as_deref()),
             ])?;
-            Ok::<_, Failure>((loads, trial, weights, inputs, settings))
+            Ok::<_, Failure>((loads, trial, weights, inputs, settings, notes))
         })
     })?;
+    if !notes.is_empty() {
+        let warnings = py.import("warnings")?;
+        for n in &notes {
+            warnings.call_method1("warn", (n.as_str(),))?;
+        }
+    }
     let result = with_observer(py, progress, |obs| {
         rea_core::pipeline::run(&m, &trial, weights.as_deref(), &settings, obs)
     })?;

@@ -3,7 +3,7 @@
 //! (path and SHA-256) for the results. Shared by the CLI (`rea run`) and the Python
 //! bindings (`rea.run`), so both read a trial the same way.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::assign::PlateReaction;
 use crate::error::{Error, Result};
@@ -425,4 +425,121 @@ pub fn read_c3d_trial(path: &Path, plates: &ForcePlateSettings, y_up: bool) -> R
             })
             .collect(),
     })
+}
+
+/// The files of one trial, as `rea run` and `rea.run` take them.
+#[derive(Clone, Debug, Default)]
+pub struct TrialFiles {
+    /// Markers (`.trc`).
+    pub markers: Option<PathBuf>,
+    /// Coordinates computed elsewhere (e.g. OpenSim's IK `.mot`), see [`with_coordinates`].
+    pub kinematics: Option<PathBuf>,
+    /// Ground reactions (OpenSim GRF `.mot`/`.sto`).
+    pub grf: Option<PathBuf>,
+    /// The ExternalLoads naming the GRF columns; without it the GRF file's plates are
+    /// assigned to the feet automatically.
+    pub external_loads: Option<PathBuf>,
+    /// A C3D trial: points as markers and, without `grf`, force plates assigned to the
+    /// feet automatically.
+    pub c3d: Option<PathBuf>,
+    /// The C3D lab is z-up ([`z_up_to_y_up`]).
+    pub z_up_to_y_up: bool,
+}
+
+fn files_error(expected: &str, got: &str) -> Error {
+    Error::invalid("trial files", expected, got)
+}
+
+/// Reads the motion (markers from a TRC or a C3D, and/or given coordinates) and the
+/// reactions (a GRF file with its ExternalLoads, or force plates to be assigned to the feet
+/// by the pipeline: a C3D's plates or a GRF file given alone). Returns the trial, the
+/// ExternalLoads when given (its identifiers name the output GRF columns) and notes for the
+/// user (model coordinates the kinematics file lacks).
+pub fn read_trial(
+    model: &Model,
+    files: &TrialFiles,
+) -> Result<(LabTrial, Option<ExternalLoads>, Vec<String>)> {
+    let mut notes = Vec::new();
+    let loads = match (&files.external_loads, &files.grf) {
+        (Some(x), Some(_)) => Some(ExternalLoads::read(x)?),
+        (Some(_), None) => {
+            return Err(files_error(
+                "a GRF file with the ExternalLoads (the ExternalLoads name its columns)",
+                "ExternalLoads without a GRF file",
+            ));
+        }
+        (None, _) => None,
+    };
+    if files.c3d.is_none() && files.grf.is_none() {
+        return Err(files_error(
+            "ground reactions: a GRF file (with or without ExternalLoads) or a C3D",
+            "neither",
+        ));
+    }
+    let mut trial = match (&files.c3d, &files.markers) {
+        (Some(_), Some(_)) => {
+            return Err(files_error("the markers once: a C3D or a TRC", "both"));
+        }
+        (Some(c), None) => {
+            let mut t = read_c3d_trial(c, &ForcePlateSettings::default(), files.z_up_to_y_up)?;
+            if files.grf.is_some() {
+                // Reactions from the GRF file instead of the C3D's plates.
+                t.plates.clear();
+            } else if t.plates.is_empty() {
+                return Err(Error::invalid(
+                    format!("{}: force plates", c.display()),
+                    "FORCE_PLATFORM:USED > 0, or the reactions in a GRF file",
+                    "none",
+                ));
+            }
+            t
+        }
+        (None, Some(m)) => {
+            let mk = Markers::read(m)?;
+            LabTrial {
+                time: mk.time,
+                marker_names: mk.names,
+                markers: mk.positions,
+                reactions: Vec::new(),
+                coordinates: None,
+                plates: Vec::new(),
+            }
+        }
+        (None, None) => LabTrial {
+            time: Vec::new(),
+            marker_names: Vec::new(),
+            markers: Vec::new(),
+            reactions: Vec::new(),
+            coordinates: None,
+            plates: Vec::new(),
+        },
+    };
+    if let Some(g) = &files.grf {
+        match &loads {
+            Some(l) => trial.reactions = read_reactions(model, g, l)?,
+            None => trial.plates = plates_from_table(&Table::read(g)?, g)?,
+        }
+    }
+    match &files.kinematics {
+        Some(k) => {
+            let coords = read_coordinates(model, k)?;
+            if !coords.missing.is_empty() {
+                notes.push(format!(
+                    "{} has no column for {} model coordinates (held at their defaults): {}",
+                    k.display(),
+                    coords.missing.len(),
+                    coords.missing.join(", ")
+                ));
+            }
+            trial = with_coordinates(trial, &coords);
+        }
+        None if trial.marker_names.is_empty() => {
+            return Err(files_error(
+                "the motion: markers (TRC or C3D), a kinematics file (e.g. OpenSim's IK .mot), or both",
+                "none",
+            ));
+        }
+        None => {}
+    }
+    Ok((trial, loads, notes))
 }

@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use rea_core::Error;
 use rea_core::model::Model;
 
+mod bench_cmd;
 mod convert_cmd;
 mod model_cmd;
 mod run_cmd;
@@ -150,6 +151,21 @@ enum Command {
 
 #[derive(Subcommand, Debug)]
 enum BenchCommand {
+    /// A long synthetic trial (built-in walking, 6 mm noise) through the whole pipeline:
+    /// stage times and peak memory (10 min at 120 Hz: the 500 MB target).
+    Long {
+        /// Trial length, minutes.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Frame rate, Hz.
+        #[arg(long, default_value_t = 120.0)]
+        rate: f64,
+        #[arg(long, value_enum, default_value = "pelvis")]
+        optimize: Optimize,
+        /// Print the figures as JSON on stdout only.
+        #[arg(long)]
+        json: bool,
+    },
     /// Remy & Thelen 2009 section 2.8/3: noise 3-15 mm and offsets 0-25 mm (on 9 mm noise),
     /// standard pipeline vs REA full and pelvis; writes RESULTS.md.
     Paper {
@@ -384,6 +400,21 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     "{}",
                     serde_json::to_string_pretty(&s).map_err(|e| Failure::input(e.to_string()))?
                 );
+            }
+            Ok(())
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Long {
+                    minutes,
+                    rate,
+                    optimize,
+                    json,
+                },
+        } => {
+            let v = bench_cmd::bench_long(minutes, rate, optimize.into(), json)?;
+            if json {
+                println!("{v}");
             }
             Ok(())
         }

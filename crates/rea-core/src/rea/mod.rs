@@ -28,12 +28,14 @@
 //! println!("offset {:?} m after {} simulations", res.offset, res.optimizer.evaluations);
 //! ```
 
+pub mod conic;
 pub mod cost;
 pub mod frame;
 pub mod motion;
 pub mod settings;
 pub mod simulate;
 pub mod solve;
+pub mod support;
 
 pub use motion::{MeasuredMotion, QuinticHermiteMotion};
 pub use settings::{CostKind, OptimizeMode, ReaSettings};

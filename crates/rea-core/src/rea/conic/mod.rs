@@ -1,0 +1,1008 @@
+//! The frame step as a convex program (issue 6): the same weighted minimum-norm change as
+//! [`super::frame`] (paper eq. 12–17),
+//!
+//! ```text
+//!     min ‖W⁻¹δ‖²   s.t.   A (x* + δ) = f            (whole-body equations, eq. 15)
+//!                          J (q̈* + δq̈) = â − J̇q̇      (prescribed Cartesian accelerations, eq. 22)
+//!                          per contact, on F = F* + δF, M = M* + δM:
+//!                            n·F ≥ 0                                 (unilateral)
+//!                            ‖(t₁·F, t₂·F)‖ ≤ μ n·F                  (Coulomb friction, SOC)
+//!                            centre of pressure inside the support polygon (+ margin)
+//!                            |n·M| ≤ c n·F                           (torsional friction)
+//! ```
+//!
+//! `F` acts at the contact point `ρ` and `M` is the free moment about `ρ` (the wrench
+//! parametrisation of [`crate::whole_body`]). With `t₁ × t₂ = n`, the centre of pressure lies
+//! at `ρ + a t₁ + b t₂`, `a = −(M·t₂)/(n·F)`, `b = (M·t₁)/(n·F)`, so "inside the edge from
+//! `v_i` to `v_{i+1}`" (polygon counter-clockwise in `(t₁, t₂)` coordinates relative to `ρ`,
+//! edge `e`) multiplied by `n·F ≥ 0` is linear in `(F, M)`:
+//!
+//! ```text
+//!     [e_u M·t₁ + e_v M·t₂ + (e_v v_u − e_u v_v) n·F] / |e| + margin n·F ≥ 0     (N m)
+//! ```
+//!
+//! The torsional bound uses the normal moment about `ρ`, not about the centre of pressure (they
+//! differ by the bilinear `(d × F_t)·n`, which is not convex); it is off by default.
+//!
+//! **Reduction.** The accelerations enter only through equalities, so for given reaction
+//! changes `δr` the best `δq̈` is the closed-form weighted minimum norm of
+//! `H δq̈ = β₀ − B δr` with `H = [A_q; J]`, `B = [A_r; 0]`, `β₀ = [f − A x*; â − J̇q̇ − J q̈*]`,
+//! and its cost is `‖T(β₀ − B δr)‖²` with `TᵀT = (H Σ_q Hᵀ)⁻¹` (Cholesky of the equilibrated
+//! Gram matrix). What is left is a QP in the `6 N_contacts` reaction unknowns only, whose
+//! constraints are all conic: it is always feasible (zero reactions satisfy every cone), and
+//! Clarabel (Goulart & Chen 2024, interior point) solves it in a handful of iterations. The
+//! accelerations are then recovered in closed form, so the whole-body equations hold to
+//! round-off whatever Clarabel's tolerance. Variables are the reaction changes scaled by
+//! `σ_min/σ_j` (whitened up to one constant) so the QP's Hessian is `2(I + CᵀC)`.
+//!
+//! **Singular or over-determined** `H` (prescriptions that conflict, a singular `J`): the Gram
+//! matrix is decomposed by a symmetric eigendecomposition; in the reduced cost its small
+//! eigenvalues are floored at [`super::frame::EIG_TOL`] times the largest (a penalty that
+//! makes the reactions absorb what the accelerations cannot, as far as the cones allow), and
+//! the accelerations are recovered with the pseudo-inverse: the least-squares solution, with
+//! the violation left over reported in [`ConicInfo`]. Never an error mid-trial: if Clarabel
+//! fails, the free step is returned and the status says so.
+//!
+//! **Warm starts.** Clarabel 0.11 has no warm start of its interior-point iterates (every
+//! `solve` starts from its default point). What it does allow is updating the data of a set-up
+//! solver (`update_P/q/A/b`, same sparsity), which skips the allocation, equilibration and
+//! symbolic factorisation of a new solver; [`ConicStep`] keeps one solver per set of active
+//! contacts and updates it. The cheapest real shortcut is used first: the free step (the
+//! unconstrained minimiser of the same reduced problem) is computed in closed form and
+//! returned directly when it violates no inequality — exactly the "no inequality active ⇒ the
+//! closed-form step" property — so Clarabel runs only on frames that need it. rea's own part
+//! is allocation-free; Clarabel's `solve` allocates internally (acceptable for this opt-in
+//! path).
+
+// Dense kernels on small matrices index rows and columns explicitly, as in `frame`.
+#![allow(clippy::needless_range_loop)]
+
+use std::collections::BTreeMap;
+
+mod qp;
+
+use faer::diag::Diag;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{self, ComputeEigenvectors};
+use faer::{Mat, MatRef, Par};
+use serde::{Deserialize, Serialize};
+
+use super::frame::{EIG_TOL, RCOND_MIN};
+use super::support::tangent_basis;
+use crate::error::{Error, Result};
+use crate::spatial::Vec3;
+
+/// The inequality constraints of one contact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    /// `n·F ≥ 0`: the floor pushes, never pulls.
+    Unilateral,
+    /// `‖F_t‖ ≤ μ n·F`.
+    Friction,
+    /// Centre of pressure inside the support polygon.
+    CenterOfPressure,
+    /// `|n·M| ≤ c n·F`.
+    FreeMoment,
+}
+
+impl ConstraintKind {
+    /// All kinds, in report order.
+    pub const ALL: [ConstraintKind; 4] = [
+        ConstraintKind::Unilateral,
+        ConstraintKind::Friction,
+        ConstraintKind::CenterOfPressure,
+        ConstraintKind::FreeMoment,
+    ];
+    /// snake_case name (summary keys).
+    pub fn name(self) -> &'static str {
+        match self {
+            ConstraintKind::Unilateral => "unilateral",
+            ConstraintKind::Friction => "friction",
+            ConstraintKind::CenterOfPressure => "center_of_pressure",
+            ConstraintKind::FreeMoment => "free_moment",
+        }
+    }
+}
+
+/// Settings of the feasible (conic) frame step. Every field with unit, default and source.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConicSettings {
+    /// Normal force ≥ 0. Default true.
+    pub unilateral: bool,
+    /// Coulomb friction cone. Default true.
+    pub friction: bool,
+    /// Friction coefficient μ (static, shoe–floor). Default 0.8: dry shoe–floor combinations
+    /// measure about 0.5–1.0 (Chang et al. 2001, Ergonomics 44(13):1217–1232), while walking
+    /// requires about 0.2–0.3 (Redfern et al. 2001, Ergonomics 44(13):1138–1166), so 0.8 only
+    /// removes reactions no shoe could produce.
+    pub friction_coefficient: f64,
+    /// Centre of pressure inside the support polygon. Default true.
+    pub center_of_pressure: bool,
+    /// Outward margin of the support polygon, m. Default 0.02 (rea's choice: markers sit on
+    /// the skin inside the shoe's outline, and force-plate centres of pressure are accurate
+    /// to a few mm).
+    pub support_margin: f64,
+    /// Support polygons by contact segment name: vertices (m) in the segment frame, in order
+    /// around the sole. Default empty: from the markers of the segment and its descendants.
+    pub support_polygons: BTreeMap<String, Vec<[f64; 3]>>,
+    /// Foot breadth / length for a polygon from collinear markers. Default 0.37 (US Army
+    /// ANSUR 1988, Gordon et al. 1989: male mean foot length 270 mm, breadth 101 mm).
+    pub foot_breadth_ratio: f64,
+    /// Torsional-friction bound on the free moment. Default false (no agreed coefficient).
+    pub free_moment: bool,
+    /// `c` of `|n·M| ≤ c n·F`, m. Default 0.03: a uniformly loaded disc of radius R resists
+    /// `(2/3) μ R F_n`; R = 5 cm (heel or forefoot patch), μ = 0.8 give 0.027.
+    pub free_moment_coefficient: f64,
+    /// Unit surface normal (world axes). Default none: against gravity (OpenSim's +Y).
+    pub surface_normal: Option<[f64; 3]>,
+    /// The free step counts as feasible if it violates no inequality by more than this, N or
+    /// N m. Default 1e-9.
+    pub violation_tolerance: f64,
+    /// Clarabel's feasibility and relative gap tolerances. Default 1e-10.
+    pub solver_tolerance: f64,
+    /// Clarabel's iteration limit. Default 100.
+    pub max_iterations: u32,
+    /// Call Clarabel on every frame, even when the free step is feasible (for tests and
+    /// benchmarks). Default false.
+    pub always_solve: bool,
+}
+
+impl Default for ConicSettings {
+    fn default() -> Self {
+        Self {
+            unilateral: true,
+            friction: true,
+            friction_coefficient: 0.8,
+            center_of_pressure: true,
+            support_margin: 0.02,
+            support_polygons: BTreeMap::new(),
+            foot_breadth_ratio: 0.37,
+            free_moment: false,
+            free_moment_coefficient: 0.03,
+            surface_normal: None,
+            violation_tolerance: 1e-9,
+            solver_tolerance: 1e-10,
+            max_iterations: 100,
+            always_solve: false,
+        }
+    }
+}
+
+fn setting_err(name: &str, msg: String) -> Error {
+    Error::Settings {
+        name: format!("feasible.{name}"),
+        msg,
+    }
+}
+
+impl ConicSettings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(setting_err(
+                    name,
+                    format!("must be a finite number > 0, got {v}"),
+                ))
+            }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(setting_err(
+                    name,
+                    format!("must be a finite number >= 0, got {v}"),
+                ))
+            }
+        };
+        pos("friction_coefficient", self.friction_coefficient)?;
+        nonneg("support_margin", self.support_margin)?;
+        pos("foot_breadth_ratio", self.foot_breadth_ratio)?;
+        nonneg("free_moment_coefficient", self.free_moment_coefficient)?;
+        nonneg("violation_tolerance", self.violation_tolerance)?;
+        pos("solver_tolerance", self.solver_tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(setting_err("max_iterations", "must be >= 1".into()));
+        }
+        if let Some(n) = self.surface_normal {
+            let v = Vec3::from(n);
+            if !v.iter().all(|x| x.is_finite()) || v.norm() < 1e-9 {
+                return Err(setting_err(
+                    "surface_normal",
+                    format!("must be a finite non-zero vector, got {n:?}"),
+                ));
+            }
+        }
+        for (seg, poly) in &self.support_polygons {
+            if poly.len() < 3 || poly.iter().flatten().any(|x| !x.is_finite()) {
+                return Err(setting_err(
+                    &format!("support_polygons.{seg}"),
+                    format!("needs at least 3 finite vertices, got {}", poly.len()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn any_inequality(&self) -> bool {
+        self.unilateral || self.friction || self.center_of_pressure || self.free_moment
+    }
+}
+
+/// A prescribed Cartesian acceleration of a segment point (paper Appendix, eq. 22), world
+/// axes, held at every frame (a hand on a rail, a foot on a treadmill belt).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrescribedAcceleration {
+    /// Segment name.
+    pub segment: String,
+    /// Point in the segment frame, m. Default the origin.
+    #[serde(default)]
+    pub point: [f64; 3],
+    /// Angular acceleration of the segment, rad/s² (none = free).
+    #[serde(default)]
+    pub angular: Option<[f64; 3]>,
+    /// Acceleration of the point, m/s² (none = free).
+    #[serde(default)]
+    pub linear: Option<[f64; 3]>,
+}
+
+impl PrescribedAcceleration {
+    /// Number of equations (3 per given vector).
+    pub fn n_rows(&self) -> usize {
+        3 * (self.angular.is_some() as usize + self.linear.is_some() as usize)
+    }
+}
+
+/// How a conic frame step ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConicStatus {
+    /// The free step violated nothing and was returned (Clarabel not called).
+    Free,
+    /// Clarabel solved the reduced QP.
+    Solved,
+    /// Clarabel stopped at its reduced tolerances.
+    AlmostSolved,
+    /// Clarabel failed; the free step was returned.
+    Failed,
+}
+
+/// Outcome of one conic frame step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConicInfo {
+    pub status: ConicStatus,
+    /// Clarabel iterations (0 if not called).
+    pub iterations: u32,
+    /// Reciprocal condition estimate of the equilibrated acceleration Gram matrix `H Σ_q Hᵀ`.
+    pub rcond: f64,
+    /// True if the eigendecomposition (least-squares) path was taken.
+    pub rank_deficient: bool,
+    /// Rank of `H` used.
+    pub rank: usize,
+    /// Max |A(x*+δ) − f| left over, N or N m.
+    pub violation: f64,
+    /// Max |J q̈ + J̇q̇ − â| left over, m/s² or rad/s².
+    pub prescribed_violation: f64,
+}
+
+/// Per-contact outcome of one step, indexed by [`ConstraintKind`] order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactReport {
+    /// Contact index in the trial.
+    pub index: usize,
+    /// By how much the free step violated each constraint (0 if not): unilateral N,
+    /// friction N (‖F_t‖ − μ F_n), centre of pressure N m (normal force times the distance
+    /// outside the polygon), free moment N m.
+    pub free_violation: [f64; 4],
+    /// Whether each constraint is active (tight) at the returned step.
+    pub active: [bool; 4],
+    /// Each constraint's value at the returned step (≥ 0 when met; +inf if disabled).
+    pub value: [f64; 4],
+}
+
+/// Per-frame geometry of one active contact.
+#[derive(Clone, Debug)]
+struct Geometry {
+    index: usize,
+    normal: Vec3,
+    t1: Vec3,
+    t2: Vec3,
+    /// CCW vertices in (t1, t2) relative to the contact point; empty if degenerate.
+    poly: Vec<[f64; 2]>,
+}
+
+/// Reusable conic frame step for a trial: sized for `n_contacts` contacts with fixed polygon
+/// sizes, `nq` coordinates and `m` prescribed acceleration rows.
+pub struct ConicStep {
+    settings: ConicSettings,
+    nq: usize,
+    m: usize,
+    poly_sizes: Vec<usize>,
+    na: usize,
+    geom: Vec<Geometry>,
+    reports: Vec<ContactReport>,
+    // Gram of the acceleration part and its factor.
+    h: Mat<f64>,
+    hs: Mat<f64>,
+    g: Mat<f64>,
+    d: Vec<f64>,
+    beta0: Vec<f64>,
+    beta: Vec<f64>,
+    tmp: Vec<f64>,
+    tmp2: Vec<f64>,
+    eig_u: Mat<f64>,
+    eig_s: Diag<f64>,
+    eig_stack: MemBuffer,
+    chol_ok: bool,
+    // Reduced QP.
+    c: Mat<f64>,
+    gv: Vec<f64>,
+    mm: Mat<f64>,
+    mf: Mat<f64>,
+    rhs: Vec<f64>,
+    u: Vec<f64>,
+    scale: Vec<f64>,
+    dr: Vec<f64>,
+    rows: Vec<[f64; 6]>,
+    cache: Vec<qp::CachedSolver>,
+}
+
+impl std::fmt::Debug for ConicStep {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ConicStep")
+            .field("nq", &self.nq)
+            .field("m", &self.m)
+            .field("polygons", &self.poly_sizes)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The problem data of one step (see the module docs for the symbols).
+#[derive(Clone, Copy, Debug)]
+pub struct ConicProblem<'a> {
+    /// 6 x (6 N_active + nq) whole-body matrix for the active contacts.
+    pub a: MatRef<'a, f64>,
+    /// `f − A x*` (6).
+    pub b: &'a [f64; 6],
+    /// `x*` (6 N_active + nq): desired reactions then desired accelerations.
+    pub x_star: &'a [f64],
+    /// (6 N_active) variances of the reaction unknowns.
+    pub reaction_variances: &'a [f64],
+    /// (nq) variances of the accelerations (used if `qdd_covariance` is none).
+    pub qdd_variances: &'a [f64],
+    /// Optional full nq x nq acceleration covariance, column-major.
+    pub qdd_covariance: Option<&'a [f64]>,
+    /// Prescribed rows: `J` (m x nq) and `â − J̇q̇ − J q̈*` (m); none if m = 0.
+    pub prescribed: Option<(MatRef<'a, f64>, &'a [f64])>,
+}
+
+fn cholesky(a: &mut Mat<f64>, n: usize) -> Option<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for j in 0..n {
+        let mut s = a[(j, j)];
+        for k in 0..j {
+            s -= a[(j, k)] * a[(j, k)];
+        }
+        if !s.is_finite() || s <= 0.0 {
+            return None;
+        }
+        let l = s.sqrt();
+        a[(j, j)] = l;
+        lo = lo.min(s);
+        hi = hi.max(s);
+        for i in j + 1..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = s / l;
+        }
+    }
+    Some(if hi > 0.0 { lo / hi } else { 0.0 })
+}
+
+fn solve_lower(l: &Mat<f64>, n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+}
+
+fn solve_upper_t(l: &Mat<f64>, n: usize, x: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+}
+
+impl ConicStep {
+    /// A step for a trial whose contact `c` has a support polygon of `poly_sizes[c]` vertices
+    /// (0 = no centre-of-pressure constraint), `nq` coordinates and `m` prescribed rows.
+    pub fn new(settings: &ConicSettings, nq: usize, poly_sizes: &[usize], m: usize) -> Self {
+        let nc = poly_sizes.len();
+        let r = 6 + m;
+        let nr = 6 * nc;
+        let kmax = poly_sizes.iter().copied().max().unwrap_or(0);
+        let eig_req = evd::self_adjoint_evd_scratch::<f64>(
+            r,
+            ComputeEigenvectors::Yes,
+            Par::Seq,
+            Default::default(),
+        );
+        Self {
+            settings: settings.clone(),
+            nq,
+            m,
+            poly_sizes: poly_sizes.to_vec(),
+            na: 0,
+            geom: (0..nc)
+                .map(|_| Geometry {
+                    index: 0,
+                    normal: Vec3::y(),
+                    t1: Vec3::z(),
+                    t2: Vec3::x(),
+                    poly: Vec::with_capacity(kmax),
+                })
+                .collect(),
+            reports: vec![ContactReport::default(); nc],
+            h: Mat::zeros(r, nq),
+            hs: Mat::zeros(r, nq),
+            g: Mat::zeros(r, r),
+            d: vec![0.0; r],
+            beta0: vec![0.0; r],
+            beta: vec![0.0; r],
+            tmp: vec![0.0; r],
+            tmp2: vec![0.0; r],
+            eig_u: Mat::zeros(r, r),
+            eig_s: Diag::zeros(r),
+            eig_stack: MemBuffer::new(eig_req),
+            chol_ok: true,
+            c: Mat::zeros(r, nr),
+            gv: vec![0.0; r],
+            mm: Mat::zeros(nr, nr),
+            mf: Mat::zeros(nr, nr),
+            rhs: vec![0.0; nr],
+            u: vec![0.0; nr],
+            scale: vec![0.0; nr],
+            dr: vec![0.0; nr],
+            rows: Vec::with_capacity(nc * (kmax + 6)),
+            cache: Vec::new(),
+        }
+    }
+
+    /// Starts a frame with no active contact; call [`Self::add_contact`] for each active one
+    /// in the order of the unknowns.
+    pub fn begin(&mut self) {
+        self.na = 0;
+    }
+
+    /// Adds active contact `index` (trial order) acting at `point` with unit surface
+    /// `normal`, its support polygon's world vertices `polygon` (exactly `poly_sizes[index]`
+    /// of them, in order around the sole; projected onto the surface plane here).
+    /// Allocation-free.
+    pub fn add_contact(
+        &mut self,
+        index: usize,
+        point: &Vec3,
+        normal: &Vec3,
+        polygon: impl Iterator<Item = Vec3>,
+    ) {
+        let j = self.na;
+        self.na += 1;
+        let (t1, t2) = tangent_basis(normal);
+        let g = &mut self.geom[j];
+        g.index = index;
+        g.normal = *normal;
+        g.t1 = t1;
+        g.t2 = t2;
+        g.poly.clear();
+        for v in polygon.take(self.poly_sizes[index]) {
+            let d = v - point;
+            g.poly.push([d.dot(&t1), d.dot(&t2)]);
+        }
+        let area = super::support::signed_area(&g.poly);
+        if area < 0.0 {
+            g.poly.reverse();
+        }
+        if area.abs() < 1e-6 || g.poly.len() < 3 {
+            g.poly.clear();
+        }
+    }
+
+    /// Per-contact reports of the last step (one per active contact, in order).
+    pub fn reports(&self) -> &[ContactReport] {
+        &self.reports[..self.na]
+    }
+
+    /// The linear rows (coefficients on `[F; M]`) of the nonnegative constraints of active
+    /// contact `j` into `self.rows`, and the three SOC rows after them if friction is on.
+    /// Returns (number of nonnegative rows, true if SOC rows follow).
+    fn constraint_rows(&mut self, j: usize) -> usize {
+        let s = &self.settings;
+        let g = &self.geom[j];
+        let n = g.normal;
+        let mut count = 0;
+        let row = |f: Vec3, m: Vec3| [f.x, f.y, f.z, m.x, m.y, m.z];
+        if s.unilateral && !s.friction {
+            self.rows.push(row(n, Vec3::zeros()));
+            count += 1;
+        }
+        if s.center_of_pressure && self.poly_sizes[g.index] > 0 {
+            let k = self.poly_sizes[g.index];
+            if g.poly.is_empty() {
+                // Degenerate polygon this frame: trivially satisfied rows keep the structure.
+                for _ in 0..k {
+                    self.rows.push([0.0; 6]);
+                }
+            } else {
+                for i in 0..k {
+                    let (v, w) = (g.poly[i], g.poly[(i + 1) % k]);
+                    let e = [w[0] - v[0], w[1] - v[1]];
+                    let len = e[0].hypot(e[1]).max(1e-12);
+                    let fn_coef = (e[1] * v[0] - e[0] * v[1]) / len + s.support_margin;
+                    self.rows
+                        .push(row(n * fn_coef, (g.t1 * e[0] + g.t2 * e[1]) / len));
+                }
+            }
+            count += k;
+        }
+        if s.free_moment {
+            let c = s.free_moment_coefficient;
+            self.rows.push(row(n * c, -n));
+            self.rows.push(row(n * c, n));
+            count += 2;
+        }
+        if s.friction {
+            self.rows
+                .push(row(n * s.friction_coefficient, Vec3::zeros()));
+            self.rows.push(row(g.t1, Vec3::zeros()));
+            self.rows.push(row(g.t2, Vec3::zeros()));
+        }
+        count
+    }
+
+    /// Values of the four constraint kinds of active contact `j` for reactions (F, M).
+    fn kind_values(&self, j: usize, f: &Vec3, m: &Vec3) -> [f64; 4] {
+        let s = &self.settings;
+        let g = &self.geom[j];
+        let fnrm = g.normal.dot(f);
+        let mut v = [f64::INFINITY; 4];
+        if s.unilateral {
+            v[0] = fnrm;
+        }
+        if s.friction {
+            v[1] = s.friction_coefficient * fnrm - g.t1.dot(f).hypot(g.t2.dot(f));
+        }
+        if s.center_of_pressure && !g.poly.is_empty() {
+            let k = g.poly.len();
+            let mut worst = f64::INFINITY;
+            for i in 0..k {
+                let (p, w) = (g.poly[i], g.poly[(i + 1) % k]);
+                let e = [w[0] - p[0], w[1] - p[1]];
+                let len = e[0].hypot(e[1]).max(1e-12);
+                let val = (e[0] * m.dot(&g.t1)
+                    + e[1] * m.dot(&g.t2)
+                    + (e[1] * p[0] - e[0] * p[1]) * fnrm)
+                    / len
+                    + s.support_margin * fnrm;
+                worst = worst.min(val);
+            }
+            v[2] = worst;
+        }
+        if s.free_moment {
+            v[3] = s.free_moment_coefficient * fnrm - g.normal.dot(m).abs();
+        }
+        v
+    }
+
+    /// T v into `out` (r): `L⁻¹ D v` (Cholesky) or `Λ^{-1/2} Uᵀ D v` with small eigenvalues
+    /// floored (`pinv = false`, the reduced cost) or dropped (`pinv = true`, the recovery).
+    fn apply_t(&self, v: &[f64], out: &mut [f64], pinv: bool) {
+        let r = 6 + self.m;
+        for i in 0..r {
+            out[i] = v[i] * self.d[i];
+        }
+        if self.chol_ok {
+            solve_lower(&self.g, r, out);
+        } else {
+            let lmax = (0..r).fold(0.0f64, |a, k| a.max(self.eig_s[k].abs()));
+            let mut y = [0.0f64; 64];
+            let tmp = &mut y[..r.min(64)];
+            // r ≤ 64 is checked in `solve`.
+            for k in 0..r {
+                let mut s = 0.0;
+                for i in 0..r {
+                    s += self.eig_u[(i, k)] * out[i];
+                }
+                let l = self.eig_s[k];
+                tmp[k] = if lmax > 0.0 && l > EIG_TOL * lmax {
+                    s / l.sqrt()
+                } else if pinv || lmax <= 0.0 {
+                    0.0
+                } else {
+                    s / (EIG_TOL * lmax).sqrt()
+                };
+            }
+            out[..r].copy_from_slice(tmp);
+        }
+    }
+
+    /// `z = D Tcoreᵀ y` (r), so that `z = G⁺ β` for `y = T β` (pinv).
+    fn apply_t_transpose(&self, y: &mut [f64], pinv: bool) {
+        let r = 6 + self.m;
+        if self.chol_ok {
+            solve_upper_t(&self.g, r, y);
+        } else {
+            let lmax = (0..r).fold(0.0f64, |a, k| a.max(self.eig_s[k].abs()));
+            let mut z = [0.0f64; 64];
+            for k in 0..r {
+                let l = self.eig_s[k];
+                let w = if lmax > 0.0 && l > EIG_TOL * lmax {
+                    y[k] / l.sqrt()
+                } else if pinv || lmax <= 0.0 {
+                    0.0
+                } else {
+                    y[k] / (EIG_TOL * lmax).sqrt()
+                };
+                for i in 0..r {
+                    z[i] += self.eig_u[(i, k)] * w;
+                }
+            }
+            y[..r].copy_from_slice(&z[..r]);
+        }
+        for i in 0..r {
+            y[i] *= self.d[i];
+        }
+    }
+
+    /// Solves one frame into `delta` (6 N_active + nq). The active contacts were set with
+    /// [`Self::begin`] / [`Self::add_contact`]. rea's part is allocation-free.
+    pub fn solve(&mut self, p: &ConicProblem<'_>, delta: &mut [f64]) -> ConicInfo {
+        let (nq, m, na) = (self.nq, self.m, self.na);
+        let nr = 6 * na;
+        let r = 6 + m;
+        assert!(r <= 64, "at most 58 prescribed acceleration rows");
+        // H = [A_q; J], HS = H Σ_q, β₀ = [b; c].
+        for j in 0..nq {
+            for i in 0..6 {
+                self.h[(i, j)] = p.a[(i, nr + j)];
+            }
+        }
+        for i in 0..6 {
+            self.beta0[i] = p.b[i];
+        }
+        if let Some((jm, c)) = p.prescribed {
+            for i in 0..m {
+                for j in 0..nq {
+                    self.h[(6 + i, j)] = jm[(i, j)];
+                }
+                self.beta0[6 + i] = c[i];
+            }
+        }
+        match p.qdd_covariance {
+            None => {
+                for j in 0..nq {
+                    for i in 0..r {
+                        self.hs[(i, j)] = self.h[(i, j)] * p.qdd_variances[j];
+                    }
+                }
+            }
+            Some(cq) => {
+                for j in 0..nq {
+                    for i in 0..r {
+                        let mut s = 0.0;
+                        for k in 0..nq {
+                            s += self.h[(i, k)] * cq[k + nq * j];
+                        }
+                        self.hs[(i, j)] = s;
+                    }
+                }
+            }
+        }
+        // Equilibrated Gram matrix G~ = D H Σ Hᵀ D.
+        for i in 0..r {
+            for k in 0..=i {
+                let mut s = 0.0;
+                for j in 0..nq {
+                    s += self.hs[(i, j)] * self.h[(k, j)];
+                }
+                self.g[(i, k)] = s;
+                self.g[(k, i)] = s;
+            }
+        }
+        let mut degenerate = false;
+        for i in 0..r {
+            let gii = self.g[(i, i)];
+            self.d[i] = if gii.is_finite() && gii > 0.0 {
+                1.0 / gii.sqrt()
+            } else {
+                degenerate = true;
+                1.0
+            };
+        }
+        for i in 0..r {
+            for k in 0..r {
+                self.g[(i, k)] *= self.d[i] * self.d[k];
+            }
+        }
+        let mut rcond = 0.0;
+        let mut rank = r;
+        self.chol_ok = false;
+        if !degenerate {
+            // Keep a copy for the eigen path (the Cholesky overwrites g).
+            for i in 0..r {
+                for k in 0..r {
+                    self.eig_u[(i, k)] = self.g[(i, k)];
+                }
+            }
+            if let Some(rc) = cholesky(&mut self.g, r) {
+                rcond = rc;
+                self.chol_ok = rc >= RCOND_MIN;
+            }
+            if !self.chol_ok {
+                for i in 0..r {
+                    for k in 0..r {
+                        self.g[(i, k)] = self.eig_u[(i, k)];
+                    }
+                }
+            }
+        }
+        if !self.chol_ok {
+            let stack = MemStack::new(&mut self.eig_stack);
+            let ok = evd::self_adjoint_evd(
+                self.g.as_ref().submatrix(0, 0, r, r),
+                self.eig_s.as_mut(),
+                Some(self.eig_u.as_mut()),
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .is_ok();
+            if !ok {
+                for k in 0..r {
+                    self.eig_s[k] = 0.0;
+                }
+            }
+            let lmax = (0..r).fold(0.0f64, |a, k| a.max(self.eig_s[k].abs()));
+            let lmin = (0..r).fold(f64::INFINITY, |a, k| a.min(self.eig_s[k].abs()));
+            rank = (0..r)
+                .filter(|&k| lmax > 0.0 && self.eig_s[k] > EIG_TOL * lmax)
+                .count();
+            rcond = if lmax > 0.0 { lmin / lmax } else { 0.0 };
+        }
+
+        // Reduced QP data: C = T B W_r (columns), g = σ_min T β₀, M = I + CᵀC, rhs = Cᵀ g.
+        let smin = p.reaction_variances[..nr]
+            .iter()
+            .fold(f64::INFINITY, |a, v| a.min(v.sqrt()));
+        for j in 0..nr {
+            let sd = p.reaction_variances[j].sqrt();
+            self.scale[j] = sd / smin;
+            for i in 0..r {
+                self.tmp[i] = if i < 6 { p.a[(i, j)] * sd } else { 0.0 };
+            }
+            let (tmp, mut out) = (
+                std::mem::take(&mut self.tmp),
+                std::mem::take(&mut self.tmp2),
+            );
+            self.apply_t(&tmp, &mut out, false);
+            for i in 0..r {
+                self.c[(i, j)] = out[i];
+            }
+            self.tmp = tmp;
+            self.tmp2 = out;
+        }
+        {
+            let (b0, mut out) = (
+                std::mem::take(&mut self.beta0),
+                std::mem::take(&mut self.gv),
+            );
+            self.apply_t(&b0, &mut out, false);
+            for v in out.iter_mut().take(r) {
+                *v *= smin;
+            }
+            self.beta0 = b0;
+            self.gv = out;
+        }
+        for a in 0..nr {
+            for b in 0..=a {
+                let mut s = if a == b { 1.0 } else { 0.0 };
+                for i in 0..r {
+                    s += self.c[(i, a)] * self.c[(i, b)];
+                }
+                self.mm[(a, b)] = s;
+                self.mm[(b, a)] = s;
+            }
+            let mut s = 0.0;
+            for i in 0..r {
+                s += self.c[(i, a)] * self.gv[i];
+            }
+            self.rhs[a] = s;
+        }
+        // Free step: u = M⁻¹ rhs (M ⪰ I, so the Cholesky cannot fail on finite data).
+        let mut status = ConicStatus::Free;
+        let mut iterations = 0;
+        if nr > 0 {
+            for a in 0..nr {
+                for b in 0..nr {
+                    self.mf[(a, b)] = self.mm[(a, b)];
+                }
+            }
+            self.u[..nr].copy_from_slice(&self.rhs[..nr]);
+            if cholesky(&mut self.mf, nr).is_some() {
+                solve_lower(&self.mf, nr, &mut self.u);
+                solve_upper_t(&self.mf, nr, &mut self.u);
+            } else {
+                // Only on non-finite input: no reaction change.
+                self.u[..nr].iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        // Constraint values of the free step.
+        let mut violated = false;
+        for j in 0..na {
+            let (f, mo) = self.reaction(p, j);
+            let v = self.kind_values(j, &f, &mo);
+            let rep = &mut self.reports[j];
+            rep.index = self.geom[j].index;
+            for k in 0..4 {
+                rep.free_violation[k] = if v[k].is_finite() {
+                    (-v[k]).max(0.0)
+                } else {
+                    0.0
+                };
+                rep.active[k] = false;
+                rep.value[k] = v[k];
+                if v[k] < -self.settings.violation_tolerance {
+                    violated = true;
+                }
+            }
+        }
+        if nr > 0 && self.settings.any_inequality() && (violated || self.settings.always_solve) {
+            match self.solve_qp(p) {
+                Some((st, it)) => {
+                    status = st;
+                    iterations = it;
+                }
+                None => {
+                    status = ConicStatus::Failed;
+                }
+            }
+        }
+        // δr = S u, then the accelerations in closed form.
+        for j in 0..nr {
+            self.dr[j] = self.scale[j] * self.u[j];
+            delta[j] = self.dr[j];
+        }
+        for i in 0..r {
+            let mut s = self.beta0[i];
+            if i < 6 {
+                for j in 0..nr {
+                    s -= p.a[(i, j)] * self.dr[j];
+                }
+            }
+            self.beta[i] = s;
+        }
+        // δq̈ = Σ Hᵀ G⁺ β, plus one step of iterative refinement on the residual
+        // β − H δq̈ (brings the equations from ~1e-10 to round-off when reactions of
+        // hundreds of newtons were moved).
+        delta[nr..nr + nq].iter_mut().for_each(|v| *v = 0.0);
+        for pass in 0..2 {
+            if pass == 1 {
+                for i in 0..r {
+                    let mut s = 0.0;
+                    for j in 0..nq {
+                        s += self.h[(i, j)] * delta[nr + j];
+                    }
+                    self.beta[i] -= s;
+                }
+            }
+            let (beta, mut y) = (
+                std::mem::take(&mut self.beta),
+                std::mem::take(&mut self.tmp),
+            );
+            self.apply_t(&beta, &mut y, true);
+            self.apply_t_transpose(&mut y, true);
+            for j in 0..nq {
+                let mut s = 0.0;
+                for i in 0..r {
+                    s += self.hs[(i, j)] * y[i];
+                }
+                delta[nr + j] += s;
+            }
+            self.beta = beta;
+            self.tmp = y;
+        }
+        // Left-over violations.
+        let mut viol = 0.0f64;
+        for i in 0..6 {
+            let mut s = -p.b[i];
+            for j in 0..nr + nq {
+                s += p.a[(i, j)] * delta[j];
+            }
+            viol = viol.max(s.abs());
+        }
+        let mut pviol = 0.0f64;
+        for i in 0..m {
+            let mut s = -self.beta0[6 + i];
+            for j in 0..nq {
+                s += self.h[(6 + i, j)] * delta[nr + j];
+            }
+            pviol = pviol.max(s.abs());
+        }
+        // Activity at the returned step.
+        if status != ConicStatus::Free {
+            for j in 0..na {
+                let (f, mo) = self.final_reaction(p, j, delta);
+                let v = self.kind_values(j, &f, &mo);
+                let tol = 1e-6 * (1.0 + f.norm());
+                let rep = &mut self.reports[j];
+                for k in 0..4 {
+                    rep.value[k] = v[k];
+                    rep.active[k] = status != ConicStatus::Failed && v[k] <= tol;
+                }
+            }
+        }
+        ConicInfo {
+            status,
+            iterations,
+            rcond,
+            rank_deficient: !self.chol_ok,
+            rank,
+            violation: viol,
+            prescribed_violation: pviol,
+        }
+    }
+
+    /// (F, M) of active contact `j` at the current `u`.
+    fn reaction(&self, p: &ConicProblem<'_>, j: usize) -> (Vec3, Vec3) {
+        let x = |i: usize| p.x_star[6 * j + i] + self.scale[6 * j + i] * self.u[6 * j + i];
+        (Vec3::new(x(0), x(1), x(2)), Vec3::new(x(3), x(4), x(5)))
+    }
+
+    fn final_reaction(&self, p: &ConicProblem<'_>, j: usize, delta: &[f64]) -> (Vec3, Vec3) {
+        let x = |i: usize| p.x_star[6 * j + i] + delta[6 * j + i];
+        (Vec3::new(x(0), x(1), x(2)), Vec3::new(x(3), x(4), x(5)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_values_are_named() {
+        ConicSettings::default().validate().expect("defaults");
+        let s = ConicSettings {
+            friction_coefficient: -1.0,
+            ..Default::default()
+        };
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("feasible.friction_coefficient"), "{e}");
+    }
+
+    #[test]
+    fn small_cholesky_solves() {
+        let mut a = Mat::from_fn(3, 3, |i, j| if i == j { 4.0 } else { 1.0 });
+        let a0 = a.clone();
+        cholesky(&mut a, 3).expect("spd");
+        let mut x = vec![1.0, 2.0, 3.0];
+        solve_lower(&a, 3, &mut x);
+        solve_upper_t(&a, 3, &mut x);
+        for i in 0..3 {
+            let s: f64 = (0..3).map(|j| a0[(i, j)] * x[j]).sum();
+            assert!((s - (i + 1) as f64).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,532 @@
+//! The feasible (conic) frame step, `rea_core::rea::conic` (issue 6), checked against
+//! independent oracles:
+//! - with no inequality active it equals the closed-form step of `rea::frame` (1e-9);
+//! - on constructed frames where the free step violates each constraint, the conic step's
+//!   reactions satisfy the constraints written out here from first principles (centre of
+//!   pressure from the wrench, Coulomb cone), and the whole-body equations still hold;
+//! - the reduced QP (reactions only, accelerations in closed form) gives the same step as
+//!   Clarabel on the unreduced problem (all 6N + nq unknowns, equality rows, the test's own
+//!   cone rows);
+//! - prescribed Cartesian accelerations (Appendix eq. 22) are met to 1e-9, checked with finite
+//!   differences of point velocities; duplicated rows are least squares with the violation
+//!   reported.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use faer::Mat;
+use rea_core::builtin::full_body;
+use rea_core::data::Data;
+use rea_core::jacobian::{point_bias_acceleration, point_jacobian};
+use rea_core::kinematics::{forward_kinematics_velocity, point_velocity};
+use rea_core::model::Model;
+use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicStatus, ConicStep};
+use rea_core::rea::frame::FrameStep;
+use rea_core::spatial::Vec3;
+use rea_core::testing::random_state;
+use rea_core::whole_body::{n_unknowns, whole_body_equations};
+
+/// One frame: two contacts on a horizontal floor, desired reactions `react` (F, M per
+/// contact), desired accelerations from a random state.
+struct Frame {
+    model: Model,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    points: [Vec3; 2],
+    a: Mat<f64>,
+    b: [f64; 6],
+    x_star: Vec<f64>,
+    var: Vec<f64>,
+}
+
+const HALF: f64 = 0.08; // half side of the square support polygons, m
+
+fn frame(react: [[f64; 6]; 2], reaction_sd: f64, seed: u64) -> Frame {
+    let model = full_body(1.75, 72.0).expect("model");
+    let mut data = Data::new(&model);
+    let (q, qd, qdd) = random_state(&model, seed);
+    let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
+    let n = n_unknowns(&model, 2);
+    let nq = model.nq();
+    let mut a = Mat::<f64>::zeros(6, n);
+    let mut f = [0.0; 6];
+    whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f).expect("A");
+    let mut x_star = vec![0.0; n];
+    for (c, r) in react.iter().enumerate() {
+        x_star[6 * c..6 * c + 6].copy_from_slice(r);
+    }
+    for i in 0..nq {
+        x_star[12 + i] = 0.3 * qdd[i];
+    }
+    let mut b = f;
+    for r in 0..6 {
+        for j in 0..n {
+            b[r] -= a[(r, j)] * x_star[j];
+        }
+    }
+    let roots = model.root_coordinates();
+    let var: Vec<f64> = (0..n)
+        .map(|j| {
+            if j < 12 {
+                reaction_sd * reaction_sd
+            } else if roots.contains(&(j - 12)) && j - 12 >= 3 {
+                100.0
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    Frame {
+        model,
+        q,
+        qd,
+        points,
+        a,
+        b,
+        x_star,
+        var,
+    }
+}
+
+fn square(p: &Vec3) -> [Vec3; 4] {
+    [
+        p + Vec3::new(-HALF, 0.0, -HALF),
+        p + Vec3::new(HALF, 0.0, -HALF),
+        p + Vec3::new(HALF, 0.0, HALF),
+        p + Vec3::new(-HALF, 0.0, HALF),
+    ]
+}
+
+fn conic(fr: &Frame, s: &ConicSettings) -> (Vec<f64>, rea_core::rea::conic::ConicInfo, ConicStep) {
+    let nq = fr.model.nq();
+    let mut step = ConicStep::new(s, nq, &[4, 4], 0);
+    step.begin();
+    for (c, p) in fr.points.iter().enumerate() {
+        step.add_contact(c, p, &Vec3::y(), square(p).into_iter());
+    }
+    let mut delta = vec![0.0; fr.x_star.len()];
+    let info = step.solve(
+        &ConicProblem {
+            a: fr.a.as_ref(),
+            b: &fr.b,
+            x_star: &fr.x_star,
+            reaction_variances: &fr.var[..12],
+            qdd_variances: &fr.var[12..],
+            qdd_covariance: None,
+            prescribed: None,
+        },
+        &mut delta,
+    );
+    (delta, info, step)
+}
+
+fn free(fr: &Frame) -> Vec<f64> {
+    let n = fr.x_star.len();
+    let mut fs = FrameStep::new(n);
+    let mut d = vec![0.0; n];
+    fs.solve_diagonal(fr.a.as_ref(), &fr.var, &fr.b, &mut d);
+    d
+}
+
+/// The equation residual max |A δ − b|.
+fn residual(fr: &Frame, delta: &[f64]) -> f64 {
+    (0..6)
+        .map(|r| {
+            let s: f64 = (0..delta.len()).map(|j| fr.a[(r, j)] * delta[j]).sum();
+            (s - fr.b[r]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Adjusted (F, M) of contact c.
+fn wrench(fr: &Frame, delta: &[f64], c: usize) -> (Vec3, Vec3) {
+    let x = |i: usize| fr.x_star[6 * c + i] + delta[6 * c + i];
+    (Vec3::new(x(0), x(1), x(2)), Vec3::new(x(3), x(4), x(5)))
+}
+
+/// First-principles check of every constraint on a horizontal floor (Y up): the centre of
+/// pressure is where the horizontal moment vanishes, ρ + (M_z/F_y, 0, −M_x/F_y).
+fn check_feasible(fr: &Frame, delta: &[f64], s: &ConicSettings, tol: f64) {
+    for c in 0..2 {
+        let (f, m) = wrench(fr, delta, c);
+        assert!(f.y >= -tol, "contact {c}: pulling force {}", f.y);
+        let ft = f.x.hypot(f.z);
+        assert!(
+            ft <= s.friction_coefficient * f.y + tol,
+            "contact {c}: |Ft| {ft} > μ Fy {}",
+            s.friction_coefficient * f.y
+        );
+        if f.y > 1e-3 {
+            let (dx, dz) = (m.z / f.y, -m.x / f.y);
+            let lim = HALF + s.support_margin;
+            assert!(
+                dx.abs() <= lim + tol / f.y && dz.abs() <= lim + tol / f.y,
+                "contact {c}: centre of pressure offset ({dx}, {dz}) outside ±{lim}"
+            );
+        } else {
+            assert!(
+                m.x.abs() < tol && m.z.abs() < tol,
+                "contact {c}: moment without force"
+            );
+        }
+        if s.free_moment {
+            assert!(
+                m.y.abs() <= s.free_moment_coefficient * f.y + tol,
+                "contact {c}: free moment {} > {}",
+                m.y,
+                s.free_moment_coefficient * f.y
+            );
+        }
+    }
+}
+
+fn exact() -> ConicSettings {
+    ConicSettings {
+        support_margin: 0.0,
+        ..Default::default()
+    }
+}
+
+const GOOD: [[f64; 6]; 2] = [
+    [20.0, 400.0, -10.0, 1.0, 3.0, -2.0],
+    [-15.0, 300.0, 5.0, -3.0, -1.0, 4.0],
+];
+
+#[test]
+fn no_active_inequality_gives_the_closed_form_step() {
+    for sd in [1e-7, 1.0] {
+        let fr = frame(GOOD, sd, 11);
+        let d_free = free(&fr);
+        // Shortcut: the free step is returned as is.
+        let (d, info, _) = conic(&fr, &exact());
+        assert_eq!(
+            info.status,
+            ConicStatus::Free,
+            "sd {sd}: {:?}",
+            step_reports(&fr)
+        );
+        // Through Clarabel anyway: same step to 1e-9.
+        let s = ConicSettings {
+            always_solve: true,
+            ..exact()
+        };
+        let (d2, info2, _) = conic(&fr, &s);
+        assert!(
+            matches!(info2.status, ConicStatus::Solved),
+            "sd {sd}: {info2:?}"
+        );
+        for j in 0..d.len() {
+            assert!(
+                (d[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
+                "sd {sd} unknown {j}: {} vs {}",
+                d[j],
+                d_free[j]
+            );
+            assert!(
+                (d2[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
+                "sd {sd} unknown {j} (Clarabel): {} vs {}",
+                d2[j],
+                d_free[j]
+            );
+        }
+        assert!(
+            info.violation < 1e-9 && info2.violation < 1e-9,
+            "{info:?} {info2:?}"
+        );
+    }
+}
+
+/// Each case: desired reactions that violate exactly one constraint on contact 0.
+fn violating_cases() -> Vec<(&'static str, [[f64; 6]; 2], usize)> {
+    vec![
+        ("unilateral", [[5.0, -40.0, 2.0, 0.0, 0.0, 0.0], GOOD[1]], 0),
+        ("friction", [[450.0, 400.0, 0.0, 0.0, 0.0, 0.0], GOOD[1]], 1),
+        // Centre of pressure 0.2 m in front of ρ (M_z = 0.2 F_y), outside ±0.08.
+        (
+            "center_of_pressure",
+            [[10.0, 500.0, 0.0, 0.0, 0.0, 100.0], GOOD[1]],
+            2,
+        ),
+        (
+            "free_moment",
+            [[10.0, 500.0, 0.0, 0.0, 40.0, 0.0], GOOD[1]],
+            3,
+        ),
+    ]
+}
+
+#[test]
+fn each_violated_constraint_is_enforced_and_the_equations_still_hold() {
+    for (name, react, kind) in violating_cases() {
+        let mut s = exact();
+        s.free_moment = kind == 3;
+        for sd in [1e-7, 1.0] {
+            let fr = frame(react, sd, 5);
+            let d_free = free(&fr);
+            // The free step does violate it (first-principles check must fail).
+            let r = std::panic::catch_unwind(|| check_feasible(&fr, &d_free, &s, 1e-6));
+            assert!(r.is_err(), "{name}: the free step should violate it");
+            let (d, info, step) = conic(&fr, &s);
+            assert!(
+                matches!(info.status, ConicStatus::Solved | ConicStatus::AlmostSolved),
+                "{name}: {info:?}"
+            );
+            check_feasible(&fr, &d, &s, 1e-6);
+            assert!(residual(&fr, &d) < 1e-9, "{name}: {}", residual(&fr, &d));
+            let rep = step.reports()[0];
+            assert!(rep.free_violation[kind] > 1.0, "{name}: {rep:?}");
+            assert!(rep.active[kind], "{name}: {rep:?}");
+            // Contact 1 was feasible and stays untouched up to the coupling.
+            assert!(step.reports()[1].free_violation.iter().all(|v| *v == 0.0));
+        }
+    }
+}
+
+fn csc(m: usize, n: usize, f: impl Fn(usize, usize) -> f64, upper: bool) -> CscMatrix<f64> {
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..m {
+            if upper && i > j {
+                continue;
+            }
+            let v = f(i, j);
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
+/// Clarabel on the unreduced problem in whitened unknowns z = δ / σ: min ½‖z‖²,
+/// A W z = b, and the cone rows written here for a horizontal floor and square polygons.
+fn unreduced(fr: &Frame, s: &ConicSettings) -> Vec<f64> {
+    let n = fr.x_star.len();
+    let sd: Vec<f64> = fr.var.iter().map(|v| v.sqrt()).collect();
+    let p = csc(n, n, |i, j| if i == j { 1.0 } else { 0.0 }, true);
+    // Rows as (coefficients on x_c = [F; M] of contact c) with value = row·x ≥ 0.
+    let mut lin: Vec<(usize, [f64; 6])> = Vec::new();
+    let h = HALF + s.support_margin;
+    for c in 0..2 {
+        lin.push((c, [0.0, h, 0.0, 0.0, 0.0, -1.0])); // h Fy − Mz ≥ 0
+        lin.push((c, [0.0, h, 0.0, 0.0, 0.0, 1.0])); // h Fy + Mz ≥ 0
+        lin.push((c, [0.0, h, 0.0, 1.0, 0.0, 0.0])); // h Fy + Mx ≥ 0
+        lin.push((c, [0.0, h, 0.0, -1.0, 0.0, 0.0])); // h Fy − Mx ≥ 0
+        if s.free_moment {
+            let k = s.free_moment_coefficient;
+            lin.push((c, [0.0, k, 0.0, 0.0, -1.0, 0.0]));
+            lin.push((c, [0.0, k, 0.0, 0.0, 1.0, 0.0]));
+        }
+    }
+    let mu = s.friction_coefficient;
+    let soc: Vec<(usize, [f64; 6])> = (0..2)
+        .flat_map(|c| {
+            [
+                (c, [0.0, mu, 0.0, 0.0, 0.0, 0.0]),
+                (c, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                (c, [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+            ]
+        })
+        .collect();
+    let rows: Vec<(usize, [f64; 6])> = lin.iter().chain(soc.iter()).copied().collect();
+    let m = 6 + rows.len();
+    // Clarabel: A z + s = b. Zero cone: A W z = b. Cones: s = row·(x* + W z) ≥ 0.
+    let am = csc(
+        m,
+        n,
+        |i, j| {
+            if i < 6 {
+                fr.a[(i, j)] * sd[j]
+            } else {
+                let (c, row) = rows[i - 6];
+                if j >= 6 * c && j < 6 * c + 6 {
+                    -row[j - 6 * c] * sd[j]
+                } else {
+                    0.0
+                }
+            }
+        },
+        false,
+    );
+    let mut b: Vec<f64> = fr.b.to_vec();
+    for (c, row) in &rows {
+        b.push((0..6).map(|i| row[i] * fr.x_star[6 * c + i]).sum());
+    }
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(6),
+        SupportedConeT::NonnegativeConeT(lin.len()),
+    ];
+    cones.extend([
+        SupportedConeT::SecondOrderConeT(3),
+        SupportedConeT::SecondOrderConeT(3),
+    ]);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-12)
+        .tol_gap_rel(1e-12)
+        .tol_feas(1e-12)
+        .build()
+        .expect("settings");
+    let q = vec![0.0; n];
+    let mut solver = DefaultSolver::new(&p, &q, &am, &b, &cones, settings).expect("solver");
+    solver.solve();
+    assert!(
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
+        "{:?}",
+        solver.solution.status
+    );
+    solver
+        .solution
+        .x
+        .iter()
+        .zip(&sd)
+        .map(|(z, s)| z * s)
+        .collect()
+}
+
+#[test]
+fn reduced_qp_equals_the_unreduced_conic_program() {
+    // Well-scaled reaction SDs (1 N, 1 N m) so that the unreduced interior-point solve is
+    // accurate; every constraint violated on contact 0 at once.
+    let react = [[450.0, 400.0, 0.0, 20.0, 30.0, 100.0], GOOD[1]];
+    for fm in [false, true] {
+        let s = ConicSettings {
+            free_moment: fm,
+            ..exact()
+        };
+        let fr = frame(react, 1.0, 8);
+        let (d, info, _) = conic(&fr, &s);
+        assert!(matches!(info.status, ConicStatus::Solved), "{info:?}");
+        let o = unreduced(&fr, &s);
+        let scale = o.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for j in 0..d.len() {
+            assert!(
+                (d[j] - o[j]).abs() < 1e-6 * scale,
+                "free moment {fm}, unknown {j}: {} vs {}",
+                d[j],
+                o[j]
+            );
+        }
+    }
+}
+
+/// Prescribed accelerations of the right forearm's wrist point: J (6 x nq) and J̇q̇ from rea,
+/// J checked against finite differences of point velocities below.
+fn wrist_rows(fr: &Frame) -> (Mat<f64>, [f64; 6]) {
+    let model = &fr.model;
+    let nq = model.nq();
+    let seg = model.segment_id("radius_r").expect("segment");
+    let p = Vec3::new(0.0, -0.25, 0.0);
+    let mut data = Data::new(model);
+    forward_kinematics_velocity(model, &mut data, &fr.q, &fr.qd);
+    let mut j = Mat::<f64>::zeros(6, nq);
+    point_jacobian(model, &data, seg, &p, j.as_mut());
+    // Finite-difference check of J against point velocities (independent of point_jacobian).
+    for c in [0usize, 5, 9, 20] {
+        let mut qd = vec![0.0; nq];
+        qd[c] = 1.0;
+        forward_kinematics_velocity(model, &mut data, &fr.q, &qd);
+        let (w, v) = point_velocity(model, &data, seg, &p);
+        for k in 0..3 {
+            assert!((j[(k, c)] - w[k]).abs() < 1e-10 && (j[(k + 3, c)] - v[k]).abs() < 1e-10);
+        }
+    }
+    forward_kinematics_velocity(model, &mut data, &fr.q, &fr.qd);
+    let bias = point_bias_acceleration(model, &mut data, seg, &p, &fr.qd);
+    (j, bias)
+}
+
+fn with_prescribed(
+    fr: &Frame,
+    s: &ConicSettings,
+    j: &Mat<f64>,
+    target: &[f64],
+    bias: &[f64],
+) -> (Vec<f64>, rea_core::rea::conic::ConicInfo) {
+    let nq = fr.model.nq();
+    let m = j.nrows();
+    let mut c = vec![0.0; m];
+    for i in 0..m {
+        c[i] = target[i] - bias[i];
+        for k in 0..nq {
+            c[i] -= j[(i, k)] * fr.x_star[12 + k];
+        }
+    }
+    let mut step = ConicStep::new(s, nq, &[4, 4], m);
+    step.begin();
+    for (ci, p) in fr.points.iter().enumerate() {
+        step.add_contact(ci, p, &Vec3::y(), square(p).into_iter());
+    }
+    let mut delta = vec![0.0; fr.x_star.len()];
+    let info = step.solve(
+        &ConicProblem {
+            a: fr.a.as_ref(),
+            b: &fr.b,
+            x_star: &fr.x_star,
+            reaction_variances: &fr.var[..12],
+            qdd_variances: &fr.var[12..],
+            qdd_covariance: None,
+            prescribed: Some((j.as_ref(), &c)),
+        },
+        &mut delta,
+    );
+    (delta, info)
+}
+
+#[test]
+fn prescribed_accelerations_are_met_to_1e_9() {
+    // A hand on a rail: wrist point acceleration and forearm angular acceleration zero,
+    // while contact 0's desired reaction pulls (the cone must act too).
+    let fr = frame([[5.0, -40.0, 2.0, 0.0, 0.0, 0.0], GOOD[1]], 1e-7, 3);
+    let (j, bias) = wrist_rows(&fr);
+    let s = exact();
+    let (d, info) = with_prescribed(&fr, &s, &j, &[0.0; 6], &bias);
+    assert!(!info.rank_deficient, "{info:?}");
+    assert!(matches!(info.status, ConicStatus::Solved), "{info:?}");
+    let nq = fr.model.nq();
+    for i in 0..6 {
+        let acc: f64 = bias[i]
+            + (0..nq)
+                .map(|k| j[(i, k)] * (fr.x_star[12 + k] + d[12 + k]))
+                .sum::<f64>();
+        assert!(acc.abs() < 1e-9, "row {i}: {acc}");
+    }
+    assert!(
+        info.prescribed_violation < 1e-9 && residual(&fr, &d) < 1e-9,
+        "{info:?}"
+    );
+    check_feasible(&fr, &d, &s, 1e-6);
+}
+
+#[test]
+fn duplicated_prescriptions_are_least_squares_with_the_violation_reported() {
+    let fr = frame(GOOD, 1e-7, 4);
+    let (j, bias) = wrist_rows(&fr);
+    let nq = fr.model.nq();
+    // Rows 3..6 (linear) twice: consistent, then contradicting by 1 m/s² in x.
+    let jj = Mat::from_fn(6, nq, |i, k| j[(3 + i % 3, k)]);
+    let bb: Vec<f64> = (0..6).map(|i| bias[3 + i % 3]).collect();
+    let s = exact();
+    let (d, info) = with_prescribed(&fr, &s, &jj, &[0.0; 6], &bb);
+    assert!(info.rank_deficient && info.rank == 9, "{info:?}");
+    assert!(info.prescribed_violation < 1e-8, "{info:?}");
+    assert!(residual(&fr, &d) < 1e-8);
+    let target = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+    let (d, info) = with_prescribed(&fr, &s, &jj, &target, &bb);
+    assert!(d.iter().all(|v| v.is_finite()));
+    assert!(info.rank_deficient, "{info:?}");
+    // Least squares splits the contradiction: each row misses by 0.5 m/s².
+    assert!((info.prescribed_violation - 0.5).abs() < 1e-6, "{info:?}");
+    assert!(residual(&fr, &d) < 1e-8);
+}
+
+fn step_reports(fr: &Frame) -> Vec<rea_core::rea::conic::ContactReport> {
+    let (_, _, step) = conic(fr, &exact());
+    step.reports().to_vec()
+}

@@ -63,6 +63,20 @@ def _residual_stats(r: np.ndarray) -> Dict[str, Dict[str, float]]:
     }
 
 
+CONSTRAINT_KINDS = ("unilateral", "friction", "center_of_pressure", "free_moment")
+
+
+def _constraint_stats(name: str, st: Mapping[str, Any]) -> Dict[str, Any]:
+    frames = int(st["frames"])
+    out: Dict[str, Any] = {"name": name, "frames": frames}
+    for k, kind in enumerate(CONSTRAINT_KINDS):
+        out[kind] = {
+            "active_fraction": st["active_frames"][k] / max(frames, 1),
+            "max_free_violation": float(st["max_free_violation"][k]),
+        }
+    return out
+
+
 class ReaResult:
     """The result of REA on one trial (:func:`solve`, ``RunResult.rea``).
 
@@ -82,6 +96,13 @@ class ReaResult:
     * ``optimizer`` (dict: mode, status, n_variables, evaluations, iterations,
       initial_cost, final_cost, history), ``timings`` (dict, s), ``max_violation``,
       ``rank_revealing_frames``, ``diverged_at`` (frame or None).
+    * ``reactions`` (``"free"`` or ``"feasible"``); ``constraint_stats``: per contact a dict
+      ``{name, frames, <kind>: {active_fraction, max_free_violation}}`` for the kinds
+      ``unilateral`` (N), ``friction`` (N), ``center_of_pressure`` (Nm: normal force times
+      the distance outside the support polygon) and ``free_moment`` (Nm): how often the
+      feasible step's constraint was active and how far the free step would have violated
+      it; ``conic_frames``/``conic_failures`` (frames where Clarabel ran / failed);
+      ``max_prescribed_violation`` (m/s² or rad/s²).
     """
 
     def __init__(self, d: Dict[str, Any]):
@@ -105,6 +126,13 @@ class ReaResult:
         self.max_violation: float = d["max_violation"]
         self.rank_revealing_frames: int = d["rank_revealing_frames"]
         self.diverged_at: Optional[int] = d["diverged_at"]
+        self.reactions: str = d["reactions"]
+        self.constraint_stats: List[Dict[str, Any]] = [
+            _constraint_stats(c["name"], st) for c, st in zip(self.contacts, d["constraint_stats"])
+        ]
+        self.conic_frames: int = d["conic_frames"]
+        self.conic_failures: int = d["conic_failures"]
+        self.max_prescribed_violation: float = d["max_prescribed_violation"]
         self._rotational = np.asarray(d["rotational"], dtype=bool)
 
     @property
@@ -154,6 +182,12 @@ class ReaResult:
             "offset_m": [float(v) for v in self.offset],
             "optimizer": {k: v for k, v in self.optimizer.items() if k != "history"},
             "max_equation_violation": float(self.max_violation),
+            "reactions": {
+                "mode": self.reactions,
+                "conic_frames": self.conic_frames,
+                "conic_failures": self.conic_failures,
+                "contacts": self.constraint_stats,
+            },
             "diverged_at_frame": self.diverged_at,
             "timings_s": dict(self.timings),
         }
@@ -200,6 +234,7 @@ def solve(
     markers=None,
     settings: Optional[Mapping[str, Any]] = None,
     progress: Optional[Progress] = None,
+    reactions: Optional[str] = None,
     **kwargs: Any,
 ) -> ReaResult:
     """Runs REA (Remy & Thelen 2009) on measured arrays.
@@ -212,10 +247,15 @@ def solve(
 
     ``settings`` (dict) and keyword arguments are ``ReaSettings`` fields, e.g.
     ``optimize="pelvis"|"full"|"none"``, ``kp``, ``kv``, ``force_sd``, ``max_evaluations``.
+    ``reactions="free"`` (the paper's least-squares step) or ``"feasible"`` (reactions kept
+    physically possible; ``feasible={...}`` sets the constraints: ``friction_coefficient``,
+    ``center_of_pressure``, ``support_margin``, ``free_moment``, ...).
     ``progress(iteration, evaluations, cost)`` is called once per optimiser iteration; if it
     raises, the optimisation is cancelled and the exception propagates. The GIL is released
     while solving.
     """
+    if reactions is not None:
+        kwargs["reactions"] = reactions
     if contacts is not None:
         contacts = [_contact_arg(c, i) for i, c in enumerate(contacts)]
     d = _rea._solve(model, time, q, qd, qdd, contacts, markers, _settings_json(settings, kwargs), progress)
@@ -359,6 +399,7 @@ def run(
     window: Union[None, str, Tuple[Optional[float], Optional[float]]] = None,
     optimize: str = "pelvis",
     progress: Optional[Progress] = None,
+    reactions: str = "free",
     **settings: Any,
 ) -> RunResult:
     """The lab pipeline of ``rea run``: markers (TRC) → IK → zero-lag filtering and spline
@@ -366,13 +407,15 @@ def run(
 
     ``window``: None (whole trial), ``"cycle"`` (the first gait cycle found from the
     reactions) or ``(start, end)`` s (None for open). ``optimize``: ``"pelvis"``, ``"full"``
-    or ``"none"``. Keyword arguments are ``ReaSettings`` fields, or the pipeline's
+    or ``"none"``. ``reactions``: ``"free"`` or ``"feasible"`` (as in :func:`solve`).
+    Keyword arguments are ``ReaSettings`` fields, or the pipeline's
     ``filter`` (dict), ``contact_threshold``, ``pad_seconds``, ``ik`` (dict)."""
     pipeline = {k: settings.pop(k) for k in list(settings) if k in _PIPELINE_KEYS}
     if "window" in pipeline:
         raise TypeError("give the window as the 'window' argument")
     pipeline["window"] = _window_arg(window)
     settings["optimize"] = optimize
+    settings["reactions"] = reactions
     native = _rea._run(
         model,
         os.fspath(markers),

@@ -530,3 +530,265 @@ fn step_reports(fr: &Frame) -> Vec<rea_core::rea::conic::ContactReport> {
     let (_, _, step) = conic(fr, &exact());
     step.reports().to_vec()
 }
+
+// ---------------------------------------------------------------------------------------
+// Whole trials in feasible mode: every frame's adjusted reactions are physically possible.
+// ---------------------------------------------------------------------------------------
+
+use rea_core::kinematics::{forward_kinematics, marker_positions};
+use rea_core::rea::solve::no_observer;
+use rea_core::rea::{OptimizeMode, QuinticHermiteMotion, ReaResult, ReaSettings, ReactionMode};
+
+/// Convex hull (CCW) of 2-D points, gift wrapping (written here, independent of
+/// `rea::support`).
+fn hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let start = (0..pts.len())
+        .min_by(|&a, &b| pts[a][0].total_cmp(&pts[b][0]))
+        .expect("points");
+    let mut h = vec![start];
+    loop {
+        let p = *h.last().expect("hull");
+        let mut q = (p + 1) % pts.len();
+        for r in 0..pts.len() {
+            let cr = (pts[q][0] - pts[p][0]) * (pts[r][1] - pts[p][1])
+                - (pts[q][1] - pts[p][1]) * (pts[r][0] - pts[p][0]);
+            if cr < 0.0 {
+                q = r;
+            }
+        }
+        if q == start {
+            break;
+        }
+        h.push(q);
+    }
+    h.iter().map(|&i| pts[i]).collect()
+}
+
+/// Distance (m) by which `p` lies outside the CCW polygon (≤ 0 inside).
+fn outside(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let n = poly.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let len = e[0].hypot(e[1]);
+            -(e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / len
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Checks every in-contact frame of `res` on a horizontal floor (Y up): Fy ≥ 0, friction,
+/// and the centre of pressure inside the floor projection of the documented support polygon,
+/// rebuilt here in world axes at the REA pose: the foot markers moved along the foot's sole
+/// normal (the world vertical at the default pose, carried by the foot) onto the plane of the
+/// lowest one, their hull or, for collinear markers, the rectangle of breadth 0.37 × their
+/// distance. Returns (frames checked, worst COP excess beyond the margin, m).
+fn check_trial(model: &Model, res: &ReaResult, s: &ConicSettings) -> (usize, f64) {
+    use rea_core::kinematics::segment_pose;
+    let nq = model.nq();
+    let mut data = Data::new(model);
+    forward_kinematics(model, &mut data, &model.default_q());
+    let sole_normal: Vec<Vec3> = (0..model.n_segments())
+        .map(|i| {
+            let pose = segment_pose(model, &data, rea_core::model::SegmentId(i));
+            pose.rot.transpose() * Vec3::y()
+        })
+        .collect();
+    let mut pos = vec![Vec3::zeros(); model.n_markers()];
+    let mut checked = 0;
+    let mut worst = f64::NEG_INFINITY;
+    for k in 0..res.time.len() {
+        forward_kinematics(model, &mut data, &res.q[k * nq..(k + 1) * nq]);
+        marker_positions(model, &data, &mut pos);
+        for c in &res.contacts {
+            if !c.on[k] {
+                continue;
+            }
+            let (f, m, p) = (
+                Vec3::from(c.force[k]),
+                Vec3::from(c.moment[k]),
+                Vec3::from(c.point[k]),
+            );
+            let tol = 1e-6 * (1.0 + f.norm());
+            assert!(f.y >= -tol, "{} frame {k}: Fy {}", c.name, f.y);
+            assert!(
+                f.x.hypot(f.z) <= s.friction_coefficient * f.y + tol,
+                "{} frame {k}: friction {} > {}",
+                c.name,
+                f.x.hypot(f.z),
+                s.friction_coefficient * f.y
+            );
+            let seg = model.segment_id(&c.segment).expect("segment");
+            let nrm = segment_pose(model, &data, seg).rot * sole_normal[seg.0];
+            let w: Vec<Vec3> = model
+                .markers
+                .iter()
+                .zip(&pos)
+                .filter(|(mk, _)| mk.segment == seg || model.ancestors(mk.segment).contains(&seg))
+                .map(|(_, w)| *w)
+                .collect();
+            let low = w.iter().map(|v| v.dot(&nrm)).fold(f64::INFINITY, f64::min);
+            let sole: Vec<Vec3> = w.iter().map(|v| v - nrm * (v.dot(&nrm) - low)).collect();
+            let flat = |v: &Vec3| [v.z, v.x];
+            let mut poly = hull(&sole.iter().map(flat).collect::<Vec<_>>());
+            if poly.len() < 3 {
+                let (a, b) = (sole[0], sole[1]);
+                let side = nrm.cross(&(b - a)) * (0.5 * s.foot_breadth_ratio);
+                poly = hull(&[
+                    flat(&(a - side)),
+                    flat(&(b - side)),
+                    flat(&(b + side)),
+                    flat(&(a + side)),
+                ]);
+            }
+            if f.y > 1.0 {
+                // (z, x) coordinates: COP = ρ + (M_z/F_y, 0, −M_x/F_y).
+                let cop = [p.z - m.x / f.y, p.x + m.z / f.y];
+                let out = outside(&poly, cop) - s.support_margin;
+                worst = worst.max(out);
+                assert!(
+                    out <= 1e-6 + tol / f.y,
+                    "{} frame {k}: centre of pressure {out} m outside the foot",
+                    c.name
+                );
+            }
+            checked += 1;
+        }
+    }
+    (checked, worst)
+}
+
+#[test]
+fn synthetic_protocol_frames_are_all_feasible() {
+    use rea_core::synth::{SynthSettings, synthesize};
+    let model = full_body(1.75, 72.0).expect("model");
+    let truth = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.006,
+            seed: 2,
+            offset: [0.01, -0.005, 0.008],
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let clean = truth.trial_inputs(0..truth.n_frames());
+    // Force-plate noise on top (5 N per force component, 1 cm on the centre of pressure):
+    // near foot strike and toe-off the measured vertical force then pulls, and the centre
+    // of pressure leaves the foot, which the free step passes on unchanged.
+    let mut noisy = clean.clone();
+    let mut rng = rea_core::rng::Rng::new(17);
+    for c in &mut noisy.contacts {
+        for k in 0..c.force.len() {
+            for i in 0..3 {
+                c.force[k][i] += 5.0 * rng.normal();
+            }
+            c.point[k][0] += 0.01 * rng.normal();
+            c.point[k][2] += 0.01 * rng.normal();
+        }
+    }
+    for (what, inputs, mode) in [
+        ("clean", &clean, OptimizeMode::None),
+        ("clean", &clean, OptimizeMode::Pelvis),
+        ("noisy reactions", &noisy, OptimizeMode::None),
+        ("noisy reactions", &noisy, OptimizeMode::Pelvis),
+    ] {
+        let motion =
+            QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+        let free_settings = ReaSettings {
+            optimize: mode,
+            ..Default::default()
+        };
+        let settings = ReaSettings {
+            reactions: ReactionMode::Feasible,
+            ..free_settings.clone()
+        };
+        let res = rea_core::rea::solve(&model, inputs, &motion, &settings, &mut no_observer())
+            .expect("solve");
+        assert_eq!(res.conic_failures, 0);
+        let free_violation = res
+            .constraint_stats
+            .iter()
+            .flat_map(|s| s.max_free_violation)
+            .fold(0.0f64, f64::max);
+        if what == "noisy reactions" {
+            assert!(
+                res.conic_frames > 0 && free_violation > 1.0,
+                "{what}: {:?}",
+                res.constraint_stats
+            );
+        } else {
+            assert!(free_violation < 1e-9, "{what}: {:?}", res.constraint_stats);
+        }
+        let (n, worst) = check_trial(&model, &res, &settings.feasible);
+        assert!(n > 100, "{n} contact frames");
+        let worst_res = res
+            .residual_after
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(worst_res < 1e-6, "residual {worst_res}");
+        eprintln!(
+            "synthetic, {what}, {mode:?}: {n} contact frames, Clarabel on {}, worst COP margin {worst:.4} m, stats {:?}",
+            res.conic_frames, res.constraint_stats
+        );
+    }
+}
+
+#[test]
+fn subject01_frames_are_all_feasible() {
+    use rea_core::io::external_loads::ExternalLoads;
+    use rea_core::io::lab::{ik_task_weights, read_lab_trial};
+    use rea_core::io::osim::read_osim;
+    use rea_core::pipeline::{PipelineSettings, Window, run};
+    let dir = std::path::PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/opensim-gait2354-subject01"
+    ));
+    if !dir.join("subject01_simbody.osim").is_file() {
+        eprintln!(
+            "SKIPPED: {} not found; clone shared/ beside the repository",
+            dir.display()
+        );
+        return;
+    }
+    let model = read_osim(&dir.join("subject01_simbody.osim"))
+        .expect("osim")
+        .model;
+    let loads = ExternalLoads::read(&dir.join("subject01_walk1_grf.xml")).expect("loads");
+    let trial = read_lab_trial(
+        &model,
+        &dir.join("subject01_walk1.trc"),
+        &dir.join("subject01_walk1_grf.mot"),
+        &loads,
+    )
+    .expect("trial");
+    let w = ik_task_weights(&model, &dir.join("subject01_Setup_IK.xml")).expect("ik tasks");
+    for mode in [OptimizeMode::None, OptimizeMode::Pelvis] {
+        let mut s = PipelineSettings {
+            window: Window::Range {
+                start: 0.75,
+                end: 1.25,
+            },
+            ..Default::default()
+        };
+        s.rea.optimize = mode;
+        s.rea.estimate_offset = false;
+        s.rea.reactions = ReactionMode::Feasible;
+        let res = run(&model, &trial, Some(&w), &s, &mut no_observer()).expect("pipeline");
+        let r = &res.rea;
+        assert_eq!(r.conic_failures, 0);
+        let (n, worst) = check_trial(&model, r, &s.rea.feasible);
+        assert!(n > 20, "{n} contact frames");
+        let worst_res = r
+            .residual_after
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(worst_res < 1e-6, "residual {worst_res}");
+        eprintln!(
+            "subject01 {mode:?}: {n} contact frames, Clarabel on {}, worst COP margin {worst:.4} m, stats {:?}",
+            r.conic_frames, r.constraint_stats
+        );
+    }
+}

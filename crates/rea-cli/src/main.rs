@@ -57,6 +57,11 @@ enum Command {
         /// What the outer optimisation varies.
         #[arg(long, value_enum)]
         optimize: Option<Optimize>,
+        /// Reactions of the frame step: `free` (the paper's least squares) or `feasible`
+        /// (kept physically possible: unilateral, friction cone, centre of pressure on the
+        /// foot; the `[rea.feasible]` table of --config sets the constraints).
+        #[arg(long, value_enum)]
+        reactions: Option<Reactions>,
         /// Window start, s.
         #[arg(long)]
         start: Option<f64>,
@@ -151,6 +156,22 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2009)]
         seed: u64,
     },
+}
+
+/// `--reactions` values.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Reactions {
+    Free,
+    Feasible,
+}
+
+impl From<Reactions> for rea_core::rea::ReactionMode {
+    fn from(r: Reactions) -> Self {
+        match r {
+            Reactions::Free => rea_core::rea::ReactionMode::Free,
+            Reactions::Feasible => rea_core::rea::ReactionMode::Feasible,
+        }
+    }
 }
 
 /// `--optimize` values.
@@ -335,6 +356,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             ik_tasks,
             config,
             optimize,
+            reactions,
             start,
             end,
             cycle,
@@ -350,6 +372,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 ik_tasks,
                 config,
                 optimize: optimize.map(Into::into),
+                reactions: reactions.map(Into::into),
                 start,
                 end,
                 cycle,

@@ -13,7 +13,7 @@ use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::Progress;
 use rea_core::pipeline::{PipelineSettings, Window};
-use rea_core::rea::OptimizeMode;
+use rea_core::rea::{OptimizeMode, ReactionMode};
 
 use crate::Failure;
 
@@ -25,6 +25,7 @@ pub(crate) struct RunArgs {
     pub ik_tasks: Option<PathBuf>,
     pub config: Option<PathBuf>,
     pub optimize: Option<OptimizeMode>,
+    pub reactions: Option<ReactionMode>,
     pub start: Option<f64>,
     pub end: Option<f64>,
     pub cycle: bool,
@@ -44,6 +45,9 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     };
     if let Some(m) = args.optimize {
         s.rea.optimize = m;
+    }
+    if let Some(r) = args.reactions {
+        s.rea.reactions = r;
     }
     match (args.start, args.end, args.cycle) {
         (_, _, true) if args.start.is_some() || args.end.is_some() => {
@@ -185,6 +189,30 @@ fn print_summary(s: &serde_json::Value, out: &Path) {
         s["optimizer"]["evaluations"],
         s["timings_s"]["rea"].as_f64().unwrap_or(f64::NAN)
     );
+    let r = &s["reactions"];
+    if r["mode"] == "feasible" {
+        eprintln!(
+            "feasible reactions: Clarabel on {} frames ({} failed)",
+            r["conic_frames"], r["conic_failures"]
+        );
+        for c in r["contacts"].as_array().into_iter().flatten() {
+            let part = |k: &str| {
+                format!(
+                    "{k} {:.0} % (free step off by {:.3g} {})",
+                    100.0 * c[k]["active_fraction"].as_f64().unwrap_or(0.0),
+                    c[k]["max_free_violation"].as_f64().unwrap_or(0.0),
+                    c[k]["unit"].as_str().unwrap_or("")
+                )
+            };
+            eprintln!(
+                "  {}: active {}, {}, {}",
+                c["name"].as_str().unwrap_or("?"),
+                part("unilateral"),
+                part("friction"),
+                part("center_of_pressure")
+            );
+        }
+    }
     eprintln!("results in {}", out.display());
 }
 
@@ -290,6 +318,7 @@ pub(crate) fn demo(
         ik_tasks: None,
         config: None,
         optimize: Some(optimize),
+        reactions: None,
         start: None,
         end: None,
         cycle: true,

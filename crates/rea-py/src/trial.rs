@@ -187,6 +187,11 @@ pub fn rea_result_dict<'py>(
     d.set_item("max_violation", r.max_violation)?;
     d.set_item("rank_revealing_frames", r.rank_revealing_frames)?;
     d.set_item("diverged_at", r.diverged_at)?;
+    d.set_item("reactions", to_py_object(py, &r.reactions)?)?;
+    d.set_item("constraint_stats", to_py_object(py, &r.constraint_stats)?)?;
+    d.set_item("conic_frames", r.conic_frames)?;
+    d.set_item("conic_failures", r.conic_failures)?;
+    d.set_item("max_prescribed_violation", r.max_prescribed_violation)?;
     let kinds: Vec<bool> = model
         .coordinates
         .iter()

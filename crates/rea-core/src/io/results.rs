@@ -92,6 +92,44 @@ fn residual_stats(r: &[[f64; 6]]) -> Value {
     Value::Object(out)
 }
 
+/// Per contact: how often each constraint of the feasible step was active (fraction of the
+/// frames in contact) and how far the free step would have violated it.
+fn reaction_summary(r: &crate::rea::ReaResult) -> Value {
+    use crate::rea::conic::ConstraintKind;
+    let contacts: Vec<Value> = r
+        .contacts
+        .iter()
+        .zip(&r.constraint_stats)
+        .map(|(c, st)| {
+            let mut m = serde_json::Map::new();
+            m.insert("name".into(), json!(c.name));
+            m.insert("frames_in_contact".into(), json!(st.frames));
+            for (k, kind) in ConstraintKind::ALL.iter().enumerate() {
+                let unit = match kind {
+                    ConstraintKind::Unilateral | ConstraintKind::Friction => "N",
+                    _ => "Nm",
+                };
+                m.insert(
+                    kind.name().into(),
+                    json!({
+                        "active_fraction": st.active_frames[k] as f64 / st.frames.max(1) as f64,
+                        "max_free_violation": st.max_free_violation[k],
+                        "unit": unit,
+                    }),
+                );
+            }
+            Value::Object(m)
+        })
+        .collect();
+    json!({
+        "mode": r.reactions,
+        "conic_frames": r.conic_frames,
+        "conic_failures": r.conic_failures,
+        "max_prescribed_violation": r.max_prescribed_violation,
+        "contacts": contacts,
+    })
+}
+
 /// The summary (also printed by `rea run --json`).
 pub fn summary(
     model: &Model,
@@ -146,6 +184,7 @@ pub fn summary(
         "optimizer": r.optimizer,
         "max_equation_violation": r.max_violation,
         "rank_revealing_frames": r.rank_revealing_frames,
+        "reactions": reaction_summary(r),
         "diverged_at_frame": r.diverged_at,
         "warnings": res.warnings,
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },

@@ -1,6 +1,9 @@
 //! The Residual Elimination Algorithm (Remy & Thelen 2009, sections 2.3–2.7).
 //!
 //! - [`frame`]: the per-frame weighted minimum-norm step (eq. 12–17).
+//! - [`conic`]: the same step as a convex program keeping the reactions physically possible
+//!   (unilateral, friction cone, centre of pressure, free moment) and taking prescribed
+//!   Cartesian accelerations (Appendix eq. 22); [`support`]: the support polygons.
 //! - [`simulate`]: desired accelerations with PD feedback (eq. 13) and RK4 integration of
 //!   `q̈ = q̈* + δq̈` (section 2.6).
 //! - [`cost`]: marker (eq. 19) and coordinate (eq. 18) tracking costs integrated over the
@@ -38,7 +41,7 @@ pub mod solve;
 pub mod support;
 
 pub use motion::{MeasuredMotion, QuinticHermiteMotion};
-pub use settings::{CostKind, OptimizeMode, ReaSettings};
+pub use settings::{CostKind, OptimizeMode, ReaSettings, ReactionMode};
 pub use simulate::{SimOutput, SimWorkspace, Simulator};
 pub use solve::{ReaResult, solve};
 

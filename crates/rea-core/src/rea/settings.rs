@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use super::conic::{ConicSettings, PrescribedAcceleration};
 use crate::error::{Error, Result};
 use crate::model::{CoordinateKind, Model};
 use crate::optimize::Method;
@@ -36,6 +37,18 @@ pub enum CostKind {
     Coordinates,
     /// Both.
     Both,
+}
+
+/// How the frame step treats the reactions (issue 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReactionMode {
+    /// The paper's closed-form least-squares step (eq. 17): reactions may become physically
+    /// impossible (pulling, outside the friction cone, centre of pressure off the foot).
+    Free,
+    /// The same step as a convex program that keeps every adjusted reaction physically
+    /// possible ([`super::conic`]).
+    Feasible,
 }
 
 /// REA settings. Defaults follow Remy & Thelen (2009) section 2.8 unless said otherwise.
@@ -109,6 +122,13 @@ pub struct ReaSettings {
     /// A simulation whose coordinates or speeds leave this bound (rad or m, rad/s or m/s) is
     /// treated as diverged. Default 1e3.
     pub divergence_bound: f64,
+    /// Free (the paper's step) or feasible reactions. Default free (the paper).
+    pub reactions: ReactionMode,
+    /// Constraints of the feasible step (used when `reactions = feasible`).
+    pub feasible: ConicSettings,
+    /// Prescribed Cartesian segment accelerations (paper Appendix, eq. 22), in either mode.
+    /// Default none.
+    pub prescribed_accelerations: Vec<PrescribedAcceleration>,
 }
 
 impl Default for ReaSettings {
@@ -142,6 +162,9 @@ impl Default for ReaSettings {
             qd_scale: [10f64.to_radians(), 0.05],
             offset_scale: 0.005,
             divergence_bound: 1e3,
+            reactions: ReactionMode::Free,
+            feasible: ConicSettings::default(),
+            prescribed_accelerations: Vec::new(),
         }
     }
 }
@@ -227,6 +250,22 @@ impl ReaSettings {
         }
         positive("offset_scale", self.offset_scale)?;
         positive("divergence_bound", self.divergence_bound)?;
+        self.feasible.validate()?;
+        for (k, p) in self.prescribed_accelerations.iter().enumerate() {
+            let name = format!("prescribed_accelerations[{k}] ({})", p.segment);
+            let finite = p
+                .point
+                .iter()
+                .chain(p.angular.iter().flatten())
+                .chain(p.linear.iter().flatten())
+                .all(|v| v.is_finite());
+            if !finite || p.n_rows() == 0 {
+                return Err(Error::Settings {
+                    name,
+                    msg: "needs finite values and at least one of angular, linear".into(),
+                });
+            }
+        }
         Ok(())
     }
 
@@ -244,6 +283,14 @@ impl ReaSettings {
         }
         for name in self.marker_weights.keys() {
             model.marker_id(name)?;
+        }
+        for name in self
+            .feasible
+            .support_polygons
+            .keys()
+            .chain(self.prescribed_accelerations.iter().map(|p| &p.segment))
+        {
+            model.segment_id(name)?;
         }
         let nq = model.nq();
         if !self.acceleration_covariance.is_empty() && self.acceleration_covariance.len() != nq * nq

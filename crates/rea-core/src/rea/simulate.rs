@@ -9,16 +9,47 @@
 //! Allocation-free per frame: [`SimWorkspace`] owns every buffer.
 
 use faer::Mat;
+use serde::Serialize;
 
 use super::TrialInputs;
+use super::conic::{ConicInfo, ConicProblem, ConicSettings, ConicStatus, ConicStep};
 use super::frame::{FrameStep, StepInfo};
 use super::motion::MeasuredMotion;
-use super::settings::ReaSettings;
+use super::settings::{ReaSettings, ReactionMode};
+use super::support::support_polygon;
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::model::Model;
+use crate::jacobian::{point_bias_acceleration, point_jacobian};
+use crate::kinematics::{forward_kinematics_velocity, segment_pose};
+use crate::model::{Model, SegmentId};
 use crate::spatial::Vec3;
 use crate::whole_body::whole_body_equations;
+
+/// What the conic step needs that is fixed for a trial.
+struct ConicSetup {
+    settings: ConicSettings,
+    /// Unit surface normal, world.
+    normal: Vec3,
+    /// (n_contacts) support polygon vertices in the contact segment's frame (empty: none).
+    polygons: Vec<Vec<Vec3>>,
+    /// Prescribed accelerations: segment, point, angular and linear targets.
+    prescribed: Vec<(SegmentId, Vec3, Option<[f64; 3]>, Option<[f64; 3]>)>,
+    /// Number of prescribed rows.
+    m: usize,
+}
+
+/// Per contact, over the frames of one simulation: how often each constraint of the feasible
+/// step was active and how far the free step would have violated it (order of
+/// [`super::conic::ConstraintKind::ALL`]; units in [`super::conic::ContactReport`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ConstraintStats {
+    /// Frames in contact.
+    pub frames: usize,
+    /// Frames at which each constraint was active.
+    pub active_frames: [usize; 4],
+    /// Largest violation by the free step.
+    pub max_free_violation: [f64; 4],
+}
 
 /// Everything fixed for the simulations of one trial.
 pub struct Simulator<'a> {
@@ -32,6 +63,8 @@ pub struct Simulator<'a> {
     cov_q: Option<Vec<f64>>,
     /// 6 x 6 covariance of one contact's reaction (column-major).
     cov_contact: [f64; 36],
+    /// The conic step's setup (feasible mode or prescribed accelerations), else none.
+    conic: Option<ConicSetup>,
 }
 
 /// Per-thread buffers of a simulation.
@@ -57,6 +90,12 @@ pub struct SimWorkspace {
     kq: [Vec<f64>; 4],
     kqd: [Vec<f64>; 4],
     last_info: StepInfo,
+    conic: Option<ConicStep>,
+    /// (m x nq) prescribed rows, 6 x nq point Jacobian, (m) right-hand side.
+    jm: Mat<f64>,
+    jbuf: Mat<f64>,
+    pc: Vec<f64>,
+    last_conic: Option<ConicInfo>,
 }
 
 /// The output of one simulation. Arrays are row-major with the frame first.
@@ -82,6 +121,14 @@ pub struct SimOutput {
     pub rank_revealing_frames: usize,
     /// Smallest reciprocal condition estimate seen.
     pub min_rcond: f64,
+    /// (n_contacts) constraint statistics of the feasible step (zero in free mode).
+    pub constraint_stats: Vec<ConstraintStats>,
+    /// Frames at which Clarabel was called (the free step violated a constraint).
+    pub conic_frames: usize,
+    /// Frames at which Clarabel failed and the free step was kept.
+    pub conic_failures: usize,
+    /// Largest violation of the prescribed accelerations, m/s² or rad/s².
+    pub max_prescribed_violation: f64,
 }
 
 impl SimOutput {
@@ -102,6 +149,10 @@ impl SimOutput {
             max_violation: 0.0,
             rank_revealing_frames: 0,
             min_rcond: 1.0,
+            constraint_stats: vec![ConstraintStats::default(); n_contacts],
+            conic_frames: 0,
+            conic_failures: 0,
+            max_prescribed_violation: 0.0,
         }
     }
 }
@@ -146,6 +197,7 @@ impl<'a> Simulator<'a> {
             cov_contact[i + 6 * i] = settings.force_sd * settings.force_sd;
             cov_contact[(i + 3) + 6 * (i + 3)] = settings.moment_sd * settings.moment_sd;
         }
+        let conic = Self::conic_setup(model, inputs, settings)?;
         Ok(Self {
             model,
             inputs,
@@ -154,7 +206,75 @@ impl<'a> Simulator<'a> {
             var_q,
             cov_q,
             cov_contact,
+            conic,
         })
+    }
+
+    /// Resolves the feasible step's geometry and the prescribed accelerations (none needed
+    /// in free mode without prescriptions).
+    fn conic_setup(
+        model: &Model,
+        inputs: &TrialInputs,
+        settings: &ReaSettings,
+    ) -> Result<Option<ConicSetup>> {
+        let feasible = settings.reactions == ReactionMode::Feasible;
+        if !feasible && settings.prescribed_accelerations.is_empty() {
+            return Ok(None);
+        }
+        let mut cs = settings.feasible.clone();
+        if !feasible {
+            cs.unilateral = false;
+            cs.friction = false;
+            cs.center_of_pressure = false;
+            cs.free_moment = false;
+        }
+        let normal = match cs.surface_normal {
+            Some(n) => Vec3::from(n).normalize(),
+            None if model.gravity.norm() > 0.0 => -model.gravity.normalize(),
+            None => Vec3::y(),
+        };
+        let mut polygons = Vec::with_capacity(inputs.contacts.len());
+        for c in &inputs.contacts {
+            if cs.center_of_pressure {
+                let name = &model.segments[c.segment.0].name;
+                let given = cs.support_polygons.get(name).map(|v| v.as_slice());
+                let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
+                    .map_err(|e| match e {
+                        Error::Settings { name, msg } => Error::Settings {
+                            name: format!("feasible.{name}"),
+                            msg: format!("contact '{}': {msg}", c.name),
+                        },
+                        e => e,
+                    })?;
+                polygons.push(poly);
+            } else {
+                polygons.push(Vec::new());
+            }
+        }
+        let mut prescribed = Vec::new();
+        let mut m = 0;
+        for p in &settings.prescribed_accelerations {
+            prescribed.push((
+                model.segment_id(&p.segment)?,
+                Vec3::from(p.point),
+                p.angular,
+                p.linear,
+            ));
+            m += p.n_rows();
+        }
+        if m > 58 {
+            return Err(Error::Settings {
+                name: "prescribed_accelerations".into(),
+                msg: format!("at most 58 rows (19 vectors), got {m}"),
+            });
+        }
+        Ok(Some(ConicSetup {
+            settings: cs,
+            normal,
+            polygons,
+            prescribed,
+            m,
+        }))
     }
 
     /// Number of contacts.
@@ -194,6 +314,14 @@ impl<'a> Simulator<'a> {
                 rank: 6,
                 violation: 0.0,
             },
+            conic: self.conic.as_ref().map(|c| {
+                let sizes: Vec<usize> = c.polygons.iter().map(|p| p.len()).collect();
+                ConicStep::new(&c.settings, nq, &sizes, c.m)
+            }),
+            jm: Mat::zeros(self.conic.as_ref().map_or(0, |c| c.m), nq),
+            jbuf: Mat::zeros(6, nq),
+            pc: vec![0.0; self.conic.as_ref().map_or(0, |c| c.m)],
+            last_conic: None,
         }
     }
 
@@ -307,14 +435,71 @@ impl<'a> Simulator<'a> {
             }
             b[r] = acc;
         }
-        ws.last_info = match &self.cov_q {
-            None => ws
-                .step
-                .solve_diagonal(a, &ws.var[..n], &b, &mut ws.delta[..n]),
-            Some(cq) => ws
-                .step
-                .solve_blocks(a, &ws.cov_blocks[..na], cq, &b, &mut ws.delta[..n]),
-        };
+        if let (Some(setup), Some(step)) = (&self.conic, ws.conic.as_mut()) {
+            step.begin();
+            for (j, &c) in ws.active.iter().enumerate() {
+                let pose = segment_pose(model, &ws.data, self.inputs.contacts[c].segment);
+                step.add_contact(
+                    c,
+                    &ws.points[j],
+                    &setup.normal,
+                    setup.polygons[c].iter().map(|v| pose.apply_point(v)),
+                );
+            }
+            let m = setup.m;
+            if m > 0 {
+                // Appendix eq. 22: J (q̈* + δq̈) = â − J̇q̇, rows angular then linear.
+                forward_kinematics_velocity(model, &mut ws.data, q, qd);
+                let mut row = 0;
+                for (seg, point, ang, lin) in &setup.prescribed {
+                    point_jacobian(model, &ws.data, *seg, point, ws.jbuf.as_mut());
+                    let bias = point_bias_acceleration(model, &mut ws.data, *seg, point, qd);
+                    for (off, target) in [(0, ang), (3, lin)] {
+                        if let Some(t) = target {
+                            for k in 0..3 {
+                                let mut c = t[k] - bias[off + k];
+                                for i in 0..nq {
+                                    let jv = ws.jbuf[(off + k, i)];
+                                    ws.jm[(row, i)] = jv;
+                                    c -= jv * ws.xstar[6 * na + i];
+                                }
+                                ws.pc[row] = c;
+                                row += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            let info = step.solve(
+                &ConicProblem {
+                    a,
+                    b: &b,
+                    x_star: &ws.xstar[..n],
+                    reaction_variances: &ws.var[..6 * na],
+                    qdd_variances: &self.var_q,
+                    qdd_covariance: self.cov_q.as_deref(),
+                    prescribed: (m > 0).then(|| (ws.jm.as_ref(), ws.pc.as_slice())),
+                },
+                &mut ws.delta[..n],
+            );
+            ws.last_info = StepInfo {
+                rcond: info.rcond,
+                rank_revealing: info.rank_deficient,
+                rank: info.rank,
+                violation: info.violation,
+            };
+            ws.last_conic = Some(info);
+        } else {
+            ws.last_info = match &self.cov_q {
+                None => ws
+                    .step
+                    .solve_diagonal(a, &ws.var[..n], &b, &mut ws.delta[..n]),
+                Some(cq) => {
+                    ws.step
+                        .solve_blocks(a, &ws.cov_blocks[..na], cq, &b, &mut ws.delta[..n])
+                }
+            };
+        }
         for i in 0..nq {
             qdd[i] = ws.xstar[6 * na + i] + ws.delta[6 * na + i];
         }
@@ -348,6 +533,26 @@ impl<'a> Simulator<'a> {
             out.rank_revealing_frames += 1;
         }
         out.min_rcond = out.min_rcond.min(ws.last_info.rcond);
+        if let (Some(info), Some(step)) = (ws.last_conic, ws.conic.as_ref()) {
+            out.max_prescribed_violation =
+                out.max_prescribed_violation.max(info.prescribed_violation);
+            match info.status {
+                ConicStatus::Free => {}
+                ConicStatus::Failed => {
+                    out.conic_frames += 1;
+                    out.conic_failures += 1;
+                }
+                _ => out.conic_frames += 1,
+            }
+            for rep in step.reports() {
+                let st = &mut out.constraint_stats[rep.index];
+                st.frames += 1;
+                for k in 0..4 {
+                    st.active_frames[k] += rep.active[k] as usize;
+                    st.max_free_violation[k] = st.max_free_violation[k].max(rep.free_violation[k]);
+                }
+            }
+        }
         ws.yq = q;
         ws.yqd = qd;
         ws.kqd[0] = qdd;
@@ -364,6 +569,13 @@ impl<'a> Simulator<'a> {
         out.max_violation = 0.0;
         out.rank_revealing_frames = 0;
         out.min_rcond = 1.0;
+        out.constraint_stats
+            .iter_mut()
+            .for_each(|s| *s = ConstraintStats::default());
+        out.conic_frames = 0;
+        out.conic_failures = 0;
+        out.max_prescribed_violation = 0.0;
+        ws.last_conic = None;
         ws.yq.copy_from_slice(q0);
         ws.yqd.copy_from_slice(qd0);
         let time = &self.inputs.time;

@@ -18,8 +18,9 @@ use serde::Serialize;
 use super::TrialInputs;
 use super::cost::{CostSpec, sum_of_squares};
 use super::motion::MeasuredMotion;
+use super::settings::ReactionMode;
 use super::settings::{OptimizeMode, ReaSettings};
-use super::simulate::{SimOutput, SimWorkspace, Simulator};
+use super::simulate::{ConstraintStats, SimOutput, SimWorkspace, Simulator};
 use crate::data::Data;
 use crate::dynamics::{ExternalWrench, ground_wrench, rnea};
 use crate::error::Result;
@@ -102,6 +103,16 @@ pub struct ReaResult {
     pub rank_revealing_frames: usize,
     /// Frame where the final simulation diverged, if it did.
     pub diverged_at: Option<usize>,
+    /// How the reactions were treated.
+    pub reactions: ReactionMode,
+    /// (n_contacts) feasible-step statistics of the final simulation: frames in contact,
+    /// frames each constraint was active, the free step's largest violation of each.
+    pub constraint_stats: Vec<ConstraintStats>,
+    /// Frames of the final simulation at which Clarabel ran / failed (free step kept).
+    pub conic_frames: usize,
+    pub conic_failures: usize,
+    /// Largest violation of the prescribed accelerations, m/s² or rad/s².
+    pub max_prescribed_violation: f64,
     pub timings: Timings,
 }
 
@@ -454,6 +465,11 @@ pub fn solve(
         max_violation: out.max_violation,
         rank_revealing_frames: out.rank_revealing_frames,
         diverged_at: out.diverged_at,
+        reactions: settings.reactions,
+        constraint_stats: out.constraint_stats,
+        conic_frames: out.conic_frames,
+        conic_failures: out.conic_failures,
+        max_prescribed_violation: out.max_prescribed_violation,
         timings: Timings {
             setup,
             optimize: optimize_time,

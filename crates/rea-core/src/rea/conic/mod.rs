@@ -988,7 +988,7 @@ mod tests {
             friction_coefficient: -1.0,
             ..Default::default()
         };
-        let e = s.validate().unwrap_err().to_string();
+        let e = s.validate().expect_err("negative μ").to_string();
         assert!(e.contains("feasible.friction_coefficient"), "{e}");
     }
 

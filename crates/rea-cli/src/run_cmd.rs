@@ -198,7 +198,7 @@ fn print_summary(s: &serde_json::Value, out: &Path) {
         for c in r["contacts"].as_array().into_iter().flatten() {
             let part = |k: &str| {
                 format!(
-                    "{k} {:.0} % (free step off by {:.3g} {})",
+                    "{k} {:.0} % (free step off by {:.3e} {})",
                     100.0 * c[k]["active_fraction"].as_f64().unwrap_or(0.0),
                     c[k]["max_free_violation"].as_f64().unwrap_or(0.0),
                     c[k]["unit"].as_str().unwrap_or("")

@@ -3,15 +3,31 @@
 //! trial (6 mm marker noise). Targets (issue 3, 2-core machine): one simulation under 3 ms,
 //! `pelvis` under 0.3 s, `full` under 3 s.
 //!
+//! Feasible reactions (issue 6, target under 30 µs per frame): the conic frame step on one
+//! built-in-model frame through Clarabel (set-up solver updated in place: "warm" in the only
+//! sense Clarabel 0.11 allows) and through the free-step shortcut, beside the closed-form
+//! step; whole simulations in feasible mode on a trial with force-plate noise (mixed: Clarabel
+//! only where the free step violates) and with Clarabel forced on every frame; the `full`
+//! optimisation in both modes.
+//!
 //! Short mode for CI: `cargo bench -p rea-core --bench rea -- --quick`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use faer::Mat;
 use rea_core::builtin::full_body;
+use rea_core::data::Data;
+use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicStatus, ConicStep};
+use rea_core::rea::frame::FrameStep;
 use rea_core::rea::solve::no_observer;
 use rea_core::rea::{
-    OptimizeMode, QuinticHermiteMotion, ReaSettings, SimOutput, Simulator, TrialInputs, solve,
+    OptimizeMode, QuinticHermiteMotion, ReaSettings, ReactionMode, SimOutput, Simulator,
+    TrialInputs, solve,
 };
+use rea_core::rng::Rng;
+use rea_core::spatial::Vec3;
 use rea_core::synth::{SynthSettings, synthesize};
+use rea_core::testing::random_state;
+use rea_core::whole_body::{n_unknowns, whole_body_equations};
 
 fn inputs() -> (rea_core::model::Model, TrialInputs) {
     let model = full_body(1.75, 72.0).expect("model");
@@ -58,5 +74,177 @@ fn rea(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, rea);
+/// The trial of [`inputs`] with 5 N / 1 cm force-plate noise on the reactions.
+fn noisy_reactions(inputs: &TrialInputs) -> TrialInputs {
+    let mut noisy = inputs.clone();
+    let mut rng = Rng::new(17);
+    for c in &mut noisy.contacts {
+        for k in 0..c.force.len() {
+            for i in 0..3 {
+                c.force[k][i] += 5.0 * rng.normal();
+            }
+            c.point[k][0] += 0.01 * rng.normal();
+            c.point[k][2] += 0.01 * rng.normal();
+        }
+    }
+    noisy
+}
+
+fn frame_steps(c: &mut Criterion) {
+    let model = full_body(1.75, 72.0).expect("model");
+    let nq = model.nq();
+    let mut data = Data::new(&model);
+    let (q, qd, qdd) = random_state(&model, 11);
+    let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
+    let n = n_unknowns(&model, 2);
+    let mut a = Mat::<f64>::zeros(6, n);
+    let mut f = [0.0; 6];
+    whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f).expect("A");
+    let var: Vec<f64> = (0..n).map(|j| if j < 12 { 1e-14 } else { 1.0 }).collect();
+    let mut g = c.benchmark_group("frame step (built-in model, 2 contacts, 39 unknowns)");
+    // Feasible desired reactions, and ones that pull / leave the cone / leave the foot.
+    for (what, react) in [
+        (
+            "feasible",
+            [
+                [20.0, 400.0, -10.0, 1.0, 3.0, -2.0],
+                [-15.0, 300.0, 5.0, -3.0, -1.0, 4.0],
+            ],
+        ),
+        (
+            "violating",
+            [
+                [450.0, 400.0, 0.0, 20.0, 30.0, 100.0],
+                [5.0, -40.0, 2.0, 0.0, 0.0, 0.0],
+            ],
+        ),
+    ] {
+        let mut x = vec![0.0; n];
+        for (k, r) in react.iter().enumerate() {
+            x[6 * k..6 * k + 6].copy_from_slice(r);
+        }
+        for i in 0..nq {
+            x[12 + i] = 0.3 * qdd[i];
+        }
+        let mut b = f;
+        for r in 0..6 {
+            for j in 0..n {
+                b[r] -= a[(r, j)] * x[j];
+            }
+        }
+        let mut delta = vec![0.0; n];
+        if what == "feasible" {
+            let mut fs = FrameStep::new(n);
+            g.bench_function("free (closed form)", |bch| {
+                bch.iter(|| {
+                    fs.solve_diagonal(a.as_ref(), &var, &b, &mut delta)
+                        .violation
+                })
+            });
+        }
+        for always in [false, true] {
+            let s = ConicSettings {
+                always_solve: always,
+                ..Default::default()
+            };
+            let mut step = ConicStep::new(&s, nq, &[4, 4], 0);
+            let mut run = |delta: &mut [f64]| {
+                step.begin();
+                for (k, p) in points.iter().enumerate() {
+                    let sq = [(-0.08, -0.08), (0.08, -0.08), (0.08, 0.08), (-0.08, 0.08)];
+                    step.add_contact(
+                        k,
+                        p,
+                        &Vec3::y(),
+                        sq.iter().map(|(dx, dz)| p + Vec3::new(*dx, 0.0, *dz)),
+                    );
+                }
+                step.solve(
+                    &ConicProblem {
+                        a: a.as_ref(),
+                        b: &b,
+                        x_star: &x,
+                        reaction_variances: &var[..12],
+                        qdd_variances: &var[12..],
+                        qdd_covariance: None,
+                        prescribed: None,
+                    },
+                    delta,
+                )
+            };
+            let st = run(&mut delta).status;
+            if what == "feasible" && !always {
+                assert_eq!(st, ConicStatus::Free);
+            } else {
+                assert_eq!(st, ConicStatus::Solved);
+            }
+            let label = match (what, always) {
+                ("feasible", false) => "conic, feasible frame (free-step shortcut)",
+                ("feasible", true) => "conic, feasible frame, Clarabel forced (warm solver)",
+                _ => "conic, violating frame (Clarabel, warm solver)",
+            };
+            if what == "violating" && !always {
+                continue;
+            }
+            g.bench_function(label, |bch| bch.iter(|| run(&mut delta).iterations));
+        }
+    }
+    g.finish();
+}
+
+fn feasible_simulations(c: &mut Criterion) {
+    let (model, clean) = inputs();
+    let inputs = noisy_reactions(&clean);
+    let nq = model.nq();
+    let motion = QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, nq);
+    let mut g = c.benchmark_group("REA simulation, noisy reactions (133 frames, RK4)");
+    for (label, reactions, always) in [
+        ("free", ReactionMode::Free, false),
+        (
+            "feasible (Clarabel where violated)",
+            ReactionMode::Feasible,
+            false,
+        ),
+        (
+            "feasible (Clarabel every step)",
+            ReactionMode::Feasible,
+            true,
+        ),
+    ] {
+        let mut settings = ReaSettings {
+            reactions,
+            ..Default::default()
+        };
+        settings.feasible.always_solve = always;
+        let sim = Simulator::new(&model, &inputs, &motion, &settings).expect("sim");
+        let mut ws = sim.workspace();
+        let mut out = SimOutput::new(inputs.n_frames(), nq, inputs.contacts.len());
+        sim.simulate(&mut ws, &inputs.q[..nq], &inputs.qd[..nq], &mut out);
+        eprintln!("{label}: Clarabel on {} of 133 frames", out.conic_frames);
+        g.bench_function(label, |b| {
+            b.iter(|| sim.simulate(&mut ws, &inputs.q[..nq], &inputs.qd[..nq], &mut out))
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("REA full optimisation, noisy reactions");
+    g.sample_size(10);
+    for reactions in [ReactionMode::Free, ReactionMode::Feasible] {
+        let s = ReaSettings {
+            optimize: OptimizeMode::Full,
+            reactions,
+            ..Default::default()
+        };
+        g.bench_function(format!("{reactions:?}"), |b| {
+            b.iter(|| {
+                solve(&model, &inputs, &motion, &s, &mut no_observer())
+                    .expect("solve")
+                    .optimizer
+                    .evaluations
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, rea, frame_steps, feasible_simulations);
 criterion_main!(benches);

@@ -32,13 +32,22 @@ struct ConicSetup {
     normal: Vec3,
     /// (n_contacts) support polygon vertices in the contact segment's frame (empty: none).
     polygons: Vec<Vec<Vec3>>,
-    /// Prescribed accelerations: segment, point, angular and linear targets.
-    prescribed: Vec<(SegmentId, Vec3, Option<[f64; 3]>, Option<[f64; 3]>)>,
+    /// Prescribed accelerations, resolved.
+    prescribed: Vec<Prescribed>,
     /// Number of prescribed rows.
     m: usize,
 }
 
-/// Per contact, over the frames of one simulation: how often each constraint of the feasible
+/// A prescribed acceleration with its segment resolved.
+struct Prescribed {
+    segment: SegmentId,
+    point: Vec3,
+    angular: Option<[f64; 3]>,
+    linear: Option<[f64; 3]>,
+}
+
+/// Per contact, over the recorded frames of one simulation (the step at each frame time; the
+/// RK4 stages between frames are not counted): how often each constraint of the feasible
 /// step was active and how far the free step would have violated it (order of
 /// [`super::conic::ConstraintKind::ALL`]; units in [`super::conic::ContactReport`]).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -254,12 +263,12 @@ impl<'a> Simulator<'a> {
         let mut prescribed = Vec::new();
         let mut m = 0;
         for p in &settings.prescribed_accelerations {
-            prescribed.push((
-                model.segment_id(&p.segment)?,
-                Vec3::from(p.point),
-                p.angular,
-                p.linear,
-            ));
+            prescribed.push(Prescribed {
+                segment: model.segment_id(&p.segment)?,
+                point: Vec3::from(p.point),
+                angular: p.angular,
+                linear: p.linear,
+            });
             m += p.n_rows();
         }
         if m > 58 {
@@ -451,10 +460,11 @@ impl<'a> Simulator<'a> {
                 // Appendix eq. 22: J (q̈* + δq̈) = â − J̇q̇, rows angular then linear.
                 forward_kinematics_velocity(model, &mut ws.data, q, qd);
                 let mut row = 0;
-                for (seg, point, ang, lin) in &setup.prescribed {
-                    point_jacobian(model, &ws.data, *seg, point, ws.jbuf.as_mut());
-                    let bias = point_bias_acceleration(model, &mut ws.data, *seg, point, qd);
-                    for (off, target) in [(0, ang), (3, lin)] {
+                for pr in &setup.prescribed {
+                    let (seg, point) = (pr.segment, &pr.point);
+                    point_jacobian(model, &ws.data, seg, point, ws.jbuf.as_mut());
+                    let bias = point_bias_acceleration(model, &mut ws.data, seg, point, qd);
+                    for (off, target) in [(0, &pr.angular), (3, &pr.linear)] {
                         if let Some(t) = target {
                             for k in 0..3 {
                                 let mut c = t[k] - bias[off + k];

@@ -59,6 +59,12 @@ pub struct PipelineSettings {
     /// Foot segments for the automatic force-plate assignment; empty (default) = found by
     /// name ([`crate::assign::find_feet`]).
     pub feet: Vec<String>,
+    /// Windows longer than twice this are solved by REA as consecutive segments of about
+    /// this length, s (0 = never cut). Default 3 s (rea's choice, measured: single
+    /// simulations of the built-in walking with 6 mm marker noise stayed stable over 2.4
+    /// and 4.8 s windows and diverged over 9 s; the paper analysed single gait trials of
+    /// about 1 s).
+    pub segment_seconds: f64,
     /// Largest mean horizontal distance from a plate's centre of pressure to a foot for the
     /// stance to be assigned to that foot, m. Default 0.3: one foot length (0.152 x body
     /// height, Winter 2009 Fig. 4.1, 0.27 m at 1.75 m) plus margin, since the centre of
@@ -76,6 +82,7 @@ impl Default for PipelineSettings {
             pad_seconds: 0.25,
             window: Window::All,
             feet: Vec::new(),
+            segment_seconds: 3.0,
             plate_foot_distance: 0.3,
             ik: IkSettings::default(),
             rea: ReaSettings::default(),
@@ -470,36 +477,62 @@ pub fn run(
         })?,
     };
 
-    // 6. REA on the window.
+    // 6. REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
-    let w = a..b + 1;
-    let inputs = TrialInputs {
-        time: time[w.clone()].to_vec(),
-        q: q_filtered[a * nq..(b + 1) * nq].to_vec(),
-        qd: qd_filtered[a * nq..(b + 1) * nq].to_vec(),
-        qdd: qdd_filtered[a * nq..(b + 1) * nq].to_vec(),
-        contacts: contacts
-            .iter()
-            .map(|c| ContactInput {
-                name: c.name.clone(),
-                segment: c.segment,
-                on: c.on[w.clone()].to_vec(),
-                force: c.force[w.clone()].to_vec(),
-                point: c.point[w.clone()].to_vec(),
-                moment: c.moment[w.clone()].to_vec(),
-            })
-            .collect(),
-        // No tracked marker (coordinates given without markers): REA tracks coordinates.
-        markers: if weights.iter().any(|w| *w > 0.0) {
-            markers[a * nm * 3..(b + 1) * nm * 3].to_vec()
-        } else {
-            Vec::new()
-        },
+    let track_markers = weights.iter().any(|w| *w > 0.0);
+    let inputs_of = |a: usize, b: usize| {
+        let w = a..b + 1;
+        TrialInputs {
+            time: time[w.clone()].to_vec(),
+            q: q_filtered[a * nq..(b + 1) * nq].to_vec(),
+            qd: qd_filtered[a * nq..(b + 1) * nq].to_vec(),
+            qdd: qdd_filtered[a * nq..(b + 1) * nq].to_vec(),
+            contacts: contacts
+                .iter()
+                .map(|c| ContactInput {
+                    name: c.name.clone(),
+                    segment: c.segment,
+                    on: c.on[w.clone()].to_vec(),
+                    force: c.force[w.clone()].to_vec(),
+                    point: c.point[w.clone()].to_vec(),
+                    moment: c.moment[w.clone()].to_vec(),
+                })
+                .collect(),
+            // No tracked marker (coordinates given without markers): REA tracks coordinates.
+            markers: if track_markers {
+                markers[a * nm * 3..(b + 1) * nm * 3].to_vec()
+            } else {
+                Vec::new()
+            },
+        }
     };
-    let motion = SplineMotion {
-        spline: &spline,
-        time: &inputs.time,
+    let seg = settings.segment_seconds;
+    if !(seg.is_finite() && seg >= 0.0) {
+        return Err(Error::Settings {
+            name: "segment_seconds".into(),
+            msg: format!("must be >= 0 s (0 = never cut), got {seg}"),
+        });
+    }
+    let duration = time[b] - time[a];
+    let n_segments = if seg > 0.0 && duration > 2.0 * seg {
+        ((duration / seg).round() as usize).max(1)
+    } else {
+        1
     };
+    let frames = b - a + 1;
+    let bounds: Vec<(usize, usize)> = (0..n_segments)
+        .map(|i| {
+            (
+                a + i * frames / n_segments,
+                a + (i + 1) * frames / n_segments - 1,
+            )
+        })
+        .collect();
+    if n_segments > 1 {
+        warnings.push(format!(
+            "the {duration:.1} s window is solved as {n_segments} consecutive segments of about {seg} s (segment_seconds), each with its own initial state and offset; the state jumps at their boundaries"
+        ));
+    }
     let mut rea_settings = settings.rea.clone();
     if rea_settings.coordinate_tasks.is_empty() {
         // REA tracks what IK tracked (see ReaSettings::coordinate_tasks).
@@ -517,8 +550,17 @@ pub fn run(
                 .or_insert(weights[m]);
         }
     }
-    let mut obs = |p: &Progress| observer.observe(p);
-    let rea = solve(model, &inputs, &motion, &rea_settings, &mut obs)?;
+    let mut parts = Vec::with_capacity(n_segments);
+    for &(sa, sb) in &bounds {
+        let inputs = inputs_of(sa, sb);
+        let motion = SplineMotion {
+            spline: &spline,
+            time: &inputs.time,
+        };
+        let mut obs = |p: &Progress| observer.observe(p);
+        parts.push(solve(model, &inputs, &motion, &rea_settings, &mut obs)?);
+    }
+    let rea = ReaResult::concatenate(parts);
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],

@@ -118,7 +118,112 @@ pub struct ReaResult {
     pub conic_failures: usize,
     /// Largest violation of the prescribed accelerations, m/s² or rad/s².
     pub max_prescribed_violation: f64,
+    /// The segments solved separately (one, unless a long window was cut, see
+    /// [`ReaResult::concatenate`]).
+    pub segments: Vec<SegmentInfo>,
     pub timings: Timings,
+}
+
+/// One separately solved segment of a result.
+#[derive(Clone, Debug, Serialize)]
+pub struct SegmentInfo {
+    /// First and last frame (indices into the result's frames).
+    pub frames: [usize; 2],
+    /// Its estimated (or fixed) offset, m.
+    pub offset: [f64; 3],
+    pub status: Status,
+    pub evaluations: usize,
+}
+
+impl ReaResult {
+    /// The results of consecutive segments (solved separately, each with its own initial
+    /// state and offset) as one result: per-frame arrays concatenated; `rms_change` and
+    /// `root_change_net_of_offset` combined frame-weighted; `offset` the frame-weighted
+    /// mean (each segment's in `segments`); the optimizer's evaluations and iterations
+    /// summed, its costs summed, its status the first that is not `Converged`; worst cases
+    /// (violations, divergence) kept; timings summed. The state jumps at the segment
+    /// boundaries (each segment starts from its own optimised state).
+    pub fn concatenate(parts: Vec<ReaResult>) -> ReaResult {
+        let mut it = parts.into_iter();
+        let mut r = it.next().expect("at least one segment");
+        let mut n = r.time.len() as f64;
+        let sq = |v: f64, w: f64| v * v * w;
+        let mut change: Vec<f64> = r.rms_change.iter().map(|v| sq(*v, n)).collect();
+        let mut root: Vec<f64> = r
+            .root_change_net_of_offset
+            .iter()
+            .map(|v| sq(*v, n))
+            .collect();
+        let mut off: Vec<f64> = r.offset.iter().map(|v| v * n).collect();
+        for p in it {
+            let k0 = r.time.len();
+            let m = p.time.len() as f64;
+            r.time.extend(p.time);
+            r.q.extend(p.q);
+            r.qd.extend(p.qd);
+            r.qdd.extend(p.qdd);
+            for (c, pc) in r.contacts.iter_mut().zip(p.contacts) {
+                c.on.extend(pc.on);
+                c.force.extend(pc.force);
+                c.moment.extend(pc.moment);
+                c.point.extend(pc.point);
+            }
+            r.moments.extend(p.moments);
+            r.moments_before.extend(p.moments_before);
+            r.residual_before.extend(p.residual_before);
+            r.residual_after.extend(p.residual_after);
+            r.marker_errors.extend(p.marker_errors);
+            r.marker_errors_before.extend(p.marker_errors_before);
+            for (a, b) in change.iter_mut().zip(&p.rms_change) {
+                *a += sq(*b, m);
+            }
+            for (a, b) in root.iter_mut().zip(&p.root_change_net_of_offset) {
+                *a += sq(*b, m);
+            }
+            for (a, b) in off.iter_mut().zip(&p.offset) {
+                *a += b * m;
+            }
+            n += m;
+            let o = &mut r.optimizer;
+            if o.status == Status::Converged {
+                o.status = p.optimizer.status;
+            }
+            o.evaluations += p.optimizer.evaluations;
+            o.iterations += p.optimizer.iterations;
+            o.initial_cost += p.optimizer.initial_cost;
+            o.final_cost += p.optimizer.final_cost;
+            o.history.extend(p.optimizer.history);
+            r.max_violation = r.max_violation.max(p.max_violation);
+            r.rank_revealing_frames += p.rank_revealing_frames;
+            if r.diverged_at.is_none() {
+                r.diverged_at = p.diverged_at.map(|d| d + k0);
+            }
+            for (a, b) in r.constraint_stats.iter_mut().zip(&p.constraint_stats) {
+                a.frames += b.frames;
+                for i in 0..4 {
+                    a.active_frames[i] += b.active_frames[i];
+                    a.max_free_violation[i] = a.max_free_violation[i].max(b.max_free_violation[i]);
+                }
+            }
+            r.conic_frames += p.conic_frames;
+            r.conic_failures += p.conic_failures;
+            r.max_prescribed_violation = r.max_prescribed_violation.max(p.max_prescribed_violation);
+            r.segments.extend(p.segments.into_iter().map(|mut s| {
+                s.frames = [s.frames[0] + k0, s.frames[1] + k0];
+                s
+            }));
+            r.timings.setup += p.timings.setup;
+            r.timings.optimize += p.timings.optimize;
+            r.timings.finalize += p.timings.finalize;
+            r.timings.total += p.timings.total;
+        }
+        r.rms_change = change.iter().map(|v| (v / n).sqrt()).collect();
+        for a in 0..3 {
+            r.root_change_net_of_offset[a] = (root[a] / n).sqrt();
+            r.offset[a] = off[a] / n;
+        }
+        r
+    }
 }
 
 /// Variable layout of the search.
@@ -463,6 +568,12 @@ pub fn solve(
         })
         .collect();
     let finalize = t_fin.elapsed().as_secs_f64();
+    let segment = SegmentInfo {
+        frames: [0, nf.saturating_sub(1)],
+        offset,
+        status: report.status,
+        evaluations: report.evaluations,
+    };
     Ok(ReaResult {
         time: inputs.time.clone(),
         coordinate_names: model.coordinates.iter().map(|c| c.name.clone()).collect(),
@@ -489,6 +600,7 @@ pub fn solve(
         conic_frames: out.conic_frames,
         conic_failures: out.conic_failures,
         max_prescribed_violation: out.max_prescribed_violation,
+        segments: vec![segment],
         timings: Timings {
             setup,
             optimize: optimize_time,

@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use rea_core::Error;
 use rea_core::model::Model;
 
+mod bench_cmd;
 mod convert_cmd;
 mod model_cmd;
 mod run_cmd;
@@ -135,21 +136,26 @@ enum Command {
 #[derive(Subcommand, Debug)]
 enum BenchCommand {
     /// Remy & Thelen 2009 section 2.8/3: noise 3-15 mm and offsets 0-25 mm (on 9 mm noise),
-    /// standard pipeline vs REA full and pelvis; writes RESULTS.md.
+    /// standard pipeline vs REA full and pelvis, optionally a recorded trial's kinematics as
+    /// truth (Table 3); writes RESULTS.md, results.json and the SVG figures into --out.
     Paper {
         /// Trials per noise level and per offset (paper: 10).
         #[arg(long, default_value_t = 10)]
         trials: usize,
-        /// A few trials only (9 mm noise and a 15 mm offset, 1 trial each), asserting the
-        /// headline claims; for CI.
+        /// The CI subset (two 9 mm trials, one with a 25 mm offset, one on the recorded
+        /// kinematics if given), asserting the headline claims: exit code 3 if one fails.
         #[arg(long)]
         quick: bool,
-        /// Output file.
-        #[arg(long, default_value = "benches/paper/RESULTS.md")]
+        /// Output directory (RESULTS.md, results.json, fig*.svg are replaced in it).
+        #[arg(long, default_value = "benches/paper")]
         out: PathBuf,
         /// Seed of the first trial (recorded).
         #[arg(long, default_value_t = 2009)]
         seed: u64,
+        /// A recorded trial's coordinates (OpenSim .mot/.sto, e.g. subject01's IK) that
+        /// drive an extra synthetic truth, mapped onto the built-in model by coordinate name.
+        #[arg(long, value_name = "FILE.mot")]
+        kinematics: Option<PathBuf>,
     },
 }
 
@@ -372,8 +378,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     quick,
                     out,
                     seed,
+                    kinematics,
                 },
-        } => bench_paper(trials, quick, &out, seed),
+        } => bench_cmd::paper(trials, quick, &out, seed, kinematics.as_deref()),
         Command::Demo {
             out,
             noise_mm,
@@ -415,92 +422,6 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
         },
     }
-}
-
-fn bench_paper(trials: usize, quick: bool, out: &Path, seed: u64) -> Result<(), Failure> {
-    let (noise, offsets, trials): (Vec<f64>, Vec<f64>, usize) = if quick {
-        (vec![9.0], vec![15.0], 1)
-    } else {
-        (
-            vec![3.0, 6.0, 9.0, 12.0, 15.0],
-            vec![0.0, 5.0, 10.0, 15.0, 20.0, 25.0],
-            trials.max(1),
-        )
-    };
-    let results = rea_core::paper::run_protocol(&noise, &offsets, trials, seed, |m| {
-        let s: Vec<String> = m
-            .arms
-            .iter()
-            .map(|a| format!("{} {:.2} Nm ({:.1} s)", a.arm, a.moment_rms[4], a.seconds))
-            .collect();
-        eprintln!(
-            "noise {} mm, offset {} mm, seed {}: joint-moment RMS error {}",
-            m.noise_mm,
-            m.offset_mm,
-            m.seed,
-            s.join(", ")
-        );
-    })?;
-    let machine = format!(
-        "{} cores, {}",
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1),
-        std::env::consts::ARCH
-    );
-    let cmd = if quick {
-        "rea bench paper --quick".to_string()
-    } else {
-        format!("rea bench paper --trials {trials} --seed {seed}")
-    };
-    let md = rea_core::paper::results_markdown(&results, &machine, &cmd);
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::input(format!("{}: {e}", dir.display())))?;
-    }
-    rea_core::io::write_atomic(out, md.as_bytes())?;
-    eprintln!("wrote {}", out.display());
-    if quick {
-        // Headline claims (issue 5): residuals eliminated; the offset recovered within 2 mm
-        // (horizontal+vertical norm here, a stricter check than per axis); REA never worse
-        // than the standard pipeline for all joints together.
-        let mut fails = Vec::new();
-        for t in &results {
-            let st = t
-                .arms
-                .iter()
-                .find(|a| a.arm == "standard")
-                .map(|a| a.moment_rms[4])
-                .unwrap_or(f64::NAN);
-            for a in t.arms.iter().filter(|a| a.arm != "standard") {
-                if !(a.residual_force_rms < 1e-6 && a.residual_moment_rms < 1e-6) {
-                    fails.push(format!(
-                        "{} residuals {:.2e} N / {:.2e} Nm",
-                        a.arm, a.residual_force_rms, a.residual_moment_rms
-                    ));
-                }
-                if !(a.moment_rms[4] <= st * 1.05) {
-                    fails.push(format!(
-                        "{} joint-moment error {:.2} Nm worse than standard {:.2} Nm",
-                        a.arm, a.moment_rms[4], st
-                    ));
-                }
-            }
-        }
-        if !fails.is_empty() {
-            return Err(Failure {
-                code: 3,
-                msg: format!(
-                    "paper benchmark headline claims failed: {}",
-                    fails.join("; ")
-                ),
-            });
-        }
-        eprintln!(
-            "headline claims hold: residuals < 1e-6, REA joint-moment error not worse than the standard pipeline"
-        );
-    }
-    Ok(())
 }
 
 fn main() -> ExitCode {

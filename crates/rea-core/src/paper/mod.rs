@@ -4,6 +4,19 @@
 //! unaltered), constant marker offsets on top of 9 mm noise, and three arms run through the
 //! same pipeline a user runs: the standard pipeline (IK, 6 Hz low-pass, spline derivatives,
 //! inverse dynamics with the measured reactions), REA `full` and REA `pelvis`.
+//!
+//! | need | use |
+//! |---|---|
+//! | the trials of a protocol | [`Protocol`] ([`Protocol::paper`], [`Protocol::quick`]), [`run_protocol`] |
+//! | truth driven by a recorded trial's coordinates | [`kinematics::RealKinematics`] |
+//! | the tables with the paper's numbers | [`tables::results_markdown`] |
+//! | the plots like Figs. 5–7 | [`figures::figures`] |
+//! | the headline claims as pass/fail | [`claims::check_claims`] |
+
+pub mod claims;
+pub mod figures;
+pub mod kinematics;
+pub mod tables;
 
 use serde::Serialize;
 
@@ -15,6 +28,8 @@ use crate::rea::OptimizeMode;
 use crate::rea::solve::no_observer;
 use crate::synth::{SynthSettings, SyntheticTrial, synthesize};
 
+use kinematics::RealKinematics;
+
 /// The flexion/extension coordinates of Table 4 (lumbar, hip, knee, ankle; both sides).
 pub const TABLE4_COORDINATES: [(&str, &[&str]); 4] = [
     ("back", &["lumbar_extension"]),
@@ -22,6 +37,12 @@ pub const TABLE4_COORDINATES: [(&str, &[&str]); 4] = [
     ("knee", &["knee_angle_r", "knee_angle_l"]),
     ("ankle", &["ankle_angle_r", "ankle_angle_l"]),
 ];
+
+/// The arms of a trial: the standard pipeline, the paper's REA `full` and `pelvis`, and
+/// `pelvis` without offset estimation (an analysis arm, not the paper's).
+pub const ARMS: [&str; 4] = ["standard", "full", "pelvis", NO_OFFSET_ARM];
+/// Name of REA `pelvis` with the offset fixed at zero.
+pub const NO_OFFSET_ARM: &str = "pelvis, offset fixed at 0";
 
 /// Metrics of one arm on one trial.
 #[derive(Clone, Debug, Serialize)]
@@ -38,14 +59,24 @@ pub struct ArmMetrics {
     pub pelvis_rms: f64,
     /// Joint-angle error vs truth (RMS over non-root rotational coordinates), rad.
     pub angle_rms: f64,
-    /// Estimated offset error vs the true offset (norm), m (REA arms with an offset).
+    /// Estimated offset error vs the true offset (norm), m; the standard pipeline estimates
+    /// none, so its error is the true offset's norm.
     pub offset_error: f64,
+    /// The same per axis (estimate − truth; X anterior, Y up, Z right), m.
+    pub offset_error_xyz: [f64; 3],
+    /// (nq) RMS over the window of this arm's q minus the standard pipeline's (IK, 6 Hz)
+    /// q per coordinate, rad or m: the quantity of the paper's Table 3 (zero for `standard`).
+    pub change_rms: Vec<f64>,
+    /// (nq) RMS error of q vs truth per coordinate, rad or m.
+    pub error_rms: Vec<f64>,
     pub seconds: f64,
 }
 
 /// One trial of the protocol.
 #[derive(Clone, Debug, Serialize)]
 pub struct TrialMetrics {
+    /// What drove the truth: `gait` (the built-in gait cycle) or `kinematics` (a file).
+    pub truth: Truth,
     pub noise_mm: f64,
     pub offset_mm: f64,
     pub seed: u64,
@@ -141,14 +172,24 @@ fn metrics(
         .iter()
         .flat_map(|&i| (0..nf).map(move |k| q[k * nq + i] - truth.q[(a + k) * nq + i])));
     // REA's offset is added to the measured markers; the synthetic one was added to them.
-    let offset_error = if standard {
-        (true_offset[0].powi(2) + true_offset[1].powi(2) + true_offset[2].powi(2)).sqrt()
-    } else {
-        ((r.offset[0] + true_offset[0]).powi(2)
-            + (r.offset[1] + true_offset[1]).powi(2)
-            + (r.offset[2] + true_offset[2]).powi(2))
-        .sqrt()
+    // The estimate of the true offset is −r.offset: REA adds its offset to the measured
+    // markers, the synthetic one was added to them (both as in the paper's section 2.7).
+    let offset_error_xyz: [f64; 3] = std::array::from_fn(|c| {
+        if standard {
+            -true_offset[c]
+        } else {
+            -r.offset[c] - true_offset[c]
+        }
+    });
+    let offset_error = offset_error_xyz.iter().map(|e| e * e).sum::<f64>().sqrt();
+    let q_std = &res.q_filtered[a * nq..(b + 1) * nq];
+    let per_coordinate = |reference: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
+        (0..nq)
+            .map(|i| rms((0..nf).map(|k| q[k * nq + i] - reference(k, i))))
+            .collect()
     };
+    let change_rms = per_coordinate(&|k, i| q_std[k * nq + i]);
+    let error_rms = per_coordinate(&|k, i| truth.q[(a + k) * nq + i]);
     ArmMetrics {
         arm: arm.into(),
         moment_rms,
@@ -158,35 +199,182 @@ fn metrics(
         pelvis_rms,
         angle_rms,
         offset_error,
+        offset_error_xyz,
+        change_rms,
+        error_rms,
         seconds,
     }
 }
 
-/// Runs one trial of the protocol with all three arms.
-pub fn run_trial(model: &Model, noise_mm: f64, offset_mm: f64, seed: u64) -> Result<TrialMetrics> {
+/// Seconds of a recorded-kinematics trial left out of the analysed window at each end.
+/// 0.1 s: the filters and splines see the data outside, so the ends carry little end
+/// effect, and the window stays as long as possible (1.0 s of subject01's 1.2 s). A longer
+/// window matters: the vertical offset is observable only through the moments of the
+/// horizontal reactions, and with 0.25 s margins (a 0.7 s window) REA's pelvis height
+/// moved 20–28 mm instead of 3–4 mm at 9 mm noise (measured on seed 903009), while the
+/// standard pipeline's moment error changed by 2 % (so end effects were not the issue).
+pub const KINEMATICS_MARGIN: f64 = 0.1;
+
+/// What drives the synthetic truth of a group of trials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Truth {
+    /// The built-in gait cycle ([`crate::gait::GaitPattern`]).
+    Gait,
+    /// The recorded coordinates given to [`run_protocol`] ([`RealKinematics`]).
+    Kinematics,
+}
+
+/// One group of trials: same truth, noise and offset, seeds `seed0 + t`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Group {
+    pub truth: Truth,
+    pub noise_mm: f64,
+    /// Constant marker offset, mm, added to every axis (paper section 2.8, data set 3).
+    pub offset_mm: f64,
+    pub trials: usize,
+    pub seed0: u64,
+}
+
+/// The trials of one benchmark run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Protocol {
+    pub groups: Vec<Group>,
+}
+
+impl Protocol {
+    /// The paper's protocol (section 2.8): noise 3–15 mm × `trials`, offsets 0–25 mm on
+    /// 9 mm noise × `trials`; without noise, offsets 0 and 15 mm (one trial each: they are
+    /// deterministic; the offset's observability); with recorded kinematics also their
+    /// truth at 0 mm (one trial) and 9 mm noise × `trials`. The seeds of trial `t` are
+    /// `base_seed + 1000 i + t` for noise level `i` and `base_seed + 500000 + 1000 i + t` for
+    /// offset `i` (as in the first committed run), `base_seed + 900000 + ...` for the
+    /// recorded-kinematics groups.
+    pub fn paper(trials: usize, base_seed: u64, kinematics: bool) -> Self {
+        let g = |truth, noise_mm, offset_mm, trials, seed0| Group {
+            truth,
+            noise_mm,
+            offset_mm,
+            trials,
+            seed0,
+        };
+        let mut groups = Vec::new();
+        for (i, noise) in [3.0, 6.0, 9.0, 12.0, 15.0].into_iter().enumerate() {
+            groups.push(g(
+                Truth::Gait,
+                noise,
+                0.0,
+                trials,
+                base_seed + 1000 * i as u64,
+            ));
+        }
+        for (i, off) in [0.0, 5.0, 10.0, 15.0, 20.0, 25.0].into_iter().enumerate() {
+            let seed0 = base_seed + 500_000 + 1000 * i as u64;
+            groups.push(g(Truth::Gait, 9.0, off, trials, seed0));
+        }
+        // Observability of the offset without noise (deterministic: one trial each).
+        groups.push(g(Truth::Gait, 0.0, 0.0, 1, base_seed + 800_000));
+        groups.push(g(Truth::Gait, 0.0, 15.0, 1, base_seed + 801_000));
+        if kinematics {
+            groups.push(g(Truth::Kinematics, 0.0, 0.0, 1, base_seed + 900_000));
+            groups.push(g(Truth::Kinematics, 9.0, 0.0, trials, base_seed + 901_000));
+        }
+        Self { groups }
+    }
+
+    /// The CI subset: the first two 9 mm trials of [`Self::paper`] (same seeds), one trial
+    /// at the largest offset (25 mm on 9 mm noise), and with recorded kinematics their
+    /// noise-free trial and one at 9 mm. Enough to check every headline claim of [`claims::check_claims`].
+    pub fn quick(base_seed: u64, kinematics: bool) -> Self {
+        let mut groups = vec![
+            Group {
+                truth: Truth::Gait,
+                noise_mm: 9.0,
+                offset_mm: 0.0,
+                trials: 2,
+                seed0: base_seed + 2000,
+            },
+            Group {
+                truth: Truth::Gait,
+                noise_mm: 9.0,
+                offset_mm: 25.0,
+                trials: 1,
+                seed0: base_seed + 505_000,
+            },
+        ];
+        if kinematics {
+            for (noise_mm, seed0) in [(0.0, base_seed + 900_000), (9.0, base_seed + 901_000)] {
+                groups.push(Group {
+                    truth: Truth::Kinematics,
+                    noise_mm,
+                    offset_mm: 0.0,
+                    trials: 1,
+                    seed0,
+                });
+            }
+        }
+        Self { groups }
+    }
+
+    /// Number of trials.
+    pub fn n_trials(&self) -> usize {
+        self.groups.iter().map(|g| g.trials).sum()
+    }
+}
+
+/// Runs one trial with all three arms: truth from `truth` (the built-in gait when `None`).
+/// With recorded kinematics the analysed window is their span less [`KINEMATICS_MARGIN`] at
+/// each end (a
+/// recorded trial rarely holds a whole cycle from strike to strike: subject01's IK spans
+/// 0.4–1.6 s, its right strikes are 1.24 s apart); the data outside still feed filters and
+/// splines.
+pub fn run_trial(
+    model: &Model,
+    truth_source: Option<&RealKinematics>,
+    noise_mm: f64,
+    offset_mm: f64,
+    seed: u64,
+) -> Result<TrialMetrics> {
     let o = offset_mm * 1e-3;
     let offset = [o, o, o];
-    let truth = synthesize(
-        model,
-        &SynthSettings {
-            noise_sd: noise_mm * 1e-3,
-            offset,
-            seed,
-            duration: 2.2,
-            ..Default::default()
-        },
-    )?;
+    let (truth, window) = match truth_source {
+        None => (
+            synthesize(
+                model,
+                &SynthSettings {
+                    noise_sd: noise_mm * 1e-3,
+                    offset,
+                    seed,
+                    duration: 2.2,
+                    ..Default::default()
+                },
+            )?,
+            Window::Cycle,
+        ),
+        Some(real) => (
+            real.synthesize(model, 120.0, noise_mm * 1e-3, offset, seed)?,
+            Window::Range {
+                start: real.span[0] + KINEMATICS_MARGIN,
+                end: real.span[1] - KINEMATICS_MARGIN,
+            },
+        ),
+    };
     let lab = truth.lab_trial();
     let mut arms = Vec::new();
-    for (arm, mode) in [
-        ("full", OptimizeMode::Full),
-        ("pelvis", OptimizeMode::Pelvis),
+    // The third REA arm is not the paper's: `pelvis` with the offset held at zero (the
+    // truth when offset_mm = 0), to show what the weakly observable vertical offset costs
+    // (RESULTS.md, offset recovery).
+    for (arm, mode, estimate_offset) in [
+        ("full", OptimizeMode::Full, true),
+        ("pelvis", OptimizeMode::Pelvis, true),
+        (NO_OFFSET_ARM, OptimizeMode::Pelvis, false),
     ] {
         let mut s = PipelineSettings {
-            window: Window::Cycle,
+            window: window.clone(),
             ..Default::default()
         };
         s.rea.optimize = mode;
+        s.rea.estimate_offset = estimate_offset;
         let t0 = std::time::Instant::now();
         let res = run(model, &lab, None, &s, &mut no_observer())?;
         let secs = t0.elapsed().as_secs_f64();
@@ -200,6 +388,11 @@ pub fn run_trial(model: &Model, noise_mm: f64, offset_mm: f64, seed: u64) -> Res
         arms.push(metrics(model, &truth, &res, arm, false, offset, secs));
     }
     Ok(TrialMetrics {
+        truth: if truth_source.is_some() {
+            Truth::Kinematics
+        } else {
+            Truth::Gait
+        },
         noise_mm,
         offset_mm,
         seed,
@@ -207,164 +400,29 @@ pub fn run_trial(model: &Model, noise_mm: f64, offset_mm: f64, seed: u64) -> Res
     })
 }
 
-/// The whole protocol: noise levels x trials, offsets x trials (on 9 mm noise).
+/// Runs every trial of `protocol` on the built-in model (1.75 m, 72 kg); `kinematics` drives
+/// the [`Truth::Kinematics`] groups (an error if such a group has none). `progress` sees
+/// each trial as it ends.
 pub fn run_protocol(
-    noise_levels: &[f64],
-    offsets: &[f64],
-    trials: usize,
-    base_seed: u64,
+    protocol: &Protocol,
+    kinematics: Option<&RealKinematics>,
     mut progress: impl FnMut(&TrialMetrics),
 ) -> Result<Vec<TrialMetrics>> {
     let model = full_body(1.75, 72.0)?;
     let mut out = Vec::new();
-    for (i, &noise) in noise_levels.iter().enumerate() {
-        for t in 0..trials {
-            let m = run_trial(&model, noise, 0.0, base_seed + (i * 1000 + t) as u64)?;
-            progress(&m);
-            out.push(m);
-        }
-    }
-    for (i, &off) in offsets.iter().enumerate() {
-        for t in 0..trials {
-            let m = run_trial(
-                &model,
-                9.0,
-                off,
-                base_seed + 500_000 + (i * 1000 + t) as u64,
-            )?;
+    for g in &protocol.groups {
+        let source = match g.truth {
+            Truth::Gait => None,
+            Truth::Kinematics => Some(kinematics.ok_or_else(|| crate::error::Error::Settings {
+                name: "kinematics".into(),
+                msg: "a protocol group is driven by recorded kinematics but none were given".into(),
+            })?),
+        };
+        for t in 0..g.trials {
+            let m = run_trial(&model, source, g.noise_mm, g.offset_mm, g.seed0 + t as u64)?;
             progress(&m);
             out.push(m);
         }
     }
     Ok(out)
-}
-
-/// Table 4 of the paper: percent reduction of the joint-moment error (back, hip, knee,
-/// ankle, all joints) by noise level.
-pub const PAPER_TABLE4: [(f64, [f64; 5]); 5] = [
-    (3.0, [60.2, 50.2, 30.6, 0.9, 47.4]),
-    (6.0, [59.4, 38.7, 19.2, 2.9, 37.8]),
-    (9.0, [59.4, 23.2, 6.6, -4.2, 34.7]),
-    (12.0, [51.6, 20.0, 7.2, 2.4, 30.7]),
-    (15.0, [52.1, 24.3, 4.5, -3.8, 32.4]),
-];
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn sd(v: &[f64]) -> f64 {
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64).sqrt()
-}
-
-/// Markdown results with the paper's numbers side by side.
-pub fn results_markdown(results: &[TrialMetrics], machine: &str, command: &str) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "# rea vs Remy & Thelen (2009): the paper's synthetic evaluation\n"
-    );
-    let _ = writeln!(
-        s,
-        "Command: `{command}`  \nMachine: {machine}  \nrea {}\n",
-        env!("CARGO_PKG_VERSION")
-    );
-    let _ = writeln!(
-        s,
-        "Truth: built-in 27-DOF model walking the built-in gait (synthetic, made without the REA code path), one gait cycle analysed out of a 2.2 s trial; white marker noise (SD per axis), force plates unaltered. Arms share the same IK, 6 Hz filter and spline derivatives.\n"
-    );
-    let _ = writeln!(
-        s,
-        "## Table 4: percent reduction of the joint-moment RMS error by REA (mean over trials; paper in brackets)\n"
-    );
-    let _ = writeln!(
-        s,
-        "| noise (mm) | arm | back | hip | knee | ankle | all joints | trials |\n|---|---|---|---|---|---|---|---|"
-    );
-    let mut noise_levels: Vec<f64> = results
-        .iter()
-        .filter(|r| r.offset_mm == 0.0)
-        .map(|r| r.noise_mm)
-        .collect();
-    noise_levels.sort_by(f64::total_cmp);
-    noise_levels.dedup();
-    for &n in &noise_levels {
-        let trials: Vec<&TrialMetrics> = results
-            .iter()
-            .filter(|r| r.offset_mm == 0.0 && r.noise_mm == n)
-            .collect();
-        for arm in ["full", "pelvis"] {
-            let mut cells = Vec::new();
-            for j in 0..5 {
-                let red: Vec<f64> = trials
-                    .iter()
-                    .filter_map(|t| {
-                        let st = t.arms.iter().find(|a| a.arm == "standard")?;
-                        let re = t.arms.iter().find(|a| a.arm == arm)?;
-                        Some(100.0 * (1.0 - re.moment_rms[j] / st.moment_rms[j]))
-                    })
-                    .collect();
-                let paper = PAPER_TABLE4
-                    .iter()
-                    .find(|(pn, _)| *pn == n)
-                    .map(|(_, v)| format!(" [{:.1}]", v[j]))
-                    .unwrap_or_default();
-                cells.push(format!(
-                    "{:.1} ± {:.1}{}",
-                    mean(&red),
-                    sd(&red),
-                    if arm == "full" { paper } else { String::new() }
-                ));
-            }
-            let _ = writeln!(
-                s,
-                "| {n} | {arm} | {} | {} |",
-                cells.join(" | "),
-                trials.len()
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        "\n## Errors vs truth, residuals and time (means over trials)\n"
-    );
-    let _ = writeln!(
-        s,
-        "| noise (mm) | offset (mm) | arm | moment RMS all (Nm) | residual F RMS (N) | residual M RMS (Nm) | marker RMS (mm) | pelvis pos. RMS (mm) | joint angle RMS (deg) | offset error (mm) | time (s) |\n|---|---|---|---|---|---|---|---|---|---|---|"
-    );
-    let mut groups: Vec<(f64, f64)> = Vec::new();
-    for r in results {
-        if !groups.contains(&(r.noise_mm, r.offset_mm)) {
-            groups.push((r.noise_mm, r.offset_mm));
-        }
-    }
-    for (n, o) in groups {
-        let trials: Vec<&TrialMetrics> = results
-            .iter()
-            .filter(|r| r.noise_mm == n && r.offset_mm == o)
-            .collect();
-        for arm in ["standard", "full", "pelvis"] {
-            let a: Vec<&ArmMetrics> = trials
-                .iter()
-                .filter_map(|t| t.arms.iter().find(|x| x.arm == arm))
-                .collect();
-            let m =
-                |f: &dyn Fn(&ArmMetrics) -> f64| mean(&a.iter().map(|x| f(x)).collect::<Vec<_>>());
-            let _ = writeln!(
-                s,
-                "| {n} | {o} | {arm} | {:.2} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.3} | {:.2} | {:.2} |",
-                m(&|x| x.moment_rms[4]),
-                m(&|x| x.residual_force_rms),
-                m(&|x| x.residual_moment_rms),
-                m(&|x| x.marker_rms * 1e3),
-                m(&|x| x.pelvis_rms * 1e3),
-                m(&|x| x.angle_rms.to_degrees()),
-                m(&|x| x.offset_error * 1e3),
-                m(&|x| x.seconds)
-            );
-        }
-    }
-    s
 }

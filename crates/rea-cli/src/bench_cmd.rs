@@ -1,0 +1,191 @@
+//! `rea bench paper`: the paper's synthetic evaluation (rea_core::paper) with its files.
+
+use std::path::Path;
+
+use rea_core::paper::{self, Protocol, kinematics::RealKinematics, tables::ResultsContext};
+
+use crate::Failure;
+
+/// Runs the protocol (or `--quick`'s subset), writes `RESULTS.md`, `results.json` and the
+/// figures into `out`, and with `quick` fails (exit 3) when a headline claim does not hold.
+pub(crate) fn paper(
+    trials: usize,
+    quick: bool,
+    out: &Path,
+    seed: u64,
+    kinematics: Option<&Path>,
+) -> Result<(), Failure> {
+    let model = rea_core::builtin::full_body(1.75, 72.0)?;
+    let real = match kinematics {
+        Some(p) => Some(RealKinematics::read(&model, p)?),
+        None => None,
+    };
+    let protocol = if quick {
+        Protocol::quick(seed, real.is_some())
+    } else {
+        Protocol::paper(trials.max(1), seed, real.is_some())
+    };
+    let load_before = load_average();
+    let started = std::time::Instant::now();
+    let n_trials = protocol.n_trials();
+    let mut done = 0;
+    let results = paper::run_protocol(&protocol, real.as_ref(), |m| {
+        done += 1;
+        let s: Vec<String> = m
+            .arms
+            .iter()
+            .map(|a| format!("{} {:.2} Nm ({:.1} s)", a.arm, a.moment_rms[4], a.seconds))
+            .collect();
+        eprintln!(
+            "[{done}/{n_trials}] {:?} noise {} mm, offset {} mm, seed {}: joint-moment RMS error {}",
+            m.truth,
+            m.noise_mm,
+            m.offset_mm,
+            m.seed,
+            s.join(", ")
+        );
+    })?;
+    let wall = started.elapsed().as_secs_f64();
+    let machine = machine();
+    let when = format!(
+        "{} UTC; {wall:.0} s wall time; load average (1 min) {} before, {} after",
+        utc_now(),
+        load_before,
+        load_average()
+    );
+    let mut cmd = if quick {
+        format!("rea bench paper --quick --seed {seed}")
+    } else {
+        format!("rea bench paper --trials {} --seed {seed}", trials.max(1))
+    };
+    if let Some(p) = kinematics {
+        cmd.push_str(&format!(" --kinematics {}", p.display()));
+    }
+    let kin_text = real.as_ref().map(|r| {
+        format!(
+            "`{}` ({:.2}–{:.2} s) drives the built-in model by coordinate name: {} taken, {} held at their defaults ({}), file columns ignored: {}; 6 Hz zero-lag filter + quintic spline; `pelvis_ty` shifted by {:+.1} mm so the stance soles stand on the floor on average. Gait events from the kinematics (Zeni et al. 2008): right strikes {:?} s, left strikes {:?} s, toe-offs right {:?}, left {:?} s, cycle {:.3} s, double support {:.1} % each. Reactions from the synthetic-truth generator; 120 Hz; window {:.2}–{:.2} s.",
+            r.source,
+            r.span[0],
+            r.span[1],
+            r.mapped.len(),
+            r.held.len(),
+            r.held.join(", "),
+            if r.ignored.is_empty() { "none".to_string() } else { r.ignored.join(", ") },
+            1e3 * r.pelvis_height_shift,
+            r.events.strikes[0].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
+            r.events.strikes[1].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
+            r.events.toe_offs[0].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
+            r.events.toe_offs[1].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
+            r.events.cycle,
+            100.0 * r.events.double_support,
+            r.span[0] + paper::KINEMATICS_MARGIN,
+            r.span[1] - paper::KINEMATICS_MARGIN
+        )
+    });
+    let figures = paper::figures::figures(&results);
+    let fig_links: Vec<(String, String)> = figures
+        .iter()
+        .map(|(f, c, _)| (f.clone(), c.clone()))
+        .collect();
+    let names: Vec<String> = model.coordinates.iter().map(|c| c.name.clone()).collect();
+    let md = paper::tables::results_markdown(
+        &results,
+        &ResultsContext {
+            command: &cmd,
+            machine: &machine,
+            when: &when,
+            coordinate_names: &names,
+            kinematics: kin_text.as_deref(),
+            figures: &fig_links,
+        },
+    );
+    std::fs::create_dir_all(out).map_err(|e| Failure::input(format!("{}: {e}", out.display())))?;
+    rea_core::io::write_atomic(&out.join("RESULTS.md"), md.as_bytes())?;
+    let json = serde_json::json!({
+        "command": cmd,
+        "machine": machine,
+        "when": when,
+        "protocol": protocol,
+        "coordinate_names": names,
+        "trials": results,
+    });
+    rea_core::io::write_atomic(
+        &out.join("results.json"),
+        serde_json::to_string_pretty(&json)
+            .unwrap_or_default()
+            .as_bytes(),
+    )?;
+    for (file, _, svg) in &figures {
+        rea_core::io::write_atomic(&out.join(file), svg.as_bytes())?;
+    }
+    eprintln!(
+        "wrote {} (RESULTS.md, results.json, {} figures) in {wall:.0} s",
+        out.display(),
+        figures.len()
+    );
+    if quick {
+        let report = paper::claims::check_claims(&results, &names);
+        for c in &report.checked {
+            eprintln!("  {c}");
+        }
+        if !report.failed.is_empty() {
+            return Err(Failure {
+                code: 3,
+                msg: format!(
+                    "paper benchmark headline claims failed: {}",
+                    report.failed.join("; ")
+                ),
+            });
+        }
+        eprintln!("all {} headline claims hold", report.checked.len());
+    }
+    Ok(())
+}
+
+/// Core count, architecture and CPU model (Linux `/proc/cpuinfo` when readable).
+fn machine() -> String {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "CPU model unknown".into());
+    format!("{cores} cores, {}, {cpu}", std::env::consts::ARCH)
+}
+
+/// The 1-minute load average (Linux), or "n/a".
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "n/a".into())
+}
+
+/// Current UTC date and time, `YYYY-MM-DD HH:MM` (civil-from-days, H. Hinnant's algorithm).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}",
+        rem / 3600,
+        (rem % 3600) / 60
+    )
+}

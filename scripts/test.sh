@@ -3,9 +3,10 @@
 #   1. a Python virtual environment at .venv (made if missing) with requirements-test.txt,
 #   2. cargo fmt --check,
 #   3. cargo test --workspace --release,
-#   4. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
-#   5. the Python extension built into the venv (maturin develop --release),
-#   6. pytest (tests/python).
+#   4. `rea bench paper --quick`: the paper benchmark's CI subset, failing on a headline claim,
+#   5. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
+#   6. the Python extension built into the venv (maturin develop --release),
+#   7. pytest (tests/python).
 # Every step runs even if an earlier one failed (except when the venv cannot be made); the
 # script exits non-zero if any failed and lists which.
 #
@@ -48,6 +49,27 @@ python --version
 
 run "cargo fmt --all --check" cargo fmt --all -- --check || true
 run "cargo test --workspace --release" cargo test --workspace --release || true
+
+paper_quick() {
+    # Five trials (two at 9 mm noise, one with a 25 mm offset, subject01's kinematics without
+    # and with noise) and the headline claims of rea_core::paper::claims; exit code 3 if one
+    # fails. Measured: 38 s wall on the 2-core VM at load average 6 (29 s without the
+    # recorded-kinematics trials). Output goes to a temporary directory: the committed
+    # benches/paper results are not touched. The recorded-kinematics trials need the shared
+    # data (../shared/data, outside the repository) and are skipped, visibly, without it.
+    local out rc=0 kin=()
+    out=$(mktemp -d)
+    local mot=../shared/data/opensim-gait2354-subject01/subject01_walk1_ik.mot
+    if [ -f "$mot" ]; then
+        kin=(--kinematics "$mot")
+    else
+        echo "skipping the recorded-kinematics trials: $mot not found"
+    fi
+    cargo run --release --quiet -p rea-cli -- bench paper --quick --out "$out" ${kin[@]+"${kin[@]}"} || rc=$?
+    rm -rf "$out"
+    return "$rc"
+}
+run "rea bench paper --quick" paper_quick || true
 
 benches() {
     # Every criterion bench target of the workspace, with short warm-up and measurement

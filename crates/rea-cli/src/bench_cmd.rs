@@ -2,9 +2,87 @@
 
 use std::path::Path;
 
-use rea_core::paper::{self, Protocol, kinematics::RealKinematics, tables::ResultsContext};
+use rea_core::paper::{
+    self, Protocol, TrialMetrics, kinematics::RealKinematics, tables::ResultsContext,
+};
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
+
+/// Everything a run leaves in `results.json`, enough to render RESULTS.md and the figures
+/// again (`--from-results`) without re-running the trials.
+#[derive(Serialize, Deserialize)]
+struct RunRecord {
+    command: String,
+    machine: String,
+    when: String,
+    /// Description of the recorded kinematics (RESULTS.md's "Truth `kinematics`" line).
+    #[serde(default)]
+    kinematics: Option<String>,
+    protocol: serde_json::Value,
+    coordinate_names: Vec<String>,
+    trials: Vec<TrialMetrics>,
+}
+
+/// `--from-results FILE`: RESULTS.md and the figures again from a run's results.json.
+pub(crate) fn paper_from_results(
+    file: &Path,
+    out: &Path,
+    kinematics: Option<&Path>,
+) -> Result<(), Failure> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| Failure::input(format!("{}: {e}", file.display())))?;
+    let record: RunRecord = serde_json::from_str(&text).map_err(|e| {
+        Failure::input(format!(
+            "{}: line {}, column {}: not a results.json of `rea bench paper`: {e}",
+            file.display(),
+            e.line(),
+            e.column()
+        ))
+    })?;
+    let mut record = record;
+    if let (None, Some(p)) = (&record.kinematics, kinematics) {
+        let model = rea_core::builtin::full_body(1.75, 72.0)?;
+        record.kinematics = Some(describe(&RealKinematics::read(&model, p)?));
+    }
+    write_outputs(out, &record)
+}
+
+/// Writes RESULTS.md, results.json and the figures of `record` into `out`.
+fn write_outputs(out: &Path, record: &RunRecord) -> Result<(), Failure> {
+    let figures = paper::figures::figures(&record.trials);
+    let fig_links: Vec<(String, String)> = figures
+        .iter()
+        .map(|(f, c, _)| (f.clone(), c.clone()))
+        .collect();
+    let md = paper::tables::results_markdown(
+        &record.trials,
+        &ResultsContext {
+            command: &record.command,
+            machine: &record.machine,
+            when: &record.when,
+            coordinate_names: &record.coordinate_names,
+            kinematics: record.kinematics.as_deref(),
+            figures: &fig_links,
+        },
+    );
+    std::fs::create_dir_all(out).map_err(|e| Failure::input(format!("{}: {e}", out.display())))?;
+    rea_core::io::write_atomic(&out.join("RESULTS.md"), md.as_bytes())?;
+    // Compact: the full run holds ~500 arm records with per-coordinate vectors (1.25 MB
+    // pretty-printed, 0.75 MB compact).
+    let json =
+        serde_json::to_string(record).map_err(|e| Failure::input(format!("results.json: {e}")))?;
+    rea_core::io::write_atomic(&out.join("results.json"), json.as_bytes())?;
+    for (file, _, svg) in &figures {
+        rea_core::io::write_atomic(&out.join(file), svg.as_bytes())?;
+    }
+    eprintln!(
+        "wrote {} (RESULTS.md, results.json, {} figures)",
+        out.display(),
+        figures.len()
+    );
+    Ok(())
+}
 
 /// Runs the protocol (or `--quick`'s subset), writes `RESULTS.md`, `results.json` and the
 /// figures into `out`, and with `quick` fails (exit 3) when a headline claim does not hold.
@@ -61,68 +139,19 @@ pub(crate) fn paper(
     if let Some(p) = kinematics {
         cmd.push_str(&format!(" --kinematics {}", p.display()));
     }
-    let kin_text = real.as_ref().map(|r| {
-        format!(
-            "`{}` ({:.2}–{:.2} s) drives the built-in model by coordinate name: {} taken, {} held at their defaults ({}), file columns ignored: {}; 6 Hz zero-lag filter + quintic spline; `pelvis_ty` shifted by {:+.1} mm so the stance soles stand on the floor on average. Gait events from the kinematics (Zeni et al. 2008): right strikes {:?} s, left strikes {:?} s, toe-offs right {:?}, left {:?} s, cycle {:.3} s, double support {:.1} % each. Reactions from the synthetic-truth generator; 120 Hz; window {:.2}–{:.2} s.",
-            r.source,
-            r.span[0],
-            r.span[1],
-            r.mapped.len(),
-            r.held.len(),
-            r.held.join(", "),
-            if r.ignored.is_empty() { "none".to_string() } else { r.ignored.join(", ") },
-            1e3 * r.pelvis_height_shift,
-            r.events.strikes[0].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
-            r.events.strikes[1].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
-            r.events.toe_offs[0].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
-            r.events.toe_offs[1].iter().map(|t| (t * 1e3).round() / 1e3).collect::<Vec<_>>(),
-            r.events.cycle,
-            100.0 * r.events.double_support,
-            r.span[0] + paper::KINEMATICS_MARGIN,
-            r.span[1] - paper::KINEMATICS_MARGIN
-        )
-    });
-    let figures = paper::figures::figures(&results);
-    let fig_links: Vec<(String, String)> = figures
-        .iter()
-        .map(|(f, c, _)| (f.clone(), c.clone()))
-        .collect();
+    let kin_text = real.as_ref().map(describe);
     let names: Vec<String> = model.coordinates.iter().map(|c| c.name.clone()).collect();
-    let md = paper::tables::results_markdown(
-        &results,
-        &ResultsContext {
-            command: &cmd,
-            machine: &machine,
-            when: &when,
-            coordinate_names: &names,
-            kinematics: kin_text.as_deref(),
-            figures: &fig_links,
-        },
-    );
-    std::fs::create_dir_all(out).map_err(|e| Failure::input(format!("{}: {e}", out.display())))?;
-    rea_core::io::write_atomic(&out.join("RESULTS.md"), md.as_bytes())?;
-    let json = serde_json::json!({
-        "command": cmd,
-        "machine": machine,
-        "when": when,
-        "protocol": protocol,
-        "coordinate_names": names,
-        "trials": results,
-    });
-    rea_core::io::write_atomic(
-        &out.join("results.json"),
-        serde_json::to_string_pretty(&json)
-            .unwrap_or_default()
-            .as_bytes(),
-    )?;
-    for (file, _, svg) in &figures {
-        rea_core::io::write_atomic(&out.join(file), svg.as_bytes())?;
-    }
-    eprintln!(
-        "wrote {} (RESULTS.md, results.json, {} figures) in {wall:.0} s",
-        out.display(),
-        figures.len()
-    );
+    let record = RunRecord {
+        command: cmd,
+        machine,
+        when,
+        kinematics: kin_text,
+        protocol: serde_json::to_value(&protocol).unwrap_or_default(),
+        coordinate_names: names.clone(),
+        trials: results,
+    };
+    write_outputs(out, &record)?;
+    let results = record.trials;
     if quick {
         let report = paper::claims::check_claims(&results, &names);
         for c in &report.checked {
@@ -137,9 +166,53 @@ pub(crate) fn paper(
                 ),
             });
         }
-        eprintln!("all {} headline claims hold", report.checked.len());
+        let n = report
+            .checked
+            .iter()
+            .filter(|c| !c.starts_with("info"))
+            .count();
+        eprintln!("all {n} headline claims hold");
     }
     Ok(())
+}
+
+/// The "Truth `kinematics`" line of RESULTS.md.
+fn describe(r: &RealKinematics) -> String {
+    format!(
+        "`{}` ({:.2}–{:.2} s) drives the built-in model by coordinate name: {} taken, {} held at their defaults ({}), file columns ignored: {}; 6 Hz zero-lag filter + quintic spline; `pelvis_ty` shifted by {:+.1} mm so the stance soles stand on the floor on average. Gait events from the kinematics (Zeni et al. 2008): right strikes {:?} s, left strikes {:?} s, toe-offs right {:?}, left {:?} s, cycle {:.3} s, double support {:.1} % each. Reactions from the synthetic-truth generator; 120 Hz; window {:.2}–{:.2} s.",
+        r.source,
+        r.span[0],
+        r.span[1],
+        r.mapped.len(),
+        r.held.len(),
+        r.held.join(", "),
+        if r.ignored.is_empty() {
+            "none".to_string()
+        } else {
+            r.ignored.join(", ")
+        },
+        1e3 * r.pelvis_height_shift,
+        r.events.strikes[0]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.strikes[1]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.toe_offs[0]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.toe_offs[1]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.cycle,
+        100.0 * r.events.double_support,
+        r.span[0] + paper::KINEMATICS_MARGIN,
+        r.span[1] - paper::KINEMATICS_MARGIN
+    )
 }
 
 /// Core count, architecture and CPU model (Linux `/proc/cpuinfo` when readable).

@@ -156,6 +156,11 @@ enum BenchCommand {
         /// drive an extra synthetic truth, mapped onto the built-in model by coordinate name.
         #[arg(long, value_name = "FILE.mot")]
         kinematics: Option<PathBuf>,
+        /// Render RESULTS.md and the figures again from a run's results.json (no trials
+        /// are run; the run's command, machine and date are kept; --kinematics describes
+        /// the recorded kinematics when the file does not).
+        #[arg(long, value_name = "results.json", conflicts_with = "quick")]
+        from_results: Option<PathBuf>,
     },
 }
 
@@ -379,8 +384,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     out,
                     seed,
                     kinematics,
+                    from_results,
                 },
-        } => bench_cmd::paper(trials, quick, &out, seed, kinematics.as_deref()),
+        } => match from_results {
+            Some(file) => bench_cmd::paper_from_results(&file, &out, kinematics.as_deref()),
+            None => bench_cmd::paper(trials, quick, &out, seed, kinematics.as_deref()),
+        },
         Command::Demo {
             out,
             noise_mm,

@@ -78,14 +78,15 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// The legend: series names stacked at the top right.
+/// The legend: series names stacked in the top right corner of the frame, right-aligned
+/// (below the title, which may be long).
 fn legend(s: &mut String, size: PlotSize, names: &[(&str, &str)]) {
     for (k, (name, color)) in names.iter().enumerate() {
         let _ = write!(
             s,
-            "<text x='{}' y='{}' font-size='9' fill='{color}' font-family='sans-serif'>{}</text>",
-            size.w - 90.0,
-            12.0 + 12.0 * k as f64,
+            "<text x='{}' y='{}' font-size='9' fill='{color}' text-anchor='end' font-family='sans-serif'>{}</text>",
+            size.w - 10.0,
+            27.0 + 11.0 * k as f64,
             esc(name)
         );
     }

@@ -18,7 +18,7 @@ pub mod figures;
 pub mod kinematics;
 pub mod tables;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::builtin::full_body;
 use crate::error::Result;
@@ -45,7 +45,7 @@ pub const ARMS: [&str; 4] = ["standard", "full", "pelvis", NO_OFFSET_ARM];
 pub const NO_OFFSET_ARM: &str = "pelvis, offset fixed at 0";
 
 /// Metrics of one arm on one trial.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ArmMetrics {
     pub arm: String,
     /// Joint-moment RMS error vs truth, Nm: back, hip, knee, ankle, all non-root joints.
@@ -73,7 +73,7 @@ pub struct ArmMetrics {
 }
 
 /// One trial of the protocol.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TrialMetrics {
     /// What drove the truth: `gait` (the built-in gait cycle) or `kinematics` (a file).
     pub truth: Truth,
@@ -216,7 +216,7 @@ fn metrics(
 pub const KINEMATICS_MARGIN: f64 = 0.1;
 
 /// What drives the synthetic truth of a group of trials.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Truth {
     /// The built-in gait cycle ([`crate::gait::GaitPattern`]).

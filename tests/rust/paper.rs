@@ -5,6 +5,8 @@
 //! heel's extreme positions), subject01's force plates for the gait events detected from its
 //! IK coordinates (`../shared/data`, skipped with a message when absent), an XML parser for
 //! the SVG figures, and hand-made metrics for the claims.
+// Tests: a failed unwrap is a failed test (as in c3d.rs, osim.rs).
+#![allow(clippy::unwrap_used)]
 
 use std::f64::consts::PI;
 use std::path::PathBuf;

@@ -45,11 +45,13 @@ pub(crate) fn paper_from_results(
         let model = rea_core::builtin::full_body(1.75, 72.0)?;
         record.kinematics = Some(describe(&RealKinematics::read(&model, p)?));
     }
-    write_outputs(out, &record)
+    // results.json is the input: not rewritten (serde_json's float parsing is not exactly
+    // round-trip, so rewriting would change last digits).
+    write_outputs(out, &record, false)
 }
 
-/// Writes RESULTS.md, results.json and the figures of `record` into `out`.
-fn write_outputs(out: &Path, record: &RunRecord) -> Result<(), Failure> {
+/// Writes RESULTS.md, the figures and (with `json`) results.json of `record` into `out`.
+fn write_outputs(out: &Path, record: &RunRecord, json: bool) -> Result<(), Failure> {
     let figures = paper::figures::figures(&record.trials);
     let fig_links: Vec<(String, String)> = figures
         .iter()
@@ -68,17 +70,20 @@ fn write_outputs(out: &Path, record: &RunRecord) -> Result<(), Failure> {
     );
     std::fs::create_dir_all(out).map_err(|e| Failure::input(format!("{}: {e}", out.display())))?;
     rea_core::io::write_atomic(&out.join("RESULTS.md"), md.as_bytes())?;
-    // Compact: the full run holds ~500 arm records with per-coordinate vectors (1.25 MB
-    // pretty-printed, 0.75 MB compact).
-    let json =
-        serde_json::to_string(record).map_err(|e| Failure::input(format!("results.json: {e}")))?;
-    rea_core::io::write_atomic(&out.join("results.json"), json.as_bytes())?;
+    if json {
+        // Compact: the full run holds ~500 arm records with per-coordinate vectors (1.25 MB
+        // pretty-printed, 0.75 MB compact).
+        let text = serde_json::to_string(record)
+            .map_err(|e| Failure::input(format!("results.json: {e}")))?;
+        rea_core::io::write_atomic(&out.join("results.json"), text.as_bytes())?;
+    }
     for (file, _, svg) in &figures {
         rea_core::io::write_atomic(&out.join(file), svg.as_bytes())?;
     }
     eprintln!(
-        "wrote {} (RESULTS.md, results.json, {} figures)",
+        "wrote {} (RESULTS.md{}, {} figures)",
         out.display(),
+        if json { ", results.json" } else { "" },
         figures.len()
     );
     Ok(())
@@ -150,7 +155,7 @@ pub(crate) fn paper(
         coordinate_names: names.clone(),
         trials: results,
     };
-    write_outputs(out, &record)?;
+    write_outputs(out, &record, true)?;
     let results = record.trials;
     if quick {
         let report = paper::claims::check_claims(&results, &names);

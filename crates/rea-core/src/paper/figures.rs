@@ -5,7 +5,7 @@
 //! - Fig. 6: marker, pelvis-position and joint-angle errors vs the noise level, before
 //!   (standard: IK + 6 Hz filter) and after REA.
 //! - Fig. 7: errors vs the constant marker offset on 9 mm noise (marker error, as the
-//!   paper's, and the all-joint moment error), and the recovered offset's error per axis.
+//!   paper's, and the all-joint moment error), and the recovered offset's RMS error per axis.
 
 use std::fmt::Write as _;
 
@@ -163,7 +163,8 @@ pub fn figures(results: &[TrialMetrics]) -> Vec<(String, String, String)> {
             )
         })
         .collect();
-        // Recovered offset error per axis, REA full.
+        // Recovered offset error per axis, REA full: RMS over trials (bias and scatter
+        // together; the vertical component is unbiased but scatters, RESULTS.md).
         let axes: Vec<(&str, Vec<f64>, &str)> =
             [("X", "#d62728"), ("Y (up)", "#9467bd"), ("Z", "#8c564b")]
                 .iter()
@@ -173,11 +174,11 @@ pub fn figures(results: &[TrialMetrics]) -> Vec<(String, String, String)> {
                         .iter()
                         .map(|&(n, o)| {
                             let a = arm(&group(results, Truth::Gait, n, o), "full");
-                            mean(
-                                &a.iter()
-                                    .map(|x| 1e3 * x.offset_error_xyz[c])
-                                    .collect::<Vec<_>>(),
-                            )
+                            let sq: Vec<f64> = a
+                                .iter()
+                                .map(|x| (1e3 * x.offset_error_xyz[c]).powi(2))
+                                .collect();
+                            mean(&sq).sqrt()
                         })
                         .collect();
                     (name, ys, color)
@@ -185,7 +186,7 @@ pub fn figures(results: &[TrialMetrics]) -> Vec<(String, String, String)> {
                 .collect();
         panels.push(line_plot(
             PANEL,
-            "REA full: offset estimate − truth per axis",
+            "REA full: RMS of offset estimate − truth per axis",
             "mm",
             "mm offset",
             &offsets,

@@ -53,8 +53,8 @@ run "cargo test --workspace --release" cargo test --workspace --release || true
 paper_quick() {
     # Five trials (two at 9 mm noise, one with a 25 mm offset, subject01's kinematics without
     # and with noise) and the headline claims of rea_core::paper::claims; exit code 3 if one
-    # fails. Measured: 38 s wall on the 2-core VM at load average 6 (29 s without the
-    # recorded-kinematics trials). Output goes to a temporary directory: the committed
+    # fails. Measured: 30-38 s wall on the 2-core VM at load average 6 (after the release
+    # build of cargo test). Output goes to a temporary directory: the committed
     # benches/paper results are not touched. The recorded-kinematics trials need the shared
     # data (../shared/data, outside the repository) and are skipped, visibly, without it.
     local out rc=0 kin=()

@@ -1,107 +1,269 @@
-//! `rea bench long`: a long synthetic trial through the whole lab pipeline, for the time and
-//! the peak memory a long recording needs (issue "lab pipeline", point 9: 10 minutes at
-//! 120 Hz under 500 MB).
+//! `rea bench paper`: the paper's synthetic evaluation (rea_core::paper) with its files.
 
-use std::ops::ControlFlow;
+use std::path::Path;
 
-use rea_core::optimize::Progress;
-use rea_core::pipeline::{PipelineSettings, run};
-use rea_core::rea::OptimizeMode;
-use rea_core::synth::{SynthSettings, synthesize};
+use rea_core::paper::{
+    self, Protocol, TrialMetrics, kinematics::RealKinematics, tables::ResultsContext,
+};
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 
-/// Peak resident set size of this process so far, bytes (`VmHWM` of /proc/self/status;
-/// `None` where that file does not exist).
-pub(crate) fn peak_rss() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
+/// Everything a run leaves in `results.json`, enough to render RESULTS.md and the figures
+/// again (`--from-results`) without re-running the trials.
+#[derive(Serialize, Deserialize)]
+struct RunRecord {
+    command: String,
+    machine: String,
+    when: String,
+    /// Description of the recorded kinematics (RESULTS.md's "Truth `kinematics`" line).
+    #[serde(default)]
+    kinematics: Option<String>,
+    protocol: serde_json::Value,
+    coordinate_names: Vec<String>,
+    trials: Vec<TrialMetrics>,
 }
 
-/// Synthesizes `minutes` of built-in walking at `rate` Hz with 6 mm marker noise and runs
-/// the pipeline on all of it (IK, filtering, REA `optimize`); prints stage times and the
-/// peak memory, and returns them as JSON.
-pub(crate) fn bench_long(
-    minutes: f64,
-    rate: f64,
-    optimize: OptimizeMode,
-    quiet: bool,
-) -> Result<serde_json::Value, Failure> {
-    if !(minutes.is_finite() && minutes > 0.0 && rate.is_finite() && rate > 0.0) {
-        return Err(Failure::input(format!(
-            "--minutes and --rate must be > 0, got {minutes} and {rate}"
-        )));
+/// `--from-results FILE`: RESULTS.md and the figures again from a run's results.json.
+pub(crate) fn paper_from_results(
+    file: &Path,
+    out: &Path,
+    kinematics: Option<&Path>,
+) -> Result<(), Failure> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| Failure::input(format!("{}: {e}", file.display())))?;
+    let record: RunRecord = serde_json::from_str(&text).map_err(|e| {
+        Failure::input(format!(
+            "{}: line {}, column {}: not a results.json of `rea bench paper`: {e}",
+            file.display(),
+            e.line(),
+            e.column()
+        ))
+    })?;
+    let mut record = record;
+    if let (None, Some(p)) = (&record.kinematics, kinematics) {
+        let model = rea_core::builtin::full_body(1.75, 72.0)?;
+        record.kinematics = Some(describe(&RealKinematics::read(&model, p)?));
     }
-    let model = rea_core::builtin::full_body(1.75, 72.0)?;
-    let t0 = std::time::Instant::now();
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            rate_hz: rate,
-            duration: minutes * 60.0,
-            noise_sd: 0.006,
-            seed: 1,
-            ..Default::default()
-        },
-    )?;
-    let lab = trial.lab_trial();
-    drop(trial);
-    let t_synth = t0.elapsed().as_secs_f64();
-    let n = lab.time.len();
-    if !quiet {
-        eprintln!(
-            "rea bench long: {minutes} min at {rate} Hz = {n} frames synthesized in {t_synth:.1} s; peak memory so far {:.0} MB",
-            peak_rss().unwrap_or(0) as f64 / 1e6
-        );
-    }
-    let mut settings = PipelineSettings::default();
-    settings.rea.optimize = optimize;
-    let t1 = std::time::Instant::now();
-    let mut observer = |p: &Progress| {
-        if !quiet {
-            eprintln!(
-                "  REA iteration {:>3}  simulations {:>5}  cost {:.6e}  ({:.0} s)",
-                p.iteration,
-                p.evaluations,
-                p.best_cost,
-                t1.elapsed().as_secs_f64()
-            );
-        }
-        ControlFlow::Continue(())
-    };
-    let res = run(&model, &lab, None, &settings, &mut observer)?;
-    let total = t1.elapsed().as_secs_f64();
-    let after = res
-        .rea
-        .residual_after
+    // results.json is the input: not rewritten (serde_json's float parsing is not exactly
+    // round-trip, so rewriting would change last digits).
+    write_outputs(out, &record, false)
+}
+
+/// Writes RESULTS.md, the figures and (with `json`) results.json of `record` into `out`.
+fn write_outputs(out: &Path, record: &RunRecord, json: bool) -> Result<(), Failure> {
+    let figures = paper::figures::figures(&record.trials);
+    let fig_links: Vec<(String, String)> = figures
         .iter()
-        .flatten()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let peak = peak_rss();
-    let out = serde_json::json!({
-        "frames": n,
-        "minutes": minutes,
-        "rate_hz": rate,
-        "optimize": format!("{optimize:?}").to_lowercase(),
-        "seconds": { "synthesize": t_synth, "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "pipeline": total },
-        "simulations": res.rea.optimizer.evaluations,
-        "max_residual_after": after,
-        "peak_memory_mb": peak.map(|b| b as f64 / 1e6),
-    });
-    if !quiet {
-        eprintln!(
-            "frames {n}: IK {:.1} s, filter {:.1} s, REA {:.1} s ({} simulations); max residual after REA {after:.1e}; peak memory {}",
-            res.timings[0],
-            res.timings[1],
-            res.timings[2],
-            res.rea.optimizer.evaluations,
-            peak.map_or("unknown (no /proc)".into(), |b| format!(
-                "{:.0} MB",
-                b as f64 / 1e6
-            ))
-        );
+        .map(|(f, c, _)| (f.clone(), c.clone()))
+        .collect();
+    let md = paper::tables::results_markdown(
+        &record.trials,
+        &ResultsContext {
+            command: &record.command,
+            machine: &record.machine,
+            when: &record.when,
+            coordinate_names: &record.coordinate_names,
+            kinematics: record.kinematics.as_deref(),
+            figures: &fig_links,
+        },
+    );
+    std::fs::create_dir_all(out).map_err(|e| Failure::input(format!("{}: {e}", out.display())))?;
+    rea_core::io::write_atomic(&out.join("RESULTS.md"), md.as_bytes())?;
+    if json {
+        // Compact: the full run holds ~500 arm records with per-coordinate vectors (1.25 MB
+        // pretty-printed, 0.75 MB compact).
+        let text = serde_json::to_string(record)
+            .map_err(|e| Failure::input(format!("results.json: {e}")))?;
+        rea_core::io::write_atomic(&out.join("results.json"), text.as_bytes())?;
     }
-    Ok(out)
+    for (file, _, svg) in &figures {
+        rea_core::io::write_atomic(&out.join(file), svg.as_bytes())?;
+    }
+    eprintln!(
+        "wrote {} (RESULTS.md{}, {} figures)",
+        out.display(),
+        if json { ", results.json" } else { "" },
+        figures.len()
+    );
+    Ok(())
+}
+
+/// Runs the protocol (or `--quick`'s subset), writes `RESULTS.md`, `results.json` and the
+/// figures into `out`, and with `quick` fails (exit 3) when a headline claim does not hold.
+pub(crate) fn paper(
+    trials: usize,
+    quick: bool,
+    out: &Path,
+    seed: u64,
+    kinematics: Option<&Path>,
+) -> Result<(), Failure> {
+    let model = rea_core::builtin::full_body(1.75, 72.0)?;
+    let real = match kinematics {
+        Some(p) => Some(RealKinematics::read(&model, p)?),
+        None => None,
+    };
+    let protocol = if quick {
+        Protocol::quick(seed, real.is_some())
+    } else {
+        Protocol::paper(trials.max(1), seed, real.is_some())
+    };
+    let load_before = load_average();
+    let started = std::time::Instant::now();
+    let n_trials = protocol.n_trials();
+    let mut done = 0;
+    let results = paper::run_protocol(&protocol, real.as_ref(), |m| {
+        done += 1;
+        let s: Vec<String> = m
+            .arms
+            .iter()
+            .map(|a| format!("{} {:.2} Nm ({:.1} s)", a.arm, a.moment_rms[4], a.seconds))
+            .collect();
+        eprintln!(
+            "[{done}/{n_trials}] {:?} noise {} mm, offset {} mm, seed {}: joint-moment RMS error {}",
+            m.truth,
+            m.noise_mm,
+            m.offset_mm,
+            m.seed,
+            s.join(", ")
+        );
+    })?;
+    let wall = started.elapsed().as_secs_f64();
+    let machine = machine();
+    let when = format!(
+        "{} UTC; {wall:.0} s wall time; load average (1 min) {} before, {} after",
+        utc_now(),
+        load_before,
+        load_average()
+    );
+    let mut cmd = if quick {
+        format!("rea bench paper --quick --seed {seed}")
+    } else {
+        format!("rea bench paper --trials {} --seed {seed}", trials.max(1))
+    };
+    if let Some(p) = kinematics {
+        cmd.push_str(&format!(" --kinematics {}", p.display()));
+    }
+    let kin_text = real.as_ref().map(describe);
+    let names: Vec<String> = model.coordinates.iter().map(|c| c.name.clone()).collect();
+    let record = RunRecord {
+        command: cmd,
+        machine,
+        when,
+        kinematics: kin_text,
+        protocol: serde_json::to_value(&protocol).unwrap_or_default(),
+        coordinate_names: names.clone(),
+        trials: results,
+    };
+    write_outputs(out, &record, true)?;
+    let results = record.trials;
+    if quick {
+        let report = paper::claims::check_claims(&results, &names);
+        for c in &report.checked {
+            eprintln!("  {c}");
+        }
+        if !report.failed.is_empty() {
+            return Err(Failure {
+                code: 3,
+                msg: format!(
+                    "paper benchmark headline claims failed: {}",
+                    report.failed.join("; ")
+                ),
+            });
+        }
+        let n = report
+            .checked
+            .iter()
+            .filter(|c| !c.starts_with("info"))
+            .count();
+        eprintln!("all {n} headline claims hold");
+    }
+    Ok(())
+}
+
+/// The "Truth `kinematics`" line of RESULTS.md.
+fn describe(r: &RealKinematics) -> String {
+    format!(
+        "`{}` ({:.2}–{:.2} s) drives the built-in model by coordinate name: {} taken, {} held at their defaults ({}), file columns ignored: {}; 6 Hz zero-lag filter + quintic spline; `pelvis_ty` shifted by {:+.1} mm so the stance soles stand on the floor on average. Gait events from the kinematics (Zeni et al. 2008): right strikes {:?} s, left strikes {:?} s, toe-offs right {:?}, left {:?} s, cycle {:.3} s, double support {:.1} % each. Reactions from the synthetic-truth generator; 120 Hz; window {:.2}–{:.2} s.",
+        r.source,
+        r.span[0],
+        r.span[1],
+        r.mapped.len(),
+        r.held.len(),
+        r.held.join(", "),
+        if r.ignored.is_empty() {
+            "none".to_string()
+        } else {
+            r.ignored.join(", ")
+        },
+        1e3 * r.pelvis_height_shift,
+        r.events.strikes[0]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.strikes[1]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.toe_offs[0]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.toe_offs[1]
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        r.events.cycle,
+        100.0 * r.events.double_support,
+        r.span[0] + paper::KINEMATICS_MARGIN,
+        r.span[1] - paper::KINEMATICS_MARGIN
+    )
+}
+
+/// Core count, architecture and CPU model (Linux `/proc/cpuinfo` when readable).
+fn machine() -> String {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "CPU model unknown".into());
+    format!("{cores} cores, {}, {cpu}", std::env::consts::ARCH)
+}
+
+/// The 1-minute load average (Linux), or "n/a".
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "n/a".into())
+}
+
+/// Current UTC date and time, `YYYY-MM-DD HH:MM` (civil-from-days, H. Hinnant's algorithm).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}",
+        rem / 3600,
+        (rem % 3600) / 60
+    )
 }

@@ -255,3 +255,107 @@ fn force_plates_are_assigned_to_the_feet_and_summed_per_foot() {
         .fold(0.0f64, f64::max);
     assert!(d < 1e-6, "residuals differ by {d}");
 }
+
+#[test]
+fn reactions_at_another_rate_and_span_and_markers_missing_for_a_stretch() {
+    use rea_core::signal::resample_linear;
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.0,
+            seed: 3,
+            duration: 2.2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mut settings = PipelineSettings {
+        window: Window::Cycle,
+        ..Default::default()
+    };
+    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    let reference = run(
+        &model,
+        &trial.lab_trial(),
+        None,
+        &settings,
+        &mut no_observer(),
+    )
+    .expect("run");
+    // Reactions at 600 Hz (markers 120 Hz), linearly interpolated from the 120 Hz ones, so the
+    // same signal: the standard inverse dynamics barely changes.
+    let mut lab = trial.lab_trial();
+    let t_hi: Vec<f64> = (0..(2.2 * 600.0) as usize)
+        .map(|k| k as f64 / 600.0)
+        .filter(|t| *t <= lab.time[lab.time.len() - 1])
+        .collect();
+    for r in &mut lab.reactions {
+        let flat = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+        let tri = |v: Vec<f64>| {
+            v.chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect::<Vec<_>>()
+        };
+        r.force = tri(resample_linear(&r.time, &flat(&r.force), 3, &t_hi).expect("force"));
+        r.point = tri(resample_linear(&r.time, &flat(&r.point), 3, &t_hi).expect("point"));
+        r.moment = tri(resample_linear(&r.time, &flat(&r.moment), 3, &t_hi).expect("moment"));
+        r.time = t_hi.clone();
+    }
+    let res = run(&model, &lab, None, &settings, &mut no_observer()).expect("run");
+    assert_eq!(res.window, reference.window);
+    let scale = reference
+        .rea
+        .moments_before
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let d = res
+        .rea
+        .moments_before
+        .iter()
+        .zip(&reference.rea.moments_before)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(d < 0.05 * scale, "moments differ by {d} (scale {scale})");
+    // A shorter reaction span: reported, not silent.
+    for r in &mut lab.reactions {
+        let keep = r.time.iter().filter(|t| **t <= 1.8).count();
+        r.time.truncate(keep);
+        r.force.truncate(keep);
+        r.point.truncate(keep);
+        r.moment.truncate(keep);
+    }
+    settings.window = Window::Range {
+        start: 0.2,
+        end: 1.7,
+    };
+    let res = run(&model, &lab, None, &settings, &mut no_observer()).expect("run");
+    assert!(
+        res.warnings.iter().any(|w| w.contains("outside its span")),
+        "{:?}",
+        res.warnings
+    );
+    // Every marker missing for 0.25 s: the pose is carried over and reported; the result
+    // stays finite.
+    let mut lab = trial.lab_trial();
+    let nm = lab.marker_names.len();
+    for k in 100..130 {
+        lab.markers[k * nm * 3..(k + 1) * nm * 3].fill(f64::NAN);
+    }
+    settings.window = Window::All;
+    let res = run(&model, &lab, None, &settings, &mut no_observer()).expect("run");
+    assert!(
+        res.warnings
+            .iter()
+            .any(|w| w.contains("fewer than 3 markers")),
+        "{:?}",
+        res.warnings
+    );
+    assert!(res.rea.q.iter().all(|v| v.is_finite()));
+    assert!(
+        res.rea
+            .residual_after
+            .iter()
+            .flatten()
+            .all(|v| v.abs() < 1e-6)
+    );
+}

@@ -429,6 +429,22 @@ pub fn run(
     let mut contacts = Vec::new();
     for r in trial.reactions.iter().chain(&assigned) {
         contacts.push(reaction_on_time_base(r, &time, settings)?);
+        // Reactions are sampled onto the kinematic time base at any rate; frames outside
+        // their time span carry no load: say so.
+        if let (Some(r0), Some(r1)) = (r.time.first(), r.time.last()) {
+            let outside = time
+                .iter()
+                .filter(|t| **t < r0 - 1e-9 || **t > r1 + 1e-9)
+                .count();
+            if outside > 0 {
+                warnings.push(format!(
+                    "reaction '{}' covers {r0:.3}-{r1:.3} s, the kinematics {:.3}-{:.3} s: {outside} frames outside its span carry no load from it",
+                    r.name,
+                    time[0],
+                    time[nf - 1]
+                ));
+            }
+        }
     }
     for c in &contacts {
         if c.on.iter().all(|o| !o) {

@@ -82,6 +82,28 @@ fn run_from_given_kinematics_with_and_without_markers() {
             s["marker_error_rea"]
         );
     }
+    // The feasible (conic) frame step from the command line: residual-free, with its
+    // per-contact statistics in the summary.
+    let out = d.join("feasible");
+    let o = rea(&[
+        "run",
+        "--markers",
+        trc.to_str().unwrap(),
+        "--grf",
+        grf.to_str().unwrap(),
+        "--external-loads",
+        xml.to_str().unwrap(),
+        "--cycle",
+        "--reactions",
+        "feasible",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert!(max_residual_after(&s) < 1e-6);
+    assert!(s["reactions"].is_object() || s["reactions"].is_array(), "{}", s["reactions"]);
     // No motion at all: exit 2, nothing written.
     let out = d.join("none");
     let o = rea(&[

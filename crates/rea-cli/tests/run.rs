@@ -103,7 +103,11 @@ fn run_from_given_kinematics_with_and_without_markers() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = summary(&out);
     assert!(max_residual_after(&s) < 1e-6);
-    assert!(s["reactions"].is_object() || s["reactions"].is_array(), "{}", s["reactions"]);
+    assert!(
+        s["reactions"].is_object() || s["reactions"].is_array(),
+        "{}",
+        s["reactions"]
+    );
     // No motion at all: exit 2, nothing written.
     let out = d.join("none");
     let o = rea(&[

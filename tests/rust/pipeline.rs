@@ -359,3 +359,69 @@ fn reactions_at_another_rate_and_span_and_markers_missing_for_a_stretch() {
             .all(|v| v.abs() < 1e-6)
     );
 }
+
+#[test]
+fn long_windows_are_solved_in_segments_and_concatenated() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.003,
+            seed: 11,
+            duration: 7.0,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let settings = PipelineSettings::default(); // segment_seconds 1.5: 7 s -> 5 segments
+    let res = run(
+        &model,
+        &trial.lab_trial(),
+        None,
+        &settings,
+        &mut no_observer(),
+    )
+    .expect("run");
+    let r = &res.rea;
+    let nf = trial.time.len();
+    assert_eq!(r.time.len(), nf);
+    assert_eq!(r.segments.len(), 5, "{:?}", r.segments);
+    assert_eq!(r.segments[0].frames[0], 0);
+    assert_eq!(r.segments[1].frames[0], r.segments[0].frames[1] + 1);
+    assert_eq!(r.segments[4].frames[1], nf - 1);
+    assert!(
+        r.segments
+            .windows(2)
+            .all(|s| s[1].frames[0] == s[0].frames[1] + 1)
+    );
+    assert!(
+        res.warnings.iter().any(|w| w.contains("segments")),
+        "{:?}",
+        res.warnings
+    );
+    assert!(r.time.windows(2).all(|w| w[1] > w[0]));
+    assert_eq!(r.q.len(), nf * model.nq());
+    let after = r
+        .residual_after
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(after < 1e-6, "residual after {after:e}");
+    assert!(r.diverged_at.is_none());
+    // The motion stays close to the measured one in every segment (3 mm noise). Measured
+    // with 3 s segments instead: the first converged to a start 14 deg off in pelvis tilt
+    // and drifted 26 rad, residual-free all the same.
+    let nq = model.nq();
+    for s in &r.segments {
+        let [a, b] = s.frames;
+        let worst = (a..=b)
+            .flat_map(|k| (0..nq).map(move |i| (k, i)))
+            .map(|(k, i)| (r.q[k * nq + i] - res.q_filtered[(res.window[0] + k) * nq + i]).abs())
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst < 0.05,
+            "segment {:?}: largest change {worst}",
+            s.frames
+        );
+    }
+}

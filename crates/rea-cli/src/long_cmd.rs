@@ -79,6 +79,13 @@ pub(crate) fn bench_long(
         .iter()
         .flatten()
         .fold(0.0f64, |m, v| m.max(v.abs()));
+    let nq = model.nq();
+    let worst_change = res
+        .rea
+        .rms_change
+        .iter()
+        .take(nq)
+        .fold(0.0f64, |m, v| m.max(*v));
     let peak = peak_rss();
     let out = serde_json::json!({
         "frames": n,
@@ -88,6 +95,7 @@ pub(crate) fn bench_long(
         "seconds": { "synthesize": t_synth, "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "pipeline": total },
         "simulations": res.rea.optimizer.evaluations,
         "max_residual_after": after,
+        "largest_rms_change": worst_change,
         "peak_memory_mb": peak.map(|b| b as f64 / 1e6),
     });
     if !quiet {

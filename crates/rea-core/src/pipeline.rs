@@ -60,10 +60,11 @@ pub struct PipelineSettings {
     /// name ([`crate::assign::find_feet`]).
     pub feet: Vec<String>,
     /// Windows longer than twice this are solved by REA as consecutive segments of about
-    /// this length, s (0 = never cut). Default 3 s (rea's choice, measured: single
-    /// simulations of the built-in walking with 6 mm marker noise stayed stable over 2.4
-    /// and 4.8 s windows and diverged over 9 s; the paper analysed single gait trials of
-    /// about 1 s).
+    /// this length, s (0 = never cut). Default 1.5 s (rea's choice: about one gait cycle,
+    /// the window the paper analysed; measured on the built-in walking with 3-6 mm marker
+    /// noise: 1.5 s segments converge in ~140 simulations each and track the measured motion
+    /// within 0.05 rad, while 3 s windows starting at the trial's first frame converged to a
+    /// wrong start and drifted, and single simulations over 9 s diverged).
     pub segment_seconds: f64,
     /// Largest mean horizontal distance from a plate's centre of pressure to a foot for the
     /// stance to be assigned to that foot, m. Default 0.3: one foot length (0.152 x body
@@ -82,7 +83,7 @@ impl Default for PipelineSettings {
             pad_seconds: 0.25,
             window: Window::All,
             feet: Vec::new(),
-            segment_seconds: 3.0,
+            segment_seconds: 1.5,
             plate_foot_distance: 0.3,
             ik: IkSettings::default(),
             rea: ReaSettings::default(),
@@ -566,17 +567,52 @@ pub fn run(
                 .or_insert(weights[m]);
         }
     }
-    let mut parts = Vec::with_capacity(n_segments);
+    // Each segment's result is appended as soon as it is solved (long trials: only one
+    // segment's buffers exist beside the growing result, reserved once).
+    let mut rea: Option<ReaResult> = None;
+    // Cut into segments, each segment's measured motion is a spline of its own frames plus
+    // one second on either side (the not-a-knot ends are that far from the segment, where
+    // their influence has decayed below the filter's noise), and the whole-trial spline is
+    // freed: on 10 minutes at 120 Hz it holds 93 MB.
+    let spline = if n_segments > 1 {
+        drop(spline);
+        None
+    } else {
+        Some(spline)
+    };
+    let margin = rate.round() as usize;
     for &(sa, sb) in &bounds {
         let inputs = inputs_of(sa, sb);
+        let local;
+        let spline = match &spline {
+            Some(s) => s,
+            None => {
+                let (pa, pb) = (sa.saturating_sub(margin), (sb + margin).min(nf - 1));
+                local = MultiSpline::new(
+                    SplineKind::QuinticNotAKnot,
+                    &time[pa..=pb],
+                    &q_filtered[pa * nq..(pb + 1) * nq],
+                    nq,
+                )?;
+                &local
+            }
+        };
         let motion = SplineMotion {
-            spline: &spline,
+            spline,
             time: &inputs.time,
         };
         let mut obs = |p: &Progress| observer.observe(p);
-        parts.push(solve(model, &inputs, &motion, &rea_settings, &mut obs)?);
+        let part = solve(model, &inputs, &motion, &rea_settings, &mut obs)?;
+        match rea.as_mut() {
+            None => {
+                let mut first = part;
+                first.reserve_frames(b - a + 1);
+                rea = Some(first);
+            }
+            Some(acc) => acc.append(part),
+        }
     }
-    let rea = ReaResult::concatenate(parts);
+    let rea = rea.expect("at least one segment");
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],

@@ -144,85 +144,114 @@ impl ReaResult {
     /// (violations, divergence) kept; timings summed. The state jumps at the segment
     /// boundaries (each segment starts from its own optimised state).
     pub fn concatenate(parts: Vec<ReaResult>) -> ReaResult {
+        let total: usize = parts.iter().map(|p| p.time.len()).sum();
         let mut it = parts.into_iter();
         let mut r = it.next().expect("at least one segment");
-        let mut n = r.time.len() as f64;
-        let sq = |v: f64, w: f64| v * v * w;
-        let mut change: Vec<f64> = r.rms_change.iter().map(|v| sq(*v, n)).collect();
-        let mut root: Vec<f64> = r
-            .root_change_net_of_offset
-            .iter()
-            .map(|v| sq(*v, n))
-            .collect();
-        let mut off: Vec<f64> = r.offset.iter().map(|v| v * n).collect();
+        r.reserve_frames(total);
         for p in it {
-            let k0 = r.time.len();
-            let m = p.time.len() as f64;
-            r.time.extend(p.time);
-            r.q.extend(p.q);
-            r.qd.extend(p.qd);
-            r.qdd.extend(p.qdd);
-            for (c, pc) in r.contacts.iter_mut().zip(p.contacts) {
-                c.on.extend(pc.on);
-                c.force.extend(pc.force);
-                c.moment.extend(pc.moment);
-                c.point.extend(pc.point);
-            }
-            r.moments.extend(p.moments);
-            r.moments_before.extend(p.moments_before);
-            r.residual_before.extend(p.residual_before);
-            r.residual_after.extend(p.residual_after);
-            r.marker_errors.extend(p.marker_errors);
-            r.marker_errors_before.extend(p.marker_errors_before);
-            for (a, b) in change.iter_mut().zip(&p.rms_change) {
-                *a += sq(*b, m);
-            }
-            for (a, b) in root.iter_mut().zip(&p.root_change_net_of_offset) {
-                *a += sq(*b, m);
-            }
-            for (a, b) in off.iter_mut().zip(&p.offset) {
-                *a += b * m;
-            }
-            n += m;
-            let o = &mut r.optimizer;
-            if o.status == Status::Converged {
-                o.status = p.optimizer.status;
-            }
-            o.evaluations += p.optimizer.evaluations;
-            o.iterations += p.optimizer.iterations;
-            o.initial_cost += p.optimizer.initial_cost;
-            o.final_cost += p.optimizer.final_cost;
-            o.history.extend(p.optimizer.history);
-            r.max_violation = r.max_violation.max(p.max_violation);
-            r.rank_revealing_frames += p.rank_revealing_frames;
-            if r.diverged_at.is_none() {
-                r.diverged_at = p.diverged_at.map(|d| d + k0);
-            }
-            for (a, b) in r.constraint_stats.iter_mut().zip(&p.constraint_stats) {
-                a.frames += b.frames;
-                for i in 0..4 {
-                    a.active_frames[i] += b.active_frames[i];
-                    a.max_free_violation[i] = a.max_free_violation[i].max(b.max_free_violation[i]);
-                }
-            }
-            r.conic_frames += p.conic_frames;
-            r.conic_failures += p.conic_failures;
-            r.max_prescribed_violation = r.max_prescribed_violation.max(p.max_prescribed_violation);
-            r.segments.extend(p.segments.into_iter().map(|mut s| {
-                s.frames = [s.frames[0] + k0, s.frames[1] + k0];
-                s
-            }));
-            r.timings.setup += p.timings.setup;
-            r.timings.optimize += p.timings.optimize;
-            r.timings.finalize += p.timings.finalize;
-            r.timings.total += p.timings.total;
-        }
-        r.rms_change = change.iter().map(|v| (v / n).sqrt()).collect();
-        for a in 0..3 {
-            r.root_change_net_of_offset[a] = (root[a] / n).sqrt();
-            r.offset[a] = off[a] / n;
+            r.append(p);
         }
         r
+    }
+
+    /// Reserves room for `total` frames in the per-frame arrays (so that appending
+    /// segments does not reallocate).
+    pub fn reserve_frames(&mut self, total: usize) {
+        let n = self.time.len();
+        let extra = total.saturating_sub(n);
+        let nq = self.coordinate_names.len();
+        let nm = if n > 0 {
+            self.marker_errors.len() / n
+        } else {
+            0
+        };
+        self.time.reserve_exact(extra);
+        for v in [
+            &mut self.q,
+            &mut self.qd,
+            &mut self.qdd,
+            &mut self.moments,
+            &mut self.moments_before,
+        ] {
+            v.reserve_exact(extra * nq);
+        }
+        self.residual_before.reserve_exact(extra);
+        self.residual_after.reserve_exact(extra);
+        self.marker_errors.reserve_exact(extra * nm);
+        self.marker_errors_before.reserve_exact(extra * nm);
+        for c in &mut self.contacts {
+            c.on.reserve_exact(extra);
+            c.force.reserve_exact(extra);
+            c.moment.reserve_exact(extra);
+            c.point.reserve_exact(extra);
+        }
+    }
+
+    /// Appends the result of the next segment (see [`ReaResult::concatenate`]).
+    pub fn append(&mut self, p: ReaResult) {
+        let r = self;
+        let n = r.time.len() as f64;
+        let m = p.time.len() as f64;
+        let k0 = r.time.len();
+        let comb = |a: f64, b: f64| ((a * a * n + b * b * m) / (n + m)).sqrt();
+        for (a, b) in r.rms_change.iter_mut().zip(&p.rms_change) {
+            *a = comb(*a, *b);
+        }
+        for i in 0..3 {
+            r.root_change_net_of_offset[i] = comb(
+                r.root_change_net_of_offset[i],
+                p.root_change_net_of_offset[i],
+            );
+            r.offset[i] = (r.offset[i] * n + p.offset[i] * m) / (n + m);
+        }
+        r.time.extend(p.time);
+        r.q.extend(p.q);
+        r.qd.extend(p.qd);
+        r.qdd.extend(p.qdd);
+        for (c, pc) in r.contacts.iter_mut().zip(p.contacts) {
+            c.on.extend(pc.on);
+            c.force.extend(pc.force);
+            c.moment.extend(pc.moment);
+            c.point.extend(pc.point);
+        }
+        r.moments.extend(p.moments);
+        r.moments_before.extend(p.moments_before);
+        r.residual_before.extend(p.residual_before);
+        r.residual_after.extend(p.residual_after);
+        r.marker_errors.extend(p.marker_errors);
+        r.marker_errors_before.extend(p.marker_errors_before);
+        let o = &mut r.optimizer;
+        if o.status == Status::Converged {
+            o.status = p.optimizer.status;
+        }
+        o.evaluations += p.optimizer.evaluations;
+        o.iterations += p.optimizer.iterations;
+        o.initial_cost += p.optimizer.initial_cost;
+        o.final_cost += p.optimizer.final_cost;
+        o.history.extend(p.optimizer.history);
+        r.max_violation = r.max_violation.max(p.max_violation);
+        r.rank_revealing_frames += p.rank_revealing_frames;
+        if r.diverged_at.is_none() {
+            r.diverged_at = p.diverged_at.map(|d| d + k0);
+        }
+        for (a, b) in r.constraint_stats.iter_mut().zip(&p.constraint_stats) {
+            a.frames += b.frames;
+            for i in 0..4 {
+                a.active_frames[i] += b.active_frames[i];
+                a.max_free_violation[i] = a.max_free_violation[i].max(b.max_free_violation[i]);
+            }
+        }
+        r.conic_frames += p.conic_frames;
+        r.conic_failures += p.conic_failures;
+        r.max_prescribed_violation = r.max_prescribed_violation.max(p.max_prescribed_violation);
+        r.segments.extend(p.segments.into_iter().map(|mut s| {
+            s.frames = [s.frames[0] + k0, s.frames[1] + k0];
+            s
+        }));
+        r.timings.setup += p.timings.setup;
+        r.timings.optimize += p.timings.optimize;
+        r.timings.finalize += p.timings.finalize;
+        r.timings.total += p.timings.total;
     }
 }
 

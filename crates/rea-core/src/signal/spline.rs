@@ -274,6 +274,9 @@ impl MultiSpline {
         for &(r, c, v) in &entries {
             lu.add(r, c, v);
         }
+        // Free the assembly list before the coefficients are allocated (long trials: it is
+        // tens of MB at the peak of the pipeline's memory).
+        drop(entries);
         lu.factor().map_err(|k| Error::Numerical {
             what: "spline system".into(),
             msg: format!("singular at unknown {k}"),

@@ -425,3 +425,46 @@ fn long_windows_are_solved_in_segments_and_concatenated() {
         );
     }
 }
+
+#[test]
+fn long_stages_report_progress() {
+    use rea_core::optimize::{Observer, Progress};
+    use std::ops::ControlFlow;
+    struct Rec(Vec<(String, usize, usize)>, usize);
+    impl Observer for Rec {
+        fn observe(&mut self, _: &Progress) -> ControlFlow<()> {
+            self.1 += 1;
+            ControlFlow::Continue(())
+        }
+        fn stage(&mut self, name: &str, done: usize, total: usize) {
+            self.0.push((name.into(), done, total));
+        }
+    }
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 3.5,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mut rec = Rec(Vec::new(), 0);
+    let res = run(
+        &model,
+        &trial.lab_trial(),
+        None,
+        &PipelineSettings::default(),
+        &mut rec,
+    )
+    .expect("run");
+    let nf = trial.time.len();
+    let ik: Vec<_> = rec.0.iter().filter(|s| s.0 == "IK").collect();
+    assert!(ik.len() >= 50, "{} IK reports", ik.len());
+    assert!(ik.windows(2).all(|w| w[1].1 > w[0].1));
+    assert_eq!(ik.last().map(|s| (s.1, s.2)), Some((nf, nf)));
+    let segs: Vec<_> = rec.0.iter().filter(|s| s.0 == "REA segment").collect();
+    assert_eq!(segs.len(), res.rea.segments.len());
+    assert!(segs.len() >= 2);
+    assert!(rec.1 > 0, "optimiser iterations reported too");
+}

@@ -11,7 +11,7 @@ use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
-use rea_core::optimize::Progress;
+use rea_core::optimize::{Observer, Progress};
 use rea_core::pipeline::{PipelineSettings, Window};
 use rea_core::rea::{OptimizeMode, ReactionMode};
 
@@ -77,6 +77,33 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     Ok(s)
 }
 
+/// Progress on a terminal: IK frames, REA segments, optimiser iterations (one line,
+/// rewritten in place).
+struct Terminal {
+    show: bool,
+}
+
+impl Observer for Terminal {
+    fn observe(&mut self, p: &Progress) -> ControlFlow<()> {
+        if self.show {
+            eprint!(
+                "\r  iteration {:>4}  evaluations {:>6}  cost {:.6e}   ",
+                p.iteration, p.evaluations, p.best_cost
+            );
+        }
+        ControlFlow::Continue(())
+    }
+
+    fn stage(&mut self, name: &str, done: usize, total: usize) {
+        if self.show {
+            eprint!("\r  {name} {done}/{total}                                        ");
+            if name == "IK" && done == total {
+                eprintln!();
+            }
+        }
+    }
+}
+
 /// `rea run`: returns the summary.
 pub(crate) fn run(
     model: &Model,
@@ -113,15 +140,7 @@ pub(crate) fn run(
             settings.rea.optimize
         );
     }
-    let mut observer = |p: &Progress| {
-        if show {
-            eprint!(
-                "\r  iteration {:>4}  evaluations {:>6}  cost {:.6e}   ",
-                p.iteration, p.evaluations, p.best_cost
-            );
-        }
-        ControlFlow::Continue(())
-    };
+    let mut observer = Terminal { show };
     let res = rea_core::pipeline::run(model, &trial, weights.as_deref(), &settings, &mut observer)
         .map_err(|e| match e {
             rea_core::Error::Numerical { .. } => Failure {

@@ -365,6 +365,28 @@ pub fn inverse_kinematics(
     settings: &IkSettings,
     q0: Option<&[f64]>,
 ) -> Result<IkResult> {
+    inverse_kinematics_observed(
+        model,
+        markers,
+        n_frames,
+        weights,
+        settings,
+        q0,
+        &mut |_, _| {},
+    )
+}
+
+/// [`inverse_kinematics`], calling `progress(frames_done, n_frames)` about every 1 % of the
+/// frames (and at the end).
+pub fn inverse_kinematics_observed(
+    model: &Model,
+    markers: &[f64],
+    n_frames: usize,
+    weights: &[f64],
+    settings: &IkSettings,
+    q0: Option<&[f64]>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<IkResult> {
     settings.validate()?;
     let nq = model.nq();
     let nm = model.n_markers();
@@ -434,6 +456,9 @@ pub fn inverse_kinematics(
         }
         out.q[k * nq..(k + 1) * nq].copy_from_slice(&q);
         record_marker_errors(model, &mut ws, &q, meas, weights, k, &mut out);
+        if (k + 1) % (n_frames / 100).max(1) == 0 || k + 1 == n_frames {
+            progress(k + 1, n_frames);
+        }
     }
     Ok(out)
 }

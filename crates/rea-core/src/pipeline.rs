@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::assign::{Assignment, PlateReaction, assign_plates, find_feet};
 use crate::error::{Error, Result};
-use crate::ik::{IkResult, IkSettings, inverse_kinematics, marker_errors};
+use crate::ik::{IkResult, IkSettings, inverse_kinematics_observed, marker_errors};
 use crate::model::{Model, SegmentId};
 use crate::optimize::{Observer, Progress};
 use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
@@ -358,7 +358,15 @@ pub fn run(
     // 2. IK.
     let t0 = std::time::Instant::now();
     let ik = match given {
-        None => inverse_kinematics(model, &markers, nf, &weights, &settings.ik, None)?,
+        None => inverse_kinematics_observed(
+            model,
+            &markers,
+            nf,
+            &weights,
+            &settings.ik,
+            None,
+            &mut |done, total| observer.stage("IK", done, total),
+        )?,
         Some(q) => {
             if q.len() != nf * nq {
                 return Err(Error::shape(
@@ -581,7 +589,10 @@ pub fn run(
         Some(spline)
     };
     let margin = rate.round() as usize;
-    for &(sa, sb) in &bounds {
+    for (i, &(sa, sb)) in bounds.iter().enumerate() {
+        if n_segments > 1 {
+            observer.stage("REA segment", i + 1, n_segments);
+        }
         let inputs = inputs_of(sa, sb);
         let local;
         let spline = match &spline {

@@ -104,6 +104,9 @@ pub struct Progress {
 pub trait Observer {
     /// Called once per iteration.
     fn observe(&mut self, progress: &Progress) -> ControlFlow<()>;
+    /// Progress of a long stage outside the optimisation (the lab pipeline's IK frames, REA
+    /// segments): `done` of `total`. Default: ignored.
+    fn stage(&mut self, _name: &str, _done: usize, _total: usize) {}
 }
 
 impl<F: FnMut(&Progress) -> ControlFlow<()>> Observer for F {

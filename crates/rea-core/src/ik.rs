@@ -167,11 +167,12 @@ impl IkWorkspace {
 }
 
 /// A coordinate task resolved against the model: (coordinate index, weight, target).
-type Task = (usize, f64, f64);
+pub(crate) type Task = (usize, f64, f64);
 
-/// Resolves the settings' coordinate tasks (unknown names are an error).
-fn resolve_tasks(model: &Model, s: &IkSettings) -> Result<Vec<Task>> {
-    s.coordinate_tasks
+/// Resolves coordinate tasks against the model, dropping those of weight 0 (unknown names
+/// are an error). Shared by IK and REA's cost.
+pub(crate) fn resolve_tasks(model: &Model, tasks: &[CoordinateTask]) -> Result<Vec<Task>> {
+    tasks
         .iter()
         .filter(|t| t.weight > 0.0)
         .map(|t| {
@@ -418,7 +419,7 @@ pub fn inverse_kinematics_observed(
             w,
         ));
     }
-    let tasks = resolve_tasks(model, settings)?;
+    let tasks = resolve_tasks(model, &settings.coordinate_tasks)?;
     let mut ws = IkWorkspace::new(model);
     let free: Vec<bool> = model.coordinates.iter().map(|c| !c.locked).collect();
     let mut q = match q0 {

@@ -114,18 +114,26 @@ pub fn with_coordinates(mut trial: LabTrial, coords: &CoordinateTrajectory) -> L
 /// IK weights per model marker from an OpenSim IK task set (standalone or inside an
 /// InverseKinematicsTool set-up); markers without a task, or with apply = false, get 0.
 pub fn ik_task_weights(model: &Model, path: &Path) -> Result<Vec<f64>> {
-    let tasks: IkTaskSet = match IkSetup::read(path) {
-        Ok(setup) => setup.tasks,
-        Err(_) => IkTaskSet::read(path)?,
-    };
-    Ok(model
+    Ok(marker_weights_of(model, &read_task_set(path)?))
+}
+
+/// An IK task set, standalone or inside an InverseKinematicsTool set-up.
+fn read_task_set(path: &Path) -> Result<IkTaskSet> {
+    match IkSetup::read(path) {
+        Ok(setup) => Ok(setup.tasks),
+        Err(_) => IkTaskSet::read(path),
+    }
+}
+
+fn marker_weights_of(model: &Model, tasks: &IkTaskSet) -> Vec<f64> {
+    model
         .markers
         .iter()
         .map(|m| match tasks.marker_task(&m.name) {
             Some(t) if t.apply => t.weight,
             _ => 0.0,
         })
-        .collect())
+        .collect()
 }
 
 /// The coordinate tasks (IKCoordinateTask with apply = true) of an OpenSim IK task set
@@ -134,10 +142,14 @@ pub fn ik_task_weights(model: &Model, path: &Path) -> Result<Vec<f64>> {
 /// naming a coordinate the model lacks, or `from_file` (rea takes given coordinates through
 /// [`with_coordinates`] instead), is an error naming the task and the file.
 pub fn ik_coordinate_tasks(model: &Model, path: &Path) -> Result<Vec<CoordinateTask>> {
-    let tasks: IkTaskSet = match IkSetup::read(path) {
-        Ok(setup) => setup.tasks,
-        Err(_) => IkTaskSet::read(path)?,
-    };
+    coordinate_tasks_of(model, &read_task_set(path)?, path)
+}
+
+fn coordinate_tasks_of(
+    model: &Model,
+    tasks: &IkTaskSet,
+    path: &Path,
+) -> Result<Vec<CoordinateTask>> {
     let mut out = Vec::new();
     for t in tasks.coordinate_tasks.iter().filter(|t| t.apply) {
         model.coordinate_id(&t.name).map_err(|_| {
@@ -178,11 +190,11 @@ pub fn apply_ik_tasks(
     path: &Path,
     settings: &mut crate::ik::IkSettings,
 ) -> Result<Vec<f64>> {
-    let weights = ik_task_weights(model, path)?;
+    let tasks = read_task_set(path)?;
     settings
         .coordinate_tasks
-        .extend(ik_coordinate_tasks(model, path)?);
-    Ok(weights)
+        .extend(coordinate_tasks_of(model, &tasks, path)?);
+    Ok(marker_weights_of(model, &tasks))
 }
 
 /// (role, path, SHA-256) of each given input file, in order; `None` paths are skipped.

@@ -53,16 +53,10 @@ impl CostSpec {
             CostKind::Coordinates => (false, true),
             CostKind::Both => (has_markers, true),
         };
+        // The names were checked by ReaSettings::acceleration_variances (Simulator::new),
+        // which runs before the cost is set up.
         let tasks = if use_markers {
-            settings
-                .coordinate_tasks
-                .iter()
-                .filter(|t| t.weight > 0.0)
-                .filter_map(|t| {
-                    let c = model.coordinate_id(&t.coordinate).ok()?.0;
-                    Some((c, t.weight, t.value.unwrap_or(model.coordinates[c].default)))
-                })
-                .collect()
+            crate::ik::resolve_tasks(model, &settings.coordinate_tasks).unwrap_or_default()
         } else {
             Vec::new()
         };

@@ -16,7 +16,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use faer::Mat;
 use rea_core::builtin::full_body;
 use rea_core::data::Data;
-use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicStatus, ConicStep};
+use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicSolver, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::rea::solve::no_observer;
 use rea_core::rea::{
@@ -142,9 +142,51 @@ fn frame_steps(c: &mut Criterion) {
                 })
             });
         }
-        for always in [false, true] {
+        // (label, always solve, solver, warm start); the violating frame's warm start would
+        // restart from its own solution (unrealistic), so it is benchmarked cold; the trial
+        // benchmarks below measure warm starts across real consecutive frames.
+        let variants: &[(&str, bool, ConicSolver, bool)] = if what == "feasible" {
+            &[
+                (
+                    "conic, feasible frame (free-step shortcut)",
+                    false,
+                    ConicSolver::Dense,
+                    false,
+                ),
+                (
+                    "conic, feasible frame, dense solver forced (cold)",
+                    true,
+                    ConicSolver::Dense,
+                    false,
+                ),
+                (
+                    "conic, feasible frame, Clarabel forced (warm solver)",
+                    true,
+                    ConicSolver::Clarabel,
+                    false,
+                ),
+            ]
+        } else {
+            &[
+                (
+                    "conic, violating frame (dense solver, cold)",
+                    false,
+                    ConicSolver::Dense,
+                    false,
+                ),
+                (
+                    "conic, violating frame (Clarabel, warm solver)",
+                    false,
+                    ConicSolver::Clarabel,
+                    false,
+                ),
+            ]
+        };
+        for &(label, always, solver, warm) in variants {
             let s = ConicSettings {
                 always_solve: always,
+                solver,
+                warm_start: warm,
                 ..Default::default()
             };
             let mut step = ConicStep::new(&s, nq, &[4, 4], 0);
@@ -172,20 +214,14 @@ fn frame_steps(c: &mut Criterion) {
                     delta,
                 )
             };
-            let st = run(&mut delta).status;
+            let info = run(&mut delta);
             if what == "feasible" && !always {
-                assert_eq!(st, ConicStatus::Free);
+                assert_eq!(info.status, ConicStatus::Free);
             } else {
-                assert_eq!(st, ConicStatus::Solved);
+                assert_eq!(info.status, ConicStatus::Solved);
+                assert!(!info.fallback);
             }
-            let label = match (what, always) {
-                ("feasible", false) => "conic, feasible frame (free-step shortcut)",
-                ("feasible", true) => "conic, feasible frame, Clarabel forced (warm solver)",
-                _ => "conic, violating frame (Clarabel, warm solver)",
-            };
-            if what == "violating" && !always {
-                continue;
-            }
+            eprintln!("{label}: {} iterations", info.iterations);
             g.bench_function(label, |bch| bch.iter(|| run(&mut delta).iterations));
         }
     }
@@ -198,17 +234,43 @@ fn feasible_simulations(c: &mut Criterion) {
     let nq = model.nq();
     let motion = QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, nq);
     let mut g = c.benchmark_group("REA simulation, noisy reactions (133 frames, RK4)");
-    for (label, reactions, always) in [
-        ("free", ReactionMode::Free, false),
+    let dense = ConicSolver::Dense;
+    for (label, reactions, always, solver, warm) in [
+        ("free", ReactionMode::Free, false, dense, true),
+        (
+            "feasible (dense where violated, warm)",
+            ReactionMode::Feasible,
+            false,
+            dense,
+            true,
+        ),
+        (
+            "feasible (dense every step, warm)",
+            ReactionMode::Feasible,
+            true,
+            dense,
+            true,
+        ),
+        (
+            "feasible (dense every step, cold)",
+            ReactionMode::Feasible,
+            true,
+            dense,
+            false,
+        ),
         (
             "feasible (Clarabel where violated)",
             ReactionMode::Feasible,
+            false,
+            ConicSolver::Clarabel,
             false,
         ),
         (
             "feasible (Clarabel every step)",
             ReactionMode::Feasible,
             true,
+            ConicSolver::Clarabel,
+            false,
         ),
     ] {
         let mut settings = ReaSettings {
@@ -216,11 +278,16 @@ fn feasible_simulations(c: &mut Criterion) {
             ..Default::default()
         };
         settings.feasible.always_solve = always;
+        settings.feasible.solver = solver;
+        settings.feasible.warm_start = warm;
         let sim = Simulator::new(&model, &inputs, &motion, &settings).expect("sim");
         let mut ws = sim.workspace();
         let mut out = SimOutput::new(inputs.n_frames(), nq, inputs.contacts.len());
         sim.simulate(&mut ws, &inputs.q[..nq], &inputs.qd[..nq], &mut out);
-        eprintln!("{label}: Clarabel on {} of 133 frames", out.conic_frames);
+        eprintln!(
+            "{label}: a solver on {} of 133 recorded frames, {} fallbacks",
+            out.conic_frames, out.conic_fallbacks
+        );
         g.bench_function(label, |b| {
             b.iter(|| sim.simulate(&mut ws, &inputs.q[..nq], &inputs.qd[..nq], &mut out))
         });

@@ -109,7 +109,8 @@ class ReaResult:
       ``unilateral`` (N), ``friction`` (N), ``center_of_pressure`` (Nm: normal force times
       the distance outside the support polygon) and ``free_moment`` (Nm): how often the
       feasible step's constraint was active and how far the free step would have violated
-      it; ``conic_frames``/``conic_failures`` (frames where Clarabel ran / failed);
+      it; ``conic_frames``/``conic_fallbacks``/``conic_failures`` (frames where a solver
+      ran / where rea's dense solver fell back to Clarabel / where both failed);
       ``max_prescribed_violation`` (m/s² or rad/s²).
     """
 
@@ -139,6 +140,7 @@ class ReaResult:
             _constraint_stats(c["name"], st) for c, st in zip(self.contacts, d["constraint_stats"])
         ]
         self.conic_frames: int = d["conic_frames"]
+        self.conic_fallbacks: int = d["conic_fallbacks"]
         self.conic_failures: int = d["conic_failures"]
         self.max_prescribed_violation: float = d["max_prescribed_violation"]
         self._rotational = np.asarray(d["rotational"], dtype=bool)
@@ -193,6 +195,7 @@ class ReaResult:
             "reactions": {
                 "mode": self.reactions,
                 "conic_frames": self.conic_frames,
+                "conic_fallbacks": self.conic_fallbacks,
                 "conic_failures": self.conic_failures,
                 "contacts": self.constraint_stats,
             },
@@ -257,7 +260,8 @@ def solve(
     ``optimize="pelvis"|"full"|"none"``, ``kp``, ``kv``, ``force_sd``, ``max_evaluations``.
     ``reactions="free"`` (the paper's least-squares step) or ``"feasible"`` (reactions kept
     physically possible; ``feasible={...}`` sets the constraints: ``friction_coefficient``,
-    ``center_of_pressure``, ``support_margin``, ``free_moment``, ...).
+    ``center_of_pressure``, ``support_margin``, ``free_moment``, ``solver="dense"|"clarabel"``,
+    ``warm_start``, ...).
     ``progress(iteration, evaluations, cost)`` is called once per optimiser iteration; if it
     raises, the optimisation is cancelled and the exception propagates. The GIL is released
     while solving.

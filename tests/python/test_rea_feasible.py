@@ -55,7 +55,7 @@ def test_feasible_step_keeps_the_floor_pushing(pulled):
     assert res.reactions == "feasible"
     assert min_vertical(res) >= -1e-6
     assert np.max(np.abs(res.residual_after)) < 1e-6
-    assert res.conic_frames > 0 and res.conic_failures == 0
+    assert res.conic_frames > 0 and res.conic_failures == 0 and res.conic_fallbacks == 0
     stats = {s["name"]: s for s in res.constraint_stats}
     assert set(stats) == {c["name"] for c in res.contacts}
     worst = max(s["unilateral"]["max_free_violation"] for s in stats.values())
@@ -78,3 +78,17 @@ def test_bad_feasible_settings_are_named(pulled):
     with pytest.raises(rea.SettingsError) as e:
         solve(*pulled, reactions="sometimes")
     assert e.value.name == "reactions"
+
+
+def test_dense_solver_and_clarabel_agree(pulled):
+    """rea's dense interior-point solver (the default) and Clarabel give the same trial: both
+    stop at a relative gap of 1e-10, so per-frame reactions differ by ~1e-4 N at most, and the
+    PD-fed simulation carries that on without growth."""
+    dense = solve(*pulled, reactions="feasible")
+    clarabel = solve(*pulled, reactions="feasible", feasible={"solver": "clarabel"})
+    assert dense.conic_frames > 0 and dense.conic_fallbacks == 0
+    assert clarabel.conic_failures == 0
+    for a, b in zip(dense.contacts, clarabel.contacts):
+        np.testing.assert_array_equal(a["on"], b["on"])
+        np.testing.assert_allclose(a["force"], b["force"], rtol=0, atol=1e-3)
+    np.testing.assert_allclose(dense.q, clarabel.q, rtol=0, atol=1e-6)

@@ -4,9 +4,10 @@
 //! - on constructed frames where the free step violates each constraint, the conic step's
 //!   reactions satisfy the constraints written out here from first principles (centre of
 //!   pressure from the wrench, Coulomb cone), and the whole-body equations still hold;
-//! - the reduced QP (reactions only, accelerations in closed form) gives the same step as
-//!   Clarabel on the unreduced problem (all 6N + nq unknowns, equality rows, the test's own
-//!   cone rows);
+//! - the reduced QP (reactions only, accelerations in closed form), solved by rea's dense
+//!   interior-point solver and by Clarabel, gives the same step as Clarabel on the unreduced
+//!   problem (all 6N + nq unknowns, equality rows, the test's own cone rows);
+//! - warm starts across a sequence of changing frames give the cold start's solutions;
 //! - prescribed Cartesian accelerations (Appendix eq. 22) are met to 1e-9, checked with finite
 //!   differences of point velocities; duplicated rows are least squares with the violation
 //!   reported.
@@ -21,7 +22,7 @@ use rea_core::data::Data;
 use rea_core::jacobian::{point_bias_acceleration, point_jacobian};
 use rea_core::kinematics::{forward_kinematics_velocity, point_velocity};
 use rea_core::model::Model;
-use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicStatus, ConicStep};
+use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicSolver, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::spatial::Vec3;
 use rea_core::testing::random_state;
@@ -206,34 +207,37 @@ fn no_active_inequality_gives_the_closed_form_step() {
             "sd {sd}: {:?}",
             step_reports(&fr)
         );
-        // Through Clarabel anyway: same step to 1e-9.
-        let s = ConicSettings {
-            always_solve: true,
-            ..exact()
-        };
-        let (d2, info2, _) = conic(&fr, &s);
-        assert!(
-            matches!(info2.status, ConicStatus::Solved),
-            "sd {sd}: {info2:?}"
-        );
-        for j in 0..d.len() {
+        // Through each solver anyway: same step to 1e-9.
+        for solver in [ConicSolver::Dense, ConicSolver::Clarabel] {
+            let s = ConicSettings {
+                always_solve: true,
+                solver,
+                ..exact()
+            };
+            let (d2, info2, _) = conic(&fr, &s);
             assert!(
-                (d[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
-                "sd {sd} unknown {j}: {} vs {}",
-                d[j],
-                d_free[j]
+                matches!(info2.status, ConicStatus::Solved) && !info2.fallback,
+                "sd {sd} {solver:?}: {info2:?}"
             );
+            for j in 0..d.len() {
+                assert!(
+                    (d[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
+                    "sd {sd} unknown {j}: {} vs {}",
+                    d[j],
+                    d_free[j]
+                );
+                assert!(
+                    (d2[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
+                    "sd {sd} unknown {j} ({solver:?}): {} vs {}",
+                    d2[j],
+                    d_free[j]
+                );
+            }
             assert!(
-                (d2[j] - d_free[j]).abs() < 1e-9 * (1.0 + d_free[j].abs()),
-                "sd {sd} unknown {j} (Clarabel): {} vs {}",
-                d2[j],
-                d_free[j]
+                info.violation < 1e-9 && info2.violation < 1e-9,
+                "{info:?} {info2:?}"
             );
         }
-        assert!(
-            info.violation < 1e-9 && info2.violation < 1e-9,
-            "{info:?} {info2:?}"
-        );
     }
 }
 
@@ -258,9 +262,13 @@ fn violating_cases() -> Vec<(&'static str, [[f64; 6]; 2], usize)> {
 
 #[test]
 fn each_violated_constraint_is_enforced_and_the_equations_still_hold() {
-    for (name, react, kind) in violating_cases() {
+    for (solver, (name, react, kind)) in [ConicSolver::Dense, ConicSolver::Clarabel]
+        .into_iter()
+        .flat_map(|s| violating_cases().into_iter().map(move |c| (s, c)))
+    {
         let mut s = exact();
         s.free_moment = kind == 3;
+        s.solver = solver;
         for sd in [1e-7, 1.0] {
             let fr = frame(react, sd, 5);
             let d_free = free(&fr);
@@ -269,8 +277,9 @@ fn each_violated_constraint_is_enforced_and_the_equations_still_hold() {
             assert!(r.is_err(), "{name}: the free step should violate it");
             let (d, info, step) = conic(&fr, &s);
             assert!(
-                matches!(info.status, ConicStatus::Solved | ConicStatus::AlmostSolved),
-                "{name}: {info:?}"
+                matches!(info.status, ConicStatus::Solved | ConicStatus::AlmostSolved)
+                    && !info.fallback,
+                "{name} {solver:?}: {info:?}"
             );
             check_feasible(&fr, &d, &s, 1e-6);
             assert!(residual(&fr, &d) < 1e-9, "{name}: {}", residual(&fr, &d));
@@ -395,24 +404,149 @@ fn reduced_qp_equals_the_unreduced_conic_program() {
     // Well-scaled reaction SDs (1 N, 1 N m) so that the unreduced interior-point solve is
     // accurate; every constraint violated on contact 0 at once.
     let react = [[450.0, 400.0, 0.0, 20.0, 30.0, 100.0], GOOD[1]];
-    for fm in [false, true] {
+    for (fm, solver) in [
+        (false, ConicSolver::Dense),
+        (true, ConicSolver::Dense),
+        (false, ConicSolver::Clarabel),
+        (true, ConicSolver::Clarabel),
+    ] {
         let s = ConicSettings {
             free_moment: fm,
+            solver,
             ..exact()
         };
         let fr = frame(react, 1.0, 8);
         let (d, info, _) = conic(&fr, &s);
-        assert!(matches!(info.status, ConicStatus::Solved), "{info:?}");
+        assert!(
+            matches!(info.status, ConicStatus::Solved) && !info.fallback,
+            "{solver:?}: {info:?}"
+        );
         let o = unreduced(&fr, &s);
         let scale = o.iter().fold(1.0f64, |m, v| m.max(v.abs()));
         for j in 0..d.len() {
             assert!(
                 (d[j] - o[j]).abs() < 1e-6 * scale,
-                "free moment {fm}, unknown {j}: {} vs {}",
+                "free moment {fm}, {solver:?}, unknown {j}: {} vs {}",
                 d[j],
                 o[j]
             );
         }
+    }
+}
+
+/// A sequence of frames whose desired reactions drift out of the cone and back (as at a
+/// foot strike): the dense solver warm-started from the previous frame returns the cold
+/// start's solution on every frame, and Clarabel's to its tolerance.
+#[test]
+fn warm_starts_across_frames_give_the_cold_solutions() {
+    let base = frame(GOOD, 1.0, 8);
+    let mk = |warm: bool, solver: ConicSolver| {
+        let s = ConicSettings {
+            warm_start: warm,
+            solver,
+            free_moment: true,
+            ..exact()
+        };
+        ConicStep::new(&s, base.model.nq(), &[4, 4], 0)
+    };
+    let mut steps = [
+        mk(true, ConicSolver::Dense),
+        mk(false, ConicSolver::Dense),
+        mk(false, ConicSolver::Clarabel),
+    ];
+    let mut its = [0u32; 3];
+    let mut worst = [0.0f64; 2];
+    let mut solved = 0;
+    for k in 0..40 {
+        let t = k as f64 / 39.0;
+        // Horizontal force up to 1.5 μ F_y and a centre of pressure 0.15 m forward at t = 0.5.
+        let bump = (std::f64::consts::PI * t).sin();
+        let react = [
+            [
+                450.0 * bump,
+                400.0 - 60.0 * t,
+                30.0 * t,
+                2.0,
+                10.0 * bump,
+                60.0 * bump,
+            ],
+            GOOD[1],
+        ];
+        let mut fr = frame(react, 1.0, 8);
+        fr.a = base.a.clone();
+        let n = fr.x_star.len();
+        let mut b = [0.0; 6];
+        for r in 0..6 {
+            b[r] = base.b[r];
+            for j in 0..n {
+                b[r] -= base.a[(r, j)] * (fr.x_star[j] - base.x_star[j]);
+            }
+        }
+        fr.b = b;
+        let mut out: Vec<Vec<f64>> = Vec::new();
+        for (i, step) in steps.iter_mut().enumerate() {
+            step.begin();
+            for (c, p) in fr.points.iter().enumerate() {
+                step.add_contact(c, p, &Vec3::y(), square(p).into_iter());
+            }
+            let mut delta = vec![0.0; n];
+            let info = step.solve(
+                &ConicProblem {
+                    a: fr.a.as_ref(),
+                    b: &fr.b,
+                    x_star: &fr.x_star,
+                    reaction_variances: &fr.var[..12],
+                    qdd_variances: &fr.var[12..],
+                    qdd_covariance: None,
+                    prescribed: None,
+                },
+                &mut delta,
+            );
+            assert!(
+                !info.fallback && info.status != ConicStatus::Failed,
+                "frame {k}: {info:?}"
+            );
+            if i == 0 && info.status != ConicStatus::Free {
+                solved += 1;
+            }
+            its[i] += info.iterations;
+            check_feasible(&fr, &delta, &steps_settings(i), 1e-6);
+            out.push(delta);
+        }
+        // Interior-point solvers stopped at a relative gap of 1e-10: the objective (~1e5 in
+        // whitened N²) is then within ~1e-5 of its minimum, which bounds the distance to the
+        // minimiser by ~3e-3 (P ⪰ 2I); along the friction cone's boundary the three solvers
+        // differ by up to ~2e-4 N. Compared at 1e-5 of the largest change (~5e-4 N).
+        let scale = out[2].iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for j in 0..n {
+            worst[0] = worst[0].max((out[0][j] - out[1][j]).abs());
+            worst[1] = worst[1].max((out[1][j] - out[2][j]).abs());
+            assert!(
+                (out[0][j] - out[1][j]).abs() < 1e-5 * scale,
+                "frame {k} unknown {j}: warm {} cold {}",
+                out[0][j],
+                out[1][j]
+            );
+            assert!(
+                (out[1][j] - out[2][j]).abs() < 1e-5 * scale,
+                "frame {k} unknown {j}: dense {} Clarabel {}",
+                out[1][j],
+                out[2][j]
+            );
+        }
+    }
+    assert!(solved >= 20, "{solved} frames needed a solver");
+    eprintln!(
+        "{solved} of 40 frames solved; iterations: dense warm {}, dense cold {}, Clarabel {}; \
+         largest difference warm-cold {:.2e}, dense-Clarabel {:.2e}",
+        its[0], its[1], its[2], worst[0], worst[1]
+    );
+}
+
+fn steps_settings(_i: usize) -> ConicSettings {
+    ConicSettings {
+        free_moment: true,
+        ..exact()
     }
 }
 

@@ -229,8 +229,8 @@ fn print_summary(s: &serde_json::Value, out: &Path) {
     let r = &s["reactions"];
     if r["mode"] == "feasible" {
         eprintln!(
-            "feasible reactions: Clarabel on {} frames ({} failed)",
-            r["conic_frames"], r["conic_failures"]
+            "feasible reactions: constrained step on {} frames (Clarabel fallback {}, failed {})",
+            r["conic_frames"], r["conic_fallbacks"], r["conic_failures"]
         );
         for c in r["contacts"].as_array().into_iter().flatten() {
             let part = |k: &str| {

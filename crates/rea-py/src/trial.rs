@@ -190,6 +190,7 @@ pub fn rea_result_dict<'py>(
     d.set_item("reactions", to_py_object(py, &r.reactions)?)?;
     d.set_item("constraint_stats", to_py_object(py, &r.constraint_stats)?)?;
     d.set_item("conic_frames", r.conic_frames)?;
+    d.set_item("conic_fallbacks", r.conic_fallbacks)?;
     d.set_item("conic_failures", r.conic_failures)?;
     d.set_item("max_prescribed_violation", r.max_prescribed_violation)?;
     let kinds: Vec<bool> = model

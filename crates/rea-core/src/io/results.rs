@@ -124,6 +124,7 @@ fn reaction_summary(r: &crate::rea::ReaResult) -> Value {
     json!({
         "mode": r.reactions,
         "conic_frames": r.conic_frames,
+        "conic_fallbacks": r.conic_fallbacks,
         "conic_failures": r.conic_failures,
         "max_prescribed_violation": r.max_prescribed_violation,
         "contacts": contacts,

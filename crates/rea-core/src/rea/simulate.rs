@@ -134,9 +134,11 @@ pub struct SimOutput {
     pub min_rcond: f64,
     /// (n_contacts) constraint statistics of the feasible step (zero in free mode).
     pub constraint_stats: Vec<ConstraintStats>,
-    /// Frames at which Clarabel was called (the free step violated a constraint).
+    /// Frames at which a solver ran (the free step violated a constraint).
     pub conic_frames: usize,
-    /// Frames at which Clarabel failed and the free step was kept.
+    /// Frames at which the dense solver did not converge and Clarabel ran instead.
+    pub conic_fallbacks: usize,
+    /// Frames at which both solvers failed and the free step was kept.
     pub conic_failures: usize,
     /// Largest violation of the prescribed accelerations, m/s² or rad/s².
     pub max_prescribed_violation: f64,
@@ -162,6 +164,7 @@ impl SimOutput {
             min_rcond: 1.0,
             constraint_stats: vec![ConstraintStats::default(); n_contacts],
             conic_frames: 0,
+            conic_fallbacks: 0,
             conic_failures: 0,
             max_prescribed_violation: 0.0,
         }
@@ -579,6 +582,9 @@ impl<'a> Simulator<'a> {
                 }
                 _ => out.conic_frames += 1,
             }
+            if info.fallback {
+                out.conic_fallbacks += 1;
+            }
             for rep in step.reports() {
                 let st = &mut out.constraint_stats[rep.index];
                 st.frames += 1;
@@ -608,6 +614,7 @@ impl<'a> Simulator<'a> {
             .iter_mut()
             .for_each(|s| *s = ConstraintStats::default());
         out.conic_frames = 0;
+        out.conic_fallbacks = 0;
         out.conic_failures = 0;
         out.max_prescribed_violation = 0.0;
         ws.last_conic = None;

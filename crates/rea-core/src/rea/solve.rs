@@ -113,8 +113,10 @@ pub struct ReaResult {
     /// (n_contacts) feasible-step statistics of the final simulation: frames in contact,
     /// frames each constraint was active, the free step's largest violation of each.
     pub constraint_stats: Vec<ConstraintStats>,
-    /// Frames of the final simulation at which Clarabel ran / failed (free step kept).
+    /// Frames of the final simulation at which a solver ran / the dense solver fell back to
+    /// Clarabel / both failed (free step kept).
     pub conic_frames: usize,
+    pub conic_fallbacks: usize,
     pub conic_failures: usize,
     /// Largest violation of the prescribed accelerations, m/s² or rad/s².
     pub max_prescribed_violation: f64,
@@ -242,6 +244,7 @@ impl ReaResult {
             }
         }
         r.conic_frames += p.conic_frames;
+        r.conic_fallbacks += p.conic_fallbacks;
         r.conic_failures += p.conic_failures;
         r.max_prescribed_violation = r.max_prescribed_violation.max(p.max_prescribed_violation);
         r.segments.extend(p.segments.into_iter().map(|mut s| {
@@ -627,6 +630,7 @@ pub fn solve(
         reactions: settings.reactions,
         constraint_stats: out.constraint_stats,
         conic_frames: out.conic_frames,
+        conic_fallbacks: out.conic_fallbacks,
         conic_failures: out.conic_failures,
         max_prescribed_violation: out.max_prescribed_violation,
         segments: vec![segment],

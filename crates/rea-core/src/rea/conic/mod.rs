@@ -29,36 +29,41 @@
 //! `H δq̈ = β₀ − B δr` with `H = [A_q; J]`, `B = [A_r; 0]`, `β₀ = [f − A x*; â − J̇q̇ − J q̈*]`,
 //! and its cost is `‖T(β₀ − B δr)‖²` with `TᵀT = (H Σ_q Hᵀ)⁻¹` (Cholesky of the equilibrated
 //! Gram matrix). What is left is a QP in the `6 N_contacts` reaction unknowns only, whose
-//! constraints are all conic: it is always feasible (zero reactions satisfy every cone), and
-//! Clarabel (Goulart & Chen 2024, interior point) solves it in a handful of iterations. The
-//! accelerations are then recovered in closed form, so the whole-body equations hold to
-//! round-off whatever Clarabel's tolerance. Variables are the reaction changes scaled by
-//! `σ_min/σ_j` (whitened up to one constant) so the QP's Hessian is `2(I + CᵀC)`.
+//! constraints are all conic: it is always feasible (zero reactions satisfy every cone). rea's
+//! dense interior-point solver (module `ipm`, CVXOPT's `coneqp` algorithm) solves it in about ten
+//! iterations of a 12 x 12 Cholesky; Clarabel (Goulart & Chen 2024) is the fallback and a
+//! selectable reference ([`ConicSolver`]). The accelerations are then recovered in closed
+//! form, so the whole-body equations hold to round-off whatever the solver's tolerance.
+//! Variables are the reaction changes scaled by `σ_min/σ_j` (whitened up to one constant) so
+//! the QP's Hessian is `2(I + CᵀC)`.
 //!
 //! **Singular or over-determined** `H` (prescriptions that conflict, a singular `J`): the Gram
 //! matrix is decomposed by a symmetric eigendecomposition; in the reduced cost its small
 //! eigenvalues are floored at [`super::frame::EIG_TOL`] times the largest (a penalty that
 //! makes the reactions absorb what the accelerations cannot, as far as the cones allow), and
 //! the accelerations are recovered with the pseudo-inverse: the least-squares solution, with
-//! the violation left over reported in [`ConicInfo`]. Never an error mid-trial: if Clarabel
-//! fails, the free step is returned and the status says so.
+//! the violation left over reported in [`ConicInfo`]. Never an error mid-trial: if the dense
+//! solver fails Clarabel runs, and if that fails too the free step is returned and the status
+//! says so.
 //!
-//! **Warm starts.** Clarabel 0.11 has no warm start of its interior-point iterates (every
-//! `solve` starts from its default point). What it does allow is updating the data of a set-up
-//! solver (`update_P/q/A/b`, same sparsity), which skips the allocation, equilibration and
-//! symbolic factorisation of a new solver; [`ConicStep`] keeps one solver per set of active
-//! contacts and updates it. The cheapest real shortcut is used first: the free step (the
-//! unconstrained minimiser of the same reduced problem) is computed in closed form and
-//! returned directly when it violates no inequality — exactly the "no inequality active ⇒ the
-//! closed-form step" property — so Clarabel runs only on frames that need it. rea's own part
-//! is allocation-free; Clarabel's `solve` allocates internally (acceptable for this opt-in
-//! path).
+//! **Warm starts.** The cheapest shortcut comes first: the free step (the unconstrained
+//! minimiser of the same reduced problem) is computed in closed form and returned directly
+//! when it violates no inequality — exactly the "no inequality active ⇒ the closed-form step"
+//! property — so a solver runs only on frames that need it. The dense solver then starts from
+//! the previous solved frame's solution (same contacts), pushed into the interior of the
+//! cones: on a sequence of frames drifting out of the friction cone this takes 22 % fewer
+//! iterations than a cold start (tests/rust/frame_conic.rs), and a trial with the solver on
+//! every RK4 stage runs 28 % faster (benches/BENCHMARKS.md). Clarabel 0.11 has no warm start
+//! of its iterates; [`ConicStep`] keeps one set-up Clarabel solver per set of active contacts
+//! and updates its data. rea's part, the dense solver included, is allocation-free; Clarabel's
+//! `solve` allocates internally (fallback only).
 
 // Dense kernels on small matrices index rows and columns explicitly, as in `frame`.
 #![allow(clippy::needless_range_loop)]
 
 use std::collections::BTreeMap;
 
+mod ipm;
 mod qp;
 
 use faer::diag::Diag;
@@ -105,6 +110,17 @@ impl ConstraintKind {
     }
 }
 
+/// The solver of the reduced QP on frames whose free step violates a constraint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConicSolver {
+    /// rea's dense interior-point solver (CVXOPT's `coneqp` algorithm on the 6 N_contacts
+    /// reaction unknowns; a few µs per frame, allocation-free); Clarabel if it fails.
+    Dense,
+    /// Clarabel (Goulart & Chen 2024) on every such frame (~0.2 ms per frame; the reference).
+    Clarabel,
+}
+
 /// Settings of the feasible (conic) frame step. Every field with unit, default and source.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -140,9 +156,14 @@ pub struct ConicSettings {
     /// The free step counts as feasible if it violates no inequality by more than this, N or
     /// N m. Default 1e-9.
     pub violation_tolerance: f64,
-    /// Clarabel's feasibility and relative gap tolerances. Default 1e-10.
+    /// Which solver runs the frames that need one. Default [`ConicSolver::Dense`] (with
+    /// Clarabel as its fallback).
+    pub solver: ConicSolver,
+    /// Start the dense solver from the previous frame's solution. Default true.
+    pub warm_start: bool,
+    /// Feasibility and relative gap tolerances of either solver. Default 1e-10.
     pub solver_tolerance: f64,
-    /// Clarabel's iteration limit. Default 100.
+    /// Iteration limit of either solver. Default 100.
     pub max_iterations: u32,
     /// Call Clarabel on every frame, even when the free step is feasible (for tests and
     /// benchmarks). Default false.
@@ -163,6 +184,8 @@ impl Default for ConicSettings {
             free_moment_coefficient: 0.03,
             surface_normal: None,
             violation_tolerance: 1e-9,
+            solver: ConicSolver::Dense,
+            warm_start: true,
             solver_tolerance: 1e-10,
             max_iterations: 100,
             always_solve: false,
@@ -265,11 +288,12 @@ impl PrescribedAcceleration {
 pub enum ConicStatus {
     /// The free step violated nothing and was returned (Clarabel not called).
     Free,
-    /// Clarabel solved the reduced QP.
+    /// The reduced QP was solved (dense solver or Clarabel).
     Solved,
-    /// Clarabel stopped at its reduced tolerances.
+    /// The solver stopped at reduced tolerances (1e3 times the tolerance for the dense
+    /// solver, Clarabel's `reduced_tol_*`).
     AlmostSolved,
-    /// Clarabel failed; the free step was returned.
+    /// Both solvers failed; the free step was returned.
     Failed,
 }
 
@@ -277,8 +301,10 @@ pub enum ConicStatus {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ConicInfo {
     pub status: ConicStatus,
-    /// Clarabel iterations (0 if not called).
+    /// Interior-point iterations of the solver that produced the step (0 if none ran).
     pub iterations: u32,
+    /// True if the dense solver did not converge and Clarabel was run instead.
+    pub fallback: bool,
     /// Reciprocal condition estimate of the equilibrated acceleration Gram matrix `H Σ_q Hᵀ`.
     pub rcond: f64,
     /// True if the eigendecomposition (least-squares) path was taken.
@@ -351,6 +377,9 @@ pub struct ConicStep {
     dr: Vec<f64>,
     rows: Vec<[f64; 6]>,
     cache: Vec<qp::CachedSolver>,
+    ipm: ipm::DenseIpm,
+    /// Active contacts of the dense solver's last problem (its warm start is for them).
+    ipm_key: u64,
 }
 
 impl std::fmt::Debug for ConicStep {
@@ -479,6 +508,8 @@ impl ConicStep {
             dr: vec![0.0; nr],
             rows: Vec::with_capacity(nc * (kmax + 6)),
             cache: Vec::new(),
+            ipm: ipm::DenseIpm::new(nr, nc * (kmax + 6)),
+            ipm_key: u64::MAX,
         }
     }
 
@@ -834,6 +865,7 @@ impl ConicStep {
         // Free step: u = M⁻¹ rhs (M ⪰ I, so the Cholesky cannot fail on finite data).
         let mut status = ConicStatus::Free;
         let mut iterations = 0;
+        let mut fallback = false;
         if nr > 0 {
             for a in 0..nr {
                 for b in 0..nr {
@@ -870,7 +902,12 @@ impl ConicStep {
             }
         }
         if nr > 0 && self.settings.any_inequality() && (violated || self.settings.always_solve) {
-            match self.solve_qp(p) {
+            let dense = match self.settings.solver {
+                ConicSolver::Dense => self.solve_dense(p),
+                ConicSolver::Clarabel => None,
+            };
+            fallback = self.settings.solver == ConicSolver::Dense && dense.is_none();
+            match dense.or_else(|| self.solve_qp(p)) {
                 Some((st, it)) => {
                     status = st;
                     iterations = it;
@@ -957,6 +994,7 @@ impl ConicStep {
         ConicInfo {
             status,
             iterations,
+            fallback,
             rcond,
             rank_deficient: !self.chol_ok,
             rank,

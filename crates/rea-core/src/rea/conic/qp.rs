@@ -1,13 +1,14 @@
-//! The reduced QP of the conic frame step in Clarabel's form, `min ½uᵀPu + qᵀu` s.t.
-//! `Au + s = b`, `s ∈ K` (K: nonnegative rows, then one 3-D second-order cone per contact),
-//! with one set-up solver per set of active contacts, updated in place frame after frame.
+//! The reduced QP of the conic frame step, `min ½uᵀPu + qᵀu` s.t. `Au + s = b`, `s ∈ K`
+//! (K: nonnegative rows, then one 3-D second-order cone per contact), handed to rea's dense
+//! interior-point solver ([`super::ipm`], warm-started from the previous frame) or to Clarabel
+//! (one set-up solver per set of active contacts, updated in place frame after frame).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::{ConicProblem, ConicStatus, ConicStep};
+use super::{ConicProblem, ConicStatus, ConicStep, ipm};
 
 /// A set-up Clarabel solver for one set of active contacts and its data vectors.
 pub(super) struct CachedSolver {
@@ -20,6 +21,72 @@ pub(super) struct CachedSolver {
 }
 
 impl ConicStep {
+    /// Solves the reduced QP with the dense interior-point solver; on success `self.u` holds
+    /// the solution. `None` if it did not converge (the caller falls back to Clarabel).
+    /// Allocation-free.
+    pub(super) fn solve_dense(&mut self, p: &ConicProblem<'_>) -> Option<(ConicStatus, u32)> {
+        let na = self.na;
+        let nr = 6 * na;
+        let key = (0..na).fold(0u64, |k, j| k | (1u64 << (self.geom[j].index % 64)));
+        self.rows.clear();
+        let mut nn = [0usize; 64];
+        for (j, n) in nn.iter_mut().enumerate().take(na) {
+            *n = self.constraint_rows(j);
+        }
+        let friction = self.settings.friction;
+        let per = |j: usize| nn[j] + if friction { 3 } else { 0 };
+        let n_nonneg: usize = nn[..na].iter().sum();
+        let k = if friction { na } else { 0 };
+        self.ipm.set_shape(nr, n_nonneg, k);
+        if key != self.ipm_key {
+            self.ipm.forget();
+            self.ipm_key = key;
+        }
+        for c in 0..nr {
+            for r in 0..nr {
+                self.ipm.p[r + nr * c] = 2.0 * self.mm[(r, c)];
+            }
+            self.ipm.q[c] = -2.0 * self.rhs[c];
+        }
+        // Rows: every contact's nonnegative rows first, then the cones (Clarabel's order).
+        // Row `row` of contact j: s = row·(x* + S u) = h − G u with h = row·x*, G = −row S.
+        let (mut base, mut out) = (0, 0);
+        for j in 0..na {
+            let xs = &p.x_star[6 * j..6 * j + 6];
+            for kk in 0..per(j) {
+                let row = self.rows[base + kk];
+                let o = if kk < nn[j] {
+                    out + kk
+                } else {
+                    n_nonneg + 3 * j + (kk - nn[j])
+                };
+                self.ipm.block[o] = j;
+                let zero = row.iter().all(|v| *v == 0.0);
+                self.ipm.h[o] = if zero {
+                    1.0
+                } else {
+                    row.iter().zip(xs).map(|(a, x)| a * x).sum()
+                };
+                for i in 0..6 {
+                    self.ipm.g[o][i] = -row[i] * self.scale[6 * j + i];
+                }
+            }
+            base += per(j);
+            out += nn[j];
+        }
+        let s = &self.settings;
+        let (st, it) = self
+            .ipm
+            .solve(s.solver_tolerance, s.max_iterations, s.warm_start);
+        let status = match st {
+            ipm::IpmStatus::Solved => ConicStatus::Solved,
+            ipm::IpmStatus::AlmostSolved => ConicStatus::AlmostSolved,
+            ipm::IpmStatus::Failed => return None,
+        };
+        self.u[..nr].copy_from_slice(self.ipm.solution());
+        Some((status, it))
+    }
+
     /// Sets up (or updates) Clarabel for the active contacts and solves the reduced QP; on
     /// success `self.u` holds the solution.
     pub(super) fn solve_qp(&mut self, p: &ConicProblem<'_>) -> Option<(ConicStatus, u32)> {

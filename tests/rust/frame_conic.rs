@@ -926,3 +926,87 @@ fn subject01_frames_are_all_feasible() {
         );
     }
 }
+
+/// Per-contact surface normals: the right foot's support normal tilted 0.3 rad forward (as on
+/// a ramp), the left foot on the level floor. Every frame's reaction obeys
+/// the unilateral and friction constraints about its own contact's normal (written out here),
+/// and an unknown segment name is an error that names it.
+#[test]
+fn each_contact_obeys_its_own_surface_normal() {
+    use rea_core::synth::{SynthSettings, synthesize};
+    let model = full_body(1.75, 72.0).expect("model");
+    let truth = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.006,
+            seed: 4,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let inputs = truth.trial_inputs(0..truth.n_frames());
+    let motion =
+        QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+    let tilted = Vec3::new(0.3f64.sin(), 0.3f64.cos(), 0.0);
+    let mut settings = ReaSettings {
+        optimize: OptimizeMode::None,
+        reactions: ReactionMode::Feasible,
+        ..Default::default()
+    };
+    settings.feasible.center_of_pressure = false;
+    settings
+        .feasible
+        .surface_normals
+        .insert("calcn_r".into(), [tilted.x, tilted.y, tilted.z]);
+    let res = rea_core::rea::solve(&model, &inputs, &motion, &settings, &mut no_observer())
+        .expect("solve");
+    assert_eq!(res.conic_failures + res.conic_fallbacks, 0);
+    let mu = settings.feasible.friction_coefficient;
+    let mut active = [0usize; 2];
+    for c in &res.contacts {
+        let n = if c.segment == "calcn_r" {
+            tilted
+        } else {
+            Vec3::y()
+        };
+        let right = (c.segment == "calcn_r") as usize;
+        for k in 0..res.time.len() {
+            if !c.on[k] {
+                continue;
+            }
+            let f = Vec3::from(c.force[k]);
+            let fn_ = n.dot(&f);
+            let ft = (f - n * fn_).norm();
+            let tol = 1e-6 * (1.0 + f.norm());
+            assert!(fn_ >= -tol, "{} frame {k}: normal force {fn_}", c.name);
+            assert!(ft <= mu * fn_ + tol, "{} frame {k}: {ft} > μ {fn_}", c.name);
+            if ft >= mu * fn_ - 1e-6 * (1.0 + f.norm()) {
+                active[right] += 1;
+            }
+        }
+    }
+    // The level-floor reactions of the synthetic walk tilt forward and back by up to ~0.2
+    // rad: about a normal tilted 0.3 rad forward the right foot's friction cone binds.
+    assert!(
+        active[1] > 0,
+        "friction never active on the tilted foot: {active:?}"
+    );
+    let worst = res
+        .residual_after
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(worst < 1e-6, "residual {worst}");
+    // A name that is no contact segment.
+    let mut bad = settings.clone();
+    bad.feasible
+        .surface_normals
+        .insert("calcn_x".into(), [0.0, 1.0, 0.0]);
+    let e = rea_core::rea::solve(&model, &inputs, &motion, &bad, &mut no_observer())
+        .expect_err("unknown segment")
+        .to_string();
+    assert!(
+        e.contains("feasible.surface_normals.calcn_x") && e.contains("calcn_r"),
+        "{e}"
+    );
+}

@@ -28,8 +28,8 @@ use crate::whole_body::whole_body_equations;
 /// What the conic step needs that is fixed for a trial.
 struct ConicSetup {
     settings: ConicSettings,
-    /// Unit surface normal, world.
-    normal: Vec3,
+    /// (n_contacts) unit surface normal of each contact, world.
+    normals: Vec<Vec3>,
     /// (n_contacts) support polygon vertices in the contact segment's frame (empty: none).
     polygons: Vec<Vec<Vec3>>,
     /// Prescribed accelerations, resolved.
@@ -247,15 +247,41 @@ impl<'a> Simulator<'a> {
             cs.center_of_pressure = false;
             cs.free_moment = false;
         }
-        let normal = match cs.surface_normal {
+        let default_normal = match cs.surface_normal {
             Some(n) => Vec3::from(n).normalize(),
             None if model.gravity.norm() > 0.0 => -model.gravity.normalize(),
             None => Vec3::y(),
         };
+        for name in cs.surface_normals.keys() {
+            if !inputs
+                .contacts
+                .iter()
+                .any(|c| &model.segments[c.segment.0].name == name)
+            {
+                return Err(Error::Settings {
+                    name: format!("feasible.surface_normals.{name}"),
+                    msg: format!(
+                        "no contact of the trial is on segment '{name}' (contact segments: {})",
+                        inputs
+                            .contacts
+                            .iter()
+                            .map(|c| model.segments[c.segment.0].name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                });
+            }
+        }
         let mut polygons = Vec::with_capacity(inputs.contacts.len());
+        let mut normals = Vec::with_capacity(inputs.contacts.len());
         for c in &inputs.contacts {
+            let name = &model.segments[c.segment.0].name;
+            let normal = cs
+                .surface_normals
+                .get(name)
+                .map_or(default_normal, |n| Vec3::from(*n).normalize());
+            normals.push(normal);
             if cs.center_of_pressure {
-                let name = &model.segments[c.segment.0].name;
                 let given = cs.support_polygons.get(name).map(|v| v.as_slice());
                 let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
                     .map_err(|e| match e {
@@ -289,7 +315,7 @@ impl<'a> Simulator<'a> {
         }
         Ok(Some(ConicSetup {
             settings: cs,
-            normal,
+            normals,
             polygons,
             prescribed,
             m,
@@ -479,7 +505,7 @@ impl<'a> Simulator<'a> {
                 step.add_contact(
                     c,
                     &ws.points[j],
-                    &setup.normal,
+                    &setup.normals[c],
                     setup.polygons[c].iter().map(|v| pose.apply_point(v)),
                 );
             }

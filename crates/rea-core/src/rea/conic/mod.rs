@@ -153,6 +153,9 @@ pub struct ConicSettings {
     pub free_moment_coefficient: f64,
     /// Unit surface normal (world axes). Default none: against gravity (OpenSim's +Y).
     pub surface_normal: Option<[f64; 3]>,
+    /// Surface normals of single contacts by contact segment name (a foot on a ramp, a hand
+    /// on a wall), world axes; the others use `surface_normal`. Default empty.
+    pub surface_normals: BTreeMap<String, [f64; 3]>,
     /// The free step counts as feasible if it violates no inequality by more than this, N or
     /// N m. Default 1e-9.
     pub violation_tolerance: f64,
@@ -183,6 +186,7 @@ impl Default for ConicSettings {
             free_moment: false,
             free_moment_coefficient: 0.03,
             surface_normal: None,
+            surface_normals: BTreeMap::new(),
             violation_tolerance: 1e-9,
             solver: ConicSolver::Dense,
             warm_start: true,
@@ -232,11 +236,20 @@ impl ConicSettings {
         if self.max_iterations == 0 {
             return Err(setting_err("max_iterations", "must be >= 1".into()));
         }
-        if let Some(n) = self.surface_normal {
-            let v = Vec3::from(n);
+        let normals = self
+            .surface_normal
+            .iter()
+            .map(|n| ("surface_normal".to_string(), n))
+            .chain(
+                self.surface_normals
+                    .iter()
+                    .map(|(s, n)| (format!("surface_normals.{s}"), n)),
+            );
+        for (name, n) in normals {
+            let v = Vec3::from(*n);
             if !v.iter().all(|x| x.is_finite()) || v.norm() < 1e-9 {
                 return Err(setting_err(
-                    "surface_normal",
+                    &name,
                     format!("must be a finite non-zero vector, got {n:?}"),
                 ));
             }

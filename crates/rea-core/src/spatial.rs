@@ -190,18 +190,34 @@ impl Transform {
         }
     }
 
-    /// Spatial inertia given in b, expressed in a (`X* I X^-1`).
+    /// Spatial inertia given in b, expressed in a (`X* I X^-1`; Featherstone 2008 eq. 2.66).
+    ///
+    /// With `h' = R h` and `t` the translation, the parallel-axis shift of the rotational
+    /// inertia is `Ī_a = R Ī Rᵀ − [h']×[t]× − [t]×[h']× − m [t]×²` (from the inertia about the
+    /// centre of mass, no division by the mass). The identity `[a]×[b]× = b aᵀ − (a·b) 1`
+    /// turns the shift into symmetric outer products,
+    /// `Ī_a = R Ī Rᵀ − (t h'ᵀ + h' tᵀ + m t tᵀ) + (2 h'·t + m t·t) 1`,
+    /// and `R Ī Rᵀ` is symmetric, so only its upper triangle is computed.
     #[inline]
     pub fn apply_inertia(&self, i: &Inertia) -> Inertia {
-        // Ibar_a = R Ibar R^T - [Rh]x[t]x - [t]x[Rh]x - m [t]x^2, derived from the inertia
-        // about the centre of mass (parallel-axis theorem), no division by the mass.
-        let rh = self.rot * i.h;
-        let t = skew(&self.trans);
-        let srh = skew(&rh);
+        let r = &self.rot;
+        let t = &self.trans;
+        let rh = r * i.h;
+        // R Ī (full), then the upper triangle of (R Ī) Rᵀ.
+        let ri = r * i.ibar;
+        let d = 2.0 * rh.dot(t) + i.m * t.dot(t);
+        // Entry (a, b) of the result: row a of R Ī times row b of R, minus the outer
+        // products, plus d on the diagonal.
+        let e = |a: usize, b: usize| {
+            ri[(a, 0)] * r[(b, 0)] + ri[(a, 1)] * r[(b, 1)] + ri[(a, 2)] * r[(b, 2)]
+                - (t[a] * rh[b] + rh[a] * t[b] + i.m * t[a] * t[b])
+        };
+        let (xx, yy, zz) = (e(0, 0) + d, e(1, 1) + d, e(2, 2) + d);
+        let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
         Inertia {
             m: i.m,
-            h: rh + self.trans * i.m,
-            ibar: self.rot * i.ibar * self.rot.transpose() - srh * t - t * srh - t * t * i.m,
+            h: rh + t * i.m,
+            ibar: Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 }
@@ -438,6 +454,25 @@ mod tests {
         let lhs = t.apply_force(&i.mul_motion(&v));
         let rhs = t.apply_inertia(&i).mul_motion(&t.apply_motion(&v));
         assert!((lhs.n - rhs.n).norm() + (lhs.f - rhs.f).norm() < 1e-12);
+    }
+
+    #[test]
+    fn inertia_transform_matches_skew_form() {
+        // The outer-product form of apply_inertia against the textbook skew-matrix form.
+        let t = tf();
+        let i = Inertia::from_com(
+            3.0,
+            &Vec3::new(0.05, 0.2, -0.1),
+            &Mat3::new(0.2, 0.01, 0.0, 0.01, 0.3, 0.02, 0.0, 0.02, 0.1),
+        );
+        let rh = t.rot * i.h;
+        let st = skew(&t.trans);
+        let srh = skew(&rh);
+        let ibar = t.rot * i.ibar * t.rot.transpose() - srh * st - st * srh - st * st * i.m;
+        let got = t.apply_inertia(&i);
+        assert!((got.ibar - ibar).norm() < 1e-14);
+        assert!((got.ibar - got.ibar.transpose()).norm() == 0.0);
+        assert!((got.h - (rh + t.trans * i.m)).norm() < 1e-15);
     }
 
     #[test]

@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::joint::{is_moving, node_transforms, node_value};
 use crate::kinematics::forward_kinematics;
 use crate::model::{Model, NodeMotion, SegmentId};
-use crate::spatial::{Force, Inertia, Motion, Vec3};
+use crate::spatial::{Force, Inertia, Motion, Transform, Vec3};
 
 /// An external wrench on a segment: a force applied at a world point plus a free moment, all
 /// in world axes (N, m, Nm). This is the paper's (ρ, F, M) of one reaction.
@@ -39,12 +39,26 @@ impl ExternalWrench {
 /// The fused world-frame kernel (Featherstone 2008 sec. 5.3 in base coordinates): one
 /// pass over the nodes computes node poses, the motion subspaces `S` in world axes,
 /// velocities, accelerations (with gravity as the base acceleration `−g`) and, for nodes
-/// carrying mass, the world inertia (in `data.ic`) and the spatial force `f = I a + v ×* I v`
-/// (in `data.fw`; zero for massless nodes). In world coordinates the recursions need no
-/// frame changes: `v = v_p + S ṡ`, `a = a_p + S s̈ + v × S ṡ`. Returns the sum of the
-/// forces: the total wrench the ground must supply (world axes, about the origin) when no
-/// external wrench acts. With `qdd = None` the accelerations are taken as zero.
-pub(crate) fn world_pass(
+/// carrying mass, the spatial force `f = I a + v ×* I v` (in `data.fw`; zero for massless
+/// nodes). In world coordinates the recursions need no frame changes: `v = v_p + S ṡ`,
+/// `a = a_p + S s̈ + v × S ṡ`. Returns the sum of the forces: the total wrench the ground
+/// must supply (world axes, about the origin) when no external wrench acts. With
+/// `qdd = None` the accelerations are taken as zero.
+///
+/// `WORLD_INERTIA` selects how the body forces are formed:
+/// - `true`: the world spatial inertia `I = X* I_node X⁻¹` is formed and left in `data.ic`
+///   (the whole-body equations need it for the momentum matrix), and `f = I a + v ×* I v`.
+/// - `false` (RNEA): `data.ic` is not written; the force comes from the centre-of-mass form
+///   of the Newton–Euler equations (Featherstone 2008 sec. 1.5 / eq. 2.71 expanded), which
+///   needs no 6x6 algebra: with `R`, `t` the node's world pose, `c = R c_node + t` the world
+///   centre of mass, `ω`, `v_O` the spatial velocity and `ω̇`, `a_O` the spatial
+///   acceleration (both at the world origin),
+///   `v_c = v_O + ω × c`, `a_c = a_O + ω̇ × c + ω × v_c` (the classical acceleration of the
+///   centre of mass), `F = m a_c`, `N_c = R (I_c ω̇' + ω' × I_c ω')` with `ω' = Rᵀ ω`,
+///   `ω̇' = Rᵀ ω̇` and `I_c` the inertia about the centre of mass in node axes (Euler's
+///   equations), and about the world origin `f = (N_c + c × F, F)`.
+#[inline]
+pub(crate) fn world_pass<const WORLD_INERTIA: bool>(
     model: &Model,
     data: &mut Data,
     q: &[f64],
@@ -71,7 +85,7 @@ pub(crate) fn world_pass(
             }
         };
         data.node_world[i] = world;
-        if is_moving(node) {
+        let (v, a) = if is_moving(node) {
             let c = node.coordinate;
             let sw = world_subspace(node, &world);
             data.sw[i] = sw;
@@ -83,29 +97,50 @@ pub(crate) fn world_pass(
                 Some(qdd) => ds * qdd[c] + dds * qd[c] * qd[c],
                 None => dds * qd[c] * qd[c],
             };
-            data.vw[i] = v;
-            data.aw[i] = ap.add(&sw.scale(sdd)).add(&v.cross_motion(&vj));
+            (v, ap.add(&sw.scale(sdd)).add(&v.cross_motion(&vj)))
         } else {
             data.sw[i] = Motion::zero();
             data.sd[i] = 0.0;
-            data.vw[i] = vp;
-            data.aw[i] = ap;
-        }
-        if node.massive {
+            (vp, ap)
+        };
+        data.vw[i] = v;
+        data.aw[i] = a;
+        let f = if !node.massive {
+            if WORLD_INERTIA {
+                data.ic[i] = Inertia::zero();
+            }
+            Force::zero()
+        } else if WORLD_INERTIA {
             let iw = world.apply_inertia(&node.inertia);
             data.ic[i] = iw;
-            let v = data.vw[i];
-            let f = iw
-                .mul_motion(&data.aw[i])
-                .add(&v.cross_force(&iw.mul_motion(&v)));
-            data.fw[i] = f;
-            total = total.add(&f);
+            iw.mul_motion(&a).add(&v.cross_force(&iw.mul_motion(&v)))
         } else {
-            data.ic[i] = Inertia::zero();
-            data.fw[i] = Force::zero();
-        }
+            com_force(node, &world, &v, &a)
+        };
+        data.fw[i] = f;
+        total = total.add(&f);
     }
     total
+}
+
+/// The spatial force (world axes, about the world origin) that moves a node's body with
+/// velocity `v` and acceleration `a`, in the centre-of-mass form documented at
+/// [`world_pass`]. Equal to `I a + v ×* I v` with the world spatial inertia `I`.
+#[inline]
+fn com_force(node: &crate::model::Node, world: &Transform, v: &Motion, a: &Motion) -> Force {
+    let r = &world.rot;
+    let c = r * node.com + world.trans;
+    let vc = v.v + v.w.cross(&c);
+    let ac = a.v + a.w.cross(&c) + v.w.cross(&vc);
+    let force = ac * node.inertia.m;
+    let w_node = r.tr_mul(&v.w);
+    let dw_node = r.tr_mul(&a.w);
+    let ic = &node.inertia_com;
+    let n_com = r * (ic * dw_node + w_node.cross(&(ic * w_node)));
+    Force {
+        n: n_com + c.cross(&force),
+        f: force,
+    }
 }
 
 /// Recursive Newton–Euler inverse dynamics: the generalized forces `τ` (N or Nm per
@@ -124,7 +159,7 @@ pub fn rnea<'d>(
     qdd: &[f64],
     wrenches: &[ExternalWrench],
 ) -> &'d [f64] {
-    world_pass(model, data, q, qd, Some(qdd));
+    world_pass::<false>(model, data, q, qd, Some(qdd));
     for w in wrenches {
         let n = model.segment_node[w.segment.0].0;
         data.fw[n] = data.fw[n].sub(&w.spatial());

@@ -155,6 +155,11 @@ pub(crate) struct Node {
     pub inertia: Inertia,
     /// True if `inertia` is not zero.
     pub massive: bool,
+    /// Centre of mass of the segment attached here, in this node's frame, m (zero if none).
+    pub com: Vec3,
+    /// Rotational inertia of that segment about its centre of mass, in this node's axes,
+    /// kg m² (the centre-of-mass form of RNEA's body forces, see `dynamics::world_pass`).
+    pub inertia_com: Mat3,
     /// `Some((i, sign))` if the axis is `sign * e_i` (fast path of the joint kernel).
     pub unit_axis: Option<(usize, f64)>,
     /// True if `tree.rot` is the identity (fast path).
@@ -640,6 +645,9 @@ impl ModelBuilder {
             let inertia_seg = Inertia::from_com(sg.mass, &sg.com, &sg.inertia);
             nodes[last].inertia = node_from_segment.apply_inertia(&inertia_seg);
             nodes[last].massive = nodes[last].inertia != Inertia::zero();
+            nodes[last].com = node_from_segment.apply_point(&sg.com);
+            let r = node_from_segment.rot;
+            nodes[last].inertia_com = r * sg.inertia * r.transpose();
         }
 
         let segments = self
@@ -742,6 +750,8 @@ fn push_node(
         identity,
         inertia: Inertia::zero(),
         massive: false,
+        com: Vec3::zeros(),
+        inertia_com: Mat3::zeros(),
         unit_axis,
         tree_rot_identity: pending.rot == Mat3::identity(),
     });

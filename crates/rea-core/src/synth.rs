@@ -39,7 +39,7 @@ use crate::spatial::{Force, Vec3};
 /// `f` force) for the motion `(q, q̇, q̈)`: the rate of whole-body momentum plus the weight.
 /// Runs the velocity kinematics. Checked against `f − A q̈` of the whole-body equations.
 pub fn ground_wrench(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> Force {
-    crate::dynamics::world_pass(model, data, q, qd, Some(qdd))
+    crate::dynamics::world_pass::<false>(model, data, q, qd, Some(qdd))
 }
 
 /// The centre of pressure of a wrench (world axes, about the origin) on the floor `y = 0`:

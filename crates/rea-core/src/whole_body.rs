@@ -51,7 +51,7 @@ pub fn whole_body_equations(
         ));
     }
     // f: the wrench the ground supplies at zero generalized acceleration.
-    let w = world_pass(model, data, q, qd, None);
+    let w = world_pass::<true>(model, data, q, qd, None);
     f[0] = w.f.x;
     f[1] = w.f.y;
     f[2] = w.f.z;

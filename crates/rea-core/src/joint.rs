@@ -9,18 +9,29 @@ use crate::spatial::{Mat3, Motion, Transform, axis_angle};
 #[inline]
 fn rotate_columns(r: &Mat3, i: usize, angle: f64) -> Mat3 {
     let (s, c) = angle.sin_cos();
-    let (a, b) = match i {
-        0 => (1, 2),
-        1 => (2, 0),
-        _ => (0, 1),
-    };
-    // R(e_i, θ) maps e_a -> c e_a + s e_b and e_b -> -s e_a + c e_b (cyclic a, b after i).
-    let ca = r.column(a).into_owned();
-    let cb = r.column(b).into_owned();
-    let mut out = *r;
-    out.set_column(a, &(ca * c + cb * s));
-    out.set_column(b, &(cb * c - ca * s));
-    out
+    rotate_columns_sc(r, i, s, c)
+}
+
+/// `r * R(e_i, θ)` given `s = sin θ`, `c = cos θ`: `R(e_i, θ)` maps `e_a -> c e_a + s e_b`
+/// and `e_b -> -s e_a + c e_b` (`a, b` the axes cyclically after `i`), so only columns `a`
+/// and `b` of `r` change. One branch on `i`, then straight-line code with fixed indices.
+#[inline(always)]
+fn rotate_columns_sc(r: &Mat3, i: usize, s: f64, c: f64) -> Mat3 {
+    #[inline(always)]
+    fn cols<const A: usize, const B: usize>(r: &Mat3, s: f64, c: f64) -> Mat3 {
+        let mut out = *r;
+        for k in 0..3 {
+            let (ra, rb) = (r[(k, A)], r[(k, B)]);
+            out[(k, A)] = ra * c + rb * s;
+            out[(k, B)] = rb * c - ra * s;
+        }
+        out
+    }
+    match i {
+        0 => cols::<1, 2>(r, s, c),
+        1 => cols::<2, 0>(r, s, c),
+        _ => cols::<0, 1>(r, s, c),
+    }
 }
 
 /// Parent-node-from-node transform for node value `s` (`tree * X_J(s)`).
@@ -66,12 +77,13 @@ pub(crate) fn node_transforms(
     };
     match (node.motion, node.unit_axis, node.tree_rot_identity) {
         (NodeMotion::Revolute(_), Some((i, sign)), true) => {
+            let (sn, cs) = (sign * s).sin_cos();
             let local = Transform {
-                rot: rotate_columns(&Mat3::identity(), i, sign * s),
+                rot: rotate_columns_sc(&Mat3::identity(), i, sn, cs),
                 trans: node.tree.trans,
             };
             let world = Transform {
-                rot: rotate_columns(&pw.rot, i, sign * s),
+                rot: rotate_columns_sc(&pw.rot, i, sn, cs),
                 trans: pw.rot * node.tree.trans + pw.trans,
             };
             (local, world)

@@ -4,11 +4,12 @@
 
 use crate::model::{Node, NodeMotion};
 use crate::spatial::{Mat3, Motion, Transform, axis_angle};
+use crate::trig::sin_cos;
 
 /// `r * R(e_i, angle)` for a rotation about a coordinate axis, by column operations.
 #[inline]
 fn rotate_columns(r: &Mat3, i: usize, angle: f64) -> Mat3 {
-    let (s, c) = angle.sin_cos();
+    let (s, c) = sin_cos(angle);
     rotate_columns_sc(r, i, s, c)
 }
 
@@ -77,7 +78,7 @@ pub(crate) fn node_transforms(
     };
     match (node.motion, node.unit_axis, node.tree_rot_identity) {
         (NodeMotion::Revolute(_), Some((i, sign)), true) => {
-            let (sn, cs) = (sign * s).sin_cos();
+            let (sn, cs) = sin_cos(sign * s);
             let local = Transform {
                 rot: rotate_columns_sc(&Mat3::identity(), i, sn, cs),
                 trans: node.tree.trans,

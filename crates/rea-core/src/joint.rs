@@ -66,15 +66,18 @@ pub(crate) fn node_transform(node: &Node, s: f64) -> Transform {
 /// node's world pose (identity for the ground). Cheaper than composing: with an axis-aligned
 /// revolute axis and an identity tree rotation the world rotation is a column rotation of the
 /// parent's, and the sine and cosine are computed once.
-#[inline]
+///
+/// The two fast paths are inlined into every caller (always: they are the per-node body of
+/// the kinematics and dynamics loops, and returning two transforms through memory from a
+/// call cost ~15 % of RNEA); everything else goes to an out-of-line general path.
+#[inline(always)]
 pub(crate) fn node_transforms(
     node: &Node,
     s: f64,
     parent_world: Option<&Transform>,
 ) -> (Transform, Transform) {
     let Some(pw) = parent_world else {
-        let t = node_transform(node, s);
-        return (t, t);
+        return node_transforms_general(node, s, None);
     };
     match (node.motion, node.unit_axis, node.tree_rot_identity) {
         (NodeMotion::Revolute(_), Some((i, sign)), true) => {
@@ -102,10 +105,21 @@ pub(crate) fn node_transforms(
                 },
             )
         }
-        _ => {
-            let local = node_transform(node, s);
-            (local, pw.compose(&local))
-        }
+        _ => node_transforms_general(node, s, Some(pw)),
+    }
+}
+
+/// [`node_transforms`] for any node: `tree * X_J(s)` composed with the parent's pose.
+#[inline(never)]
+fn node_transforms_general(
+    node: &Node,
+    s: f64,
+    parent_world: Option<&Transform>,
+) -> (Transform, Transform) {
+    let local = node_transform(node, s);
+    match parent_world {
+        Some(pw) => (local, pw.compose(&local)),
+        None => (local, local),
     }
 }
 

@@ -1,6 +1,6 @@
 //! A combined sine and cosine for the joint kernel: one argument reduction, two short
-//! polynomials, inlined (no libm call). About a quarter of the cost of `f64::sin_cos` on the
-//! 24 revolute nodes of the built-in model, accurate to about 1 ulp.
+//! polynomials (no libm call), accurate to about 1 ulp. On the built-in model's 24 revolute
+//! nodes it took forward kinematics from 669 to 550 ns (about 5 ns saved per call).
 //!
 //! Source: Sun Microsystems' fdlibm 5.3 as kept in FreeBSD's msun (`e_rem_pio2.c` medium
 //! case, `k_sin.c`, `k_cos.c`; also musl's `__rem_pio2.c`, `__sin.c`, `__cos.c`), whose

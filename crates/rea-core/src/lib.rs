@@ -39,7 +39,6 @@ pub mod signal;
 pub mod spatial;
 pub mod synth;
 pub mod testing;
-pub(crate) mod trig;
 pub mod whole_body;
 
 pub use error::{Error, Result};

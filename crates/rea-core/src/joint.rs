@@ -5,22 +5,43 @@
 use crate::model::{Node, NodeMotion};
 use crate::spatial::{Mat3, Motion, Transform, axis_angle};
 
+/// Sine and cosine with one argument reduction: the `libm` crate's `sincos` (the rust-lang
+/// port of musl / FreeBSD msun, within 1 ulp), not `f64::sin_cos`, which calls the platform's
+/// `sin` and `cos` separately. Measured in the same run on the built-in model: forward
+/// kinematics 614 vs 692 ns with a hand-inlined fdlibm port (equal within noise), both
+/// about 18 % below `f64::sin_cos`.
+#[inline]
+fn sin_cos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
 /// `r * R(e_i, angle)` for a rotation about a coordinate axis, by column operations.
 #[inline]
 fn rotate_columns(r: &Mat3, i: usize, angle: f64) -> Mat3 {
-    let (s, c) = angle.sin_cos();
-    let (a, b) = match i {
-        0 => (1, 2),
-        1 => (2, 0),
-        _ => (0, 1),
-    };
-    // R(e_i, θ) maps e_a -> c e_a + s e_b and e_b -> -s e_a + c e_b (cyclic a, b after i).
-    let ca = r.column(a).into_owned();
-    let cb = r.column(b).into_owned();
-    let mut out = *r;
-    out.set_column(a, &(ca * c + cb * s));
-    out.set_column(b, &(cb * c - ca * s));
-    out
+    let (s, c) = sin_cos(angle);
+    rotate_columns_sc(r, i, s, c)
+}
+
+/// `r * R(e_i, θ)` given `s = sin θ`, `c = cos θ`: `R(e_i, θ)` maps `e_a -> c e_a + s e_b`
+/// and `e_b -> -s e_a + c e_b` (`a, b` the axes cyclically after `i`), so only columns `a`
+/// and `b` of `r` change. One branch on `i`, then straight-line code with fixed indices.
+#[inline(always)]
+fn rotate_columns_sc(r: &Mat3, i: usize, s: f64, c: f64) -> Mat3 {
+    #[inline(always)]
+    fn cols<const A: usize, const B: usize>(r: &Mat3, s: f64, c: f64) -> Mat3 {
+        let mut out = *r;
+        for k in 0..3 {
+            let (ra, rb) = (r[(k, A)], r[(k, B)]);
+            out[(k, A)] = ra * c + rb * s;
+            out[(k, B)] = rb * c - ra * s;
+        }
+        out
+    }
+    match i {
+        0 => cols::<1, 2>(r, s, c),
+        1 => cols::<2, 0>(r, s, c),
+        _ => cols::<0, 1>(r, s, c),
+    }
 }
 
 /// Parent-node-from-node transform for node value `s` (`tree * X_J(s)`).
@@ -54,24 +75,28 @@ pub(crate) fn node_transform(node: &Node, s: f64) -> Transform {
 /// node's world pose (identity for the ground). Cheaper than composing: with an axis-aligned
 /// revolute axis and an identity tree rotation the world rotation is a column rotation of the
 /// parent's, and the sine and cosine are computed once.
-#[inline]
+///
+/// The two fast paths are inlined into every caller (always: they are the per-node body of
+/// the kinematics and dynamics loops, and returning two transforms through memory from a
+/// call cost ~15 % of RNEA); everything else goes to an out-of-line general path.
+#[inline(always)]
 pub(crate) fn node_transforms(
     node: &Node,
     s: f64,
     parent_world: Option<&Transform>,
 ) -> (Transform, Transform) {
     let Some(pw) = parent_world else {
-        let t = node_transform(node, s);
-        return (t, t);
+        return node_transforms_general(node, s, None);
     };
     match (node.motion, node.unit_axis, node.tree_rot_identity) {
         (NodeMotion::Revolute(_), Some((i, sign)), true) => {
+            let (sn, cs) = sin_cos(sign * s);
             let local = Transform {
-                rot: rotate_columns(&Mat3::identity(), i, sign * s),
+                rot: rotate_columns_sc(&Mat3::identity(), i, sn, cs),
                 trans: node.tree.trans,
             };
             let world = Transform {
-                rot: rotate_columns(&pw.rot, i, sign * s),
+                rot: rotate_columns_sc(&pw.rot, i, sn, cs),
                 trans: pw.rot * node.tree.trans + pw.trans,
             };
             (local, world)
@@ -89,10 +114,21 @@ pub(crate) fn node_transforms(
                 },
             )
         }
-        _ => {
-            let local = node_transform(node, s);
-            (local, pw.compose(&local))
-        }
+        _ => node_transforms_general(node, s, Some(pw)),
+    }
+}
+
+/// [`node_transforms`] for any node: `tree * X_J(s)` composed with the parent's pose.
+#[inline(never)]
+fn node_transforms_general(
+    node: &Node,
+    s: f64,
+    parent_world: Option<&Transform>,
+) -> (Transform, Transform) {
+    let local = node_transform(node, s);
+    match parent_world {
+        Some(pw) => (local, pw.compose(&local)),
+        None => (local, local),
     }
 }
 

@@ -13,10 +13,8 @@
 //! Short mode for CI: `cargo bench -p rea-core --bench rea -- --quick`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use faer::Mat;
 use rea_core::builtin::full_body;
-use rea_core::data::Data;
-use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicSolver, ConicStatus, ConicStep};
+use rea_core::rea::conic::{ConicSettings, ConicSolver, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::rea::solve::no_observer;
 use rea_core::rea::{
@@ -24,10 +22,8 @@ use rea_core::rea::{
     TrialInputs, solve,
 };
 use rea_core::rng::Rng;
-use rea_core::spatial::Vec3;
 use rea_core::synth::{SynthSettings, synthesize};
-use rea_core::testing::random_state;
-use rea_core::whole_body::{n_unknowns, whole_body_equations};
+use rea_core::testing::ContactFrame;
 
 fn inputs() -> (rea_core::model::Model, TrialInputs) {
     let model = full_body(1.75, 72.0).expect("model");
@@ -91,16 +87,6 @@ fn noisy_reactions(inputs: &TrialInputs) -> TrialInputs {
 }
 
 fn frame_steps(c: &mut Criterion) {
-    let model = full_body(1.75, 72.0).expect("model");
-    let nq = model.nq();
-    let mut data = Data::new(&model);
-    let (q, qd, qdd) = random_state(&model, 11);
-    let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
-    let n = n_unknowns(&model, 2);
-    let mut a = Mat::<f64>::zeros(6, n);
-    let mut f = [0.0; 6];
-    whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f).expect("A");
-    let var: Vec<f64> = (0..n).map(|j| if j < 12 { 1e-14 } else { 1.0 }).collect();
     let mut g = c.benchmark_group("frame step (built-in model, 2 contacts, 39 unknowns)");
     // Feasible desired reactions, and ones that pull / leave the cone / leave the foot.
     for (what, react) in [
@@ -119,25 +105,14 @@ fn frame_steps(c: &mut Criterion) {
             ],
         ),
     ] {
-        let mut x = vec![0.0; n];
-        for (k, r) in react.iter().enumerate() {
-            x[6 * k..6 * k + 6].copy_from_slice(r);
-        }
-        for i in 0..nq {
-            x[12 + i] = 0.3 * qdd[i];
-        }
-        let mut b = f;
-        for r in 0..6 {
-            for j in 0..n {
-                b[r] -= a[(r, j)] * x[j];
-            }
-        }
+        let fr = ContactFrame::new(react, 1e-7, 11);
+        let n = fr.x_star.len();
         let mut delta = vec![0.0; n];
         if what == "feasible" {
             let mut fs = FrameStep::new(n);
             g.bench_function("free (closed form)", |bch| {
                 bch.iter(|| {
-                    fs.solve_diagonal(a.as_ref(), &var, &b, &mut delta)
+                    fs.solve_diagonal(fr.a.as_ref(), &fr.var, &fr.b, &mut delta)
                         .violation
                 })
             });
@@ -189,32 +164,8 @@ fn frame_steps(c: &mut Criterion) {
                 warm_start: warm,
                 ..Default::default()
             };
-            let mut step = ConicStep::new(&s, nq, &[4, 4], 0);
-            let mut run = |delta: &mut [f64]| {
-                step.begin();
-                for (k, p) in points.iter().enumerate() {
-                    let sq = [(-0.08, -0.08), (0.08, -0.08), (0.08, 0.08), (-0.08, 0.08)];
-                    step.add_contact(
-                        k,
-                        p,
-                        &Vec3::y(),
-                        sq.iter().map(|(dx, dz)| p + Vec3::new(*dx, 0.0, *dz)),
-                    );
-                }
-                step.solve(
-                    &ConicProblem {
-                        a: a.as_ref(),
-                        b: &b,
-                        x_star: &x,
-                        reaction_variances: &var[..12],
-                        qdd_variances: &var[12..],
-                        qdd_covariance: None,
-                        prescribed: None,
-                    },
-                    delta,
-                )
-            };
-            let info = run(&mut delta);
+            let mut step = ConicStep::new(&s, fr.model.nq(), &[4, 4], 0);
+            let info = fr.solve_conic(&mut step, &mut delta);
             if what == "feasible" && !always {
                 assert_eq!(info.status, ConicStatus::Free);
             } else {
@@ -222,7 +173,9 @@ fn frame_steps(c: &mut Criterion) {
                 assert!(!info.fallback);
             }
             eprintln!("{label}: {} iterations", info.iterations);
-            g.bench_function(label, |bch| bch.iter(|| run(&mut delta).iterations));
+            g.bench_function(label, |bch| {
+                bch.iter(|| fr.solve_conic(&mut step, &mut delta).iterations)
+            });
         }
     }
     g.finish();

@@ -25,100 +25,26 @@ use rea_core::model::Model;
 use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicSolver, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::spatial::Vec3;
-use rea_core::testing::random_state;
-use rea_core::whole_body::{n_unknowns, whole_body_equations};
+use rea_core::testing::{CONTACT_HALF_SIDE, ContactFrame};
 
-/// One frame: two contacts on a horizontal floor, desired reactions `react` (F, M per
-/// contact), desired accelerations from a random state.
-struct Frame {
-    model: Model,
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    points: [Vec3; 2],
-    a: Mat<f64>,
-    b: [f64; 6],
-    x_star: Vec<f64>,
-    var: Vec<f64>,
-}
+/// One frame: two contacts on a horizontal floor, desired reactions (F, M per contact),
+/// desired accelerations from a random state (`rea_core::testing::ContactFrame`).
+type Frame = ContactFrame;
 
-const HALF: f64 = 0.08; // half side of the square support polygons, m
+const HALF: f64 = CONTACT_HALF_SIDE; // half side of the square support polygons, m
 
 fn frame(react: [[f64; 6]; 2], reaction_sd: f64, seed: u64) -> Frame {
-    let model = full_body(1.75, 72.0).expect("model");
-    let mut data = Data::new(&model);
-    let (q, qd, qdd) = random_state(&model, seed);
-    let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
-    let n = n_unknowns(&model, 2);
-    let nq = model.nq();
-    let mut a = Mat::<f64>::zeros(6, n);
-    let mut f = [0.0; 6];
-    whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f).expect("A");
-    let mut x_star = vec![0.0; n];
-    for (c, r) in react.iter().enumerate() {
-        x_star[6 * c..6 * c + 6].copy_from_slice(r);
-    }
-    for i in 0..nq {
-        x_star[12 + i] = 0.3 * qdd[i];
-    }
-    let mut b = f;
-    for r in 0..6 {
-        for j in 0..n {
-            b[r] -= a[(r, j)] * x_star[j];
-        }
-    }
-    let roots = model.root_coordinates();
-    let var: Vec<f64> = (0..n)
-        .map(|j| {
-            if j < 12 {
-                reaction_sd * reaction_sd
-            } else if roots.contains(&(j - 12)) && j - 12 >= 3 {
-                100.0
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    Frame {
-        model,
-        q,
-        qd,
-        points,
-        a,
-        b,
-        x_star,
-        var,
-    }
+    ContactFrame::new(react, reaction_sd, seed)
 }
 
 fn square(p: &Vec3) -> [Vec3; 4] {
-    [
-        p + Vec3::new(-HALF, 0.0, -HALF),
-        p + Vec3::new(HALF, 0.0, -HALF),
-        p + Vec3::new(HALF, 0.0, HALF),
-        p + Vec3::new(-HALF, 0.0, HALF),
-    ]
+    ContactFrame::square(p)
 }
 
 fn conic(fr: &Frame, s: &ConicSettings) -> (Vec<f64>, rea_core::rea::conic::ConicInfo, ConicStep) {
-    let nq = fr.model.nq();
-    let mut step = ConicStep::new(s, nq, &[4, 4], 0);
-    step.begin();
-    for (c, p) in fr.points.iter().enumerate() {
-        step.add_contact(c, p, &Vec3::y(), square(p).into_iter());
-    }
+    let mut step = ConicStep::new(s, fr.model.nq(), &[4, 4], 0);
     let mut delta = vec![0.0; fr.x_star.len()];
-    let info = step.solve(
-        &ConicProblem {
-            a: fr.a.as_ref(),
-            b: &fr.b,
-            x_star: &fr.x_star,
-            reaction_variances: &fr.var[..12],
-            qdd_variances: &fr.var[12..],
-            qdd_covariance: None,
-            prescribed: None,
-        },
-        &mut delta,
-    );
+    let info = fr.solve_conic(&mut step, &mut delta);
     (delta, info, step)
 }
 
@@ -485,23 +411,8 @@ fn warm_starts_across_frames_give_the_cold_solutions() {
         fr.b = b;
         let mut out: Vec<Vec<f64>> = Vec::new();
         for (i, step) in steps.iter_mut().enumerate() {
-            step.begin();
-            for (c, p) in fr.points.iter().enumerate() {
-                step.add_contact(c, p, &Vec3::y(), square(p).into_iter());
-            }
             let mut delta = vec![0.0; n];
-            let info = step.solve(
-                &ConicProblem {
-                    a: fr.a.as_ref(),
-                    b: &fr.b,
-                    x_star: &fr.x_star,
-                    reaction_variances: &fr.var[..12],
-                    qdd_variances: &fr.var[12..],
-                    qdd_covariance: None,
-                    prescribed: None,
-                },
-                &mut delta,
-            );
+            let info = fr.solve_conic(step, &mut delta);
             assert!(
                 !info.fallback && info.status != ConicStatus::Failed,
                 "frame {k}: {info:?}"

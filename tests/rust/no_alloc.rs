@@ -20,13 +20,13 @@ use faer::Mat;
 use rea_core::builtin::full_body;
 use rea_core::data::Data;
 use rea_core::dynamics::{ExternalWrench, crba, forward_dynamics, rnea};
-use rea_core::rea::conic::{ConicProblem, ConicSettings, ConicStatus, ConicStep};
+use rea_core::rea::conic::{ConicSettings, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::rea::{QuinticHermiteMotion, ReaSettings, ReactionMode, SimOutput, Simulator};
 use rea_core::rng::Rng;
 use rea_core::spatial::Vec3;
 use rea_core::synth::{SynthSettings, synthesize};
-use rea_core::testing::random_state;
+use rea_core::testing::{ContactFrame, random_state};
 use rea_core::whole_body::{n_unknowns, whole_body_equations};
 
 struct Counting;
@@ -117,19 +117,6 @@ fn core_algorithms_allocate_nothing() {
 
 #[test]
 fn frame_steps_allocate_nothing() {
-    let model = full_body(1.75, 72.0).unwrap();
-    let nq = model.nq();
-    let mut data = Data::new(&model);
-    let (q, qd, qdd) = random_state(&model, 11);
-    let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
-    let n = n_unknowns(&model, 2);
-    let mut a = Mat::<f64>::zeros(6, n);
-    let mut f = [0.0; 6];
-    whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f).unwrap();
-    let var = vec![1.0; n];
-    let mut free = FrameStep::new(n);
-    let mut step = ConicStep::new(&ConicSettings::default(), nq, &[4, 4], 0);
-    let mut delta = vec![0.0; n];
     // A feasible frame (free-step shortcut) and one pulling / outside the cone / outside the
     // foot (the dense solver runs).
     for (react, expect_free) in [
@@ -148,43 +135,14 @@ fn frame_steps_allocate_nothing() {
             false,
         ),
     ] {
-        let mut x = vec![0.0; n];
-        for (k, r) in react.iter().enumerate() {
-            x[6 * k..6 * k + 6].copy_from_slice(r);
-        }
-        for i in 0..nq {
-            x[12 + i] = 0.3 * qdd[i];
-        }
-        let mut b = f;
-        for r in 0..6 {
-            for j in 0..n {
-                b[r] -= a[(r, j)] * x[j];
-            }
-        }
+        let fr = ContactFrame::new(react, 1.0, 11);
+        let n = fr.x_star.len();
+        let mut free = FrameStep::new(n);
+        let mut step = ConicStep::new(&ConicSettings::default(), fr.model.nq(), &[4, 4], 0);
+        let mut delta = vec![0.0; n];
         let mut run = |delta: &mut [f64]| {
-            free.solve_diagonal(a.as_ref(), &var, &b, delta);
-            step.begin();
-            for (k, p) in points.iter().enumerate() {
-                let sq = [(-0.08, -0.08), (0.08, -0.08), (0.08, 0.08), (-0.08, 0.08)];
-                step.add_contact(
-                    k,
-                    p,
-                    &Vec3::y(),
-                    sq.iter().map(|(dx, dz)| p + Vec3::new(*dx, 0.0, *dz)),
-                );
-            }
-            step.solve(
-                &ConicProblem {
-                    a: a.as_ref(),
-                    b: &b,
-                    x_star: &x,
-                    reaction_variances: &var[..12],
-                    qdd_variances: &var[12..],
-                    qdd_covariance: None,
-                    prescribed: None,
-                },
-                delta,
-            )
+            free.solve_diagonal(fr.a.as_ref(), &fr.var, &fr.b, delta);
+            fr.solve_conic(&mut step, delta)
         };
         let info = run(&mut delta);
         assert_eq!(info.status == ConicStatus::Free, expect_free, "{info:?}");

@@ -222,3 +222,112 @@ pub fn random_state(model: &Model, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) 
     let qdd = (0..nq).map(|_| r.range(-5.0, 5.0)).collect();
     (q, qd, qdd)
 }
+
+/// Half side of [`ContactFrame`]'s square support polygons, m.
+pub const CONTACT_HALF_SIDE: f64 = 0.08;
+
+/// One frame of the REA step on the built-in model (1.75 m, 72 kg) for tests and benchmarks:
+/// two contacts on a horizontal floor at `points`, desired reactions `react` (F then M per
+/// contact), desired accelerations 0.3 times those of [`random_state`] (`seed`), reaction
+/// variances `reaction_sd²`, acceleration variances 1 (100 for the root translations).
+pub struct ContactFrame {
+    pub model: Model,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub points: [Vec3; 2],
+    /// Whole-body matrix (6 x (12 + nq)) and `f − A x*`.
+    pub a: faer::Mat<f64>,
+    pub b: [f64; 6],
+    pub x_star: Vec<f64>,
+    pub var: Vec<f64>,
+}
+
+impl ContactFrame {
+    /// The frame; panics only if the built-in model cannot be built (a bug, not input).
+    pub fn new(react: [[f64; 6]; 2], reaction_sd: f64, seed: u64) -> Self {
+        use crate::whole_body::{n_unknowns, whole_body_equations};
+        let model = crate::builtin::full_body(1.75, 72.0).expect("built-in model");
+        let mut data = crate::data::Data::new(&model);
+        let (q, qd, qdd) = random_state(&model, seed);
+        let points = [Vec3::new(0.1, 0.0, 0.1), Vec3::new(-0.3, 0.0, -0.1)];
+        let n = n_unknowns(&model, 2);
+        let nq = model.nq();
+        let mut a = faer::Mat::<f64>::zeros(6, n);
+        let mut f = [0.0; 6];
+        whole_body_equations(&model, &mut data, &q, &qd, &points, a.as_mut(), &mut f)
+            .expect("sizes match");
+        let mut x_star = vec![0.0; n];
+        for (c, r) in react.iter().enumerate() {
+            x_star[6 * c..6 * c + 6].copy_from_slice(r);
+        }
+        for i in 0..nq {
+            x_star[12 + i] = 0.3 * qdd[i];
+        }
+        let mut b = f;
+        for (r, br) in b.iter_mut().enumerate() {
+            for j in 0..n {
+                *br -= a[(r, j)] * x_star[j];
+            }
+        }
+        let roots = model.root_coordinates();
+        let var = (0..n)
+            .map(|j| {
+                if j < 12 {
+                    reaction_sd * reaction_sd
+                } else if roots.contains(&(j - 12)) && j - 12 >= 3 {
+                    100.0
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        Self {
+            model,
+            q,
+            qd,
+            points,
+            a,
+            b,
+            x_star,
+            var,
+        }
+    }
+
+    /// The square support polygon (half side [`CONTACT_HALF_SIDE`]) around contact point `p`.
+    pub fn square(p: &Vec3) -> [Vec3; 4] {
+        let h = CONTACT_HALF_SIDE;
+        [
+            p + Vec3::new(-h, 0.0, -h),
+            p + Vec3::new(h, 0.0, -h),
+            p + Vec3::new(h, 0.0, h),
+            p + Vec3::new(-h, 0.0, h),
+        ]
+    }
+
+    /// The conic step's problem data for this frame.
+    pub fn problem(&self) -> crate::rea::conic::ConicProblem<'_> {
+        crate::rea::conic::ConicProblem {
+            a: self.a.as_ref(),
+            b: &self.b,
+            x_star: &self.x_star,
+            reaction_variances: &self.var[..12],
+            qdd_variances: &self.var[12..],
+            qdd_covariance: None,
+            prescribed: None,
+        }
+    }
+
+    /// One conic step of this frame with `step` (sized for two contacts with four-vertex
+    /// polygons): both contacts active, upward normals, square polygons.
+    pub fn solve_conic(
+        &self,
+        step: &mut crate::rea::conic::ConicStep,
+        delta: &mut [f64],
+    ) -> crate::rea::conic::ConicInfo {
+        step.begin();
+        for (c, p) in self.points.iter().enumerate() {
+            step.add_contact(c, p, &Vec3::y(), Self::square(p).into_iter());
+        }
+        step.solve(&self.problem(), delta)
+    }
+}

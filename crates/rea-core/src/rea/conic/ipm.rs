@@ -464,37 +464,40 @@ impl DenseIpm {
         }
         self.solve_kkt();
         self.x[..n].copy_from_slice(&self.dx[..n]);
-        let mut s = std::mem::take(&mut self.s);
-        let mut z = std::mem::take(&mut self.z);
+        self.slack_at_x();
         for i in 0..m {
+            self.z[i] = -self.s[i];
+        }
+        self.shift_iterates(0.0);
+        true
+    }
+
+    /// `s = h − G x` at the current `x`.
+    fn slack_at_x(&mut self) {
+        for i in 0..self.m() {
             let b = 6 * self.block[i];
             let gx: f64 = (0..6).map(|c| self.g[i][c] * self.x[b + c]).sum();
-            s[i] = self.h[i] - gx;
-            z[i] = -s[i];
+            self.s[i] = self.h[i] - gx;
         }
-        self.shift_into_cone(&mut s, 0.0);
-        self.shift_into_cone(&mut z, 0.0);
+    }
+
+    /// [`Self::shift_into_cone`] on `s` and on `z`.
+    fn shift_iterates(&mut self, margin: f64) {
+        let mut s = std::mem::take(&mut self.s);
+        let mut z = std::mem::take(&mut self.z);
+        self.shift_into_cone(&mut s, margin);
+        self.shift_into_cone(&mut z, margin);
         self.s = s;
         self.z = z;
-        true
     }
 
     /// The previous solution as the start, `s` and `z` pushed into the interior.
     fn warm_start(&mut self) -> bool {
         let (n, m) = (self.n, self.m());
         self.x[..n].copy_from_slice(&self.prev_x[..n]);
-        let mut s = std::mem::take(&mut self.s);
-        let mut z = std::mem::take(&mut self.z);
-        for i in 0..m {
-            let b = 6 * self.block[i];
-            let gx: f64 = (0..6).map(|c| self.g[i][c] * self.x[b + c]).sum();
-            s[i] = self.h[i] - gx;
-            z[i] = self.prev_z[i];
-        }
-        self.shift_into_cone(&mut s, WARM_MARGIN);
-        self.shift_into_cone(&mut z, WARM_MARGIN);
-        self.s = s;
-        self.z = z;
+        self.slack_at_x();
+        self.z[..m].copy_from_slice(&self.prev_z[..m]);
+        self.shift_iterates(WARM_MARGIN);
         true
     }
 

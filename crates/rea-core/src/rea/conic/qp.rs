@@ -21,18 +21,27 @@ pub(super) struct CachedSolver {
 }
 
 impl ConicStep {
-    /// Solves the reduced QP with the dense interior-point solver; on success `self.u` holds
-    /// the solution. `None` if it did not converge (the caller falls back to Clarabel).
-    /// Allocation-free.
-    pub(super) fn solve_dense(&mut self, p: &ConicProblem<'_>) -> Option<(ConicStatus, u32)> {
+    /// The constraint rows of every active contact into `self.rows`; returns the key of the
+    /// set of active contacts and each contact's number of nonnegative rows (its three cone
+    /// rows follow them if friction is on).
+    fn build_rows(&mut self) -> (u64, [usize; 64]) {
         let na = self.na;
-        let nr = 6 * na;
         let key = (0..na).fold(0u64, |k, j| k | (1u64 << (self.geom[j].index % 64)));
         self.rows.clear();
         let mut nn = [0usize; 64];
         for (j, n) in nn.iter_mut().enumerate().take(na) {
             *n = self.constraint_rows(j);
         }
+        (key, nn)
+    }
+
+    /// Solves the reduced QP with the dense interior-point solver; on success `self.u` holds
+    /// the solution. `None` if it did not converge (the caller falls back to Clarabel).
+    /// Allocation-free.
+    pub(super) fn solve_dense(&mut self, p: &ConicProblem<'_>) -> Option<(ConicStatus, u32)> {
+        let na = self.na;
+        let nr = 6 * na;
+        let (key, nn) = self.build_rows();
         let friction = self.settings.friction;
         let per = |j: usize| nn[j] + if friction { 3 } else { 0 };
         let n_nonneg: usize = nn[..na].iter().sum();
@@ -92,13 +101,8 @@ impl ConicStep {
     pub(super) fn solve_qp(&mut self, p: &ConicProblem<'_>) -> Option<(ConicStatus, u32)> {
         let na = self.na;
         let nr = 6 * na;
-        let key = (0..na).fold(0u64, |k, j| k | (1u64 << (self.geom[j].index % 64)));
         // Rows: per contact nonnegative rows, then (friction) three SOC rows.
-        self.rows.clear();
-        let mut nn = [0usize; 64];
-        for (j, n) in nn.iter_mut().enumerate().take(na) {
-            *n = self.constraint_rows(j);
-        }
+        let (key, nn) = self.build_rows();
         let friction = self.settings.friction;
         let n_nonneg: usize = nn[..na].iter().sum();
         let n_rows = n_nonneg + if friction { 3 * na } else { 0 };

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The one test command of rea (CI runs it through .ci/run):
 #   1. a Python virtual environment at .venv (made if missing) with requirements-test.txt,
-#   2. cargo fmt --check,
+#   2. cargo fmt --check, and cargo clippy (all targets, warnings are errors) if clippy is
+#      installed (a visible skip otherwise: it is a rustup component, not always present),
 #   3. cargo test --workspace --release,
 #   4. `rea bench paper --quick`: the paper benchmark's CI subset, failing on a headline claim,
 #   5. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
@@ -48,6 +49,13 @@ python -m pip install --quiet --disable-pip-version-check -r requirements-test.t
 python --version
 
 run "cargo fmt --all --check" cargo fmt --all -- --check || true
+if cargo clippy --version >/dev/null 2>&1; then
+    run "cargo clippy --workspace --all-targets --release -D warnings" \
+        cargo clippy --workspace --all-targets --release -- -D warnings || true
+else
+    step "cargo clippy"
+    echo "SKIPPED: cargo clippy is not installed (rustup component add clippy)"
+fi
 run "cargo test --workspace --release" cargo test --workspace --release || true
 
 paper_quick() {

@@ -2,6 +2,8 @@
 //! random trees (with coordinate functions and shared coordinates). Pinocchio comparisons
 //! are in tests/python/test_core_pinocchio.py.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 use faer::Mat;
 use rea_core::com::momentum;
 use rea_core::data::Data;
@@ -219,7 +221,7 @@ fn forward_dynamics_inverts_rnea() {
     }
 }
 
-fn rk4_free(model: &Model, data: &mut Data, q: &mut Vec<f64>, qd: &mut Vec<f64>, dt: f64) {
+fn rk4_free(model: &Model, data: &mut Data, q: &mut [f64], qd: &mut [f64], dt: f64) {
     let zero = vec![0.0; model.nq()];
     let acc = |q: &[f64], qd: &[f64], d: &mut Data| {
         forward_dynamics(model, d, q, qd, &zero, &[])
@@ -227,7 +229,7 @@ fn rk4_free(model: &Model, data: &mut Data, q: &mut Vec<f64>, qd: &mut Vec<f64>,
             .to_vec()
     };
     let k1a = acc(q, qd, data);
-    let k1v = qd.clone();
+    let k1v = qd.to_vec();
     let q2 = add(q, &k1v, dt / 2.0);
     let v2 = add(qd, &k1a, dt / 2.0);
     let k2a = acc(&q2, &v2, data);

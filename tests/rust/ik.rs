@@ -1,6 +1,8 @@
 //! Marker IK: round trips q -> markers -> IK -> q on the built-in model (from a global search
 //! on the first frame), missing markers, locked and clamped coordinates, and noise.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 use rea_core::builtin::full_body;
 use rea_core::ik::{IkSettings, inverse_kinematics};
 use rea_core::synth::{SynthSettings, synthesize};

@@ -2,6 +2,8 @@
 //! and exact reactions -> IK -> filter -> REA. Residuals vanish after REA; the analysed
 //! window is cut from a longer trial; windows and bad input are handled.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 use rea_core::builtin::full_body;
 use rea_core::pipeline::{PipelineSettings, Window, run};
 use rea_core::rea::solve::no_observer;

@@ -65,6 +65,8 @@ fn check_truth(
     assert!(worst < 1e-6, "{what}: residual after {worst:e}");
 }
 
+/// One contact at one frame: active, force (N), moment (N m), point (m).
+type ContactState = (bool, [f64; 3], [f64; 3], [f64; 3]);
 #[test]
 fn noise_free_gait_returns_the_truth() {
     let model = full_body(1.75, 72.0).expect("model");
@@ -207,7 +209,7 @@ fn forward_dynamics_with_rea_moments_reproduces_the_rea_motion() {
     let one_step = |q_all: &[f64],
                     qd_all: &[f64],
                     moments: &[f64],
-                    contacts: &dyn Fn(usize) -> Vec<(bool, [f64; 3], [f64; 3], [f64; 3])>|
+                    contacts: &dyn Fn(usize) -> Vec<ContactState>|
      -> (f64, f64) {
         let mut data = Data::new(&model);
         let mut worst = 0.0f64;

@@ -217,13 +217,14 @@ pub fn assign_plates(
             let best = order[0];
             let name = |f: usize| model.segments[feet[f].0].name.clone();
             let foot = if dist[best] <= max_distance {
-                if let Some(&second) = order.get(1) {
-                    if dist[second] <= max_distance && dist[second] < 2.0 * dist[best] {
-                        warnings.push(format!(
-                            "force plate '{}' {:.3}-{:.3} s: both {} ({:.2} m) and {} ({:.2} m) are near its centre of pressure; assigned to the nearer",
-                            p.name, ts[i0], ts[i1], name(best), dist[best], name(second), dist[second]
-                        ));
-                    }
+                if let Some(&second) = order.get(1)
+                    && dist[second] <= max_distance
+                    && dist[second] < 2.0 * dist[best]
+                {
+                    warnings.push(format!(
+                        "force plate '{}' {:.3}-{:.3} s: both {} ({:.2} m) and {} ({:.2} m) are near its centre of pressure; assigned to the nearer",
+                        p.name, ts[i0], ts[i1], name(best), dist[best], name(second), dist[second]
+                    ));
                 }
                 used[best] = true;
                 for j in i0..=i1 {

@@ -218,6 +218,7 @@ fn marker_cost(model: &Model, ws: &mut IkWorkspace, q: &[f64], meas: &[f64], w: 
 
 /// Solves one frame in place from `q` (which must respect locks). `free[i]` selects the
 /// coordinates to vary. Returns (cost, iterations).
+#[allow(clippy::too_many_arguments)] // the frame's data, its workspace and the settings
 fn solve_frame(
     model: &Model,
     ws: &mut IkWorkspace,

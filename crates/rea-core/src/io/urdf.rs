@@ -353,20 +353,20 @@ pub fn model_to_urdf_string(model: &Model) -> Result<String> {
         }
         let _ = writeln!(out, "  </joint>");
         // A segment whose frame is offset from its node: a fixed joint to the segment link.
-        if let Some((s, x)) = carried[i] {
-            if x != Transform::identity() {
-                let sg = &model.segments[s];
-                write_link(&mut out, &sg.name, sg.mass, &sg.com, &sg.inertia);
-                let _ = writeln!(
-                    out,
-                    "  <joint name=\"{}_offset\" type=\"fixed\">",
-                    xml_escape(&sg.name)
-                );
-                let _ = writeln!(out, "    {}", origin_xml(&x));
-                let _ = writeln!(out, "    <parent link=\"{}\"/>", xml_escape(&link_name));
-                let _ = writeln!(out, "    <child link=\"{}\"/>", xml_escape(&sg.name));
-                let _ = writeln!(out, "  </joint>");
-            }
+        if let Some((s, x)) = carried[i]
+            && x != Transform::identity()
+        {
+            let sg = &model.segments[s];
+            write_link(&mut out, &sg.name, sg.mass, &sg.com, &sg.inertia);
+            let _ = writeln!(
+                out,
+                "  <joint name=\"{}_offset\" type=\"fixed\">",
+                xml_escape(&sg.name)
+            );
+            let _ = writeln!(out, "    {}", origin_xml(&x));
+            let _ = writeln!(out, "    <parent link=\"{}\"/>", xml_escape(&link_name));
+            let _ = writeln!(out, "    <child link=\"{}\"/>", xml_escape(&sg.name));
+            let _ = writeln!(out, "  </joint>");
         }
         node_link.push(link_name);
     }

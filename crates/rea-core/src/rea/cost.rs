@@ -85,6 +85,7 @@ impl CostSpec {
 
     /// Fills the residual vector for simulated coordinates `q` (n_frames x nq) and offset
     /// `offset` (m); `markers` is a scratch buffer of n_markers points.
+    #[allow(clippy::too_many_arguments)] // model and trial, motion and offset, two buffers
     pub fn residuals(
         &self,
         model: &Model,

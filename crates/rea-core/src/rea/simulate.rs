@@ -25,6 +25,10 @@ use crate::model::{Model, SegmentId};
 use crate::spatial::Vec3;
 use crate::whole_body::whole_body_equations;
 
+/// One contact's adjusted reaction at the current stage: force (N), moment (N m) and point
+/// (m), world axes, and whether the contact is active.
+type Reaction = ([f64; 3], [f64; 3], [f64; 3], bool);
+
 /// What the conic step needs that is fixed for a trial.
 struct ConicSetup {
     settings: ConicSettings,
@@ -93,7 +97,7 @@ pub struct SimWorkspace {
     qdm: Vec<f64>,
     qddm: Vec<f64>,
     /// Current adjusted reactions per contact: force, moment, point, active.
-    react: Vec<([f64; 3], [f64; 3], [f64; 3], bool)>,
+    react: Vec<Reaction>,
     yq: Vec<f64>,
     yqd: Vec<f64>,
     tq: Vec<f64>,

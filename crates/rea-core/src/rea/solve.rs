@@ -162,11 +162,7 @@ impl ReaResult {
         let n = self.time.len();
         let extra = total.saturating_sub(n);
         let nq = self.coordinate_names.len();
-        let nm = if n > 0 {
-            self.marker_errors.len() / n
-        } else {
-            0
-        };
+        let nm = self.marker_errors.len().checked_div(n).unwrap_or(0);
         self.time.reserve_exact(extra);
         for v in [
             &mut self.q,
@@ -319,6 +315,7 @@ impl Layout {
     }
 
     /// Unscaled initial state and offset for search point `x`.
+    #[allow(clippy::too_many_arguments)] // three outputs and the three values they start from
     fn state(
         &self,
         x: &[f64],

@@ -1,6 +1,6 @@
 //! The reduced QP of the conic frame step, `min ½uᵀPu + qᵀu` s.t. `Au + s = b`, `s ∈ K`
 //! (K: nonnegative rows, then one 3-D second-order cone per contact), handed to rea's dense
-//! interior-point solver ([`super::ipm`], warm-started from the previous frame) or to Clarabel
+//! interior-point solver (module `ipm`, warm-started from the previous frame) or to Clarabel
 //! (one set-up solver per set of active contacts, updated in place frame after frame).
 
 use clarabel::algebra::CscMatrix;

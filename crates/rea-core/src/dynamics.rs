@@ -45,18 +45,17 @@ impl ExternalWrench {
 /// must supply (world axes, about the origin) when no external wrench acts. With
 /// `qdd = None` the accelerations are taken as zero.
 ///
-/// `WORLD_INERTIA` selects how the body forces are formed:
-/// - `true`: the world spatial inertia `I = X* I_node X⁻¹` is formed and left in `data.ic`
-///   (the whole-body equations need it for the momentum matrix), and `f = I a + v ×* I v`.
-/// - `false` (RNEA): `data.ic` is not written; the force comes from the centre-of-mass form
-///   of the Newton–Euler equations (Featherstone 2008 sec. 1.5 / eq. 2.71 expanded), which
-///   needs no 6x6 algebra: with `R`, `t` the node's world pose, `c = R c_node + t` the world
-///   centre of mass, `ω`, `v_O` the spatial velocity and `ω̇`, `a_O` the spatial
-///   acceleration (both at the world origin),
-///   `v_c = v_O + ω × c`, `a_c = a_O + ω̇ × c + ω × v_c` (the classical acceleration of the
-///   centre of mass), `F = m a_c`, `N_c = R (I_c ω̇' + ω' × I_c ω')` with `ω' = Rᵀ ω`,
-///   `ω̇' = Rᵀ ω̇` and `I_c` the inertia about the centre of mass in node axes (Euler's
-///   equations), and about the world origin `f = (N_c + c × F, F)`.
+/// The body forces come from the centre-of-mass form of the Newton–Euler equations
+/// (Featherstone 2008 sec. 1.5 / eq. 2.71 expanded), which needs no 6x6 algebra: with `R`,
+/// `t` the node's world pose, `c = R c_node + t` the world centre of mass, `ω`, `v_O` the
+/// spatial velocity and `ω̇`, `a_O` the spatial acceleration (both at the world origin),
+/// `v_c = v_O + ω × c`, `a_c = a_O + ω̇ × c + ω × v_c` (the classical acceleration of the
+/// centre of mass), `F = m a_c`, `N_c = R (I_c ω̇' + ω' × I_c ω')` with `ω' = Rᵀ ω`,
+/// `ω̇' = Rᵀ ω̇` and `I_c` the inertia about the centre of mass in node axes (Euler's
+/// equations), and about the world origin `f = (N_c + c × F, F)`, equal to `I a + v ×* I v`.
+/// With `WORLD_INERTIA` the world spatial inertia `I = X* I_node X⁻¹` is also formed and
+/// left in `data.ic` (the whole-body equations need it for the momentum matrix); without
+/// (RNEA) `data.ic` is not written.
 #[inline]
 pub(crate) fn world_pass<const WORLD_INERTIA: bool>(
     model: &Model,
@@ -110,11 +109,10 @@ pub(crate) fn world_pass<const WORLD_INERTIA: bool>(
                 data.ic[i] = Inertia::zero();
             }
             Force::zero()
-        } else if WORLD_INERTIA {
-            let iw = world.apply_inertia(&node.inertia);
-            data.ic[i] = iw;
-            iw.mul_motion(&a).add(&v.cross_force(&iw.mul_motion(&v)))
         } else {
+            if WORLD_INERTIA {
+                data.ic[i] = world.apply_inertia(&node.inertia);
+            }
             com_force(node, &world, &v, &a)
         };
         data.fw[i] = f;

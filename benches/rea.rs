@@ -51,16 +51,31 @@ fn rea(c: &mut Criterion) {
     c.bench_function("REA simulation (1.1 s cycle, 133 frames, RK4)", |b| {
         b.iter(|| sim.simulate(&mut ws, &inputs.q[..nq], &inputs.qd[..nq], &mut out))
     });
-    let mut g = c.benchmark_group("REA optimisation");
-    g.sample_size(10);
-    for mode in [OptimizeMode::Pelvis, OptimizeMode::Full] {
+    let runs = [OptimizeMode::Pelvis, OptimizeMode::Full].map(|mode| {
         let s = ReaSettings {
             optimize: mode,
             ..Default::default()
         };
-        g.bench_function(format!("{mode:?}"), |b| {
+        (format!("{mode:?}"), s)
+    });
+    optimisations(c, "REA optimisation", &model, &inputs, &motion, &runs);
+}
+
+/// A group of whole REA solves (outer optimisation included), ten samples each.
+fn optimisations(
+    c: &mut Criterion,
+    group: &str,
+    model: &rea_core::model::Model,
+    inputs: &TrialInputs,
+    motion: &QuinticHermiteMotion,
+    runs: &[(String, ReaSettings)],
+) {
+    let mut g = c.benchmark_group(group);
+    g.sample_size(10);
+    for (label, s) in runs {
+        g.bench_function(label.as_str(), |b| {
             b.iter(|| {
-                solve(&model, &inputs, &motion, &s, &mut no_observer())
+                solve(model, inputs, motion, s, &mut no_observer())
                     .expect("solve")
                     .optimizer
                     .evaluations
@@ -246,24 +261,22 @@ fn feasible_simulations(c: &mut Criterion) {
         });
     }
     g.finish();
-    let mut g = c.benchmark_group("REA full optimisation, noisy reactions");
-    g.sample_size(10);
-    for reactions in [ReactionMode::Free, ReactionMode::Feasible] {
+    let runs = [ReactionMode::Free, ReactionMode::Feasible].map(|reactions| {
         let s = ReaSettings {
             optimize: OptimizeMode::Full,
             reactions,
             ..Default::default()
         };
-        g.bench_function(format!("{reactions:?}"), |b| {
-            b.iter(|| {
-                solve(&model, &inputs, &motion, &s, &mut no_observer())
-                    .expect("solve")
-                    .optimizer
-                    .evaluations
-            })
-        });
-    }
-    g.finish();
+        (format!("{reactions:?}"), s)
+    });
+    optimisations(
+        c,
+        "REA full optimisation, noisy reactions",
+        &model,
+        &inputs,
+        &motion,
+        &runs,
+    );
 }
 
 criterion_group!(benches, rea, frame_steps, feasible_simulations);

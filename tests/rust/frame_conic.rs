@@ -27,6 +27,10 @@ use rea_core::rea::frame::FrameStep;
 use rea_core::spatial::Vec3;
 use rea_core::testing::{CONTACT_HALF_SIDE, ContactFrame};
 
+#[path = "common/shared.rs"]
+mod shared;
+use shared::shared_dir;
+
 /// One frame: two contacts on a horizontal floor, desired reactions (F, M per contact),
 /// desired accelerations from a random state (`rea_core::testing::ContactFrame`).
 type Frame = ContactFrame;
@@ -786,17 +790,7 @@ fn subject01_frames_are_all_feasible() {
     use rea_core::io::lab::{ik_task_weights, read_lab_trial};
     use rea_core::io::osim::read_osim;
     use rea_core::pipeline::{PipelineSettings, Window, run};
-    let dir = std::path::PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if !dir.join("subject01_simbody.osim").is_file() {
-        eprintln!(
-            "SKIPPED: {} not found; clone shared/ beside the repository",
-            dir.display()
-        );
-        return;
-    }
+    let Some(dir) = shared_dir() else { return };
     let model = read_osim(&dir.join("subject01_simbody.osim"))
         .expect("osim")
         .model;

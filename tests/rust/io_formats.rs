@@ -13,27 +13,14 @@ use rea_core::Error;
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 
+#[path = "common/shared.rs"]
+mod shared;
+pub use shared::shared_dir;
+
 #[path = "io_formats/opensim.rs"]
 mod opensim;
 #[path = "io_formats/xml.rs"]
 mod xml;
-
-/// The shared data folder, or `None` (after saying so) when it is absent.
-pub fn shared_dir() -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: shared data folder {} not found; clone shared/ beside the repository",
-            p.display()
-        );
-        None
-    }
-}
 
 /// A fresh temporary folder for written files.
 pub fn temp_dir(tag: &str) -> PathBuf {

@@ -9,7 +9,6 @@
 #![allow(clippy::unwrap_used)]
 
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 use rea_core::builtin::full_body;
 use rea_core::io::storage::Table;
@@ -18,21 +17,9 @@ use rea_core::paper::figures::figures;
 use rea_core::paper::kinematics::RealKinematics;
 use rea_core::paper::{ARMS, ArmMetrics, TrialMetrics, Truth};
 
-fn shared_dir() -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: shared data folder {} not found; clone shared/ beside the repository",
-            p.display()
-        );
-        None
-    }
-}
+#[path = "common/shared.rs"]
+mod shared;
+use shared::shared_dir;
 
 /// Hip flexion ±25° (right) and ∓25° (left) at period 1.2 s, pelvis_tx in metres, a column
 /// the model lacks; degrees in the file. 100 Hz, 0–2.4 s.

@@ -10,7 +10,7 @@
 //! kinematics (filter, padding, derivatives), so the tolerances are relative to each
 //! column's RMS and their reasons are written beside them.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use rea_core::io::external_loads::ExternalLoads;
 use rea_core::io::lab::{
@@ -23,21 +23,9 @@ use rea_core::pipeline::{LabTrial, PipelineResult, PipelineSettings, Window, run
 use rea_core::rea::OptimizeMode;
 use rea_core::rea::solve::no_observer;
 
-fn data_dir() -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if p.join("subject01_simbody.osim").is_file() {
-        Some(p)
-    } else {
-        eprintln!(
-            "SKIPPED: {} not found; clone shared/ beside the repository",
-            p.display()
-        );
-        None
-    }
-}
+#[path = "common/shared.rs"]
+mod shared;
+use shared::shared_dir;
 
 fn trial_on_opensim_ik(d: &Path) -> (Model, LabTrial) {
     let model = read_osim(&d.join("subject01_simbody.osim"))
@@ -107,7 +95,7 @@ fn compare(model: &Model, res: &PipelineResult, id: &Table) -> Vec<(String, f64,
 
 #[test]
 fn standard_id_on_opensim_ik_matches_opensim_id_and_rea_removes_the_residuals() {
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_dir() else { return };
     let (model, lab) = trial_on_opensim_ik(&d);
     let id = Table::read(&d.join("opensim-outputs/ResultsInverseDynamics/inverse_dynamics.sto"))
         .expect("OpenSim ID");
@@ -155,7 +143,7 @@ fn default_pipeline_residuals_are_opensims() {
     // rea's defaults (4th-order filter, 50 Hz reactions, 20 N threshold) on OpenSim's IK:
     // the residual force RMS over RRA's window equals what OpenSim's ID leaves within 12 %
     // (measured 1-8 %); before the uniform time base it was 27-48 N against 11-25 N.
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_dir() else { return };
     let (model, lab) = trial_on_opensim_ik(&d);
     let id = Table::read(&d.join("opensim-outputs/ResultsInverseDynamics/inverse_dynamics.sto"))
         .expect("OpenSim ID");
@@ -189,7 +177,7 @@ fn ik_matches_opensim_ik() {
     // set-up. Issue target: 0.5 deg RMS per coordinate and the marker RMS error within
     // 0.5 mm of OpenSim's. Measured: <= 0.06 deg and <= 0.04 mm RMS (OpenSim stops at its
     // `accuracy` 1e-5; rea converges further).
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_dir() else { return };
     let model = read_osim(&d.join("subject01_simbody.osim"))
         .expect("osim")
         .model;

@@ -132,6 +132,30 @@ pub struct IkResult {
     pub n_used: Vec<usize>,
 }
 
+impl IkResult {
+    /// A result holding coordinates `q` (n_frames x nq), nothing measured yet: marker errors
+    /// NaN, iteration and marker counts 0.
+    fn with_coordinates(q: Vec<f64>, n_frames: usize, n_markers: usize) -> Self {
+        Self {
+            q,
+            marker_errors: vec![f64::NAN; n_frames * n_markers],
+            rms: vec![f64::NAN; n_frames],
+            max_error: vec![f64::NAN; n_frames],
+            max_marker: vec![0; n_frames],
+            iterations: vec![0; n_frames],
+            n_used: vec![0; n_frames],
+        }
+    }
+}
+
+/// Markers of one frame's measurement `meas` (n_markers x 3) that IK uses: weight > 0 and
+/// all three coordinates finite.
+fn n_measured(meas: &[f64], weights: &[f64]) -> usize {
+    (0..weights.len())
+        .filter(|&m| weights[m] > 0.0 && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite()))
+        .count()
+}
+
 /// Buffers for IK on one model.
 pub struct IkWorkspace {
     data: Data,
@@ -430,20 +454,10 @@ pub fn inverse_kinematics_observed(
         }
         None => model.default_q(),
     };
-    let mut out = IkResult {
-        q: vec![0.0; n_frames * nq],
-        marker_errors: vec![f64::NAN; n_frames * nm],
-        rms: vec![f64::NAN; n_frames],
-        max_error: vec![f64::NAN; n_frames],
-        max_marker: vec![0; n_frames],
-        iterations: vec![0; n_frames],
-        n_used: vec![0; n_frames],
-    };
+    let mut out = IkResult::with_coordinates(vec![0.0; n_frames * nq], n_frames, nm);
     for k in 0..n_frames {
         let meas = &markers[k * nm * 3..(k + 1) * nm * 3];
-        let used = (0..nm)
-            .filter(|&m| weights[m] > 0.0 && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite()))
-            .count();
+        let used = n_measured(meas, weights);
         out.n_used[k] = used;
         if k == 0 && q0.is_none() && used > 0 {
             q = global_start(model, &mut ws, meas, weights, &tasks, settings);
@@ -491,20 +505,10 @@ pub fn marker_errors(
         ));
     }
     let mut ws = IkWorkspace::new(model);
-    let mut out = IkResult {
-        q: q.to_vec(),
-        marker_errors: vec![f64::NAN; n_frames * nm],
-        rms: vec![f64::NAN; n_frames],
-        max_error: vec![f64::NAN; n_frames],
-        max_marker: vec![0; n_frames],
-        iterations: vec![0; n_frames],
-        n_used: vec![0; n_frames],
-    };
+    let mut out = IkResult::with_coordinates(q.to_vec(), n_frames, nm);
     for k in 0..n_frames {
         let meas = &markers[k * nm * 3..(k + 1) * nm * 3];
-        out.n_used[k] = (0..nm)
-            .filter(|&m| weights[m] > 0.0 && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite()))
-            .count();
+        out.n_used[k] = n_measured(meas, weights);
         record_marker_errors(
             model,
             &mut ws,

@@ -312,7 +312,9 @@ impl DenseIpm {
         }
         let deg = (self.l + self.k).max(1) as f64;
         let mut best = IpmStatus::Failed;
+        let mut taken = 0;
         for it in 0..=max_iter {
+            taken = it;
             // Residuals r_x = P x + q + Gᵀ z, r_z = G x + s − h.
             let (pobj, dscale, pscale) = self.residuals();
             let pres = self.rz[..m].iter().fold(0.0f64, |a, v| a.max(v.abs())) / pscale;
@@ -366,7 +368,7 @@ impl DenseIpm {
         } else {
             self.prev_shape = None;
         }
-        (best, max_iter)
+        (best, taken)
     }
 
     fn remember(&mut self) {

@@ -58,6 +58,9 @@ fn settings(window: (f64, f64)) -> PipelineSettings {
     };
     s.rea.optimize = OptimizeMode::Pelvis;
     s.rea.estimate_offset = false;
+    // OpenSim's set-up (run_Setup_ID.xml) filters at 6 Hz: the same cutoff, not the one rea
+    // chooses for a window with flight (CutoffRule::Auto, docs/running.md).
+    s.filter.coordinate_cutoff = rea_core::signal::CutoffRule::Fixed;
     s
 }
 

@@ -285,7 +285,8 @@ fn regression_flight_frames_are_reported_and_ballistic_on_a_synthetic_run() {
     let (by_equations, by_differences, frames) = check_ballistic(&model, &res);
     let measured = measured_flight_error(&model, &res);
     eprintln!(
-        "{frames} flight frames: |a_com - g| REA {by_equations:.2e} (equations), {by_differences:.2e} (differences of positions) m/s^2; measured (6 Hz filtered) motion {measured:.2} m/s^2"
+        "{frames} flight frames: |a_com - g| REA {by_equations:.2e} (equations), {by_differences:.2e} (differences of positions) m/s^2; measured (filtered at {:.2} Hz) motion {measured:.2} m/s^2",
+        res.coordinate_cutoff.hz
     );
     assert!(frames == reported.len());
     // Round-off of the step (1e-8 of body weight per kg is 1e-7 m/s²).
@@ -294,8 +295,9 @@ fn regression_flight_frames_are_reported_and_ballistic_on_a_synthetic_run() {
     // posture's centre of mass is a parabola, which RK4 integrates exactly and second
     // differences reproduce; round-off of positions ~1e-15 m over h² = 4.4e-5 s²).
     assert!(by_differences < 1e-6, "{by_differences}");
-    // Not vacuous: the filtered measurement is not ballistic in flight.
-    assert!(measured > 1.0, "{measured}");
+    // Not vacuous: the filtered measurement is not ballistic in flight (measured 2.6 m/s²
+    // at 6 Hz; 0.85 m/s² at the residual-analysis cutoff the window's flight now selects).
+    assert!(measured > 0.5, "{measured}");
     // Residual-free everywhere.
     let after = res
         .rea
@@ -338,7 +340,6 @@ fn bmclab_running_trial_flight_and_fidelity() {
     use rea_core::io::external_loads::ExternalLoads;
     use rea_core::io::lab::{apply_ik_tasks, read_lab_trial};
     use rea_core::io::osim::read_osim;
-    use rea_core::model::CoordinateKind;
 
     let Some(d) = shared::shared_dataset("bmclab-rajagopal2015-run") else {
         return;
@@ -371,8 +372,7 @@ fn bmclab_running_trial_flight_and_fidelity() {
     )
     .unwrap();
     let r = &res.rea;
-    let nq = model.nq();
-    let [a, b] = res.window;
+    let a = res.window[0];
 
     // Flight: the window's first frame (0.053 s, before the right foot's 0.057 s strike)
     // and the two flights of the README, each within two 150 Hz frames of its edges.
@@ -410,8 +410,61 @@ fn bmclab_running_trial_flight_and_fidelity() {
     assert!(r.q.iter().chain(&r.qd).chain(&r.qdd).all(|v| v.is_finite()));
     assert!(r.diverged_at.is_none());
 
-    // Change from the measured motion REA tracks (rea's IK, 6 Hz low-pass): RMS and max
-    // per coordinate; pelvis translations net of the offset.
+    // The window has flight, so the coordinates are filtered at the cutoff Winter's residual
+    // analysis of the tracked markers gives (CutoffRule::Auto; measured 15.0 Hz, the lab's
+    // RRA set-up uses 15 Hz), not the walking 6 Hz.
+    let cut = &res.coordinate_cutoff;
+    eprintln!("coordinate cutoff {} Hz: {}", cut.hz, cut.source);
+    assert!(cut.hz > 10.0 && cut.hz < 20.0, "{cut:?}");
+    assert!(
+        cut.residual_analysis.len() > 30,
+        "{}",
+        cut.residual_analysis.len()
+    );
+
+    // Issue 12's thresholds against rea's IK (the measurement, unfiltered): every free angle
+    // within 1 deg RMS and 3 deg max; pelvis translations net of the offset.
+    let (worst_rms, worst_max) = worst_angle_change(&model, &res, &res.ik.q);
+    let net = r.root_change_net_of_offset.map(|v| v * 1e3);
+    eprintln!(
+        "worst angle change vs IK: RMS {worst_rms:?}, max {worst_max:?} deg; pelvis net of the offset {net:?} mm; offset {:?} m",
+        r.offset
+    );
+    // Measured 0.81 deg RMS (pelvis_tilt), 2.2 deg max (with 6 Hz: 1.84 / 6.73 deg, ankle_l).
+    assert!(worst_rms.0 <= 1.0, "{worst_rms:?}");
+    assert!(worst_max.0 <= 3.0, "{worst_max:?}");
+    // Measured 2.87 / 1.36 mm: x and z within 3 mm. Vertical: 7.03 mm, NOT within 3 mm
+    // (docs/running.md); asserted at its measured level so that it cannot grow unseen.
+    assert!(net[0] <= 3.0 && net[2] <= 3.0, "{net:?}");
+    assert!(net[1] <= 7.5, "{net:?}");
+
+    // The cause, shown: the walking cutoff (6 Hz, coordinate_cutoff = "fixed") removes the
+    // running motion above it, and REA, which tracks the filtered motion, is then more than
+    // 1 deg RMS from the IK.
+    settings.filter.coordinate_cutoff = rea_core::signal::CutoffRule::Fixed;
+    let fixed = run(
+        &model,
+        &trial,
+        Some(&weights),
+        &settings,
+        &mut no_observer(),
+    )
+    .unwrap();
+    assert_eq!(fixed.coordinate_cutoff.hz, 6.0);
+    let (fixed_rms, _) = worst_angle_change(&model, &fixed, &fixed.ik.q);
+    eprintln!("with 6 Hz: worst angle change vs IK RMS {fixed_rms:?} deg");
+    assert!(fixed_rms.0 > 1.2, "{fixed_rms:?}");
+}
+
+/// The free angle with the largest RMS and the one with the largest max change of REA's
+/// kinematics from `q_ref` (n_frames x nq over the whole trial) in the window, deg.
+fn worst_angle_change<'m>(
+    model: &'m Model,
+    res: &PipelineResult,
+    q_ref: &[f64],
+) -> ((f64, &'m str), (f64, &'m str)) {
+    use rea_core::model::CoordinateKind;
+    let (r, nq, a, b) = (&res.rea, model.nq(), res.window[0], res.window[1]);
     let mut worst_rms: (f64, &str) = (0.0, "");
     let mut worst_max: (f64, &str) = (0.0, "");
     for (i, c) in model.coordinates.iter().enumerate() {
@@ -419,7 +472,7 @@ fn bmclab_running_trial_flight_and_fidelity() {
             continue;
         }
         let d: Vec<f64> = (0..=b - a)
-            .map(|k| (r.q[k * nq + i] - res.q_filtered[(a + k) * nq + i]).to_degrees())
+            .map(|k| (r.q[k * nq + i] - q_ref[(a + k) * nq + i]).to_degrees())
             .collect();
         let rms = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
         let max = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -430,17 +483,5 @@ fn bmclab_running_trial_flight_and_fidelity() {
             worst_max = (max, &c.name);
         }
     }
-    let net = r.root_change_net_of_offset.map(|v| v * 1e3);
-    eprintln!(
-        "worst angle change RMS {worst_rms:?}, max {worst_max:?} deg; pelvis net of the offset {net:?} mm; offset {:?} m",
-        r.offset
-    );
-    // Measured 0.78 deg (pelvis_tilt): every angle within issue 12's 1 deg RMS.
-    assert!(worst_rms.0 <= 1.0, "{worst_rms:?}");
-    // Measured 1.55 deg (pelvis_rotation): within the 3 deg max change.
-    assert!(worst_max.0 <= 3.0, "{worst_max:?}");
-    // Measured 2.90 / 1.16 mm: x and z within 3 mm. Vertical: 6.10 mm, NOT within 3 mm
-    // (docs/running.md); asserted at its measured level so that it cannot grow unseen.
-    assert!(net[0] <= 3.0 && net[2] <= 3.0, "{net:?}");
-    assert!(net[1] <= 7.0, "{net:?}");
+    (worst_rms, worst_max)
 }

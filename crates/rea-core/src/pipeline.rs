@@ -28,7 +28,9 @@ use crate::ik::{IkResult, IkSettings, inverse_kinematics_observed, marker_errors
 use crate::model::{Model, SegmentId};
 use crate::optimize::{Observer, Progress};
 use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
-use crate::signal::{FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass};
+use crate::signal::{
+    CutoffRule, FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass, residual_analysis,
+};
 use crate::spatial::Vec3;
 use crate::time_base::uniform_time_base;
 
@@ -166,6 +168,9 @@ pub struct PipelineResult {
     /// `[first, last]` (inclusive indices into the marker frames, like `window`). REA gives
     /// these frames no reaction, so the whole body is ballistic there.
     pub flight: Vec<[usize; 2]>,
+    /// The cutoff the coordinates were low-pass filtered with, and why
+    /// ([`crate::signal::CutoffRule`]).
+    pub coordinate_cutoff: CoordinateCutoff,
     /// Warnings (marker matching, data handling).
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
@@ -231,6 +236,169 @@ fn filter(settings: &PipelineSettings, cutoff: f64, rate: f64, n: usize) -> Resu
         Some(pad),
         settings.filter.cutoff_correction,
     )
+}
+
+/// The low-pass cutoff the coordinates were filtered with, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CoordinateCutoff {
+    /// Hz.
+    pub hz: f64,
+    /// How it was chosen, in words (for the summary and the warning).
+    pub source: String,
+    /// Per channel analysed (`MARKER.x|y|z`, or a coordinate's name when there are no
+    /// markers), the residual-analysis cutoff in Hz, `None` where the data did not determine
+    /// one; empty when no residual analysis was made.
+    pub residual_analysis: Vec<(String, Option<f64>)>,
+}
+
+/// Filtered coordinates: (n_frames x nq) `q'`, `q̇'`, `q̈'` and their quintic spline.
+type Filtered = (Vec<f64>, Vec<f64>, Vec<f64>, MultiSpline);
+
+/// Zero-lag filter of the (n_frames x nq) coordinates `q` at `cutoff` Hz, and the quintic
+/// spline's first and second derivatives at the frames.
+fn filter_coordinates(
+    settings: &PipelineSettings,
+    cutoff: f64,
+    rate: f64,
+    time: &[f64],
+    q: &[f64],
+) -> Result<Filtered> {
+    let nf = time.len();
+    let nq = q.len() / nf.max(1);
+    let q_filtered = filter(settings, cutoff, rate, nf)?.apply_channels(q, nq)?;
+    let spline = MultiSpline::new(SplineKind::QuinticNotAKnot, time, &q_filtered, nq)?;
+    let mut qd_filtered = vec![0.0; nf * nq];
+    let mut qdd_filtered = vec![0.0; nf * nq];
+    let mut tmp = vec![0.0; nq];
+    for (k, t) in time.iter().enumerate() {
+        let (qd, qdd) = (
+            &mut qd_filtered[k * nq..(k + 1) * nq],
+            &mut qdd_filtered[k * nq..(k + 1) * nq],
+        );
+        spline.eval_all(*t, &mut tmp, qd, qdd)?;
+    }
+    Ok((q_filtered, qd_filtered, qdd_filtered, spline))
+}
+
+/// The coordinate cutoff by [`CutoffRule`]: Winter's residual analysis (2009, section
+/// 3.4.4.3) of the raw data, the median of the cutoffs found, never below
+/// `coordinate_cutoff_hz`. Winter's method is for raw marker coordinates, so the channels
+/// are the x, y and z of every tracked marker (IK weight > 0) measured in every frame of
+/// the trial; with no such marker (coordinates given without markers) the free coordinates.
+fn choose_coordinate_cutoff(
+    model: &Model,
+    data: CutoffData<'_>,
+    rate: f64,
+    settings: &PipelineSettings,
+    flight: &[[usize; 2]],
+) -> Result<CoordinateCutoff> {
+    let fixed = settings.filter.coordinate_cutoff_hz;
+    let analyse = match settings.filter.coordinate_cutoff {
+        CutoffRule::Fixed => false,
+        CutoffRule::ResidualAnalysis => true,
+        CutoffRule::Auto => !flight.is_empty(),
+    };
+    if !analyse {
+        return Ok(CoordinateCutoff {
+            hz: fixed,
+            source: "coordinate_cutoff_hz".into(),
+            residual_analysis: Vec::new(),
+        });
+    }
+    // Channels: (name, column of a row-major (n_frames x width) array).
+    let nq = model.nq();
+    let nm = model.n_markers();
+    let tracked: Vec<usize> = (0..nm)
+        .filter(|&m| {
+            data.weights[m] > 0.0
+                && (0..data.n_frames).all(|k| data.markers[(k * nm + m) * 3].is_finite())
+        })
+        .collect();
+    let (values, width, channels): (&[f64], usize, Vec<(String, usize)>) = if tracked.is_empty() {
+        let free = (0..nq).filter(|&c| !model.coordinates[c].locked);
+        (
+            data.q,
+            nq,
+            free.map(|c| (model.coordinates[c].name.clone(), c))
+                .collect(),
+        )
+    } else {
+        let axes = tracked.iter().flat_map(|&m| {
+            ["x", "y", "z"]
+                .iter()
+                .enumerate()
+                .map(move |(i, a)| (m, i, a))
+        });
+        (
+            data.markers,
+            nm * 3,
+            axes.map(|(m, i, a)| (format!("{}.{a}", model.markers[m].name), m * 3 + i))
+                .collect(),
+        )
+    };
+    let nf = data.n_frames;
+    let pad =
+        ((settings.pad_seconds * rate).round() as usize).clamp(1, nf.saturating_sub(1).max(1));
+    let mut per = Vec::with_capacity(channels.len());
+    let mut col = vec![0.0; nf];
+    for (name, j) in channels {
+        for (f, v) in col.iter_mut().enumerate() {
+            *v = values[f * width + j];
+        }
+        let r = residual_analysis(&col, rate, settings.filter.order, Some(pad))?;
+        per.push((name, r.map(|r| r.cutoff_hz)));
+    }
+    let mut found: Vec<f64> = per.iter().filter_map(|(_, c)| *c).collect();
+    found.sort_by(f64::total_cmp);
+    let why = match settings.filter.coordinate_cutoff {
+        CutoffRule::Auto => "the window has flight phases (running), so",
+        _ => "coordinate_cutoff = \"residual-analysis\":",
+    };
+    let what = if tracked.is_empty() {
+        "free coordinates"
+    } else {
+        "marker coordinates (x, y, z of the tracked markers)"
+    };
+    let (hz, source) = match found.len() {
+        0 => (
+            fixed,
+            format!(
+                "{why} residual analysis of the {what} was made but determined no cutoff; coordinate_cutoff_hz kept"
+            ),
+        ),
+        n => {
+            let median = if n % 2 == 1 {
+                found[n / 2]
+            } else {
+                0.5 * (found[n / 2 - 1] + found[n / 2])
+            };
+            (
+                median.max(fixed),
+                format!(
+                    "{why} the cutoff is the median of Winter's residual analysis over {n} of {} {what} ({median:.2} Hz; range {:.2}-{:.2} Hz), never below coordinate_cutoff_hz (set [filter] coordinate_cutoff = \"fixed\" to keep it)",
+                    per.len(),
+                    found[0],
+                    found[n - 1]
+                ),
+            )
+        }
+    };
+    Ok(CoordinateCutoff {
+        hz,
+        source,
+        residual_analysis: per,
+    })
+}
+
+/// The raw data [`choose_coordinate_cutoff`] analyses.
+struct CutoffData<'a> {
+    n_frames: usize,
+    /// (n_frames x n_model_markers x 3), NaN missing.
+    markers: &'a [f64],
+    /// IK weight per model marker (0 = not tracked).
+    weights: &'a [f64],
+    /// (n_frames x nq) IK coordinates.
+    q: &'a [f64],
 }
 
 /// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
@@ -392,19 +560,13 @@ pub fn run(
 
     // 3. Filter and differentiate the coordinates.
     let t1 = std::time::Instant::now();
-    let fq = filter(settings, settings.filter.coordinate_cutoff_hz, rate, nf)?;
-    let q_filtered = fq.apply_channels(&ik.q, nq)?;
-    let spline = MultiSpline::new(SplineKind::QuinticNotAKnot, &time, &q_filtered, nq)?;
-    let mut qd_filtered = vec![0.0; nf * nq];
-    let mut qdd_filtered = vec![0.0; nf * nq];
-    let mut tmp = vec![0.0; nq];
-    for k in 0..nf {
-        let (qd, qdd) = (
-            &mut qd_filtered[k * nq..(k + 1) * nq],
-            &mut qdd_filtered[k * nq..(k + 1) * nq],
-        );
-        spline.eval_all(time[k], &mut tmp, qd, qdd)?;
-    }
+    let (mut q_filtered, mut qd_filtered, mut qdd_filtered, mut spline) = filter_coordinates(
+        settings,
+        settings.filter.coordinate_cutoff_hz,
+        rate,
+        &time,
+        &ik.q,
+    )?;
 
     // 4. Reactions onto the kinematic time base.
     let mut assignments = Vec::new();
@@ -503,6 +665,27 @@ pub fn run(
     if !flight.is_empty() {
         warnings.push(flight_warning(&flight, &time, a, b));
     }
+
+    // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
+    // with flight (running) is filtered again at the cutoff the data call for. The plates
+    // were assigned to the feet on the first filtering; that needs only where the feet are.
+    let t3 = std::time::Instant::now();
+    let data = CutoffData {
+        n_frames: nf,
+        markers: &markers,
+        weights: &weights,
+        q: &ik.q,
+    };
+    let coordinate_cutoff = choose_coordinate_cutoff(model, data, rate, settings, &flight)?;
+    if coordinate_cutoff.hz != settings.filter.coordinate_cutoff_hz {
+        (q_filtered, qd_filtered, qdd_filtered, spline) =
+            filter_coordinates(settings, coordinate_cutoff.hz, rate, &time, &ik.q)?;
+        warnings.push(format!(
+            "coordinates low-pass filtered at {:.2} Hz, not {} Hz: {}",
+            coordinate_cutoff.hz, settings.filter.coordinate_cutoff_hz, coordinate_cutoff.source
+        ));
+    }
+    let t_filter = t_filter + t3.elapsed().as_secs_f64();
 
     // A reaction that ends (or starts) inside the analysed window leaves frames of the window
     // with no load from it: REA would balance a body that seems to lose its support (seen:
@@ -702,6 +885,7 @@ pub fn run(
         assignments,
         fidelity,
         flight,
+        coordinate_cutoff,
         warnings,
         timings: [t_ik, t_filter, t_rea],
     })

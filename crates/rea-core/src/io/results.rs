@@ -299,6 +299,7 @@ pub fn summary(
         "diverged_at_frame": r.diverged_at,
         "plate_assignments": res.assignments,
         "flight": flight_summary(res),
+        "coordinate_cutoff": { "hz": res.coordinate_cutoff.hz, "source": res.coordinate_cutoff.source, "residual_analysis_hz": res.coordinate_cutoff.residual_analysis.iter().map(|(n, c)| json!({ "coordinate": n, "hz": c })).collect::<Vec<_>>() },
         "warnings": res.warnings,
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
     })

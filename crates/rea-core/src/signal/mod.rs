@@ -11,6 +11,7 @@
 //! | `q, q̇, q̈` at any time from sampled coordinates | [`MultiSpline`] ([`SplineKind::QuinticNotAKnot`] for smooth second derivatives) |
 //! | one channel | [`CubicSpline`], [`QuinticSpline`] |
 //! | values on another time grid | [`resample_linear`], [`resample_spline`] |
+//! | a cutoff chosen from the data (Winter's residual analysis) | [`residual_analysis`] |
 //!
 //! Independent checks (`tests/rust/signal.rs`): scipy 1.17.1 (`sosfiltfilt`, `filtfilt`,
 //! `CubicSpline`, `make_interp_spline(k=5)`) through committed fixtures to 1e-10, closed-form
@@ -19,10 +20,12 @@
 mod banded;
 mod butterworth;
 mod resample;
+mod residual;
 mod spline;
 
 pub use butterworth::{Butterworth, Section, ZeroLagLowpass};
 pub use resample::{resample_linear, resample_spline};
+pub use residual::{ResidualAnalysis, residual_analysis};
 pub use spline::{CubicSpline, MultiSpline, QuinticSpline, SplineKind};
 
 use serde::{Deserialize, Serialize};
@@ -33,6 +36,7 @@ use crate::error::{Error, Result};
 ///
 /// ```toml
 /// coordinate_cutoff_hz = 6.0
+/// coordinate_cutoff = "auto"
 /// reaction_cutoff_hz = 50.0
 /// order = 4
 /// ```
@@ -43,6 +47,10 @@ pub struct FilterSettings {
     /// 2009, section 2.8; also the usual choice for walking kinematics, Winter 2009,
     /// section 3.4.4).
     pub coordinate_cutoff_hz: f64,
+    /// How the lab pipeline ([`crate::pipeline`]) chooses the coordinate cutoff; see
+    /// [`CutoffRule`]. Default [`CutoffRule::Auto`]. The filters made by
+    /// [`Self::coordinate_filter`] always use `coordinate_cutoff_hz`.
+    pub coordinate_cutoff: CutoffRule,
     /// Cutoff for the residual reactions / ground reaction data, Hz. Default 50 Hz (Remy &
     /// Thelen 2009, section 2.8). Must be below half the sample rate of that data.
     pub reaction_cutoff_hz: f64,
@@ -60,10 +68,34 @@ pub struct FilterSettings {
     pub cutoff_correction: bool,
 }
 
+/// How the coordinate cutoff of the lab pipeline is chosen.
+///
+/// Why not always 6 Hz: the paper's 6 Hz (section 2.8) is a walking cutoff. Running has
+/// impacts and flight phases whose motion lies above it; on the BMClab running trial
+/// (docs/running.md) 6 Hz moved seven joint angles 1.0-1.8 deg RMS (up to 6.7 deg) away from
+/// the IK that REA is meant to keep, where the cutoff found by residual analysis kept every
+/// angle within 1 deg. Why not always residual analysis: it is sensitive to the sample rate
+/// and to how the noise line is fitted, and on walking it gives a higher cutoff (8.75 Hz on
+/// Gait2354 subject01 at 60 Hz) than the 6 Hz of the paper and of OpenSim's example set-ups,
+/// against which the walking results are checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CutoffRule {
+    /// Always `coordinate_cutoff_hz`.
+    Fixed,
+    /// Winter's residual analysis ([`residual_analysis`]) of every free coordinate of the
+    /// trial's IK; the median of their cutoffs, never below `coordinate_cutoff_hz`.
+    ResidualAnalysis,
+    /// `coordinate_cutoff_hz` unless the analysed window has a flight phase (frames with no
+    /// measured contact, i.e. running or jumping), then as `ResidualAnalysis`.
+    Auto,
+}
+
 impl Default for FilterSettings {
     fn default() -> Self {
         Self {
             coordinate_cutoff_hz: 6.0,
+            coordinate_cutoff: CutoffRule::Auto,
             reaction_cutoff_hz: 50.0,
             order: 4,
             pad_samples: None,

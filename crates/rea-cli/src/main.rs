@@ -16,6 +16,7 @@ mod convert_cmd;
 mod long_cmd;
 mod model_cmd;
 mod run_cmd;
+mod scale_cmd;
 mod verdict;
 
 #[derive(Parser, Debug)]
@@ -32,6 +33,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Scale a generic OpenSim model and place its markers (OpenSim's ScaleTool set-up).
+    Scale(scale_cmd::ScaleArgs),
     /// Inspect or export a model.
     Model {
         #[command(subcommand)]
@@ -503,6 +506,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
             verdict::check(&s, &out)
         }
+        Command::Scale(a) => scale_cmd::run(&a),
         Command::Model { command } => match command {
             ModelCommand::Info {
                 model,

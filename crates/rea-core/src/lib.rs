@@ -36,6 +36,7 @@ pub mod paper;
 pub mod pipeline;
 pub mod rea;
 pub mod rng;
+pub mod scale;
 pub mod signal;
 pub mod spatial;
 pub mod synth;

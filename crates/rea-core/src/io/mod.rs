@@ -29,6 +29,7 @@ pub mod ik_tasks;
 pub mod lab;
 pub mod marker_set;
 pub mod osim;
+pub mod scale_setup;
 pub mod storage;
 pub mod trc;
 

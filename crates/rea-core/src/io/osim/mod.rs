@@ -88,6 +88,9 @@ mod joints;
 mod read;
 mod skipped;
 mod write;
+// Scaling a model file in place (issue 20, crate::scale).
+mod scale_patch;
+pub use scale_patch::{BodyValues, OsimPatch, patch_osim};
 
 #[cfg(test)]
 mod tests;

@@ -29,7 +29,9 @@
 //!    the trial averaged over the rows whose times lie in `time_range` (OpenSim's
 //!    `TimeSeriesTable::averageRow`), with the `IKTaskSet`'s marker weights (markers without
 //!    an applied task: weight 0) and coordinate tasks (`default_value`: the coordinate's
-//!    default; `manual_value`: the value); then every marker whose `fixed` is false and that
+//!    default; `manual_value`: the value), weighted as Simbody's Assembler weighs them (the
+//!    marker goal is the weighted *mean* squared error, so a coordinate task's weight counts
+//!    `2 sum(w)` times more than in rea's sum of squares); then every marker whose `fixed` is false and that
 //!    has a position in the trial averaged over `findFrameRange(time_range)` (NaN frames left
 //!    out, `MarkerData::averageFrames`) is moved there, expressed in its body's frame.
 //!    The output model keeps the generic default pose (as OpenSim's).
@@ -672,6 +674,14 @@ pub fn place_markers(
             _ => 0.0,
         })
         .collect();
+    // OpenSim's objective (Simbody's Assembler): the markers' goal is the weighted mean
+    // 1/2 sum(w r²) / sum(w), a coordinate goal w_c (q - v)²; rea minimises sum(w r²) +
+    // sum(w'_c (q - v)²), the same optimum with w'_c = 2 sum(w) w_c.
+    let w_total: f64 = (0..nm)
+        .filter(|&k| weights[k] > 0.0 && target[k * 3..k * 3 + 3].iter().all(|x| x.is_finite()))
+        .map(|k| weights[k])
+        .sum();
+    let coordinate_factor = 2.0 * w_total;
     let mut settings = ik.clone();
     settings.coordinate_tasks.clear();
     for t in tasks.coordinate_tasks.iter().filter(|t| t.apply) {
@@ -697,7 +707,7 @@ pub fn place_markers(
         };
         settings.coordinate_tasks.push(CoordinateTask {
             coordinate: t.name.clone(),
-            weight: t.weight,
+            weight: t.weight * coordinate_factor,
             value,
         });
     }

@@ -1,0 +1,220 @@
+"""OpenSim 4.6's ScaleTool as the oracle for `rea scale` (issue 20).
+
+Subject01 of ../shared/data (generic gait2354_simbody.osim, subject01_Setup_Scale.xml,
+subject01_static.trc): OpenSim's ScaleTool runs on a copy of the set-up's folder, rea scale on
+the same set-up, and the outputs are compared.
+
+- Scale factors within 1e-6 of OpenSim's full-precision factors (its log's "overall scale
+  factor" of each measurement; its scale set file has only 6 significant digits, so it is
+  compared within 5e-6). Both compute the same ratios of marker distances in double
+  precision (observed ~1e-15).
+- Body masses 1e-9 kg, centres of mass 1e-12 m, inertias 1e-12 kg m² (the same closed-form
+  scaling; observed ~1e-14).
+- Joint frames of the final models in the default pose: 1e-7 m (observed 0).
+- Marker placement: OpenSim's MarkerPlacer solves its static IK frame with the default
+  assembly accuracy (1e-4), which leaves the pose loose: on subject01 its static pose is up to
+  0.6 deg away from the converged one (its weighted cost 6.05940 against 6.05743 converged)
+  and the markers it places differ from those placed at the converged pose by up to ~10 mm
+  (Top.Head). So the oracle here is OpenSim's own solver on OpenSim's scaled model with the
+  same tasks at accuracy 1e-10, followed by OpenSim's placement step (the station of the
+  averaged experimental marker expressed in the marker's body with
+  `findStationLocationInAnotherFrame`): rea's placed markers within 0.1 mm in the body frame
+  and in the default pose (observed 5e-6 mm). The loose ScaleTool result is compared
+  too, with its observed bound (15 mm) as a regression guard, not as the claim.
+
+Skips, with the reason shown, when `opensim` cannot be imported or ../shared is absent.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+osim = pytest.importorskip("opensim", reason="the opensim package is not importable")
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+DATA = os.path.abspath(os.path.join(ROOT, "..", "shared", "data", "opensim-gait2354-subject01"))
+FILES = ["gait2354_simbody.osim", "subject01_Setup_Scale.xml", "subject01_static.trc",
+         "gait2354_Scale_MarkerSet.xml"]
+
+
+def scale_set(path):
+    root = ET.parse(path).getroot()
+    return {s.findtext("segment").strip(): np.array([float(x) for x in s.findtext("scales").split()])
+            for s in root.iter("Scale")}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    for f in FILES:
+        if not os.path.exists(os.path.join(DATA, f)):
+            pytest.skip(f"shared data {DATA}/{f} not found (clone ../shared beside the repository)")
+    ref = tmp_path_factory.mktemp("opensim")
+    for f in FILES:
+        shutil.copy(os.path.join(DATA, f), ref / f)
+    # In its own process, in the copy's folder: the ScaleTool writes its outputs (and OpenSim
+    # its opensim.log) there; its log holds the full-precision factors.
+    log = subprocess.run(
+        [sys.executable, "-c",
+         "import opensim as o; assert o.ScaleTool('subject01_Setup_Scale.xml').run()"],
+        cwd=ref, check=True, capture_output=True, text=True).stdout
+    (ref / "scale.log").write_text(log)
+    osim.Logger.setLevelString("Off")
+    out = tmp_path_factory.mktemp("rea")
+    subprocess.run(
+        ["cargo", "run", "--quiet", "--release", "-p", "rea-cli", "--", "scale",
+         "--setup", os.path.join(DATA, "subject01_Setup_Scale.xml"),
+         "--out", str(out / "subject01_rea.osim"), "--quiet"],
+        cwd=ROOT, check=True)
+    return ref, out
+
+
+def test_scale_factors_equal_opensims(runs):
+    ref, out = runs
+    a = scale_set(ref / "subject01_scaleSet_applied.xml")
+    b = scale_set(out / "subject01_scaleSet_applied.xml")
+    common = set(a) & set(b)
+    assert {"pelvis", "femur_r", "tibia_l", "torso", "calcn_r", "toes_l"} <= common
+    for body in common:
+        assert np.abs(a[body] - b[body]).max() <= 5e-6, (body, a[body], b[body])
+    # Full precision: each measurement's factor from OpenSim's log, on its bodies' axes.
+    factors, name = {}, None
+    for line in (ref / "scale.log").read_text().splitlines():
+        if "Measurement '" in line:
+            name = line.split("Measurement '")[1].split("'")[0]
+        elif "overall scale factor = " in line:
+            factors[name] = float(line.split("=")[-1])
+    setup = ET.parse(os.path.join(DATA, "subject01_Setup_Scale.xml")).getroot()
+    manual = {s.findtext("segment").strip() for s in setup.iter("Scale")}
+    checked = 0
+    for m in setup.iter("Measurement"):
+        for bs in m.iter("BodyScale"):
+            if bs.get("name") in b and bs.get("name") not in manual:
+                assert np.abs(b[bs.get("name")] - factors[m.get("name")]).max() <= 1e-6
+                checked += 1
+    assert len(factors) == 5 and checked >= 8, (factors, checked)
+    # The manual scales come after the measurements in the scaling order.
+    assert np.allclose(b["femur_r"], 1.14724) and np.allclose(b["tibia_l"], 0.988523)
+
+
+def test_masses_inertias_and_joints_equal_opensims(runs):
+    ref, out = runs
+    a = osim.Model(str(ref / "subject01_simbody.osim"))
+    b = osim.Model(str(out / "subject01_rea.osim"))
+    sa, sb = a.initSystem(), b.initSystem()
+    assert b.getName() == "subject01"
+    assert abs(b.getTotalMass(sb) - 72.6) <= 1e-9
+    for i in range(a.getBodySet().getSize()):
+        ba = a.getBodySet().get(i)
+        bb = b.getBodySet().get(ba.getName())
+        assert abs(ba.getMass() - bb.getMass()) <= 1e-9, ba.getName()
+        assert np.abs(ba.get_mass_center().to_numpy() - bb.get_mass_center().to_numpy()).max() <= 1e-12
+        ia = np.array([ba.get_inertia().get(k) for k in range(6)])
+        ib = np.array([bb.get_inertia().get(k) for k in range(6)])
+        assert np.abs(ia - ib).max() <= 1e-12, ba.getName()
+    for i in range(a.getJointSet().getSize()):
+        ja = a.getJointSet().get(i)
+        jb = b.getJointSet().get(ja.getName())
+        for fa, fb in [(ja.getParentFrame(), jb.getParentFrame()), (ja.getChildFrame(), jb.getChildFrame())]:
+            d = np.linalg.norm(fa.getPositionInGround(sa).to_numpy() - fb.getPositionInGround(sb).to_numpy())
+            assert d <= 1e-7, ja.getName()
+    # A knee translation a function of the knee angle: the scaled model moves like OpenSim's.
+    for m, s in [(a, sa), (b, sb)]:
+        m.getCoordinateSet().get("knee_angle_r").setValue(s, -1.2)
+    pa = a.getBodySet().get("tibia_r").getPositionInGround(sa).to_numpy()
+    pb = b.getBodySet().get("tibia_r").getPositionInGround(sb).to_numpy()
+    assert np.linalg.norm(pa - pb) <= 1e-9
+
+
+def converged_placement(ref):
+    """OpenSim's MarkerPlacer with the IK converged (accuracy 1e-10): marker locations."""
+    model = osim.Model(str(ref / "subject01_scaledOnly.osim"))
+    tool = osim.ScaleTool(str(ref / "subject01_Setup_Scale.xml"))  # owns the task set: keep it
+    tasks = tool.getMarkerPlacer().getIKTaskSet()
+    table = osim.TimeSeriesTableVec3(str(ref / "subject01_static.trc"))
+    row = table.averageRow(1.0, 1.01)  # what the MarkerPlacer tracks
+    one = osim.TimeSeriesTableVec3(table)
+    for r in reversed(range(one.getNumRows())):
+        one.removeRowAtIndex(r)
+    one.appendRow(1.0, row)
+    r0 = one.updRowAtIndex(0)
+    for j in range(r0.ncol()):
+        r0[j] = osim.Vec3(r0[j][0] / 1000, r0[j][1] / 1000, r0[j][2] / 1000)
+    one.removeTableMetaDataKey("Units")
+    one.addTableMetaDataString("Units", "m")
+    s = model.initSystem()
+    s.setTime(1.0)
+    weights = osim.SetMarkerWeights()
+    crefs = osim.SimTKArrayCoordinateReference()
+    for i in range(tasks.getSize()):
+        t = tasks.get(i)
+        if not t.getApply():
+            continue
+        if t.getConcreteClassName() == "IKMarkerTask":
+            weights.cloneAndAppend(osim.MarkerWeight(t.getName(), t.getWeight()))
+        else:
+            ct = osim.IKCoordinateTask.safeDownCast(t)
+            v = ct.getValue() if ct.getValueType() == ct.ManualValue else \
+                model.getCoordinateSet().get(t.getName()).getValue(s)
+            cr = osim.CoordinateReference(t.getName(), osim.Constant(v))
+            cr.setWeight(t.getWeight())
+            crefs.push_back(cr)
+    ik = osim.InverseKinematicsSolver(model, osim.MarkersReference(one, weights), crefs, float("inf"))
+    ik.setAccuracy(1e-10)
+    ik.assemble(s)
+    model.realizePosition(s)
+    # The placement positions: MarkerData::averageFrames over findFrameRange (frames 61-62).
+    data = osim.MarkerData(str(ref / "subject01_static.trc"))
+    data.averageFrames(-1.0, 1.0, 1.01)
+    data.convertToUnits(model.getLengthUnits())
+    frame = data.getFrame(0)
+    arr = data.getMarkerNames()
+    names = [arr.get(i) for i in range(arr.getSize())]
+    out = {}
+    for i in range(model.getMarkerSet().getSize()):
+        mk = model.getMarkerSet().get(i)
+        loc = mk.get_location().to_numpy()
+        if not mk.get_fixed() and mk.getName() in names:
+            p = frame.getMarker(names.index(mk.getName()))
+            if not np.isnan(p.to_numpy()).any():
+                loc = model.getGround().findStationLocationInAnotherFrame(s, p, mk.getParentFrame()).to_numpy()
+        out[mk.getName()] = loc
+    return out
+
+
+def test_marker_placement_equals_opensims_converged(runs):
+    ref, out = runs
+    expected = converged_placement(ref)
+    b = osim.Model(str(out / "subject01_rea.osim"))
+    sb = b.initSystem()
+    a = osim.Model(str(ref / "subject01_scaledOnly.osim"))
+    for name, loc in expected.items():
+        a.getMarkerSet().get(name).set_location(osim.Vec3(*loc))
+    sa = a.initSystem()
+    assert b.getMarkerSet().getSize() == len(expected)
+    worst = 0.0
+    for name, loc in expected.items():
+        mb = b.getMarkerSet().get(name)
+        worst = max(worst, np.abs(mb.get_location().to_numpy() - loc).max())
+        d = np.linalg.norm(a.getMarkerSet().get(name).getLocationInGround(sa).to_numpy()
+                           - mb.getLocationInGround(sb).to_numpy())
+        assert d <= 1e-4, (name, d)
+    assert worst <= 1e-4, worst
+
+
+def test_marker_placement_near_the_scaletools(runs):
+    """Against the ScaleTool's own loose static pose: a regression bound, see the module docs."""
+    ref, out = runs
+    a = osim.Model(str(ref / "subject01_simbody.osim"))
+    b = osim.Model(str(out / "subject01_rea.osim"))
+    a.initSystem()
+    b.initSystem()
+    d = [np.linalg.norm(a.getMarkerSet().get(i).get_location().to_numpy()
+                        - b.getMarkerSet().get(a.getMarkerSet().get(i).getName()).get_location().to_numpy())
+         for i in range(a.getMarkerSet().getSize())]
+    assert max(d) <= 0.015, max(d)

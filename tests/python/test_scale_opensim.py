@@ -218,3 +218,40 @@ def test_marker_placement_near_the_scaletools(runs):
                         - b.getMarkerSet().get(a.getMarkerSet().get(i).getName()).get_location().to_numpy())
          for i in range(a.getMarkerSet().getSize())]
     assert max(d) <= 0.015, max(d)
+
+
+def test_volume_mass_scaling_and_unequal_axes_equal_opensims(tmp_path):
+    """preserve_mass_distribution false (masses times sx*sy*sz, then all scaled to the
+    subject's mass as OpenSim's Model::scale does) and unequal axes (OpenSim's cylinder
+    approximation of the inertia): torso scaled along Y only, pelvis along X and Z."""
+    for f in FILES:
+        if not os.path.exists(os.path.join(DATA, f)):
+            pytest.skip(f"shared data {DATA}/{f} not found (clone ../shared beside the repository)")
+        shutil.copy(os.path.join(DATA, f), tmp_path / f)
+    s = (tmp_path / "subject01_Setup_Scale.xml").read_text()
+    s = s.replace("<preserve_mass_distribution> true </preserve_mass_distribution>",
+                  "<preserve_mass_distribution> false </preserve_mass_distribution>")
+    for body, axes in [("torso", "Y"), ("pelvis", "X Z")]:
+        i = s.index(f'<BodyScale name="{body}">')
+        j = s.index("<axes> X Y Z </axes>", i)
+        s = s[:j] + f"<axes> {axes} </axes>" + s[j + len("<axes> X Y Z </axes>"):]
+    (tmp_path / "setup2.xml").write_text(s)
+    subprocess.run([sys.executable, "-c",
+                    "import opensim as o; assert o.ScaleTool('setup2.xml').run()"],
+                   cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(
+        ["cargo", "run", "--quiet", "--release", "-p", "rea-cli", "--", "scale",
+         "--setup", str(tmp_path / "setup2.xml"), "--out", str(tmp_path / "rea.osim"), "--quiet"],
+        cwd=ROOT, check=True)
+    a = osim.Model(str(tmp_path / "subject01_simbody.osim"))
+    b = osim.Model(str(tmp_path / "rea.osim"))
+    a.initSystem()
+    b.initSystem()
+    for i in range(a.getBodySet().getSize()):
+        ba = a.getBodySet().get(i)
+        bb = b.getBodySet().get(ba.getName())
+        assert abs(ba.getMass() - bb.getMass()) <= 1e-9, ba.getName()
+        ia = np.array([ba.get_inertia().get(k) for k in range(6)])
+        ib = np.array([bb.get_inertia().get(k) for k in range(6)])
+        assert np.abs(ia - ib).max() <= 1e-12, ba.getName()
+        assert np.abs(ba.get_mass_center().to_numpy() - bb.get_mass_center().to_numpy()).max() <= 1e-12

@@ -11,6 +11,7 @@ unknown key raises :class:`rea.SettingsError` naming it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -535,3 +536,51 @@ def run(
     result = RunResult(native, model)
     _enforce_fidelity(result, strict)
     return result
+
+
+# --- rea.scale: OpenSim's ScaleTool from its set-up file (issue 20, docs/scaling.md) ---
+
+@dataclasses.dataclass(frozen=True)
+class ScaleResult:
+    """What :func:`scale` computed and wrote.
+
+    ``factors``: body name -> (3,) scale factors; ``measurements``: measurement name -> its
+    factor (``None`` when not used, see ``warnings``); ``static_pose``: coordinate name ->
+    value of the static IK (rad or m); ``moved``: markers placed; ``static_errors``: RMS and
+    largest marker error of the static pose (m); ``files``: the files written (``model``,
+    ``scale_set``, ``markers``, ``motion``); ``model``: the scaled model, read back from
+    ``files["model"]``."""
+
+    factors: Dict[str, np.ndarray]
+    measurements: Dict[str, Optional[float]]
+    static_pose: Dict[str, float]
+    moved: List[str]
+    static_errors: Optional[Tuple[float, float]]
+    warnings: List[str]
+    files: Dict[str, Optional[str]]
+    model: Model
+
+
+def scale(setup: PathLike, out: PathLike, *, model: Optional[PathLike] = None,
+          static: Optional[PathLike] = None, mass: Optional[float] = None) -> ScaleResult:
+    """Scales a generic OpenSim model and places its markers as OpenSim's ScaleTool does, from
+    its set-up file ``setup`` (names inside relative to its folder), and writes the result to
+    ``out`` (.osim) with the scale factors, the marker set and the static pose beside it (as
+    ``rea scale``). ``model``, ``static`` and ``mass`` (kg) override the set-up's."""
+    d = _rea._scale(
+        os.fspath(setup), os.fspath(out),
+        None if model is None else os.fspath(model),
+        None if static is None else os.fspath(static),
+        None if mass is None else float(mass),
+    )
+    files = {k: (None if v is None else os.fspath(v)) for k, v in d["files"].items()}
+    return ScaleResult(
+        factors={k: np.asarray(v) for k, v in d["factors"].items()},
+        measurements=dict(d["measurements"]),
+        static_pose=dict(d["static_pose"]),
+        moved=list(d["moved"]),
+        static_errors=None if d["static_errors"] is None else tuple(d["static_errors"]),
+        warnings=list(d["warnings"]),
+        files=files,
+        model=Model.from_osim(files["model"]),
+    )

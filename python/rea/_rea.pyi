@@ -405,6 +405,13 @@ def _run(
     """The lab pipeline of ``rea run`` on files. Releases the GIL."""
 
 def _read_trc(path: PathLike) -> dict[str, Any]: ...
+def _scale(
+    setup: PathLike,
+    out: PathLike,
+    model: Optional[PathLike] = None,
+    static_trial: Optional[PathLike] = None,
+    mass: Optional[float] = None,
+) -> dict[str, Any]: ...
 def _read_storage(path: PathLike) -> dict[str, Any]: ...
 def _read_grf(mot: PathLike, external_loads: PathLike) -> list[dict[str, Any]]: ...
 def _write_trc(

@@ -1,12 +1,10 @@
 //! `rea scale`: OpenSim's ScaleTool from its set-up file (issue 20; rea_core::scale).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
-use rea_core::io::marker_set;
-use rea_core::io::scale_setup::{ScaleSetup, scale_set_xml};
-use rea_core::io::storage::Table;
-use rea_core::scale::{ScaleOptions, scale};
+use rea_core::io::scale_setup::ScaleSetup;
+use rea_core::scale::{ScaleOptions, scale, write_outputs};
 
 use crate::Failure;
 
@@ -14,9 +12,10 @@ use crate::Failure;
 ///
 /// Writes `--out` (the scaled model with its markers placed, OpenSim's
 /// MarkerPlacer/output_model_file) and beside it the scale factors (the set-up's
-/// ModelScaler/output_scale_file, else `<out stem>_scale_set.xml`) and the placed marker set
+/// ModelScaler/output_scale_file, else `<out stem>_scale_set.xml`), the placed marker set
 /// (MarkerPlacer/output_marker_file, else `<out stem>_markers.xml`) and the static pose
 /// (MarkerPlacer/output_motion_file, else `<out stem>_static.mot`, radians and metres).
+/// See docs/scaling.md.
 #[derive(Args, Debug)]
 pub(crate) struct ScaleArgs {
     /// The ScaleTool set-up (Setup_Scale.xml); file names in it are relative to its folder.
@@ -28,7 +27,7 @@ pub(crate) struct ScaleArgs {
     /// The static trial (.trc), instead of the set-up's marker_file (scaling and placement).
     #[arg(long = "static")]
     static_trial: Option<PathBuf>,
-    /// The subject's mass, kg, instead of the set-up's <mass>.
+    /// The subject's mass, kg, instead of the set-up's <mass> (<= 0: keep the scaled mass).
     #[arg(long)]
     mass: Option<f64>,
     /// The scaled model to write (.osim).
@@ -38,32 +37,15 @@ pub(crate) struct ScaleArgs {
     quiet: bool,
 }
 
-/// A file named `name` (only its file name is used) beside `out`, or `<out stem><suffix>`.
-fn beside(out: &Path, name: Option<&str>, suffix: &str) -> PathBuf {
-    let dir = out.parent().unwrap_or(Path::new(""));
-    match name.and_then(|n| Path::new(n).file_name()) {
-        Some(f) if Path::new(f) != out.file_name().map(Path::new).unwrap_or(Path::new("")) => {
-            dir.join(f)
-        }
-        _ => {
-            let stem = out
-                .file_stem()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default();
-            dir.join(format!("{stem}{suffix}"))
-        }
-    }
-}
-
 pub(crate) fn run(a: &ScaleArgs) -> Result<(), Failure> {
-    let setup = ScaleSetup::read(&a.setup)?;
     if let Some(m) = a.mass
-        && !(m.is_finite())
+        && !m.is_finite()
     {
         return Err(Failure::input(format!(
-            "--mass: expected a number (kg), got {m}"
+            "--mass: expected a finite number (kg), got {m}"
         )));
     }
+    let setup = ScaleSetup::read(&a.setup)?;
     let options = ScaleOptions {
         model: a.model.clone(),
         static_trial: a.static_trial.clone(),
@@ -71,52 +53,7 @@ pub(crate) fn run(a: &ScaleArgs) -> Result<(), Failure> {
         ..Default::default()
     };
     let r = scale(&setup, &options)?;
-    let scale_file = beside(
-        &a.out,
-        setup
-            .scaler
-            .as_ref()
-            .and_then(|s| s.output_scale_file.as_deref()),
-        "_scale_set.xml",
-    );
-    let marker_file = beside(
-        &a.out,
-        setup
-            .placer
-            .as_ref()
-            .and_then(|p| p.output_marker_file.as_deref()),
-        "_markers.xml",
-    );
-    rea_core::io::write_atomic(&a.out, r.osim.as_bytes())?;
-    rea_core::io::write_atomic(
-        &scale_file,
-        scale_set_xml(&setup.name, &r.factors).as_bytes(),
-    )?;
-    marker_set::write(&marker_file, &r.markers)?;
-    let mut motion_file = None;
-    if let Some(q) = &r.static_q {
-        let f = beside(
-            &a.out,
-            setup
-                .placer
-                .as_ref()
-                .and_then(|p| p.output_motion_file.as_deref()),
-            "_static.mot",
-        );
-        let labels = r
-            .model
-            .coordinate_names()
-            .iter()
-            .map(|n| n.to_string())
-            .collect();
-        let t0 = setup
-            .placer
-            .as_ref()
-            .and_then(|p| p.time_range)
-            .map_or(0.0, |t| t[0]);
-        Table::new("static pose", labels, vec![t0], q.clone(), false)?.write(&f)?;
-        motion_file = Some(f);
-    }
+    let files = write_outputs(&setup, &r, &a.out)?;
     if !a.quiet {
         for m in &r.measurements {
             match m.factor {
@@ -134,12 +71,12 @@ pub(crate) fn run(a: &ScaleArgs) -> Result<(), Failure> {
         }
         println!(
             "wrote {} (total mass {:.3} kg), {}, {}",
-            a.out.display(),
+            files.model.display(),
             r.model.total_mass(),
-            scale_file.display(),
-            marker_file.display()
+            files.scale_set.display(),
+            files.markers.display()
         );
-        if let Some(f) = &motion_file {
+        if let Some(f) = &files.motion {
             println!("wrote the static pose {}", f.display());
         }
     }

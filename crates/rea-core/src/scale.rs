@@ -685,29 +685,21 @@ pub fn place_markers(
     let mut settings = ik.clone();
     settings.coordinate_tasks.clear();
     for t in tasks.coordinate_tasks.iter().filter(|t| t.apply) {
-        model.coordinate_id(&t.name).map_err(|_| {
-            Error::invalid(
-                format!("{}: IKCoordinateTask '{}'", setup_path.display(), t.name),
-                "a coordinate of the model",
-                format!("'{}', which the model does not have", t.name),
-            )
-        })?;
-        let value = match t.value_type {
-            CoordinateValueType::DefaultValue => None,
-            CoordinateValueType::ManualValue => Some(t.value),
-            CoordinateValueType::FromFile => {
-                return Err(Error::Unsupported {
-                    what: format!(
-                        "{}: IKCoordinateTask '{}' with value_type from_file",
-                        setup_path.display(),
-                        t.name
-                    ),
-                });
-            }
-        };
+        let at = || format!("{}: IKCoordinateTask '{}'", setup_path.display(), t.name);
+        if model.coordinate_id(&t.name).is_err() {
+            let got = format!("'{}', which the model does not have", t.name);
+            return Err(Error::invalid(at(), "a coordinate of the model", got));
+        }
+        // default_value targets the default (None), manual_value its value.
+        let value = (t.value_type == CoordinateValueType::ManualValue).then_some(t.value);
+        if t.value_type == CoordinateValueType::FromFile {
+            let what = format!("{} with value_type from_file", at());
+            return Err(Error::Unsupported { what });
+        }
+        let (coordinate, weight) = (t.name.clone(), t.weight * coordinate_factor);
         settings.coordinate_tasks.push(CoordinateTask {
-            coordinate: t.name.clone(),
-            weight: t.weight * coordinate_factor,
+            coordinate,
+            weight,
             value,
         });
     }
@@ -756,4 +748,81 @@ pub fn place_markers(
         errors: ((sq / count.max(1) as f64).sqrt(), worst),
         warnings,
     })
+}
+
+/// The files [`write_outputs`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScaleFiles {
+    /// The final model (`out`).
+    pub model: PathBuf,
+    /// The scale factors (an OpenSim `ScaleSet`).
+    pub scale_set: PathBuf,
+    /// The placed marker set.
+    pub markers: PathBuf,
+    /// The static pose (`None` without marker placement).
+    pub motion: Option<PathBuf>,
+}
+
+/// A file named `name` (its file name only) beside `out`, or `<out stem><suffix>` when the
+/// set-up names none (or names `out` itself).
+fn beside(out: &Path, name: Option<&str>, suffix: &str) -> PathBuf {
+    let dir = out.parent().unwrap_or(Path::new(""));
+    match name.and_then(|n| Path::new(n).file_name()) {
+        Some(f) if Some(f) != out.file_name() => dir.join(f),
+        _ => {
+            let stem = out
+                .file_stem()
+                .map(|s| s.to_string_lossy())
+                .unwrap_or_default();
+            dir.join(format!("{stem}{suffix}"))
+        }
+    }
+}
+
+/// Writes the final model to `out` and beside it the scale factors (the set-up's
+/// `output_scale_file` name, else `<stem>_scale_set.xml`), the placed marker set
+/// (`output_marker_file`, else `<stem>_markers.xml`) and the static pose
+/// (`output_motion_file`, else `<stem>_static.mot`; coordinates in radians and metres).
+/// Every file is written atomically.
+pub fn write_outputs(setup: &ScaleSetup, r: &ScaleResult, out: &Path) -> Result<ScaleFiles> {
+    let scaler = setup.scaler.as_ref();
+    let placer = setup.placer.as_ref();
+    let files = ScaleFiles {
+        model: out.to_path_buf(),
+        scale_set: beside(
+            out,
+            scaler.and_then(|s| s.output_scale_file.as_deref()),
+            "_scale_set.xml",
+        ),
+        markers: beside(
+            out,
+            placer.and_then(|p| p.output_marker_file.as_deref()),
+            "_markers.xml",
+        ),
+        motion: r.static_q.as_ref().map(|_| {
+            beside(
+                out,
+                placer.and_then(|p| p.output_motion_file.as_deref()),
+                "_static.mot",
+            )
+        }),
+    };
+    crate::io::write_atomic(out, r.osim.as_bytes())?;
+    crate::io::write_atomic(
+        &files.scale_set,
+        crate::io::scale_setup::scale_set_xml(&setup.name, &r.factors).as_bytes(),
+    )?;
+    marker_set::write(&files.markers, &r.markers)?;
+    if let (Some(q), Some(f)) = (&r.static_q, &files.motion) {
+        let labels = r
+            .model
+            .coordinate_names()
+            .iter()
+            .map(|n| n.to_string())
+            .collect();
+        let t0 = placer.and_then(|p| p.time_range).map_or(0.0, |t| t[0]);
+        crate::io::storage::Table::new("static pose", labels, vec![t0], q.clone(), false)?
+            .write(f)?;
+    }
+    Ok(files)
 }

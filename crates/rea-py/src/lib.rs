@@ -7,6 +7,7 @@ mod convert;
 mod errors;
 mod files;
 mod model;
+mod scale;
 mod trial;
 
 use pyo3::prelude::*;
@@ -35,5 +36,6 @@ fn _rea(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(c3d::_read_c3d, m)?)?;
     m.add_function(wrap_pyfunction!(c3d::_write_c3d, m)?)?;
     m.add_function(wrap_pyfunction!(c3d::_c3d_grf, m)?)?;
+    m.add_function(wrap_pyfunction!(scale::_scale, m)?)?; // issue 20
     Ok(())
 }

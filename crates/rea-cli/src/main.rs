@@ -52,6 +52,10 @@ enum Command {
         /// Model: .urdf (with --marker-set) or the built-in model when omitted.
         #[arg(long)]
         model: Option<PathBuf>,
+        /// OpenSim ScaleTool set-up: --model (or the set-up's model_file) is scaled first and
+        /// the scaled model (written to OUT/scaled_model.osim) is run (issue 20).
+        #[arg(long)]
+        scale_setup: Option<PathBuf>,
         /// OpenSim MarkerSet XML for a URDF model.
         #[arg(long)]
         marker_set: Option<PathBuf>,
@@ -427,7 +431,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
             out,
             quiet,
             json,
+            scale_setup,
         } => {
+            let model = match &scale_setup {
+                Some(setup) => Some(scale_cmd::scale_for_run(setup, model.as_deref(), &out)?),
+                None => model,
+            };
             let m = load_model(
                 model.as_deref(),
                 marker_set.as_deref(),

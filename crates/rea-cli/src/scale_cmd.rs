@@ -85,3 +85,26 @@ pub(crate) fn run(a: &ScaleArgs) -> Result<(), Failure> {
     }
     Ok(())
 }
+
+/// `rea run --scale-setup`: scales `model` (or the set-up's model_file) with `setup` and
+/// writes the result into `out` as `scaled_model.osim` (with its scale factors, markers and
+/// static pose beside it); returns the scaled model's path.
+pub(crate) fn scale_for_run(
+    setup: &std::path::Path,
+    model: Option<&std::path::Path>,
+    out: &std::path::Path,
+) -> Result<PathBuf, Failure> {
+    let s = ScaleSetup::read(setup)?;
+    let options = ScaleOptions {
+        model: model.map(|m| m.to_path_buf()),
+        ..Default::default()
+    };
+    let r = scale(&s, &options)?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| Failure::input(format!("cannot create {}: {e}", out.display())))?;
+    let files = write_outputs(&s, &r, &out.join("scaled_model.osim"))?;
+    for w in &r.warnings {
+        eprintln!("rea: warning: scaling: {w}");
+    }
+    Ok(files.model)
+}

@@ -11,31 +11,79 @@ unknown key raises :class:`rea.SettingsError` naming it.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
+import sys
 import warnings
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import (
+    TYPE_CHECKING,
+    Any,
+    Callable,
+    Dict,
+    List,
+    Mapping,
+    Optional,
+    Sequence,
+    Tuple,
+    Union,
+)
 
 import numpy as np
 
 from . import _rea
-from ._rea import Model, ReaError
+from ._rea import Model, ReaError, UnknownNameError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+    import xarray
+
+    from ._types import FidelityVerdict, ReaSummary, RunSummary
 
 PathLike = Union[str, "os.PathLike[str]"]
 Progress = Callable[[int, int, float], Any]
+"""``progress(iteration, evaluations, cost)``: once per optimiser iteration."""
+StageProgress = Callable[[str, int, int], Any]
+"""``on_progress(stage, done, total)``: ``"IK"`` frames, ``"optimize"`` simulations against
+the budget (``max_evaluations``), ``"REA segment"``s of a long window."""
 
 RESIDUAL_LABELS = ("FX", "FY", "FZ", "MX", "MY", "MZ")
+
+# The settings schema comes from Rust: the serde defaults of ReaSettings, IkSettings and
+# PipelineSettings (``rea._rea._settings_defaults``).
+_DEFAULTS: Dict[str, Dict[str, Any]] = _rea._settings_defaults()
 # Top-level keys of PipelineSettings other than "rea" (everything else goes to ReaSettings).
-_PIPELINE_KEYS = (
-    "filter",
-    "contact_threshold",
-    "pad_seconds",
-    "window",
-    "ik",
-    "feet",
-    "plate_foot_distance",
-)
+_PIPELINE_KEYS = tuple(k for k in _DEFAULTS["pipeline"] if k != "rea")
+
+
+def default_settings(kind: str = "pipeline") -> Dict[str, Any]:
+    """The default settings, as Rust's serde settings structs define them.
+
+    Parameters
+    ----------
+    kind : {"pipeline", "rea", "ik"}
+        ``"rea"``: the ``ReaSettings`` fields (keyword arguments of :func:`solve` and
+        :func:`run`); ``"ik"``: ``IkSettings`` (:func:`inverse_kinematics`, ``ik={...}``);
+        ``"pipeline"``: ``PipelineSettings`` (the :func:`run` keywords besides the
+        ``ReaSettings`` ones, with ``rea`` and ``ik`` nested).
+
+    Returns
+    -------
+    dict
+        A fresh copy: changing it changes nothing in rea.
+
+    Examples
+    --------
+    >>> import rea
+    >>> rea.default_settings("rea")["max_evaluations"]
+    4000
+    >>> rea.default_settings()["segment_seconds"]
+    1.5
+    """
+    if kind not in _DEFAULTS:
+        raise UnknownNameError(f"unknown settings kind '{kind}' (known: {', '.join(sorted(_DEFAULTS))})")
+    return copy.deepcopy(_DEFAULTS[kind])
 
 
 def _plain(value: Any) -> Any:
@@ -59,31 +107,6 @@ def _settings_json(settings: Optional[Mapping[str, Any]], kwargs: Mapping[str, A
         merged.update(settings)
     merged.update(kwargs)
     return json.dumps(_plain(merged), allow_nan=False)
-
-
-def _rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
-    return np.sqrt(np.nanmean(np.square(x), axis=axis))
-
-
-def _residual_stats(r: np.ndarray) -> Dict[str, Dict[str, float]]:
-    return {
-        label: {"rms": float(_rms(r[:, i])), "peak": float(np.max(np.abs(r[:, i]), initial=0.0))}
-        for i, label in enumerate(RESIDUAL_LABELS)
-    }
-
-
-CONSTRAINT_KINDS = ("unilateral", "friction", "center_of_pressure", "free_moment")
-
-
-def _constraint_stats(name: str, st: Mapping[str, Any]) -> Dict[str, Any]:
-    frames = int(st["frames"])
-    out: Dict[str, Any] = {"name": name, "frames": frames}
-    for k, kind in enumerate(CONSTRAINT_KINDS):
-        out[kind] = {
-            "active_fraction": st["active_frames"][k] / max(frames, 1),
-            "max_free_violation": float(st["max_free_violation"][k]),
-        }
-    return out
 
 
 class ReaWarning(UserWarning):
@@ -122,58 +145,260 @@ def _describe_check(c: Mapping[str, Any]) -> str:
     return text
 
 
-def _enforce_fidelity(result: Any, strict: bool) -> None:
-    """Raises :class:`FidelityError` on a failing verdict when ``strict``; otherwise warns
-    (:class:`ReaWarning`) on a failing or warning verdict."""
-    f = result.fidelity
-    if not f:
-        return
+def _finish(result: Any, strict: bool, notes: Sequence[str] = ()) -> None:
+    """The one warning channel: ``notes`` (input and pipeline warnings) and the fidelity
+    verdict's message are kept on ``result.warnings`` and each issued as a
+    :class:`ReaWarning`; a failing verdict raises :class:`FidelityError` when ``strict``
+    (after the notes are kept, before any is issued)."""
+    messages = list(notes)
+    f = result.fidelity or {}
     verdict = f.get("verdict")
-    if verdict not in ("warn", "fail"):
-        return
-    flagged = [c for c in f.get("checks", []) if c.get("status") == verdict]
-    detail = "; ".join(_describe_check(c) for c in flagged)
+    failed: Optional[str] = None
+    checks = f.get("checks", [])
+
+    def described(status: str) -> str:
+        return "; ".join(_describe_check(c) for c in checks if c.get("status") == status)
+
+    # The warning-level checks are named also when others failed (e.g. an optimiser stopped
+    # at its budget): one message per result.
+    warned = described("warn")
     if verdict == "fail":
-        message = f"result does not track the measurement: {detail}"
-        if strict:
-            raise FidelityError(message, result)
-        warnings.warn(message + " (returned because strict=False)", ReaWarning, stacklevel=3)
-    else:
-        warnings.warn(f"the result tracks the measurement with warnings: {detail}", ReaWarning, stacklevel=3)
+        failed = f"result does not track the measurement: {described('fail')}"
+        if warned:
+            failed += f"; with warnings: {warned}"
+        messages.append(failed + ("" if strict else " (returned because strict=False)"))
+    elif verdict == "warn":
+        messages.append(f"the result tracks the measurement with warnings: {warned}")
+    result.warnings = messages
+    if failed is not None and strict:
+        raise FidelityError(failed, result)
+    for m in messages:
+        warnings.warn(m, ReaWarning, stacklevel=3)
+
+
+def _check_model(model: Any) -> None:
+    """A clear TypeError for what is not a :class:`rea.Model` (an ``opensim.Model``, a path)."""
+    if isinstance(model, Model):
+        return
+    kind = type(model)
+    if kind.__module__.split(".")[0] == "opensim":
+        raise TypeError(
+            f"model is an {kind.__module__}.{kind.__name__}, not a rea.Model: convert it with "
+            "rea.Model.from_opensim(model), or read its file with rea.Model.from_osim(path)")
+    if isinstance(model, (str, os.PathLike)):
+        raise TypeError(
+            f"model is a path ({os.fspath(model)!r}), not a rea.Model: read it with "
+            "rea.Model.from_osim(path) (or rea.Model.from_urdf(path))")
+    raise TypeError(f"model must be a rea.Model, got {kind.__module__}.{kind.__name__}")
+
+
+def _names_error(what: str, kind: str, unknown: Sequence[str], missing: Sequence[str],
+                 known: Sequence[str]) -> UnknownNameError:
+    parts = []
+    if unknown:
+        parts.append(f"not {kind}s of the model: {', '.join(map(str, unknown))}")
+    if missing:
+        parts.append(f"missing model {kind}s: {', '.join(missing)}")
+    return UnknownNameError(f"{what}: {'; '.join(parts)} (the model's {kind}s: {', '.join(known)})")
+
+
+def _aligned(x: Any, names: Sequence[str], what: str, kind: str) -> Any:
+    """A labelled input in model order: a pandas DataFrame (columns) or Series (index), or an
+    xarray DataArray (the coordinate of its last dimension) matched to ``names`` by label;
+    anything else is returned as it is (numpy arrays keep their positional meaning)."""
+    pd = sys.modules.get("pandas")
+    xr = sys.modules.get("xarray")
+    if pd is not None and isinstance(x, (pd.DataFrame, pd.Series)):
+        labels = [str(c) for c in (x.columns if isinstance(x, pd.DataFrame) else x.index)]
+        unknown = [c for c in labels if c not in names]
+        missing = [n for n in names if n not in labels]
+        if unknown or missing:
+            raise _names_error(what, kind, unknown, missing, names)
+        if len(set(labels)) != len(labels):
+            raise _rea.DuplicateNameError(f"{what}: a {kind} appears twice among the labels")
+        picked = x[list(names)] if isinstance(x, pd.DataFrame) else x[list(names)]
+        picked = picked.to_numpy(dtype=float)
+        return picked
+    if xr is not None and isinstance(x, xr.DataArray):
+        dim = x.dims[-1]
+        labels = [str(c) for c in x.coords[dim].values] if dim in x.coords else None
+        if labels is None:
+            raise UnknownNameError(
+                f"{what}: the DataArray's last dimension '{dim}' has no coordinate labels (the model's {kind} names)")
+        unknown = [c for c in labels if c not in names]
+        missing = [n for n in names if n not in labels]
+        if unknown or missing:
+            raise _names_error(what, kind, unknown, missing, names)
+        return np.asarray(x.sel({dim: list(names)}).values, dtype=float)
+    return x
+
+
+def _aligned_markers(x: Any, names: Sequence[str], what: str = "markers") -> Any:
+    """Markers (n, n_markers, 3) from a DataFrame with (marker, axis) MultiIndex columns or
+    a DataArray with dimensions (time, marker, axis), in the model's marker order."""
+    pd = sys.modules.get("pandas")
+    xr = sys.modules.get("xarray")
+    if pd is not None and isinstance(x, pd.DataFrame):
+        if not isinstance(x.columns, pd.MultiIndex) or x.columns.nlevels != 2:
+            raise _rea.ShapeError(
+                f"{what}: a DataFrame of markers needs (marker, axis) MultiIndex columns, axis x, y, z")
+        labels = list(dict.fromkeys(str(m) for m in x.columns.get_level_values(0)))
+        unknown = [c for c in labels if c not in names]
+        missing = [n for n in names if n not in labels]
+        if unknown or missing:
+            raise _names_error(what, "marker", unknown, missing, names)
+        axes = list(dict.fromkeys(x.columns.get_level_values(1)))
+        lower = [str(a).lower() for a in axes]
+        if sorted(lower) != ["x", "y", "z"]:
+            raise _rea.ShapeError(f"{what}: the axis level must be x, y, z, got {axes}")
+        order = [axes[lower.index(a)] for a in ("x", "y", "z")]
+        cols = [(m, a) for m in names for a in order]
+        return x[cols].to_numpy(dtype=float).reshape(len(x), len(names), 3)
+    if xr is not None and isinstance(x, xr.DataArray):
+        if x.ndim != 3:
+            raise _rea.ShapeError(f"{what}: a DataArray of markers has dimensions (time, marker, axis)")
+        mdim = x.dims[1]
+        labels = [str(c) for c in x.coords[mdim].values] if mdim in x.coords else []
+        unknown = [c for c in labels if c not in names]
+        missing = [n for n in names if n not in labels]
+        if unknown or missing:
+            raise _names_error(what, "marker", unknown, missing, names)
+        return np.asarray(x.sel({mdim: list(names)}).values, dtype=float)
+    return x
+
+
+class _TqdmProgress:
+    """``on_progress`` drawing one tqdm bar per stage (``progress=True``)."""
+
+    def __init__(self) -> None:
+        from tqdm.auto import tqdm
+
+        self._tqdm = tqdm
+        self._bar: Any = None
+        self._stage: Optional[str] = None
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage != self._stage or self._bar is None:
+            self.close()
+            self._stage = stage
+            self._bar = self._tqdm(total=total, desc=stage, leave=False)
+        self._bar.total = total
+        self._bar.n = min(done, total) if total else done
+        self._bar.refresh()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def _callbacks(progress: Any, on_progress: Optional[StageProgress]) -> Tuple[Any, Any, Any]:
+    """(per-iteration callable, stage callable, tqdm closer) from ``progress=`` (a callable
+    or True) and ``on_progress=``."""
+    if progress is True:
+        if on_progress is not None:
+            raise TypeError("give progress=True or on_progress=..., not both")
+        try:
+            bar = _TqdmProgress()
+        except ImportError:
+            warnings.warn("progress=True needs tqdm (pip install tqdm): no progress bar", ReaWarning, stacklevel=3)
+            return None, None, None
+        return None, bar, bar
+    if progress is False:
+        progress = None
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a callable or True, got {type(progress).__name__}")
+    if on_progress is not None and not callable(on_progress):
+        raise TypeError(f"on_progress must be a callable, got {type(on_progress).__name__}")
+    return progress, on_progress, None
+
+
+def _frame(time: np.ndarray, data: np.ndarray, columns: Sequence[Any]) -> "pandas.DataFrame":
+    import pandas as pd
+
+    cols = pd.MultiIndex.from_tuples(columns) if columns and isinstance(columns[0], tuple) else list(columns)
+    return pd.DataFrame(np.asarray(data), columns=cols, index=pd.Index(np.asarray(time), name="time"))
+
+
+def _dataarray(time: np.ndarray, data: np.ndarray, columns: Sequence[str], kind: str, unit: str) -> "xarray.DataArray":
+    import xarray as xr
+
+    return xr.DataArray(
+        np.asarray(data), dims=("time", "channel"),
+        coords={"time": np.asarray(time), "channel": list(columns)},
+        name=kind, attrs={"units": unit},
+    )
+
+
+def _check_names(requested: Sequence[str], known: Sequence[str], kind: str) -> None:
+    bad = [c for c in requested if c not in known]
+    if bad:
+        raise UnknownNameError(f"unknown {kind} {', '.join(map(repr, bad))} (valid: {', '.join(known)})")
+
+
+def _html_table(rows: Sequence[Tuple[str, str]]) -> str:
+    import html
+
+    body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)
+    return f"<table>{body}</table>"
 
 
 class ReaResult:
     """The result of REA on one trial (:func:`solve`, ``RunResult.rea``).
 
-    Arrays are float64 with the time axis first. Attributes:
+    Arrays are float64 with the time axis first.
 
-    * ``time`` (n,) s; ``coordinate_names`` (nq); ``marker_names``.
-    * ``q``, ``qd``, ``qdd`` (n, nq): the REA motion (rad or m, per s, per s²).
-    * ``moments`` (n, nq): inverse dynamics on the REA motion with the adjusted reactions
-      (Nm or N; ≈ 0 on the root coordinates); ``moments_before`` the same on the inputs.
-    * ``residual_before``, ``residual_after`` (n, 6): pelvis residual ``[FX, FY, FZ, MX, MY,
-      MZ]`` (N, Nm; world axes, moments about the root segment's origin) of standard inverse
-      dynamics on the inputs and of the REA solution.
-    * ``marker_errors``, ``marker_errors_before`` (n, n_markers) m, NaN where missing
-      ((n, 0) without markers); ``rms_change`` (nq,) RMS of q − q'; ``offset`` (3,) m.
-    * ``contacts``: list of dicts ``{name, segment, on (n,) bool, force, point, moment
-      (n, 3)}``, the adjusted reactions (world axes).
-    * ``optimizer`` (dict: mode, status, n_variables, evaluations, iterations,
-      initial_cost, final_cost, history), ``timings`` (dict, s), ``max_violation``,
-      ``rank_revealing_frames``, ``diverged_at`` (frame or None).
-    * ``reactions`` (``"free"`` or ``"feasible"``); ``constraint_stats``: per contact a dict
-      ``{name, frames, <kind>: {active_fraction, max_free_violation}}`` for the kinds
-      ``unilateral`` (N), ``friction`` (N), ``center_of_pressure`` (Nm: normal force times
-      the distance outside the support polygon) and ``free_moment`` (Nm): how often the
-      feasible step's constraint was active and how far the free step would have violated
-      it; ``conic_frames``/``conic_fallbacks``/``conic_failures`` (frames where a solver
-      ran / where rea's dense solver fell back to Clarabel / where both failed);
-      ``max_prescribed_violation`` (m/s² or rad/s²).
-    * ``fidelity``: does the result track the measurement? ``{"verdict": "pass"|"warn"|"fail",
-      "checks": [{"name", "value", "threshold", "unit", "status", "coordinate",
-      "coordinates", "warn_threshold", "fail_threshold", "detail"}, ...], "changes": [...]}``
-      (rotations in deg, lengths in mm; the README's "Fidelity checks").
+    Attributes
+    ----------
+    time : ndarray, shape (n,)
+        Seconds.
+    coordinate_names, marker_names : list of str
+        Model order.
+    q, qd, qdd : ndarray, shape (n, nq)
+        The REA motion (rad or m, per s, per s²).
+    moments : ndarray, shape (n, nq)
+        Inverse dynamics on the REA motion with the adjusted reactions (Nm or N; ≈ 0 on the
+        root coordinates); ``moments_before`` the same on the inputs (standard inverse
+        dynamics).
+    residual_before, residual_after : ndarray, shape (n, 6)
+        Pelvis residual ``[FX, FY, FZ, MX, MY, MZ]`` (N, Nm; world axes, moments about the
+        root segment's origin) of standard inverse dynamics and of the REA solution.
+    marker_errors, marker_errors_before : ndarray, shape (n, n_markers)
+        m, NaN where missing ((n, 0) without markers).
+    rms_change : ndarray, shape (nq,)
+        RMS of q − q'.
+    offset : ndarray, shape (3,)
+        Estimated marker offset, m.
+    contacts : list of dict
+        ``{name, segment, on (n,) bool, force, point, moment (n, 3)}``, the adjusted
+        reactions (world axes).
+    optimizer : dict
+        mode, status, n_variables, evaluations, iterations, initial_cost, final_cost,
+        history.
+    timings : dict
+        Seconds per stage.
+    reactions : str
+        ``"free"`` or ``"feasible"``.
+    constraint_stats : list of dict
+        Per contact ``{name, frames_in_contact, <kind>: {active_fraction,
+        max_free_violation, unit}}`` for the kinds ``unilateral``, ``friction``,
+        ``center_of_pressure``, ``free_moment`` (as ``summary()["reactions"]["contacts"]``).
+    fidelity : dict
+        Does the result track the measurement? ``{"verdict": "pass"|"warn"|"fail",
+        "checks": [...], "changes": [...]}`` (the README's "Fidelity checks").
+    warnings : list of str
+        Every warning of the call that made it (also issued as :class:`ReaWarning`).
+    labels : dict
+        Column labels of the output files: ``moments`` (``moments.sto``), ``residuals``,
+        ``grf`` (``grf.mot``).
+
+    Also ``max_violation``, ``rank_revealing_frames``, ``diverged_at`` (frame or None),
+    ``conic_frames``/``conic_fallbacks``/``conic_failures``, ``max_prescribed_violation``.
     """
+
+    #: The ``kind`` values of :meth:`to_dataframe` and :meth:`to_xarray`.
+    KINDS = ("kinematics", "speeds", "accelerations", "moments", "moments_before",
+             "residuals", "residuals_before", "residuals_after", "reactions", "marker_errors")
 
     def __init__(self, d: Dict[str, Any]):
         self.time: np.ndarray = d["time"]
@@ -197,74 +422,251 @@ class ReaResult:
         self.rank_revealing_frames: int = d["rank_revealing_frames"]
         self.diverged_at: Optional[int] = d["diverged_at"]
         self.reactions: str = d["reactions"]
-        self.constraint_stats: List[Dict[str, Any]] = [
-            _constraint_stats(c["name"], st) for c, st in zip(self.contacts, d["constraint_stats"])
-        ]
+        self._summary: Dict[str, Any] = d["summary"]
+        self.constraint_stats: List[Dict[str, Any]] = copy.deepcopy(self._summary["reactions"]["contacts"])
         self.conic_frames: int = d["conic_frames"]
         self.conic_fallbacks: int = d["conic_fallbacks"]
         self.conic_failures: int = d["conic_failures"]
         self.max_prescribed_violation: float = d["max_prescribed_violation"]
         self._rotational = np.asarray(d["rotational"], dtype=bool)
         self.fidelity: Dict[str, Any] = d.get("fidelity") or {}
+        self.labels: Dict[str, List[str]] = {k: list(v) for k, v in d["labels"].items()}
+        self.warnings: List[str] = []
 
     @property
     def coordinates(self) -> Dict[str, np.ndarray]:
-        """``{name: q[:, i]}``."""
+        """The REA coordinates by name.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``{name: q[:, i]}`` (rad or m).
+        """
         return {n: self.q[:, i] for i, n in enumerate(self.coordinate_names)}
 
-    def to_dataframe(self, degrees: bool = True):
-        """A pandas DataFrame indexed by time: the coordinates (rotational ones in degrees
-        if ``degrees``) then ``<coordinate>_moment`` (Nm or N). pandas is imported here."""
-        import pandas as pd
-
-        q = np.array(self.q, copy=True)
+    def _degrees(self, x: np.ndarray, degrees: bool) -> np.ndarray:
+        x = np.array(x, copy=True)
         if degrees:
-            q[:, self._rotational] = np.degrees(q[:, self._rotational])
-        cols: Dict[str, np.ndarray] = {n: q[:, i] for i, n in enumerate(self.coordinate_names)}
-        for i, n in enumerate(self.coordinate_names):
-            cols[f"{n}_moment"] = self.moments[:, i]
-        return pd.DataFrame(cols, index=pd.Index(self.time, name="time"))
+            x[:, self._rotational] = np.degrees(x[:, self._rotational])
+        return x
 
-    def summary(self) -> Dict[str, Any]:
-        """Residual RMS/peak before and after, kinematic changes, marker errors, offset and
-        the optimiser's report, as a JSON-ready dict."""
-        change = {
-            n: ({"deg": float(np.degrees(v))} if rot else {"mm": float(v * 1e3)})
-            for n, v, rot in zip(self.coordinate_names, self.rms_change, self._rotational)
-        }
+    def _reaction_data(self) -> np.ndarray:
+        """The adjusted reactions as ``grf.mot`` holds them (force and moment zero off contact)."""
+        cols = []
+        for c in self.contacts:
+            on = np.asarray(c["on"], dtype=bool)[:, None]
+            cols += [np.where(on, c["force"], 0.0), c["point"], np.where(on, c["moment"], 0.0)]
+        return np.hstack(cols) if cols else np.zeros((self.time.size, 0))
 
-        def markers(e: np.ndarray):
-            if e.size == 0:
-                return None
-            per_frame = _rms(e, axis=1)
-            return {
-                "mean_rms_mm": float(np.nanmean(per_frame) * 1e3),
-                "max_mm": float(np.nanmax(e, initial=0.0) * 1e3),
-            }
+    def _table(self, kind: str, degrees: bool) -> Tuple[List[Any], np.ndarray, str]:
+        """(labels, data, unit) of one kind of time series, labels as in the output files."""
+        names = self.coordinate_names
+        unit = "deg or m" if degrees else "rad or m"
+        if kind == "kinematics":
+            return names, self._degrees(self.q, degrees), unit
+        if kind == "speeds":
+            return names, self._degrees(self.qd, degrees), unit + " per s"
+        if kind == "accelerations":
+            return names, self._degrees(self.qdd, degrees), unit + " per s^2"
+        if kind == "moments":
+            return self.labels["moments"], self.moments, "Nm or N"
+        if kind == "moments_before":
+            return self.labels["moments"], self.moments_before, "Nm or N"
+        if kind == "residuals_before":
+            return self.labels["residuals"], self.residual_before, "N or Nm"
+        if kind == "residuals_after":
+            return self.labels["residuals"], self.residual_after, "N or Nm"
+        if kind == "residuals":
+            cols = [(w, lab) for w in ("before", "after") for lab in self.labels["residuals"]]
+            return cols, np.hstack([self.residual_before, self.residual_after]), "N or Nm"
+        if kind == "reactions":
+            return self.labels["grf"], self._reaction_data(), "N, m, Nm"
+        if kind == "marker_errors":
+            width = self.marker_errors.shape[1]
+            return self.marker_names[:width], self.marker_errors, "m"
+        raise UnknownNameError(f"unknown kind '{kind}' (valid: {', '.join(self.KINDS)})")
 
-        return {
-            "frames": int(self.time.size),
-            "start_s": float(self.time[0]),
-            "end_s": float(self.time[-1]),
-            "residuals_before": _residual_stats(self.residual_before),
-            "residuals_after": _residual_stats(self.residual_after),
-            "rms_kinematic_change": change,
-            "marker_error_before": markers(self.marker_errors_before),
-            "marker_error_rea": markers(self.marker_errors),
-            "offset_m": [float(v) for v in self.offset],
-            "optimizer": {k: v for k, v in self.optimizer.items() if k != "history"},
-            "max_equation_violation": float(self.max_violation),
-            "reactions": {
-                "mode": self.reactions,
-                "conic_frames": self.conic_frames,
-                "conic_fallbacks": self.conic_fallbacks,
-                "conic_failures": self.conic_failures,
-                "contacts": self.constraint_stats,
-            },
-            "diverged_at_frame": self.diverged_at,
-            "fidelity": self.fidelity,
-            "timings_s": dict(self.timings),
-        }
+    def to_dataframe(self, kind: Optional[str] = None, degrees: bool = True) -> "pandas.DataFrame":
+        """One kind of time series as a pandas DataFrame indexed by ``time``.
+
+        Parameters
+        ----------
+        kind : str, optional
+            One of :attr:`KINDS`: ``"kinematics"`` (``kinematics.mot``), ``"speeds"``,
+            ``"accelerations"``, ``"moments"`` (``moments.sto``), ``"moments_before"``
+            (``standard/moments.sto``: standard inverse dynamics), ``"residuals_before"``
+            (``standard/residuals.sto``), ``"residuals_after"``, ``"residuals"`` (both, with
+            (before/after, component) columns), ``"reactions"`` (``grf.mot``),
+            ``"marker_errors"`` (m). Default (None): the coordinates followed by the
+            moments.
+        degrees : bool
+            Rotational coordinates (and their speeds, accelerations) in degrees, as the
+            files hold them.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns named exactly as the output files' columns (``pelvis_tx_force``,
+            ``knee_angle_r_moment``, ``FX``, ...).
+        """
+        if kind is None:
+            q_labels, q, _ = self._table("kinematics", degrees)
+            m_labels, m, _ = self._table("moments", degrees)
+            return _frame(self.time, np.hstack([q, m]), list(q_labels) + list(m_labels))
+        labels, data, _ = self._table(kind, degrees)
+        return _frame(self.time, data, labels)
+
+    def to_xarray(self, kind: str = "kinematics", degrees: bool = True) -> "xarray.DataArray":
+        """One kind of time series as an ``xarray.DataArray`` with dimensions
+        ``(time, channel)`` (needs xarray).
+
+        Parameters
+        ----------
+        kind : str
+            As :meth:`to_dataframe` (``"residuals"``: channels ``before_FX`` ...).
+        degrees : bool
+            As :meth:`to_dataframe`.
+
+        Returns
+        -------
+        xarray.DataArray
+            ``attrs["units"]`` names the units.
+        """
+        labels, data, unit = self._table(kind, degrees)
+        flat = ["_".join(c) if isinstance(c, tuple) else c for c in labels]
+        return _dataarray(self.time, data, flat, kind, unit)
+
+    def summary(self) -> "ReaSummary":
+        """The summary, with the schema of ``summary.json`` (from Rust).
+
+        Returns
+        -------
+        dict
+            Residual statistics (``rms``, ``max``) before and after with the Hicks et al.
+            2015 pass mark, kinematic changes, marker errors of the tracked markers
+            (``marker_error_ik``, ``marker_error_rea``; IK weight > 0, the untracked apart),
+            offset, optimiser report, reactions, fidelity and ``window``.
+            JSON-ready (:class:`rea.ReaSummary`).
+        """
+        return copy.deepcopy(self._summary)  # type: ignore[return-value]
+
+    def save(self, dir: PathLike) -> None:
+        """Writes the result into ``dir`` in OpenSim formats, as ``rea run`` lays it out.
+
+        Parameters
+        ----------
+        dir : str or os.PathLike
+            Created if needed. Written: ``kinematics.mot``, ``speeds.sto``,
+            ``accelerations.sto`` (degrees), ``moments.sto``, ``grf.mot`` + ``grf.xml``
+            (adjusted reactions), ``residuals.sto`` (after REA), ``standard/moments.sto``,
+            ``standard/residuals.sto`` (standard inverse dynamics on the inputs),
+            ``summary.json``.
+        """
+        from ._files import ExternalForce, ExternalLoads, write_external_loads, write_storage
+
+        out = os.fspath(dir)
+        os.makedirs(os.path.join(out, "standard"), exist_ok=True)
+        files = [
+            ("kinematics.mot", "kinematics", "Coordinates", True),
+            ("speeds.sto", "speeds", "Speeds", True),
+            ("accelerations.sto", "accelerations", "Accelerations", True),
+            ("moments.sto", "moments", "Inverse Dynamics", False),
+            ("residuals.sto", "residuals_after", "Residuals", False),
+            (os.path.join("standard", "moments.sto"), "moments_before", "Inverse Dynamics", False),
+            (os.path.join("standard", "residuals.sto"), "residuals_before", "Residuals", False),
+            ("grf.mot", "reactions", "GRF (REA adjusted)", False),
+        ]
+        for name, kind, title, deg in files:
+            labels, data, _ = self._table(kind, deg)
+            write_storage(os.path.join(out, name), self.time, data, labels, in_degrees=deg, name=title)
+        forces = []
+        grf = self.labels["grf"]
+        for k, c in enumerate(self.contacts):
+            ids = [grf[9 * k + 3 * j][:-1] for j in range(3)]
+            forces.append(ExternalForce(
+                name=c["name"], applied_to_body=c["segment"], force_identifier=ids[0],
+                point_identifier=ids[1], torque_identifier=ids[2], data_source_name="grf.mot"))
+        write_external_loads(os.path.join(out, "grf.xml"), ExternalLoads(forces=forces, datafile="grf.mot"))
+        with open(os.path.join(out, "summary.json"), "w", encoding="utf-8") as fh:
+            json.dump(self._summary, fh, indent=2)
+
+    def to_opensim_tables(self) -> Dict[str, Any]:
+        """The time series as OpenSim tables in memory (needs the ``opensim`` package).
+
+        Returns
+        -------
+        dict of str to opensim.TimeSeriesTable
+            One table per kind of :meth:`to_dataframe` that is a file of ``save``
+            (``kinematics``, ``speeds``, ``accelerations``, ``moments``,
+            ``moments_before``, ``residuals_before``, ``residuals_after``, ``reactions``),
+            columns and ``inDegrees`` metadata as in the files.
+        """
+        import opensim
+
+        out: Dict[str, Any] = {}
+        for kind in ("kinematics", "speeds", "accelerations", "moments", "moments_before",
+                     "residuals_before", "residuals_after", "reactions"):
+            degrees = kind in ("kinematics", "speeds", "accelerations")
+            labels, data, _ = self._table(kind, degrees)
+            table = opensim.TimeSeriesTable()
+            table.setColumnLabels(list(labels))
+            for k, t in enumerate(self.time):
+                table.appendRow(float(t), opensim.RowVector(np.asarray(data[k], dtype=float).tolist()))
+            table.addTableMetaDataString("inDegrees", "yes" if degrees else "no")
+            out[kind] = table
+        return out
+
+    def plot(self, coordinates: Optional[Sequence[str]] = None, ax: Any = None, degrees: bool = True) -> Any:
+        """Coordinates of the REA motion against time.
+
+        Parameters
+        ----------
+        coordinates : sequence of str, optional
+            Coordinate names (default hip, knee and ankle flexion of the right leg);
+            an unknown name raises :class:`UnknownNameError` listing the valid ones.
+        ax : matplotlib Axes, optional
+            Drawn into (default a new figure's axes).
+        degrees : bool
+            Rotations in degrees.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The axes drawn into.
+        """
+        coordinates = _default_coordinates(self.coordinate_names, coordinates)
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots()
+        q = self._degrees(self.q, degrees)
+        for c in coordinates:
+            ax.plot(self.time, q[:, self.coordinate_names.index(c)], label=c)
+        ax.set_xlabel("time (s)")
+        ax.legend(fontsize=7)
+        return ax
+
+    def _summary_rows(self) -> List[Tuple[str, str]]:
+        s = self._summary
+        after = s["residuals_after"]
+        before = s["residuals_before"]
+        rows = [
+            ("frames", f"{self.time.size} ({self.time[0]:.3f}-{self.time[-1]:.3f} s)"),
+            ("fidelity", str(self.fidelity.get("verdict", "?"))),
+            ("optimizer", f"{self.optimizer.get('status')} after {self.optimizer.get('evaluations')} simulations"),
+        ]
+        for c in RESIDUAL_LABELS:
+            rows.append((f"residual {c} RMS before -> after",
+                         f"{before[c]['rms']:.3g} -> {after[c]['rms']:.3g}"))
+        mk = s.get("marker_error_rea")
+        if mk and mk.get("mean_rms_mm") is not None:
+            rows.append(("marker RMS (tracked), mm", f"{mk['mean_rms_mm']:.2f}"))
+        for w in self.warnings:
+            rows.append(("warning", w))
+        return rows
+
+    def _repr_html_(self) -> str:
+        return "<b>rea.ReaResult</b>" + _html_table(self._summary_rows())
 
     def __repr__(self) -> str:
         after = float(np.max(np.abs(self.residual_after), initial=0.0))
@@ -275,14 +677,41 @@ class ReaResult:
         )
 
 
-class IkResult:
-    """Marker IK of a trial: ``q`` (n, nq), ``rms`` (n,) m, ``marker_errors`` (n, n_markers)
-    m (NaN where missing or weight 0), ``max_error`` (n,), ``max_marker`` (n,) index,
-    ``iterations`` (n,), ``n_used`` (n,); ``time`` (n,) and the filtered coordinates
-    ``q_filtered``/``qd_filtered``/``qdd_filtered`` when it comes from :func:`run`."""
+def _default_coordinates(names: Sequence[str], coordinates: Optional[Sequence[str]]) -> List[str]:
+    if coordinates is None:
+        wanted = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
+        return [c for c in wanted if c in names] or list(names[-3:])
+    if isinstance(coordinates, str):
+        coordinates = [coordinates]
+    _check_names(coordinates, names, "coordinate")
+    return list(coordinates)
 
-    def __init__(self, d: Dict[str, Any], coordinate_names: Sequence[str]):
+
+class IkResult:
+    """Marker IK of a trial.
+
+    Attributes
+    ----------
+    q : ndarray, shape (n, nq)
+        Coordinates (rad or m) in ``coordinate_names`` order.
+    rms : ndarray, shape (n,)
+        RMS marker error per frame, m.
+    marker_errors : ndarray, shape (n, n_markers)
+        m (NaN where missing or weight 0).
+    max_error, max_marker, iterations, n_used : ndarray, shape (n,)
+        Largest error (m) and its marker index, solver iterations, markers used.
+    time : ndarray or None
+        (n,) s on the uniform grid the pipeline resampled the frames to (the grid of
+        ``RunResult.rea.time``), when it comes from :func:`run`; ``file_time`` the times
+        as in the marker file.
+    q_filtered, qd_filtered, qdd_filtered : ndarray or None
+        The filtered coordinates and their derivatives (from :func:`run`).
+    """
+
+    def __init__(self, d: Dict[str, Any], coordinate_names: Sequence[str],
+                 rotational: Optional[Sequence[bool]] = None, marker_names: Sequence[str] = ()):
         self.coordinate_names = list(coordinate_names)
+        self.marker_names = list(marker_names)
         self.q: np.ndarray = d["q"]
         self.rms: np.ndarray = d["rms"]
         self.marker_errors: np.ndarray = d["marker_errors"]
@@ -291,59 +720,143 @@ class IkResult:
         self.iterations: np.ndarray = d["iterations"]
         self.n_used: np.ndarray = d["n_used"]
         self.time: Optional[np.ndarray] = d.get("time")
+        self.file_time: Optional[np.ndarray] = d.get("file_time")
         self.q_filtered: Optional[np.ndarray] = d.get("q_filtered")
         self.qd_filtered: Optional[np.ndarray] = d.get("qd_filtered")
         self.qdd_filtered: Optional[np.ndarray] = d.get("qdd_filtered")
+        self._rotational = np.asarray(
+            rotational if rotational is not None else [True] * len(self.coordinate_names), dtype=bool)
+
+    def _time(self) -> np.ndarray:
+        return self.time if self.time is not None else np.arange(self.q.shape[0], dtype=float)
+
+    def to_dataframe(self, degrees: bool = True, filtered: bool = False) -> "pandas.DataFrame":
+        """The IK coordinates as a pandas DataFrame indexed by ``time`` (frame numbers when
+        the result has no time).
+
+        Parameters
+        ----------
+        degrees : bool
+            Rotational coordinates in degrees (as ``standard/ik.mot``).
+        filtered : bool
+            The filtered coordinates (``q_filtered``, from :func:`run`) instead of IK's.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per coordinate.
+        """
+        q = self.q_filtered if filtered else self.q
+        if q is None:
+            raise ReaError("this IK result has no filtered coordinates (they come from rea.run)")
+        q = np.array(q, copy=True)
+        if degrees:
+            q[:, self._rotational] = np.degrees(q[:, self._rotational])
+        return _frame(self._time(), q, self.coordinate_names)
+
+    def save(self, path: PathLike) -> None:
+        """Writes the IK coordinates as an OpenSim motion file (degrees, like OpenSim's IK).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.mot`` file.
+        """
+        from ._files import write_storage
+
+        q = np.array(self.q, copy=True)
+        q[:, self._rotational] = np.degrees(q[:, self._rotational])
+        write_storage(path, self._time(), q, self.coordinate_names, in_degrees=True, name="Coordinates")
 
     def __repr__(self) -> str:
         return f"<rea.IkResult {self.q.shape[0]} frames, mean RMS {np.nanmean(self.rms) * 1e3:.2f} mm>"
 
 
+def _rotational(model: Model) -> List[bool]:
+    return [k == "rotational" for k in model.coordinate_kinds]
+
+
 def solve(
     model: Model,
-    time,
-    q,
-    qd,
-    qdd,
+    time: Any,
+    q: Any,
+    qd: Any,
+    qdd: Any,
     contacts: Optional[Sequence[Mapping[str, Any]]] = None,
-    markers=None,
+    markers: Any = None,
     settings: Optional[Mapping[str, Any]] = None,
-    progress: Optional[Progress] = None,
+    progress: Union[None, bool, Progress] = None,
     reactions: Optional[str] = None,
     *,
     strict: bool = True,
+    on_progress: Optional[StageProgress] = None,
     **kwargs: Any,
 ) -> ReaResult:
     """Runs REA (Remy & Thelen 2009) on measured arrays.
 
-    ``time`` (n,) strictly increasing s; ``q``, ``qd``, ``qdd`` (n, nq) in the order of
-    ``model.coordinate_names`` (rad or m); ``contacts`` a list of dicts ``{segment (name or
-    index), force (n, 3) N, point (n, 3) m[, moment (n, 3) Nm, on (n,) bool, name]}`` in
-    world axes (``on`` defaults to always, ``moment`` to zero, ``name`` to the segment);
-    ``markers`` (n, n_markers, 3) m in the model's marker order, NaN where missing.
+    Parameters
+    ----------
+    model : rea.Model
+        The model (an ``opensim.Model``: convert it with :meth:`rea.Model.from_opensim`).
+    time : array_like, shape (n,)
+        Strictly increasing, s.
+    q, qd, qdd : array_like or pandas.DataFrame or xarray.DataArray, shape (n, nq)
+        Measured coordinates (rad or m) and their derivatives. numpy arrays are in the
+        order of ``model.coordinate_names``; DataFrames (columns) and DataArrays (last
+        dimension's labels) are matched to the coordinates by name, and an unknown or
+        missing name raises :class:`UnknownNameError`.
+    contacts : list of dict, optional
+        ``{segment (name or index), force (n, 3) N, point (n, 3) m[, moment (n, 3) Nm,
+        on (n,) bool, name]}`` in world axes (``on`` defaults to always, ``moment`` to
+        zero, ``name`` to the segment).
+    markers : array_like or pandas.DataFrame or xarray.DataArray, optional
+        (n, n_markers, 3) m in the model's marker order, NaN where missing; a DataFrame
+        with (marker, axis) MultiIndex columns or a DataArray (time, marker, axis) is
+        matched by marker name.
+    settings : dict, optional
+        ``ReaSettings`` fields (:func:`default_settings` ``("rea")``); keyword arguments
+        are merged in: ``optimize="pelvis"|"full"|"none"``, ``kp``, ``kv``, ``force_sd``,
+        ``max_evaluations``, ``feasible={...}``, ``fidelity={...}`` ...
+    progress : callable or bool, optional
+        ``progress(iteration, evaluations, cost)`` once per optimiser iteration; ``True``
+        shows a tqdm progress bar (when tqdm is installed). If the callable raises, the
+        optimisation is cancelled and the exception propagates.
+    reactions : {"free", "feasible"}, optional
+        The paper's least-squares step, or reactions kept physically possible.
+    strict : bool
+        A failing fidelity verdict raises :class:`FidelityError` (carrying the result);
+        ``False`` returns the result with a :class:`ReaWarning`.
+    on_progress : callable, optional
+        ``on_progress(stage, done, total)``: ``("optimize", simulations, budget)``.
 
-    ``settings`` (dict) and keyword arguments are ``ReaSettings`` fields, e.g.
-    ``optimize="pelvis"|"full"|"none"``, ``kp``, ``kv``, ``force_sd``, ``max_evaluations``.
-    ``reactions="free"`` (the paper's least-squares step) or ``"feasible"`` (reactions kept
-    physically possible; ``feasible={...}`` sets the constraints: ``friction_coefficient``,
-    ``center_of_pressure``, ``support_margin``, ``free_moment``, ``solver="dense"|"clarabel"``,
-    ``warm_start``, ...).
-    ``progress(iteration, evaluations, cost)`` is called once per optimiser iteration; if it
-    raises, the optimisation is cancelled and the exception propagates. The GIL is released
-    while solving.
+    Returns
+    -------
+    ReaResult
+        With ``fidelity`` and ``warnings`` (each warning also issued as
+        :class:`ReaWarning`: a warning fidelity verdict, e.g. an optimiser stopped at its
+        budget).
 
-    The result is judged against ``q`` and ``markers`` (``result.fidelity``; limits in the
-    ``fidelity={...}`` setting, the fields of ``FidelitySettings``): a failing verdict raises
-    :class:`FidelityError` carrying the result, unless ``strict=False``, which returns it
-    with a :class:`ReaWarning` (as a warning verdict always does).
+    Notes
+    -----
+    The GIL is released while solving.
     """
+    _check_model(model)
     if reactions is not None:
         kwargs["reactions"] = reactions
+    names = model.coordinate_names
+    q, qd, qdd = (_aligned(x, names, w, "coordinate") for x, w in ((q, "q"), (qd, "qd"), (qdd, "qdd")))
+    if markers is not None:
+        markers = _aligned_markers(markers, model.marker_names)
     if contacts is not None:
         contacts = [_contact_arg(c, i) for i, c in enumerate(contacts)]
-    d = _rea._solve(model, time, q, qd, qdd, contacts, markers, _settings_json(settings, kwargs), progress)
+    it, stages, bar = _callbacks(progress, on_progress)
+    try:
+        d = _rea._solve(model, time, q, qd, qdd, contacts, markers, _settings_json(settings, kwargs), it, stages)
+    finally:
+        if bar is not None:
+            bar.close()
     result = ReaResult(d)
-    _enforce_fidelity(result, strict)
+    _finish(result, strict)
     return result
 
 
@@ -357,20 +870,71 @@ def _contact_arg(c: Any, i: int) -> Any:
     return c
 
 
-def inverse_kinematics(model: Model, markers, weights=None, **settings: Any) -> IkResult:
-    """Marker IK on every frame: ``markers`` (n, n_markers, 3) m in the model's marker order
-    (NaN missing), ``weights`` (n_markers,) (default the model's; 0 = not tracked).
-    Keyword arguments are ``IkSettings`` fields (``max_iterations``, ``step_tolerance``,
-    ``cost_tolerance``, ``initial_damping``, ``global_starts``)."""
-    d = _rea._inverse_kinematics(model, markers, weights, _settings_json(None, settings))
-    return IkResult(d, model.coordinate_names)
+def inverse_kinematics(
+    model: Model,
+    markers: Any,
+    weights: Any = None,
+    *,
+    progress: Union[None, bool] = None,
+    on_progress: Optional[StageProgress] = None,
+    **settings: Any,
+) -> IkResult:
+    """Marker inverse kinematics on every frame.
+
+    Parameters
+    ----------
+    model : rea.Model
+        The model.
+    markers : array_like or pandas.DataFrame or xarray.DataArray
+        (n, n_markers, 3) m in the model's marker order (NaN missing); labelled inputs are
+        matched by marker name (see :func:`solve`).
+    weights : array_like or pandas.Series, optional
+        (n_markers,), default the model's; 0 = not tracked. A Series is matched by marker
+        name.
+    progress : bool, optional
+        ``True``: a tqdm bar over the frames.
+    on_progress : callable, optional
+        ``on_progress("IK", frames_done, n_frames)``.
+    **settings
+        ``IkSettings`` fields (``max_iterations``, ``step_tolerance``, ``cost_tolerance``,
+        ``initial_damping``, ``global_starts``).
+
+    Returns
+    -------
+    IkResult
+    """
+    _check_model(model)
+    markers = _aligned_markers(markers, model.marker_names)
+    if weights is not None:
+        weights = _aligned(weights, model.marker_names, "weights", "marker")
+    _, stages, bar = _callbacks(progress, on_progress)
+    try:
+        d = _rea._inverse_kinematics(model, markers, weights, _settings_json(None, settings), stages)
+    finally:
+        if bar is not None:
+            bar.close()
+    return IkResult(d, model.coordinate_names, _rotational(model), model.marker_names)
 
 
-def filter(x, cutoff_hz: float, rate_hz: float, order: int = 4) -> np.ndarray:
-    """Zero-lag low-pass Butterworth along axis 0 of a (n,) or (n, channels) array:
-    ``order`` is the effective order after the forward and backward passes (even; 4 = a 2nd
-    order filter run twice, as ``scipy.signal.filtfilt(*butter(2, ...))`` with its default
-    odd padding)."""
+def filter(x: Any, cutoff_hz: float, rate_hz: float, order: int = 4) -> np.ndarray:
+    """Zero-lag low-pass Butterworth filter along axis 0.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,) or (n, channels)
+        The signal.
+    cutoff_hz, rate_hz : float
+        Cutoff and sampling frequency, Hz.
+    order : int
+        The effective order after the forward and backward passes (even; 4 = a 2nd order
+        filter run twice, as ``scipy.signal.filtfilt(*butter(2, ...))`` with its default
+        odd padding).
+
+    Returns
+    -------
+    ndarray
+        Same shape as ``x``.
+    """
     return _rea._filter(x, float(cutoff_hz), float(rate_hz), int(order))
 
 
@@ -378,86 +942,197 @@ def synthesize(
     model: Model,
     duration: float = 2.2,
     noise_sd: float = 0.0,
-    offset=(0.0, 0.0, 0.0),
+    offset: Any = (0.0, 0.0, 0.0),
     seed: int = 0,
     rate_hz: float = 120.0,
     start: float = 0.0,
 ) -> Dict[str, Any]:
-    """The built-in synthetic walking trial (``rea_core::synth``) — test and benchmark
-    support, not a gait model of any subject. The motion is dynamically consistent with its
-    reactions: ``tau`` has zero root forces. Returns a dict: ``time`` (n,), ``q``, ``qd``,
-    ``qdd``, ``tau`` (n, nq), ``markers`` (n, n_markers, 3) with Gaussian noise of SD
-    ``noise_sd`` m plus ``offset`` m, ``markers_true``, ``contacts`` (list of dicts as
-    :func:`solve` takes), ``coordinate_names``, ``marker_names``. ``model`` must carry the
-    built-in gait's feet (``calcn_r``, ``calcn_l``): :meth:`Model.builtin`."""
+    """The built-in synthetic walking trial (``rea_core::synth``): test and benchmark
+    support, not a gait model of any subject.
+
+    Parameters
+    ----------
+    model : rea.Model
+        Must carry the built-in gait's feet (``calcn_r``, ``calcn_l``):
+        :meth:`Model.builtin`.
+    duration, start, rate_hz : float
+        s, s, Hz.
+    noise_sd : float
+        Gaussian marker noise SD, m.
+    offset : array_like, shape (3,)
+        Added to every marker, m.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    dict
+        ``time`` (n,), ``q``, ``qd``, ``qdd``, ``tau`` (n, nq), ``markers`` (n,
+        n_markers, 3) with noise and offset, ``markers_true``, ``contacts`` (list of dicts
+        as :func:`solve` takes), ``coordinate_names``, ``marker_names``. The motion is
+        dynamically consistent with its reactions (``tau`` has zero root forces).
+    """
+    _check_model(model)
     return _rea._synthesize(model, float(duration), float(noise_sd), offset, int(seed), float(rate_hz), float(start))
 
 
 class RunResult:
-    """The result of :func:`run`: ``rea`` (:class:`ReaResult` on the analysed window),
-    ``ik`` (:class:`IkResult` on the whole trial), ``warnings``, ``window`` (first, last
-    frame), ``fidelity`` (the verdict dict, as ``summary()["fidelity"]``), ``summary()``
-    (the ``summary.json`` dict), ``save(dir)``, ``plot()``."""
+    """The result of :func:`run`.
+
+    Attributes
+    ----------
+    rea : ReaResult
+        REA on the analysed window.
+    ik : IkResult
+        IK on the whole trial, on the uniform time grid of ``rea.time``.
+    warnings : list of str
+        Every warning of the run: input notes, the pipeline's, the fidelity verdict's
+        (each also issued as :class:`ReaWarning`).
+    window : tuple of int
+        First and last frame of the analysed window.
+    fidelity : dict
+        The verdict, as ``summary()["fidelity"]``.
+    """
 
     def __init__(self, native: Any, model: Model):
         self._native = native
         self._model = model
         self.rea = ReaResult(native.rea())
-        self.ik = IkResult(native.ik(), model.coordinate_names)
+        self.ik = IkResult(native.ik(), model.coordinate_names, _rotational(model), model.marker_names)
         self.warnings: List[str] = list(native.warnings)
-        self.window: Tuple[int, int] = tuple(native.window)
+        self.window: Tuple[int, int] = tuple(native.window)  # type: ignore[assignment]
         self.fidelity: Dict[str, Any] = self.rea.fidelity
 
-    def summary(self) -> Dict[str, Any]:
-        """The summary ``rea run`` writes as ``summary.json`` (inputs with SHA-256 hashes,
-        settings, residual statistics with Hicks et al. 2015 pass marks, ...)."""
-        return self._native.summary()
+    def summary(self) -> "RunSummary":
+        """The summary ``rea run`` writes as ``summary.json``.
+
+        Returns
+        -------
+        dict
+            Inputs with SHA-256 hashes, settings, residual statistics with Hicks et al.
+            2015 pass marks, marker errors, fidelity, ... (:class:`rea.RunSummary`).
+        """
+        return self._native.summary()  # type: ignore[no-any-return]
 
     def save(self, dir: PathLike) -> None:
-        """Writes the results into ``dir`` exactly as ``rea run --out dir`` does:
-        ``kinematics.mot``, ``moments.sto``, ``grf.mot``/``grf.xml``, ``residuals.sto``,
-        ``summary.json``, ``report.html``, ``standard/`` (inverse dynamics before REA).
-        Raises :class:`NumericalError` if the REA simulation diverged."""
+        """Writes the results into ``dir`` exactly as ``rea run --out dir`` does.
+
+        Parameters
+        ----------
+        dir : str or os.PathLike
+            ``kinematics.mot``, ``speeds.sto``, ``accelerations.sto``, ``moments.sto``,
+            ``grf.mot``/``grf.xml``, ``summary.json``, ``report.html``, ``standard/``
+            (inverse dynamics before REA). Raises :class:`NumericalError` if the REA
+            simulation diverged.
+        """
         self._native.save(os.fspath(dir))
 
-    def plot(self, coordinates: Optional[Sequence[str]] = None):
-        """A matplotlib Figure: the six pelvis residuals before/after REA, and a few
-        coordinates (default hip, knee, ankle flexion of the right leg when present) IK vs
-        REA. matplotlib is imported here."""
-        import matplotlib.pyplot as plt
+    def to_dataframe(self, kind: Optional[str] = None, degrees: bool = True) -> "pandas.DataFrame":
+        """A time series of the run as a pandas DataFrame indexed by ``time``.
 
+        Parameters
+        ----------
+        kind : str, optional
+            ``"ik"`` (IK on the whole trial), ``"ik_filtered"`` (the filtered coordinates
+            REA tracks), or any kind of :meth:`ReaResult.to_dataframe` (the window).
+        degrees : bool
+            Rotations in degrees.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        if kind == "ik":
+            return self.ik.to_dataframe(degrees)
+        if kind == "ik_filtered":
+            return self.ik.to_dataframe(degrees, filtered=True)
+        return self.rea.to_dataframe(kind, degrees)
+
+    def to_xarray(self, kind: str = "kinematics", degrees: bool = True) -> "xarray.DataArray":
+        """As :meth:`ReaResult.to_xarray` on the window.
+
+        Parameters
+        ----------
+        kind : str
+            A kind of :meth:`ReaResult.to_dataframe`.
+        degrees : bool
+            Rotations in degrees.
+
+        Returns
+        -------
+        xarray.DataArray
+        """
+        return self.rea.to_xarray(kind, degrees)
+
+    def to_opensim_tables(self) -> Dict[str, Any]:
+        """As :meth:`ReaResult.to_opensim_tables` on the window.
+
+        Returns
+        -------
+        dict of str to opensim.TimeSeriesTable
+        """
+        return self.rea.to_opensim_tables()
+
+    def plot(self, coordinates: Optional[Sequence[str]] = None, ax: Any = None) -> Any:
+        """The six pelvis residuals before/after REA and a few coordinates, IK vs REA.
+
+        Parameters
+        ----------
+        coordinates : sequence of str, optional
+            Default hip, knee, ankle flexion of the right leg when present; an unknown
+            name raises :class:`UnknownNameError` listing the valid ones.
+        ax : array of matplotlib Axes, optional
+            ``2 x max(3, len(coordinates))`` axes to draw into (e.g. from
+            ``plt.subplots(2, 3)``); default a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         r = self.rea
         names = r.coordinate_names
-        if coordinates is None:
-            wanted = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
-            coordinates = [c for c in wanted if c in names] or names[-3:]
-        fig, axes = plt.subplots(2, max(3, len(coordinates)), figsize=(13, 6.5), squeeze=False)
+        coordinates = _default_coordinates(names, coordinates)
+        width = max(3, len(coordinates))
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            fig, axes = plt.subplots(2, width, figsize=(13, 6.5), squeeze=False)
+        else:
+            axes = np.asarray(ax, dtype=object)
+            if axes.shape != (2, width):
+                raise _rea.ShapeError(f"ax: expected a 2 x {width} array of Axes, got shape {axes.shape}")
+            fig = axes[0, 0].figure
         for j in range(2):
-            ax = axes[0, j]
-            sl = slice(3 * j, 3 * j + 3)
-            for i, lab in zip(range(3 * j, 3 * j + 3), RESIDUAL_LABELS[sl]):
-                (line,) = ax.plot(r.time, r.residual_before[:, i], "--", label=f"{lab} ID")
-                ax.plot(r.time, r.residual_after[:, i], "-", color=line.get_color(), label=f"{lab} REA")
-            ax.set_title("pelvis residual " + ("force (N)" if j == 0 else "moment (Nm)"))
-            ax.set_xlabel("time (s)")
-            ax.legend(fontsize=7)
-        for j in range(2, axes.shape[1]):
+            a = axes[0, j]
+            for i in range(3 * j, 3 * j + 3):
+                lab = RESIDUAL_LABELS[i]
+                (line,) = a.plot(r.time, r.residual_before[:, i], "--", label=f"{lab} ID")
+                a.plot(r.time, r.residual_after[:, i], "-", color=line.get_color(), label=f"{lab} REA")
+            a.set_title("pelvis residual " + ("force (N)" if j == 0 else "moment (Nm)"))
+            a.set_xlabel("time (s)")
+            a.legend(fontsize=7)
+        for j in range(2, width):
             axes[0, j].axis("off")
-        t_ik = self.ik.time if self.ik.time is not None else None
         for j, c in enumerate(coordinates):
-            ax = axes[1, j]
+            a = axes[1, j]
             i = names.index(c)
             scale = np.degrees(1.0) if r._rotational[i] else 1.0
-            if t_ik is not None:
-                ax.plot(t_ik, self.ik.q[:, i] * scale, color="0.6", label="IK")
-            ax.plot(r.time, r.q[:, i] * scale, label="REA")
-            ax.set_title(c + (" (deg)" if r._rotational[i] else " (m)"))
-            ax.set_xlabel("time (s)")
-            ax.legend(fontsize=7)
-        for j in range(len(coordinates), axes.shape[1]):
+            if self.ik.time is not None:
+                a.plot(self.ik.time, self.ik.q[:, i] * scale, color="0.6", label="IK")
+            a.plot(r.time, r.q[:, i] * scale, label="REA")
+            a.set_title(c + (" (deg)" if r._rotational[i] else " (m)"))
+            a.set_xlabel("time (s)")
+            a.legend(fontsize=7)
+        for j in range(len(coordinates), width):
             axes[1, j].axis("off")
-        fig.tight_layout()
+        if ax is None:
+            fig.tight_layout()
         return fig
+
+    def _repr_html_(self) -> str:
+        rows = [("window frames", f"{self.window[0]}-{self.window[1]}")] + self.rea._summary_rows()
+        rows += [("warning", w) for w in self.warnings if w not in self.rea.warnings]
+        return "<b>rea.RunResult</b>" + _html_table(rows)
 
     def __repr__(self) -> str:
         return f"<rea.RunResult window frames {self.window}, {len(self.warnings)} warnings; {self.rea!r}>"
@@ -485,33 +1160,66 @@ def run(
     ik_tasks: Optional[PathLike] = None,
     window: Union[None, str, Tuple[Optional[float], Optional[float]]] = None,
     optimize: str = "pelvis",
-    progress: Optional[Progress] = None,
+    progress: Union[None, bool, Progress] = None,
     reactions: str = "free",
     *,
     kinematics: Optional[PathLike] = None,
     c3d: Optional[PathLike] = None,
     z_up_to_y_up: bool = False,
     strict: bool = True,
+    on_progress: Optional[StageProgress] = None,
     **settings: Any,
 ) -> RunResult:
     """The lab pipeline of ``rea run``: markers (TRC, or the points of a C3D) → IK →
     zero-lag filtering and spline derivatives → reactions → REA.
 
-    Reactions: the GRF file named by the ExternalLoads XML; a GRF file alone or a C3D's force
-    plates are assigned to the feet automatically (``summary["plate_assignments"]``).
-    ``kinematics``: coordinates computed elsewhere (e.g. OpenSim's IK ``.mot``) instead of
-    rea's IK; markers are then optional. ``z_up_to_y_up``: the C3D lab is z-up.
-    ``window``: None (whole trial), ``"cycle"`` (the first gait cycle found from the
-    reactions) or ``(start, end)`` s (None for open). ``optimize``: ``"pelvis"``, ``"full"``
-    or ``"none"``. ``reactions``: ``"free"`` or ``"feasible"`` (as in :func:`solve`).
-    Keyword arguments are ``ReaSettings`` fields, or the pipeline's
-    ``filter`` (dict), ``contact_threshold``, ``pad_seconds``, ``feet``,
-    ``plate_foot_distance``, ``ik`` (dict).
+    Parameters
+    ----------
+    model : rea.Model
+        The model (an ``opensim.Model``: convert it with :meth:`rea.Model.from_opensim`).
+    markers : str or os.PathLike, optional
+        TRC file.
+    grf, external_loads : str or os.PathLike, optional
+        The GRF file and the ExternalLoads XML naming its columns; a GRF file alone (or a
+        C3D's force plates) is assigned to the feet automatically
+        (``summary()["plate_assignments"]``).
+    ik_tasks : str or os.PathLike, optional
+        An OpenSim IK task set (marker weights, coordinate tasks).
+    window : None, "cycle" or (start, end)
+        The whole trial, the first gait cycle found from the reactions, or seconds (None
+        for open).
+    optimize : {"pelvis", "full", "none"}
+        What REA's search varies.
+    progress : callable or bool, optional
+        ``progress(iteration, evaluations, cost)`` per optimiser iteration, or ``True`` for
+        a tqdm bar per stage.
+    reactions : {"free", "feasible"}
+        As in :func:`solve`.
+    kinematics : str or os.PathLike, optional
+        Coordinates computed elsewhere (e.g. OpenSim's IK ``.mot``) instead of rea's IK;
+        markers are then optional. A column for every unlocked model coordinate is needed
+        (else :class:`InvalidValueError` naming the missing ones and similar columns).
+    c3d : str or os.PathLike, optional
+        A C3D trial (points and force plates).
+    z_up_to_y_up : bool
+        The C3D lab is z-up.
+    strict : bool
+        As in :func:`solve`; the :class:`FidelityError`'s ``result`` is the complete
+        :class:`RunResult` (``save`` still works).
+    on_progress : callable, optional
+        ``on_progress(stage, done, total)``: ``"IK"`` frames, ``"optimize"`` simulations
+        against the budget, ``"REA segment"``s.
+    **settings
+        ``ReaSettings`` fields, or the pipeline's (``PipelineSettings``:
+        :func:`default_settings`): ``filter`` (dict), ``contact_threshold``,
+        ``pad_seconds``, ``feet``, ``segment_seconds``, ``lead_seconds``,
+        ``plate_foot_distance``, ``ik`` (dict).
 
-    The result is judged against the measurement (``result.fidelity``, limits in
-    ``fidelity={...}``): a failing verdict raises :class:`FidelityError` whose ``result`` is
-    the complete :class:`RunResult` (``save`` still works), unless ``strict=False``, which
-    returns it with a :class:`ReaWarning` (as a warning verdict always does)."""
+    Returns
+    -------
+    RunResult
+    """
+    _check_model(model)
     pipeline = {k: settings.pop(k) for k in list(settings) if k in _PIPELINE_KEYS}
     if "window" in pipeline:
         raise TypeError("give the window as the 'window' argument")
@@ -519,19 +1227,116 @@ def run(
     settings["optimize"] = optimize
     settings["reactions"] = reactions
     path = lambda p: None if p is None else os.fspath(p)  # noqa: E731
-    native = _rea._run(
-        model,
-        path(markers),
-        path(grf),
-        path(external_loads),
-        path(ik_tasks),
-        _settings_json(None, pipeline),
-        _settings_json(None, settings),
-        progress,
-        kinematics=path(kinematics),
-        c3d=path(c3d),
-        z_up_to_y_up=z_up_to_y_up,
-    )
+    it, stages, bar = _callbacks(progress, on_progress)
+    try:
+        native = _rea._run(
+            model,
+            path(markers),
+            path(grf),
+            path(external_loads),
+            path(ik_tasks),
+            _settings_json(None, pipeline),
+            _settings_json(None, settings),
+            it,
+            kinematics=path(kinematics),
+            c3d=path(c3d),
+            z_up_to_y_up=z_up_to_y_up,
+            on_progress=stages,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     result = RunResult(native, model)
-    _enforce_fidelity(result, strict)
+    _finish(result, strict, result.warnings)
+    result.rea.warnings = list(result.warnings)
     return result
+
+
+class Demo:
+    """What :func:`demo` made: the demo's input files, model, trial and result.
+
+    Attributes
+    ----------
+    dir : str
+        The folder (``input/`` holds the inputs, the results are beside it).
+    inputs : dict of str to str
+        Paths: ``markers`` (TRC), ``grf`` (.mot), ``external_loads`` (XML), ``model``
+        (``demo_model.osim``), as ``rea demo`` writes them.
+    model : rea.Model
+        The built-in model the trial was made with.
+    trial : dict
+        The synthetic trial (:func:`synthesize`).
+    result : RunResult
+        :func:`run` on the input files (window ``"cycle"``), saved into ``dir``.
+    """
+
+    def __init__(self, dir: str, inputs: Dict[str, str], model: Model, trial: Dict[str, Any], result: RunResult):
+        self.dir = dir
+        self.inputs = inputs
+        self.model = model
+        self.trial = trial
+        self.result = result
+
+    def __repr__(self) -> str:
+        return f"<rea.Demo in {self.dir!r}; {self.result!r}>"
+
+
+def demo(dir: Optional[PathLike] = None, noise_mm: float = 6.0, seed: int = 1, optimize: str = "pelvis") -> Demo:
+    """The demo of ``rea demo`` from Python: the built-in synthetic walking trial written as
+    lab files and run through the whole pipeline.
+
+    Parameters
+    ----------
+    dir : str or os.PathLike, optional
+        Output folder (default a new temporary folder): the inputs go to ``dir/input``
+        (``demo_walk.trc``, ``demo_walk_grf.mot``, ``demo_walk_grf.xml``,
+        ``demo_model.osim``), the results into ``dir``.
+    noise_mm : float
+        Marker noise SD, mm (the CLI's default 6).
+    seed : int
+        Noise seed (the CLI's default 1).
+    optimize : {"pelvis", "full", "none"}
+        As in :func:`run`.
+
+    Returns
+    -------
+    Demo
+        The inputs (paths, model, trial) and the result.
+    """
+    import tempfile
+
+    from ._files import write_storage, write_trc, ExternalForce, ExternalLoads, write_external_loads
+
+    out = os.fspath(dir) if dir is not None else tempfile.mkdtemp(prefix="rea-demo-")
+    inp = os.path.join(out, "input")
+    os.makedirs(inp, exist_ok=True)
+    model = Model.builtin()
+    trial = synthesize(model, duration=2.2, noise_sd=noise_mm * 1e-3, seed=seed)
+    inputs = {
+        "markers": os.path.join(inp, "demo_walk.trc"),
+        "grf": os.path.join(inp, "demo_walk_grf.mot"),
+        "external_loads": os.path.join(inp, "demo_walk_grf.xml"),
+        "model": os.path.join(inp, "demo_model.osim"),
+    }
+    write_trc(inputs["markers"], trial["markers"], trial["marker_names"], 120.0, units="mm", time=trial["time"])
+    labels: List[str] = []
+    cols: List[np.ndarray] = []
+    forces = []
+    for c in trial["contacts"]:
+        prefix = "1_" if c["segment"].endswith("_l") else ""
+        on = np.asarray(c["on"], dtype=bool)[:, None]
+        for ident, v in (("ground_force_v", np.where(on, c["force"], 0.0)), ("ground_force_p", c["point"]),
+                         ("ground_torque_", np.where(on, c["moment"], 0.0))):
+            labels += [f"{prefix}{ident}{ax}" for ax in "xyz"]
+            cols.append(v)
+        forces.append(ExternalForce(
+            name=c["name"], applied_to_body=c["segment"], force_identifier=f"{prefix}ground_force_v",
+            point_identifier=f"{prefix}ground_force_p", torque_identifier=f"{prefix}ground_torque_",
+            data_source_name="demo_walk_grf.mot"))
+    write_storage(inputs["grf"], trial["time"], np.hstack(cols), labels, name="demo_walk_grf")
+    write_external_loads(inputs["external_loads"], ExternalLoads(forces=forces, datafile="demo_walk_grf.mot"))
+    model.to_osim(inputs["model"])
+    result = run(model, markers=inputs["markers"], grf=inputs["grf"], external_loads=inputs["external_loads"],
+                 window="cycle", optimize=optimize)
+    result.save(out)
+    return Demo(out, inputs, model, trial, result)

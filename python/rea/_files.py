@@ -30,6 +30,14 @@ from . import _rea
 PathLike = Union[str, "os.PathLike[str]"]
 
 
+def _points_frame(time: Any, positions: Any, names: Sequence[str]) -> Any:
+    import pandas as pd
+
+    cols = pd.MultiIndex.from_product([list(names), ["x", "y", "z"]], names=["marker", "axis"])
+    p = np.asarray(positions, dtype=float)
+    return pd.DataFrame(p.reshape(p.shape[0], -1), columns=cols, index=pd.Index(np.asarray(time), name="time"))
+
+
 class TrcData:
     """Markers read from a TRC file: ``positions`` (n_frames, n_markers, 3) in metres (NaN
     missing), ``names``, ``rate`` Hz, ``camera_rate``, ``time`` (n,) s, ``frame_numbers``,
@@ -44,6 +52,18 @@ class TrcData:
         self.frame_numbers: List[int] = list(d["frame_numbers"])
         self.units: str = d["units"]
         self.file_name: str = d["file_name"]
+
+    def to_dataframe(self) -> Any:
+        """The markers as a pandas DataFrame indexed by ``time``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            (marker, axis) MultiIndex columns, axis ``x``, ``y``, ``z``, metres (NaN
+            missing): the layout :func:`rea.solve` and :func:`rea.inverse_kinematics`
+            match to the model's markers by name.
+        """
+        return _points_frame(self.time, self.positions, self.names)
 
     def write(self, path: PathLike, units: Optional[str] = None) -> None:
         """Writes the markers as TRC in ``units`` (default the original ``units``)."""
@@ -444,6 +464,29 @@ class C3dData:
     def missing(self) -> np.ndarray:
         """(n_frames, n_points) bool: the point is missing in that frame."""
         return np.isnan(self.points[..., 0])
+
+    def to_dataframe(self, kind: str = "points") -> Any:
+        """The points or the analog channels as a pandas DataFrame indexed by ``time``.
+
+        Parameters
+        ----------
+        kind : {"points", "analogs"}
+            ``"points"``: (point, axis) MultiIndex columns, metres (as
+            :meth:`TrcData.to_dataframe`); ``"analogs"``: one column per analog label, in
+            physical units, on ``analog_time``.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        if kind == "points":
+            return _points_frame(self.point_time, self.points, self.point_labels)
+        if kind == "analogs":
+            import pandas as pd
+
+            return pd.DataFrame(np.asarray(self.analogs), columns=list(self.analog_labels),
+                                index=pd.Index(np.asarray(self.analog_time), name="time"))
+        raise _rea.UnknownNameError(f"unknown kind '{kind}' (valid: points, analogs)")
 
     def to_markers(self) -> TrcData:
         """The points as :class:`TrcData` (what :func:`read_trc` returns for the same

@@ -24,6 +24,8 @@ from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 import numpy.typing as npt
 
+from ._types import RunSummary
+
 __version__: str
 
 ArrayLike = npt.ArrayLike
@@ -188,6 +190,14 @@ class Model:
         :class:`UnknownNameError` (a marker's body).
         """
 
+    @staticmethod
+    def from_opensim(
+        model: Any,
+        markers: Union[None, PathLike, Sequence[MarkerTuple]] = None,
+    ) -> Model:
+        """Converts an in-memory ``opensim.Model`` (printed to a temporary ``.osim`` and read
+        as :meth:`from_osim` reads files); ``markers`` as in :meth:`from_osim`."""
+
     def to_osim(self, path: PathLike) -> None:
         """Writes the model as an OpenSim 4 ``.osim`` (atomically): every joint a
         ``CustomJoint`` (or ``WeldJoint``), functions written exactly; OpenSim 4.6 computes
@@ -230,6 +240,9 @@ class Model:
     @property
     def coordinate_names(self) -> list[str]:
         """Coordinate names, in the order of ``q``."""
+    @property
+    def coordinate_kinds(self) -> list[str]:
+        """``"rotational"`` or ``"translational"`` per coordinate, in the order of ``q``."""
     @property
     def segment_names(self) -> list[str]: ...
     @property
@@ -342,6 +355,12 @@ class Model:
 
 Progress = Any
 """``progress(iteration: int, evaluations: int, cost: float)``; raising cancels."""
+StageProgress = Any
+"""``on_progress(stage: str, done: int, total: int)``; raising cancels."""
+
+def _settings_defaults() -> dict[str, dict[str, Any]]:
+    """The serde defaults of ``ReaSettings``, ``IkSettings``, ``PipelineSettings``:
+    ``{"rea": ..., "ik": ..., "pipeline": ...}``."""
 
 def _solve(
     model: Model,
@@ -353,12 +372,17 @@ def _solve(
     markers: Optional[ArrayLike],
     settings_json: str,
     progress: Optional[Progress],
+    on_progress: Optional[StageProgress] = None,
 ) -> dict[str, Any]:
     """REA on arrays; the dict of ``rea.ReaResult`` (with ``"fidelity"``, the verdict
-    against ``q`` and ``markers``). Releases the GIL."""
+    against ``q`` and ``markers``, ``"summary"`` and ``"labels"``). Releases the GIL."""
 
 def _inverse_kinematics(
-    model: Model, markers: ArrayLike, weights: Optional[ArrayLike], settings_json: str
+    model: Model,
+    markers: ArrayLike,
+    weights: Optional[ArrayLike],
+    settings_json: str,
+    on_progress: Optional[StageProgress] = None,
 ) -> dict[str, Any]:
     """Marker IK per frame; the dict of ``rea.IkResult``. Releases the GIL."""
 
@@ -386,7 +410,7 @@ class _PipelineRun:
     def warnings(self) -> list[str]: ...
     @property
     def window(self) -> Tuple[int, int]: ...
-    def summary(self) -> dict[str, Any]: ...
+    def summary(self) -> RunSummary: ...
     def save(self, dir: PathLike) -> None: ...
 
 def _run(
@@ -401,6 +425,7 @@ def _run(
     kinematics: Optional[PathLike] = None,
     c3d: Optional[PathLike] = None,
     z_up_to_y_up: bool = False,
+    on_progress: Optional[StageProgress] = None,
 ) -> _PipelineRun:
     """The lab pipeline of ``rea run`` on files. Releases the GIL."""
 

@@ -72,7 +72,7 @@ def test_consistent_input_returns_the_truth(trial):
     assert [c["segment"] for c in res.contacts] == [c["segment"] for c in trial["contacts"]]
     s = res.summary()
     json.dumps(s)
-    assert s["residuals_after"]["FY"]["peak"] < 1e-6
+    assert s["residuals_after"]["FY"]["max"] < 1e-6
 
 
 def _pinocchio_pelvis_forces(res, tmp_path):
@@ -189,7 +189,8 @@ def test_to_dataframe(trial):
     res = rea.solve(MODEL, **solve_args(trial), optimize="none")
     df = res.to_dataframe()
     names = MODEL.coordinate_names
-    assert list(df.columns) == names + [f"{n}_moment" for n in names]
+    kinds = MODEL.coordinate_kinds
+    assert list(df.columns) == names + [f"{n}_{'moment' if k == 'rotational' else 'force'}" for n, k in zip(names, kinds)]
     assert df.shape == (trial["time"].size, 2 * MODEL.nq)
     np.testing.assert_allclose(df["knee_angle_r"], np.degrees(res.coordinates["knee_angle_r"]))
     np.testing.assert_allclose(df["pelvis_tx"], res.coordinates["pelvis_tx"])  # metres stay

@@ -22,6 +22,7 @@ fn _rea(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trial::_filter, m)?)?;
     m.add_function(wrap_pyfunction!(trial::_synthesize, m)?)?;
     m.add_function(wrap_pyfunction!(trial::_run, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::_settings_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(files::_read_trc, m)?)?;
     m.add_function(wrap_pyfunction!(files::_read_storage, m)?)?;
     m.add_function(wrap_pyfunction!(files::_read_grf, m)?)?;

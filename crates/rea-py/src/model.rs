@@ -113,7 +113,21 @@ impl Wrenches {
     }
 }
 
-/// An articulated-body model (immutable). See the stubs (`rea/_rea.pyi`) for the API.
+/// An immutable articulated-body model: segments, joints, coordinates, markers, gravity.
+///
+/// Build one with :meth:`builtin` (the paper's full-body model), :meth:`from_osim`,
+/// :meth:`from_opensim` (an in-memory ``opensim.Model``), :meth:`from_urdf` or
+/// :meth:`random` (test trees). Arrays are float64 in SI units and radians; ``q`` has shape
+/// ``(nq,)`` in the order of :attr:`coordinate_names`, and the methods marked *batched*
+/// also take ``(n_frames, nq)`` (time axis first) and release the GIL. Segments and
+/// markers are given by name or index.
+///
+/// Examples
+/// --------
+/// >>> import rea
+/// >>> model = rea.Model.builtin()
+/// >>> model.nq, model.n_segments, model.n_markers
+/// (27, 12, 38)
 #[pyclass(name = "Model", module = "rea", frozen)]
 pub struct PyModel {
     model: Arc<Model>,
@@ -535,6 +549,43 @@ impl PyModel {
         Ok(Self::imported(model, o.warnings, o.couplers))
     }
 
+    /// Converts an in-memory ``opensim.Model`` (the ``opensim`` package's).
+    ///
+    /// The model is printed to a temporary ``.osim`` file with its ``printToXML`` and read
+    /// as :meth:`from_osim` reads files (the file is removed afterwards).
+    ///
+    /// Parameters
+    /// ----------
+    /// model : opensim.Model
+    ///     The OpenSim model (anything with ``printToXML(path)``).
+    /// markers : str, os.PathLike or sequence of tuple, optional
+    ///     As :meth:`from_osim`: replaces the model's MarkerSet.
+    ///
+    /// Returns
+    /// -------
+    /// Model
+    #[staticmethod]
+    #[pyo3(signature = (model, markers = None))]
+    fn from_opensim(
+        py: Python<'_>,
+        model: &Bound<'_, PyAny>,
+        markers: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        if !model.hasattr("printToXML")? {
+            let kind = model.get_type().name()?;
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "from_opensim takes an opensim.Model (with printToXML), got {kind}; for a file use rea.Model.from_osim(path)"
+            )));
+        }
+        let dir: PathBuf = py.import("tempfile")?.call_method0("mkdtemp")?.extract()?;
+        let path = dir.join("model.osim");
+        let result = model
+            .call_method1("printToXML", (path.to_string_lossy().into_owned(),))
+            .and_then(|_| Self::from_osim(py, path.clone(), markers));
+        let _ = std::fs::remove_dir_all(&dir);
+        result
+    }
+
     /// Writes the model as an OpenSim 4 `.osim` (atomically).
     fn to_osim(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let model: &Model = &self.model;
@@ -602,22 +653,27 @@ impl PyModel {
         marker_set::write(&path, &specs).py()
     }
 
+    /// The model's name.
     #[getter]
     fn name(&self) -> &str {
         &self.model.name
     }
+    /// Number of generalized coordinates (the length of ``q``).
     #[getter]
     fn nq(&self) -> usize {
         self.model.nq()
     }
+    /// Number of segments (bodies, the ground excluded).
     #[getter]
     fn n_segments(&self) -> usize {
         self.model.n_segments()
     }
+    /// Number of markers.
     #[getter]
     fn n_markers(&self) -> usize {
         self.model.n_markers()
     }
+    /// Coordinate names, in the order of ``q`` (OpenSim's names for OpenSim models).
     #[getter]
     fn coordinate_names(&self) -> Vec<String> {
         self.model
@@ -626,10 +682,24 @@ impl PyModel {
             .map(|c| c.name.clone())
             .collect()
     }
+    /// ``"rotational"`` or ``"translational"`` per coordinate, in the order of ``q``.
+    #[getter]
+    fn coordinate_kinds(&self) -> Vec<&'static str> {
+        self.model
+            .coordinates
+            .iter()
+            .map(|c| match c.kind {
+                rea_core::model::CoordinateKind::Rotational => "rotational",
+                rea_core::model::CoordinateKind::Translational => "translational",
+            })
+            .collect()
+    }
+    /// Segment names, in the model's (parent before child) order.
     #[getter]
     fn segment_names(&self) -> Vec<String> {
         self.model.segments.iter().map(|c| c.name.clone()).collect()
     }
+    /// Marker names, in the model's order (the order of marker arrays).
     #[getter]
     fn marker_names(&self) -> Vec<String> {
         self.model.markers.iter().map(|c| c.name.clone()).collect()
@@ -652,14 +722,17 @@ impl PyModel {
             })
             .collect()
     }
+    /// Total mass, kg.
     #[getter]
     fn total_mass(&self) -> f64 {
         self.model.total_mass()
     }
+    /// Gravity in the world frame, ``(3,)``, m/s².
     #[getter]
     fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         convert::vector(py, self.model.gravity.as_slice().to_vec())
     }
+    /// Default coordinate values, ``(nq,)`` (rad or m).
     #[getter]
     fn default_q<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         convert::vector(py, self.model.default_q())

@@ -14,10 +14,12 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rea_core::Error;
-use rea_core::ik::{IkResult, IkSettings, inverse_kinematics};
+use rea_core::ik::{IkResult, IkSettings, inverse_kinematics_observed};
 use rea_core::io::external_loads::ExternalLoads;
 use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
-use rea_core::io::results::{InputFiles, fidelity_json, save, summary};
+use rea_core::io::results::{
+    InputFiles, fidelity_json, grf_identifiers, moment_labels, rea_summary, save, summary,
+};
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
 use rea_core::pipeline::{PipelineResult, PipelineSettings};
@@ -26,6 +28,7 @@ use rea_core::rea::{
 };
 use rea_core::signal::ZeroLagLowpass;
 use rea_core::synth::{SynthSettings, synthesize};
+use rea_core::time_base::uniform_time_base;
 
 use crate::common::{
     bools, json_to_py, read_shape, read_vec3s, segment_arg, settings_from_json, to_py_object,
@@ -35,48 +38,97 @@ use crate::convert::{self, fmt_shape};
 use crate::errors::{IntoPyResult, to_py};
 use crate::model::{Failure, PyModel, guard};
 
-/// An observer calling the optional Python `progress(iteration, evaluations, cost)`; stores
-/// the first exception (callback or signal) and cancels.
-fn observe(
-    callback: Option<&Py<PyAny>>,
-    error: &mut Option<PyErr>,
-    p: &Progress,
-) -> ControlFlow<()> {
-    if error.is_some() {
-        return ControlFlow::Break(());
-    }
-    let r = Python::attach(|py| -> PyResult<()> {
-        py.check_signals()?;
-        if let Some(f) = callback {
-            f.call1(py, (p.iteration, p.evaluations, p.best_cost))?;
+/// The observer of a call with progress callbacks: `iterations(iteration, evaluations,
+/// cost)` once per optimiser iteration, `stages(stage, done, total)` for the optimiser's
+/// evaluations against the budget (`"optimize"`) and the core's long stages (`"IK"` frames,
+/// `"REA segment"`s). Stores the first exception (callback or signal); the optimiser is then
+/// cancelled at its next iteration.
+struct PyObserver<'a> {
+    iterations: Option<&'a Py<PyAny>>,
+    stages: Option<&'a Py<PyAny>>,
+    budget: usize,
+    error: Option<PyErr>,
+}
+
+impl PyObserver<'_> {
+    fn call(&mut self, f: impl FnOnce(Python<'_>) -> PyResult<()>) {
+        if self.error.is_some() {
+            return;
         }
-        Ok(())
-    });
-    match r {
-        Ok(()) => ControlFlow::Continue(()),
-        Err(e) => {
-            *error = Some(e);
-            ControlFlow::Break(())
+        if let Err(e) = Python::attach(|py| -> PyResult<()> {
+            py.check_signals()?;
+            f(py)
+        }) {
+            self.error = Some(e);
         }
     }
 }
 
-/// Runs `f` without the GIL with an observer; re-raises a callback's exception.
+impl Observer for PyObserver<'_> {
+    fn observe(&mut self, p: &Progress) -> ControlFlow<()> {
+        let (iterations, stages, budget) = (self.iterations, self.stages, self.budget);
+        self.call(|py| {
+            if let Some(f) = iterations {
+                f.call1(py, (p.iteration, p.evaluations, p.best_cost))?;
+            }
+            if let Some(f) = stages {
+                f.call1(py, ("optimize", p.evaluations, budget))?;
+            }
+            Ok(())
+        });
+        if self.error.is_some() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+
+    fn stage(&mut self, name: &str, done: usize, total: usize) {
+        let stages = self.stages;
+        self.call(|py| {
+            if let Some(f) = stages {
+                f.call1(py, (name, done, total))?;
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The Python callables `progress` (per optimiser iteration) and `on_progress` (stages);
+/// `None` for a missing or `None` argument.
+struct Callbacks {
+    iterations: Option<Py<PyAny>>,
+    stages: Option<Py<PyAny>>,
+}
+
+impl Callbacks {
+    fn new(progress: Option<&Bound<'_, PyAny>>, on_progress: Option<&Bound<'_, PyAny>>) -> Self {
+        let own =
+            |p: Option<&Bound<'_, PyAny>>| p.filter(|p| !p.is_none()).map(|p| p.clone().unbind());
+        Self {
+            iterations: own(progress),
+            stages: own(on_progress),
+        }
+    }
+}
+
+/// Runs `f` without the GIL with an observer calling `callbacks` (`budget`: the
+/// optimiser's evaluation budget); re-raises a callback's exception.
 fn with_observer<T: Send>(
     py: Python<'_>,
-    progress: Option<&Bound<'_, PyAny>>,
+    callbacks: &Callbacks,
+    budget: usize,
     f: impl FnOnce(&mut dyn Observer) -> rea_core::Result<T> + Send,
 ) -> PyResult<T> {
-    let callback = progress
-        .filter(|p| !p.is_none())
-        .map(|p| p.clone().unbind());
     let (result, error) = py.detach(|| {
-        let mut error: Option<PyErr> = None;
-        let result = guard(|| {
-            let mut obs = |p: &Progress| observe(callback.as_ref(), &mut error, p);
-            Ok(f(&mut obs)?)
-        });
-        (result, error)
+        let mut obs = PyObserver {
+            iterations: callbacks.iterations.as_ref(),
+            stages: callbacks.stages.as_ref(),
+            budget,
+            error: None,
+        };
+        let result = guard(|| Ok(f(&mut obs)?));
+        (result, obs.error)
     });
     if let Some(e) = error {
         return Err(e);
@@ -137,11 +189,18 @@ fn contact_inputs(
     Ok(out)
 }
 
-/// The dict of a core `ReaResult` (arrays time-first).
+/// The dict of a core `ReaResult` (arrays time-first) with its fidelity verdict, its
+/// summary (`rea_core::io::results::rea_summary` plus the `window`: `frames` the first and
+/// last frame as indices into the inputs given, `start_s`, `end_s`) and the column labels
+/// of the output files (`labels`: `moments` as `moments.sto`, `residuals` as
+/// `standard/residuals.sto`, `grf` as `grf.mot`, identifiers from `loads` when given).
 pub fn rea_result_dict<'py>(
     py: Python<'py>,
     model: &Model,
     r: &ReaResult,
+    fidelity: &rea_core::fidelity::Fidelity,
+    window: [usize; 2],
+    loads: Option<&ExternalLoads>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = r.time.len();
     let nq = r.coordinate_names.len();
@@ -199,12 +258,33 @@ pub fn rea_result_dict<'py>(
         .map(|c| c.kind == rea_core::model::CoordinateKind::Rotational)
         .collect();
     d.set_item("rotational", kinds)?;
+    d.set_item("fidelity", json_to_py(py, &fidelity_json(fidelity))?)?;
+    let mut summary = rea_summary(model, r, fidelity);
+    summary.insert(
+        "window".into(),
+        serde_json::json!({ "frames": window, "start_s": r.time.first(), "end_s": r.time.last() }),
+    );
+    d.set_item(
+        "summary",
+        json_to_py(py, &serde_json::Value::Object(summary))?,
+    )?;
+    let labels = PyDict::new(py);
+    labels.set_item("moments", moment_labels(model))?;
+    labels.set_item("residuals", ["FX", "FY", "FZ", "MX", "MY", "MZ"])?;
+    let mut grf = Vec::new();
+    for c in &r.contacts {
+        for id in grf_identifiers(&c.name, loads) {
+            grf.extend(["x", "y", "z"].map(|ax| format!("{id}{ax}")));
+        }
+    }
+    labels.set_item("grf", grf)?;
+    d.set_item("labels", labels)?;
     Ok(d)
 }
 
 /// `rea.solve` (see `python/rea/_api.py`).
 #[pyfunction]
-#[pyo3(signature = (model, time, q, qd, qdd, contacts, markers, settings_json, progress))]
+#[pyo3(signature = (model, time, q, qd, qdd, contacts, markers, settings_json, progress, on_progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _solve<'py>(
     py: Python<'py>,
@@ -217,6 +297,7 @@ pub fn _solve<'py>(
     markers: Option<&Bound<'py, PyAny>>,
     settings_json: &str,
     progress: Option<&Bound<'py, PyAny>>,
+    on_progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = model.core().clone();
     let settings: ReaSettings = settings_from_json(settings_json, "settings").py()?;
@@ -253,7 +334,8 @@ pub fn _solve<'py>(
         markers,
     };
     inputs.validate(&m).py()?;
-    let result = with_observer(py, progress, |obs| {
+    let callbacks = Callbacks::new(progress, on_progress);
+    let result = with_observer(py, &callbacks, settings.max_evaluations, |obs| {
         let motion =
             QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, nq);
         solve(&m, &inputs, &motion, &settings, obs)
@@ -265,9 +347,7 @@ pub fn _solve<'py>(
         .map(|w| *w > 0.0)
         .collect();
     let fidelity = rea_core::fidelity::assess(&m, &inputs.q, &tracked, &result, &settings).py()?;
-    let d = rea_result_dict(py, &m, &result)?;
-    d.set_item("fidelity", json_to_py(py, &fidelity_json(&fidelity))?)?;
-    Ok(d)
+    rea_result_dict(py, &m, &result, &fidelity, [0, n.saturating_sub(1)], None)
 }
 
 fn ik_dict<'py>(
@@ -302,13 +382,14 @@ fn ik_dict<'py>(
 
 /// `rea.inverse_kinematics`.
 #[pyfunction]
-#[pyo3(signature = (model, markers, weights, settings_json))]
+#[pyo3(signature = (model, markers, weights, settings_json, on_progress=None))]
 pub fn _inverse_kinematics<'py>(
     py: Python<'py>,
     model: &PyModel,
     markers: &Bound<'py, PyAny>,
     weights: Option<&Bound<'py, PyAny>>,
     settings_json: &str,
+    on_progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = model.core().clone();
     let settings: IkSettings = settings_from_json(settings_json, "settings").py()?;
@@ -327,7 +408,12 @@ pub fn _inverse_kinematics<'py>(
         None => m.markers.iter().map(|mk| mk.weight).collect(),
     };
     let values = a.values;
-    let r = py.detach(|| guard(|| Ok(inverse_kinematics(&m, &values, n, &w, &settings, None)?)))?;
+    let callbacks = Callbacks::new(None, on_progress);
+    let r = with_observer(py, &callbacks, 0, |obs| {
+        inverse_kinematics_observed(&m, &values, n, &w, &settings, None, &mut |done, total| {
+            obs.stage("IK", done, total)
+        })
+    })?;
     ik_dict(py, &r, n, m.nq(), nm)
 }
 
@@ -430,27 +516,36 @@ pub struct PyPipelineRun {
     loads: Option<ExternalLoads>,
     settings: serde_json::Value,
     inputs: InputFiles,
-    marker_time: Vec<f64>,
+    /// The marker frames' times as in the file, s.
+    file_time: Vec<f64>,
+    /// The uniform grid the pipeline resampled them to (`rea.time` is a part of it), s.
+    grid_time: Vec<f64>,
+    /// Notes on the inputs (e.g. kinematics columns), then the pipeline's warnings.
+    warnings: Vec<String>,
 }
 
 #[pymethods]
 impl PyPipelineRun {
     /// The REA result dict (the analysed window).
     fn rea<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = rea_result_dict(py, &self.model, &self.result.rea)?;
-        d.set_item(
-            "fidelity",
-            json_to_py(py, &fidelity_json(&self.result.fidelity))?,
-        )?;
-        Ok(d)
+        let r = &self.result;
+        rea_result_dict(
+            py,
+            &self.model,
+            &r.rea,
+            &r.fidelity,
+            r.window,
+            self.loads.as_ref(),
+        )
     }
 
     /// The IK dict (whole trial) with its time and the filtered coordinates.
     fn ik<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let r = &self.result;
-        let (n, nq) = (self.marker_time.len(), self.model.nq());
+        let (n, nq) = (self.grid_time.len(), self.model.nq());
         let d = ik_dict(py, &r.ik, n, nq, self.model.n_markers())?;
-        d.set_item("time", convert::vector(py, self.marker_time.clone()))?;
+        d.set_item("time", convert::vector(py, self.grid_time.clone()))?;
+        d.set_item("file_time", convert::vector(py, self.file_time.clone()))?;
         d.set_item(
             "q_filtered",
             convert::array(py, &[n, nq], r.q_filtered.clone())?,
@@ -468,7 +563,7 @@ impl PyPipelineRun {
 
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.result.warnings.clone()
+        self.warnings.clone()
     }
 
     /// First and last frame (indices into the marker frames) of the analysed window.
@@ -511,7 +606,7 @@ impl PyPipelineRun {
 
 /// `rea.run`: lab files through IK, filtering and REA.
 #[pyfunction]
-#[pyo3(signature = (model, markers, grf, external_loads, ik_tasks, pipeline_json, rea_json, progress, kinematics=None, c3d=None, z_up_to_y_up=false))]
+#[pyo3(signature = (model, markers, grf, external_loads, ik_tasks, pipeline_json, rea_json, progress, kinematics=None, c3d=None, z_up_to_y_up=false, on_progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run(
     py: Python<'_>,
@@ -526,6 +621,7 @@ pub fn _run(
     kinematics: Option<PathBuf>,
     c3d: Option<PathBuf>,
     z_up_to_y_up: bool,
+    on_progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyPipelineRun> {
     let m = model.core().clone();
     let mut settings: PipelineSettings = settings_from_json(pipeline_json, "settings").py()?;
@@ -556,23 +652,42 @@ pub fn _run(
             Ok::<_, Failure>((loads, trial, weights, inputs, settings, notes))
         })
     })?;
-    if !notes.is_empty() {
-        let warnings = py.import("warnings")?;
-        for n in &notes {
-            warnings.call_method1("warn", (n.as_str(),))?;
-        }
-    }
-    let result = with_observer(py, progress, |obs| {
+    let callbacks = Callbacks::new(progress, on_progress);
+    let result = with_observer(py, &callbacks, settings.rea.max_evaluations, |obs| {
         rea_core::pipeline::run(&m, &trial, weights.as_deref(), &settings, obs)
     })?;
     let settings_json = serde_json::to_value(&settings)
         .map_err(|e| to_py(Error::invalid("settings", "serializable", e.to_string())))?;
+    // The grid the pipeline resampled the marker frames to (the same call as the pipeline's).
+    let grid_time = if trial.time.len() >= 2 {
+        uniform_time_base(&trial.time, trial.rate, "marker", &mut Vec::new())
+            .map(|(t, _)| t)
+            .unwrap_or_else(|_| trial.time.clone())
+    } else {
+        trial.time.clone()
+    };
+    let warnings = notes.into_iter().chain(result.warnings.clone()).collect();
     Ok(PyPipelineRun {
         model: m,
         result,
         loads,
         settings: settings_json,
         inputs,
-        marker_time: trial.time,
+        file_time: trial.time,
+        grid_time,
+        warnings,
     })
+}
+
+/// The settings schema: the defaults of the serde settings structs, `{"rea": ReaSettings,
+/// "ik": IkSettings, "pipeline": PipelineSettings}` as JSON objects (the keys the Python
+/// facade accepts; `pipeline` holds `ik` and `rea` too).
+#[pyfunction]
+pub fn _settings_defaults<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    let v = serde_json::json!({
+        "rea": ReaSettings::default(),
+        "ik": IkSettings::default(),
+        "pipeline": PipelineSettings::default(),
+    });
+    json_to_py(py, &v)
 }

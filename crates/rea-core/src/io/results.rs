@@ -86,7 +86,9 @@ fn coordinate_table(
     )
 }
 
-fn moment_labels(model: &Model) -> Vec<String> {
+/// The column labels of `moments.sto`: `<coordinate>_moment` for rotational coordinates,
+/// `<coordinate>_force` for translational ones (OpenSim's inverse dynamics labels).
+pub fn moment_labels(model: &Model) -> Vec<String> {
     model
         .coordinates
         .iter()
@@ -226,15 +228,16 @@ fn flight_summary(res: &PipelineResult) -> Value {
     })
 }
 
-/// The summary (also printed by `rea run --json`).
-pub fn summary(
+/// The part of the summary that depends on the REA result alone (no pipeline, no files):
+/// residual statistics, kinematic changes, marker errors (tracked markers, IK weight > 0,
+/// and the untracked ones apart), offset, optimiser, reactions and the fidelity verdict.
+/// [`summary`] adds the pipeline's keys; the Python `ReaResult.summary()` of `rea.solve`
+/// returns this (plus its `window`), so both share one schema.
+pub fn rea_summary(
     model: &Model,
-    res: &PipelineResult,
-    settings: &Value,
-    inputs: &InputFiles,
-) -> Value {
-    let r = &res.rea;
-    let nq = model.nq();
+    r: &crate::rea::ReaResult,
+    fidelity: &crate::fidelity::Fidelity,
+) -> serde_json::Map<String, Value> {
     let change: serde_json::Map<String, Value> = model
         .coordinates
         .iter()
@@ -250,7 +253,7 @@ pub fn summary(
     let nm = model.n_markers();
     // Tracked markers (IK weight > 0) and the others, separately (issue 13: the untracked
     // ones, e.g. weight 0 in the IK task set, are not what REA or IK fit).
-    let tracked = &res.fidelity.tracked_markers;
+    let tracked = &fidelity.tracked_markers;
     let marker_rms = |e: &[f64]| -> Value {
         if e.is_empty() || nm == 0 {
             return Value::Null;
@@ -276,18 +279,13 @@ pub fn summary(
         }
         v
     };
-    json!({
-        "rea_version": env!("CARGO_PKG_VERSION"),
-        "model": { "name": model.name, "nq": nq, "mass_kg": model.total_mass() },
-        "inputs": inputs.iter().map(|(role, path, hash)| json!({ "role": role, "path": path, "sha256": hash })).collect::<Vec<_>>(),
-        "settings": settings,
-        "window": { "frames": res.window, "start_s": r.time.first(), "end_s": r.time.last() },
+    let v = json!({
         "residuals_before": residual_stats(&r.residual_before),
         "residuals_after": residual_stats(&r.residual_after),
         "residual_frame": "world axes; moments about the pelvis (root segment) origin",
         "rms_kinematic_change": change,
         "root_origin_change_net_of_offset_mm": r.root_change_net_of_offset.map(|v| v * 1e3),
-        "fidelity": fidelity_json(&res.fidelity),
+        "fidelity": fidelity_json(fidelity),
         "marker_error_ik": marker_rms(&r.marker_errors_before),
         "marker_error_rea": marker_rms(&r.marker_errors),
         "offset_m": r.offset,
@@ -297,11 +295,56 @@ pub fn summary(
         "rank_revealing_frames": r.rank_revealing_frames,
         "reactions": reaction_summary(r),
         "diverged_at_frame": r.diverged_at,
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => serde_json::Map::new(),
+    }
+}
+
+/// The summary (also printed by `rea run --json`): [`rea_summary`] plus the pipeline's keys.
+pub fn summary(
+    model: &Model,
+    res: &PipelineResult,
+    settings: &Value,
+    inputs: &InputFiles,
+) -> Value {
+    let r = &res.rea;
+    let nq = model.nq();
+    let mut out = rea_summary(model, r, &res.fidelity);
+    let pipeline = json!({
+        "rea_version": env!("CARGO_PKG_VERSION"),
+        "model": { "name": model.name, "nq": nq, "mass_kg": model.total_mass() },
+        "inputs": inputs.iter().map(|(role, path, hash)| json!({ "role": role, "path": path, "sha256": hash })).collect::<Vec<_>>(),
+        "settings": settings,
+        "window": { "frames": res.window, "start_s": r.time.first(), "end_s": r.time.last() },
         "plate_assignments": res.assignments,
         "flight": flight_summary(res),
         "warnings": res.warnings,
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
-    })
+    });
+    if let Value::Object(m) = pipeline {
+        out.extend(m);
+    }
+    Value::Object(out)
+}
+
+/// The force, point and torque identifiers of a contact's columns in `grf.mot` (each
+/// followed by `x`, `y`, `z`): those of the input's ExternalLoads for the force of that
+/// name, else `<name>_ground_force_v`, `<name>_ground_force_p`, `<name>_ground_torque_`.
+pub fn grf_identifiers(name: &str, loads: Option<&ExternalLoads>) -> [String; 3] {
+    let input = loads.and_then(|l| l.forces.iter().find(|f| f.name == name));
+    [
+        input
+            .and_then(|f| f.force_identifier.clone())
+            .unwrap_or(format!("{name}_ground_force_v")),
+        input
+            .and_then(|f| f.point_identifier.clone())
+            .unwrap_or(format!("{name}_ground_force_p")),
+        input
+            .and_then(|f| f.torque_identifier.clone())
+            .unwrap_or(format!("{name}_ground_torque_")),
+    ]
 }
 
 /// Writes everything into `dir` (created if needed). `loads` gives the ExternalLoads of the
@@ -363,16 +406,7 @@ pub fn save(
     let mut forces = Vec::new();
     let mut labels = Vec::new();
     for (c, ct) in r.contacts.iter().enumerate() {
-        let input = loads.and_then(|l| l.forces.iter().find(|f| f.name == ct.name));
-        let fid = input
-            .and_then(|f| f.force_identifier.clone())
-            .unwrap_or(format!("{}_ground_force_v", ct.name));
-        let pid = input
-            .and_then(|f| f.point_identifier.clone())
-            .unwrap_or(format!("{}_ground_force_p", ct.name));
-        let tid = input
-            .and_then(|f| f.torque_identifier.clone())
-            .unwrap_or(format!("{}_ground_torque_", ct.name));
+        let [fid, pid, tid] = grf_identifiers(&ct.name, loads);
         for id in [&fid, &pid, &tid] {
             for ax in ["x", "y", "z"] {
                 labels.push(format!("{id}{ax}"));

@@ -431,6 +431,7 @@ class ReaResult:
         self._rotational = np.asarray(d["rotational"], dtype=bool)
         self.fidelity: Dict[str, Any] = d.get("fidelity") or {}
         self.labels: Dict[str, List[str]] = {k: list(v) for k, v in d["labels"].items()}
+        self._coordinate_tables: Dict[str, Dict[str, Any]] = d["coordinate_tables"]
         self.warnings: List[str] = []
 
     @property
@@ -460,14 +461,13 @@ class ReaResult:
 
     def _table(self, kind: str, degrees: bool) -> Tuple[List[Any], np.ndarray, str]:
         """(labels, data, unit) of one kind of time series, labels as in the output files."""
-        names = self.coordinate_names
         unit = "deg or m" if degrees else "rad or m"
-        if kind == "kinematics":
-            return names, self._degrees(self.q, degrees), unit
-        if kind == "speeds":
-            return names, self._degrees(self.qd, degrees), unit + " per s"
-        if kind == "accelerations":
-            return names, self._degrees(self.qdd, degrees), unit + " per s^2"
+        if kind in self._coordinate_tables:
+            # Made by the function that writes the files: the coordinates, then the model's
+            # coupled (dependent) coordinates, as kinematics.mot holds them.
+            t = self._coordinate_tables[kind]
+            per = {"kinematics": "", "speeds": " per s", "accelerations": " per s^2"}[kind]
+            return list(t["labels"]), t["degrees" if degrees else "si"], unit + per
         if kind == "moments":
             return self.labels["moments"], self.moments, "Nm or N"
         if kind == "moments_before":
@@ -492,7 +492,8 @@ class ReaResult:
         Parameters
         ----------
         kind : str, optional
-            One of :attr:`KINDS`: ``"kinematics"`` (``kinematics.mot``), ``"speeds"``,
+            One of :attr:`KINDS`: ``"kinematics"`` (``kinematics.mot``: the coordinates,
+            then the model's coupled coordinates such as ``knee_angle_r_beta``), ``"speeds"``,
             ``"accelerations"``, ``"moments"`` (``moments.sto``), ``"moments_before"``
             (``standard/moments.sto``: standard inverse dynamics), ``"residuals_before"``
             (``standard/residuals.sto``), ``"residuals_after"``, ``"residuals"`` (both, with

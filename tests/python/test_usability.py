@@ -138,6 +138,31 @@ def test_to_dataframe_kinds_are_the_output_files(lab):
         res.to_dataframe("nope")
 
 
+def test_kinematics_frames_hold_the_coupled_coordinates_as_the_files_do(tmp_path):
+    """Rajagopal 2015 (real data, shared): its knee couplers give kinematics.mot columns
+    beyond the model coordinates (OpenSim's tools expect them); the DataFrames have them."""
+    pytest.importorskip("pandas")
+    d = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data", "bmclab-rajagopal2015-run")
+    if not os.path.isdir(d):
+        pytest.skip(f"shared data {d} not found (clone ../shared beside the repository)")
+    model = rea.Model.from_osim(os.path.join(d, "Rajagopal2015_scaled.osim"))
+    assert model.couplers
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rea.ReaWarning)
+        res = rea.run(model, kinematics=os.path.join(d, "run_ik.mot"), grf=os.path.join(d, "grf_run.mot"),
+                      external_loads=os.path.join(d, "grf_run.xml"), window=(0.3, 0.4), optimize="none",
+                      strict=False)
+    res.save(tmp_path / "out")
+    for kind, f in (("kinematics", "kinematics.mot"), ("speeds", "speeds.sto"), ("accelerations", "accelerations.sto")):
+        t = rea.read_storage(tmp_path / "out" / f)
+        df = res.to_dataframe(kind)
+        assert list(df.columns) == t.labels and len(t.labels) == model.nq + len(model.couplers), kind
+        np.testing.assert_allclose(df.to_numpy(), t.data, rtol=0, atol=1e-6 * max(1.0, np.abs(t.data).max()))
+    dependent = model.couplers[0][1]
+    k = res.to_dataframe("kinematics", degrees=False)
+    assert k[dependent].iloc[0] == pytest.approx(model.coupled_coordinates(res.rea.q[0])[dependent])
+
+
 def test_ik_time_is_the_uniform_grid_of_the_results(tmp_path):
     t = rea.synthesize(MODEL, duration=1.2)
     write_lab_files(tmp_path, t)

@@ -18,7 +18,8 @@ use rea_core::ik::{IkResult, IkSettings, inverse_kinematics_observed};
 use rea_core::io::external_loads::ExternalLoads;
 use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
 use rea_core::io::results::{
-    InputFiles, fidelity_json, grf_identifiers, moment_labels, rea_summary, save, summary,
+    InputFiles, coordinate_table, fidelity_json, grf_identifiers, moment_labels, rea_summary, save,
+    summary,
 };
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
@@ -279,6 +280,21 @@ pub fn rea_result_dict<'py>(
     }
     labels.set_item("grf", grf)?;
     d.set_item("labels", labels)?;
+    // The coordinate tables of kinematics.mot, speeds.sto, accelerations.sto (the coupled
+    // coordinates after the model's), in SI units and as the files hold them (degrees).
+    let qqq = [r.q.as_slice(), &r.qd, &r.qdd];
+    let tables = PyDict::new(py);
+    for (which, kind) in ["kinematics", "speeds", "accelerations"].iter().enumerate() {
+        let t = PyDict::new(py);
+        for (key, degrees) in [("si", false), ("degrees", true)] {
+            let table = coordinate_table(model, kind, &r.time, qqq, which, degrees).py()?;
+            let width = table.labels.len();
+            t.set_item(key, convert::array(py, &[n, width], table.data)?)?;
+            t.set_item("labels", table.labels)?;
+        }
+        tables.set_item(*kind, t)?;
+    }
+    d.set_item("coordinate_tables", tables)?;
     Ok(d)
 }
 

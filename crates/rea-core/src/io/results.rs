@@ -37,7 +37,8 @@ pub type InputFiles = Vec<(String, String, String)>;
 /// coupled coordinates' by the chain rule from `qqq = [q, qd, qdd]` (frames x nq each;
 /// only `q` is used for values) ([`Model::coupled_values`]); a coupled coordinate is in
 /// degrees only if OpenSim converts it (see [`crate::model::CoupledCoordinate::kind`]).
-fn coordinate_table(
+/// (Public for the Python bindings' DataFrames, which show exactly these columns.)
+pub fn coordinate_table(
     model: &Model,
     name: &str,
     time: &[f64],

@@ -45,6 +45,7 @@ from ._api import (
     run,
     solve,
     synthesize,
+    trials_dataframe,
 )
 from ._types import (
     ConstraintStat,
@@ -156,6 +157,7 @@ __all__ = [
     "run",
     "solve",
     "synthesize",
+    "trials_dataframe",
     "write_c3d",
     "write_external_loads",
     "write_grf",

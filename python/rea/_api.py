@@ -1253,6 +1253,44 @@ def run(
     return result
 
 
+def trials_dataframe(
+    results: Union[Mapping[str, Any], Sequence[Any]],
+    kind: str = "kinematics",
+    degrees: bool = True,
+    layout: str = "wide",
+) -> "pandas.DataFrame":
+    """Many trials' results as one pandas DataFrame.
+
+    Parameters
+    ----------
+    results : dict of str to result, or sequence of results
+        :class:`ReaResult` or :class:`RunResult` objects, by trial name (a sequence is
+        numbered 0, 1, ...).
+    kind : str
+        A kind of :meth:`ReaResult.to_dataframe` (or ``"ik"`` for run results).
+    degrees : bool
+        Rotations in degrees.
+    layout : {"wide", "long"}
+        ``"wide"``: a (trial, time) MultiIndex and the file's columns; ``"long"``: tidy
+        rows ``trial, time, channel, value``.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    import pandas as pd
+
+    items = results.items() if isinstance(results, Mapping) else enumerate(results)
+    wide = pd.concat({name: r.to_dataframe(kind, degrees) for name, r in items}, names=["trial", "time"])
+    if layout == "wide":
+        return wide
+    if layout == "long":
+        if isinstance(wide.columns, pd.MultiIndex):
+            wide.columns = ["_".join(map(str, c)) for c in wide.columns]
+        return wide.rename_axis(columns="channel").stack().rename("value").reset_index()
+    raise UnknownNameError(f"unknown layout '{layout}' (valid: wide, long)")
+
+
 class Demo:
     """What :func:`demo` made: the demo's input files, model, trial and result.
 

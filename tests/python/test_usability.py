@@ -179,6 +179,20 @@ def test_ik_time_is_the_uniform_grid_of_the_results(tmp_path):
     np.testing.assert_array_equal(res.ik.file_time, np.round(m.time, 3))
 
 
+def test_many_trials_in_one_frame(lab, trial):
+    pd = pytest.importorskip("pandas")
+    _, _, res, _ = lab
+    other = solve(trial, optimize="none")
+    wide = rea.trials_dataframe({"walk": res, "synthetic": other}, "moments")
+    assert wide.index.names == ["trial", "time"]
+    assert wide.loc["synthetic"].shape == (trial["time"].size, MODEL.nq)
+    np.testing.assert_array_equal(wide.loc["walk"].to_numpy(), res.to_dataframe("moments").to_numpy())
+    long = rea.trials_dataframe([res, other], "residuals", layout="long")
+    assert list(long.columns) == ["trial", "time", "channel", "value"]
+    assert set(long["channel"]) == {f"{w}_{c}" for w in ("before", "after") for c in ("FX", "FY", "FZ", "MX", "MY", "MZ")}
+    assert isinstance(long, pd.DataFrame) and len(long) == 12 * (res.rea.time.size + trial["time"].size)
+
+
 def test_to_xarray(lab):
     xr = pytest.importorskip("xarray")
     _, _, res, _ = lab

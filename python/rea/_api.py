@@ -562,6 +562,10 @@ class ReaResult:
             (adjusted reactions), ``residuals.sto`` (after REA), ``standard/moments.sto``,
             ``standard/residuals.sto`` (standard inverse dynamics on the inputs),
             ``summary.json``.
+
+        Returns
+        -------
+        None
         """
         from ._files import ExternalForce, ExternalLoads, write_external_loads, write_storage
 
@@ -762,6 +766,10 @@ class IkResult:
         ----------
         path : str or os.PathLike
             The ``.mot`` file.
+
+        Returns
+        -------
+        None
         """
         from ._files import write_storage
 
@@ -1025,6 +1033,10 @@ class RunResult:
             ``grf.mot``/``grf.xml``, ``summary.json``, ``report.html``, ``standard/``
             (inverse dynamics before REA). Raises :class:`NumericalError` if the REA
             simulation diverged.
+
+        Returns
+        -------
+        None
         """
         self._native.save(os.fspath(dir))
 

@@ -108,32 +108,104 @@ class StorageTable:
 
 
 def read_trc(path: PathLike) -> TrcData:
-    """Reads a TRC marker file (positions converted to metres)."""
+    """Reads a TRC marker file (positions converted to metres).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TRC file.
+
+    Returns
+    -------
+    TrcData
+    """
     return TrcData(_rea._read_trc(os.fspath(path)))
 
 
 def read_storage(path: PathLike) -> StorageTable:
-    """Reads an OpenSim storage file (.mot/.sto, versions 1 and 2)."""
+    """Reads an OpenSim storage file (.mot/.sto, versions 1 and 2).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.mot``/``.sto`` file.
+
+    Returns
+    -------
+    StorageTable
+    """
     return StorageTable(_rea._read_storage(os.fspath(path)))
 
 
 def read_grf(mot: PathLike, external_loads: PathLike) -> List[Dict[str, Any]]:
     """The reactions of a GRF file as its ExternalLoads XML names them: one dict per enabled
     ExternalForce ``{name, body, time (n,), force (n, 3) N, point (n, 3) m, torque (n, 3)
-    Nm}`` (world/ground axes, as in the file)."""
+    Nm}`` (world/ground axes, as in the file).
+
+    Parameters
+    ----------
+    mot : str or os.PathLike
+        The GRF table.
+    external_loads : str or os.PathLike
+        The ExternalLoads XML naming its columns.
+
+    Returns
+    -------
+    list of dict
+    """
     return list(_rea._read_grf(os.fspath(mot), os.fspath(external_loads)))
 
 
 def write_trc(path: PathLike, positions, names: Sequence[str], rate: float, units: str = "mm", time=None) -> None:
     """Writes markers ``positions`` (n_frames, n_markers, 3) in metres (NaN = missing) as a
-    TRC file in ``units`` (``"mm"``, ``"cm"``, ``"m"``); ``time`` defaults to ``k / rate``."""
+    TRC file in ``units`` (``"mm"``, ``"cm"``, ``"m"``); ``time`` defaults to ``k / rate``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    positions : array_like, shape (n_frames, n_markers, 3)
+        Metres, NaN missing.
+    names : sequence of str
+        Marker names.
+    rate : float
+        Frame rate, Hz.
+    units : {"mm", "cm", "m"}
+        Units in the file.
+    time : array_like, shape (n_frames,), optional
+        Default ``k / rate``.
+
+    Returns
+    -------
+    None
+    """
     _rea._write_trc(os.fspath(path), positions, list(names), float(rate), units, time)
 
 
 def write_storage(path: PathLike, time, data, labels: Sequence[str], in_degrees: bool = False, name: str = "") -> None:
     """Writes an OpenSim storage file: ``data`` (n, len(labels)) with ``time`` (n,) as the
     first column; ``in_degrees`` is the header flag (values are written as given); ``name``
-    defaults to the file stem."""
+    defaults to the file stem.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    time : array_like, shape (n,)
+        s.
+    data : array_like, shape (n, len(labels))
+        Values as they are to be written.
+    labels : sequence of str
+        Column labels (without time).
+    in_degrees : bool
+        The header's ``inDegrees`` flag.
+    name : str
+        Table name (default the file stem).
+
+    Returns
+    -------
+    None
+    """
     _rea._write_storage(os.fspath(path), time, data, list(labels), bool(in_degrees), name)
 
 
@@ -193,12 +265,34 @@ class ExternalLoads:
 
 
 def read_external_loads(path: PathLike) -> ExternalLoads:
-    """Reads an OpenSim ExternalLoads XML file (OpenSim 3 and 4 layouts)."""
+    """Reads an OpenSim ExternalLoads XML file (OpenSim 3 and 4 layouts).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ExternalLoads XML.
+
+    Returns
+    -------
+    ExternalLoads
+    """
     return ExternalLoads._from_native(_rea._read_external_loads(os.fspath(path)))
 
 
 def write_external_loads(path: PathLike, loads: ExternalLoads) -> None:
-    """Writes :class:`ExternalLoads` as OpenSim 4 XML (atomically)."""
+    """Writes :class:`ExternalLoads` as OpenSim 4 XML (atomically).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    loads : ExternalLoads
+        The loads.
+
+    Returns
+    -------
+    None
+    """
     _rea._write_external_loads(os.fspath(path), loads)
 
 
@@ -215,7 +309,23 @@ def write_grf(
     (n, 3) m[, torque (n, 3) N m]}`` in ground axes, all on the same time. Columns are
     ``{name}_force_vx/vy/vz``, ``{name}_force_px/py/pz`` for every contact, then
     ``{name}_torque_x/y/z`` (the layout of OpenSim's example GRF files); the XML's
-    ``datafile`` is ``mot`` relative to the XML's folder."""
+    ``datafile`` is ``mot`` relative to the XML's folder.
+
+    Parameters
+    ----------
+    mot : str or os.PathLike
+        The GRF table to write.
+    external_loads : str or os.PathLike
+        The ExternalLoads XML to write.
+    contacts : sequence of dict
+        One per reaction (see above).
+    name : str
+        Table name.
+
+    Returns
+    -------
+    None
+    """
     contacts = list(contacts)
     if not contacts:
         raise _rea.InvalidValueError("write_grf: no contacts to write")
@@ -281,14 +391,36 @@ class MarkerSpec:
 
 def read_marker_set(path: PathLike) -> List[MarkerSpec]:
     """Reads the first ``<MarkerSet>`` of a file: a marker set file or an ``.osim`` model
-    (OpenSim 3 ``<body>`` and 4 ``<socket_parent_frame>`` forms)."""
+    (OpenSim 3 ``<body>`` and 4 ``<socket_parent_frame>`` forms).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A MarkerSet file or an ``.osim`` model.
+
+    Returns
+    -------
+    list of MarkerSpec
+    """
     return [MarkerSpec(n, p, np.array(loc), fixed) for n, p, loc, fixed in _rea._read_marker_set(os.fspath(path))]
 
 
 def write_marker_set(path: PathLike, markers: Sequence[Union[MarkerSpec, Tuple[Any, ...]]]) -> None:
     """Writes an OpenSim 4 MarkerSet XML file (atomically) from :class:`MarkerSpec` or
     ``(name, parent, (x, y, z)[, fixed])`` tuples (``Model.markers`` tuples work too: their
-    fourth item, the weight, has no place in a MarkerSet and is ignored)."""
+    fourth item, the weight, has no place in a MarkerSet and is ignored).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    markers : sequence of MarkerSpec or tuple
+        The markers.
+
+    Returns
+    -------
+    None
+    """
     entries = []
     for i, m in enumerate(markers):
         if isinstance(m, MarkerSpec):
@@ -341,7 +473,17 @@ class IkTaskSet:
 
 
 def read_ik_tasks(path: PathLike) -> IkTaskSet:
-    """Reads an IKTaskSet: a task set file, or the tasks of an InverseKinematicsTool set-up."""
+    """Reads an IKTaskSet: a task set file, or the tasks of an InverseKinematicsTool set-up.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A task set file or an InverseKinematicsTool set-up.
+
+    Returns
+    -------
+    IkTaskSet
+    """
     d = _rea._read_ik_tasks(os.fspath(path))
     return IkTaskSet(
         name=d["name"],
@@ -541,7 +683,21 @@ def read_c3d(path: PathLike, force_plates: bool = True, cop_min_force: float = 1
     With ``force_plates`` each plate of type 2, 3 or 4 also gets its lab-frame force, COP
     and free moment (``cop_min_force`` N: the smallest |Fz| with a COP); a file with a plate
     of another type then raises :class:`UnsupportedError` naming it: read it with
-    ``force_plates=False`` to get the points and analogs alone."""
+    ``force_plates=False`` to get the points and analogs alone.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The C3D file.
+    force_plates : bool
+        Compute the plates' lab-frame outputs.
+    cop_min_force : float
+        Smallest |Fz| with a centre of pressure, N.
+
+    Returns
+    -------
+    C3dData
+    """
     p = os.fspath(path)
     d = _rea._read_c3d(p, bool(force_plates), float(cop_min_force))
     return C3dData._from_native(d, os.path.basename(p))
@@ -552,5 +708,21 @@ def write_c3d(path: PathLike, data: C3dData, processor: str = "intel", integer: 
     analogs as physical values (scale 1), the ``FORCE_PLATFORM`` parameters and the events.
     ``processor``: ``"intel"``, ``"dec"`` or ``"mips"``; ``integer`` stores 16-bit integers
     on a power-of-two grid instead of 4-byte floats. Force-plate outputs are not stored
-    (C3D keeps the analog signals; a reader recomputes them)."""
+    (C3D keeps the analog signals; a reader recomputes them).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    data : C3dData
+        The trial.
+    processor : {"intel", "dec", "mips"}
+        Number format.
+    integer : bool
+        16-bit integers instead of floats.
+
+    Returns
+    -------
+    None
+    """
     _rea._write_c3d(os.fspath(path), data, processor, bool(integer))

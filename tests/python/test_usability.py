@@ -215,6 +215,24 @@ def _public_members(obj):
             yield name, member
 
 
+def _numpydoc_gaps(name, f):
+    """What numpydoc sections ``f``'s docstring lacks: Parameters (when it takes any) and
+    Returns."""
+    import re
+
+    doc = f.__doc__ or ""
+    try:
+        params = [p for p in inspect.signature(f).parameters if p not in ("self", "cls")]
+    except (TypeError, ValueError):
+        params = []
+    gaps = []
+    if params and not re.search(r"Parameters\n\s*-{10}", doc):
+        gaps.append(f"{name} (Parameters)")
+    if not re.search(r"Returns\n\s*-{7}", doc):
+        gaps.append(f"{name} (Returns)")
+    return gaps
+
+
 def test_every_public_class_method_and_property_has_a_docstring():
     missing, no_sections = [], []
     for name in rea.__all__:
@@ -227,13 +245,13 @@ def test_every_public_class_method_and_property_has_a_docstring():
             for mname, m in _public_members(obj):
                 if not (getattr(m, "__doc__", None) or "").strip():
                     missing.append(f"{name}.{mname}")
-        # numpydoc sections on the facade's functions that take arguments.
-        if inspect.isfunction(obj) and getattr(obj, "__module__", "").startswith("rea._api"):
-            params = [p for p in inspect.signature(obj).parameters if p not in ("self",)]
-            if params and "Parameters\n    ----------" not in obj.__doc__:
-                no_sections.append(name)
-            if "Returns\n    -------" not in obj.__doc__:
-                no_sections.append(name)
+                # numpydoc sections on the methods of the model and of the results.
+                if (obj is rea.Model or obj.__module__ == "rea._api") and not isinstance(m, property) \
+                        and type(m).__name__ != "getset_descriptor":
+                    no_sections += _numpydoc_gaps(f"{name}.{mname}", m)
+        # ... and on the facade's functions.
+        if inspect.isfunction(obj) and getattr(obj, "__module__", "") in ("rea._api", "rea._files"):
+            no_sections += _numpydoc_gaps(name, obj)
     assert not missing, f"no docstring: {missing}"
     assert not no_sections, f"no numpydoc Parameters/Returns: {no_sections}"
     assert "See the stubs" not in rea.Model.__doc__

@@ -482,14 +482,43 @@ fn put_pose(rot: &mut [f64], origin: &mut [f64], t: &Transform) {
 
 #[pymethods]
 impl PyModel {
-    /// The paper's 12-segment, 27-coordinate, 38-marker full-body model scaled to a subject.
+    /// The paper's full-body model (Remy & Thelen 2009, Table 1) scaled to a subject.
+    ///
+    /// 12 segments (OpenSim names), 27 coordinates, 38 weighted markers; de Leva (1996) male
+    /// body-segment parameters. At ``default_q`` the subject stands with both soles on ``y = 0``.
+    ///
+    /// Parameters
+    /// ----------
+    /// height : float
+    ///     Body height, m (0.5-2.5).
+    /// mass : float
+    ///     Body mass, kg (10-300).
+    ///
+    /// Returns
+    /// -------
+    /// Model
     #[staticmethod]
     #[pyo3(signature = (height = rea_core::builtin::DEFAULT_HEIGHT, mass = rea_core::builtin::DEFAULT_MASS))]
     fn builtin(height: f64, mass: f64) -> PyResult<Self> {
         Ok(Self::new(rea_core::builtin::full_body(height, mass).py()?))
     }
 
-    /// A random articulated tree (a test helper, the same trees as the Rust tests).
+    /// A random articulated tree (a test helper: the trees of the Rust tests).
+    ///
+    /// Parameters
+    /// ----------
+    /// seed : int
+    ///     Random seed.
+    /// n_segments : int
+    ///     Number of segments (at least 1).
+    /// functions : bool
+    ///     Some axes follow splines/polynomials of their coordinate.
+    /// floating : bool
+    ///     The first joint is a 6-axis chain (``q0..q5``).
+    ///
+    /// Returns
+    /// -------
+    /// Model
     #[staticmethod]
     #[pyo3(signature = (seed, n_segments, functions = false, floating = true))]
     fn random(seed: u64, n_segments: usize, functions: bool, floating: bool) -> PyResult<Self> {
@@ -501,6 +530,20 @@ impl PyModel {
     }
 
     /// Reads a URDF file.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The URDF file.
+    /// markers : str, os.PathLike or sequence of tuple, optional
+    ///     An OpenSim MarkerSet file (or ``.osim``) or ``(name, parent_link, (x, y, z)[, weight])``
+    ///     tuples.
+    /// gravity : array_like, shape (3,)
+    ///     World gravity, m/s².
+    ///
+    /// Returns
+    /// -------
+    /// Model
     #[staticmethod]
     #[pyo3(signature = (path, markers = None, gravity = None),
            text_signature = "(path, markers=None, gravity=(0.0, -9.80665, 0.0))")]
@@ -519,8 +562,20 @@ impl PyModel {
         Ok(Self::new(model))
     }
 
-    /// Reads an OpenSim `.osim` model (OpenSim 4 layout, and 3.x); `markers` (a MarkerSet
-    /// file or tuples, as `from_urdf` takes) replaces the model's own MarkerSet.
+    /// Reads an OpenSim ``.osim`` model (OpenSim 4 layout, and 3.x).
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The ``.osim`` file.
+    /// markers : str, os.PathLike or sequence of tuple, optional
+    ///     A MarkerSet file or ``(name, body, (x, y, z)[, weight])`` tuples replacing the
+    ///     model's MarkerSet.
+    ///
+    /// Returns
+    /// -------
+    /// Model
+    ///     With :attr:`import_warnings` (what was read past) and :attr:`couplers`.
     #[staticmethod]
     #[pyo3(signature = (path, markers = None))]
     fn from_osim(
@@ -586,7 +641,16 @@ impl PyModel {
         result
     }
 
-    /// Writes the model as an OpenSim 4 `.osim` (atomically).
+    /// Writes the model as an OpenSim 4 ``.osim`` (atomically).
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The file to write.
+    ///
+    /// Returns
+    /// -------
+    /// None
     fn to_osim(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let model: &Model = &self.model;
         Ok(py.detach(|| guard(|| Ok(write_osim(model, &path)?)))?)
@@ -613,7 +677,17 @@ impl PyModel {
             .collect()
     }
 
-    /// Values of the coupled (dependent) coordinates at `q`, by name.
+    /// Values of the coupled (dependent) coordinates at ``q``.
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// dict of str to float
+    ///     By name: the state to give OpenSim alongside ``q``.
     fn coupled_coordinates(
         &self,
         q: &Bound<'_, PyAny>,
@@ -632,12 +706,30 @@ impl PyModel {
     }
 
     /// Writes the model as URDF (atomically).
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The file to write.
+    ///
+    /// Returns
+    /// -------
+    /// None
     fn to_urdf(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let model: &Model = &self.model;
         Ok(py.detach(|| guard(|| Ok(write_urdf(model, &path)?)))?)
     }
 
     /// Writes the markers as an OpenSim 4 MarkerSet XML file (atomically).
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The file to write (weights are not part of a MarkerSet).
+    ///
+    /// Returns
+    /// -------
+    /// None
     fn to_marker_set(&self, path: PathBuf) -> PyResult<()> {
         let m = &self.model;
         let specs: Vec<MarkerSpec> = m
@@ -748,7 +840,19 @@ impl PyModel {
         )
     }
 
-    /// World poses of all segments: rotations (.., n_segments, 3, 3), origins (.., n_segments, 3).
+    /// World poses of all segments (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// rotations : ndarray, shape (.., n_segments, 3, 3)
+    ///     Columns are the segment axes in world.
+    /// origins : ndarray, shape (.., n_segments, 3)
+    ///     m.
     fn segment_poses<'py>(
         &self,
         py: Python<'py>,
@@ -780,7 +884,17 @@ impl PyModel {
         ))
     }
 
-    /// World positions of every segment's centre of mass, (.., n_segments, 3).
+    /// World positions of every segment's centre of mass (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., n_segments, 3)
+    ///     m.
     fn com_positions<'py>(
         &self,
         py: Python<'py>,
@@ -800,7 +914,17 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[ns, 3]), out)
     }
 
-    /// Whole-body centre of mass (.., 3).
+    /// Whole-body centre of mass (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., 3)
+    ///     m, world frame.
     #[pyo3(name = "center_of_mass")]
     fn py_center_of_mass<'py>(
         &self,
@@ -816,7 +940,17 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[3]), out)
     }
 
-    /// World marker positions (.., n_markers, 3).
+    /// World marker positions (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., n_markers, 3)
+    ///     m, world frame.
     #[pyo3(name = "marker_positions")]
     fn py_marker_positions<'py>(
         &self,
@@ -837,7 +971,21 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[nm, 3]), out)
     }
 
-    /// 6 x nq Jacobian [angular; linear] (world axes) of a point fixed in a segment.
+    /// Jacobian of a point fixed in a segment.
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// segment : str or int
+    ///     Segment name or index.
+    /// point : array_like, shape (3,), optional
+    ///     In the segment frame, m (default its origin).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (6, nq)
+    ///     Rows ``[angular; linear velocity of the point]`` in world axes.
     #[pyo3(signature = (q, segment, point = None))]
     fn jacobian<'py>(
         &self,
@@ -862,7 +1010,18 @@ impl PyModel {
         convert::matrix(py, j.as_ref())
     }
 
-    /// 3 x nq Jacobian of a marker's world position.
+    /// Jacobian of a marker's world position.
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// marker : str or int
+    ///     Marker name or index.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (3, nq)
     #[pyo3(name = "marker_jacobian")]
     fn py_marker_jacobian<'py>(
         &self,
@@ -882,7 +1041,23 @@ impl PyModel {
         convert::matrix(py, j.as_ref())
     }
 
-    /// Bias acceleration J̇q̇ = [angular; linear] (6,) of a segment point.
+    /// Bias acceleration ``J̇ q̇`` of a segment point (``q̈ = 0``, no gravity).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, shape (nq,)
+    ///     Coordinate speeds.
+    /// segment : str or int
+    ///     Segment name or index.
+    /// point : array_like, shape (3,), optional
+    ///     In the segment frame, m (default its origin).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (6,)
+    ///     ``[angular acceleration; classical acceleration of the point]``, world axes.
     #[pyo3(signature = (q, qd, segment, point = None))]
     fn bias_acceleration<'py>(
         &self,
@@ -906,7 +1081,16 @@ impl PyModel {
         convert::array(py, &[6], a.to_vec())
     }
 
-    /// Joint-space mass matrix (.., nq, nq).
+    /// Joint-space mass matrix (CRBA; symmetric) (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., nq, nq)
     fn mass_matrix<'py>(
         &self,
         py: Python<'py>,
@@ -926,7 +1110,24 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[nq, nq]), out)
     }
 
-    /// Inverse dynamics (RNEA): generalized forces (.., nq).
+    /// Generalized forces (RNEA): ``τ = M q̈ + h − Σ Jᵀ w`` under gravity (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, same shape as ``q``
+    ///     Coordinate speeds.
+    /// qdd : array_like, same shape as ``q``
+    ///     Coordinate accelerations.
+    /// wrenches : list, optional
+    ///     External wrenches ``{"segment", "point", "force"[, "moment"]}`` or tuples
+    ///     ``(segment, point, force[, moment])`` in world axes; for a batch, one list per frame.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., nq)
+    ///     Nm or N.
     #[pyo3(signature = (q, qd, qdd, wrenches = None))]
     fn inverse_dynamics<'py>(
         &self,
@@ -949,7 +1150,22 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[nq]), out)
     }
 
-    /// Forward dynamics: generalized accelerations (.., nq).
+    /// Generalized accelerations ``q̈ = M⁻¹ (τ − h + Σ Jᵀ w)`` (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, same shape as ``q``
+    ///     Coordinate speeds.
+    /// tau : array_like, same shape as ``q``
+    ///     Generalized forces, Nm or N.
+    /// wrenches : list, optional
+    ///     As in :meth:`inverse_dynamics`.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., nq)
     #[pyo3(name = "forward_dynamics", signature = (q, qd, tau, wrenches = None))]
     fn py_forward_dynamics<'py>(
         &self,
@@ -972,7 +1188,19 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[nq]), out)
     }
 
-    /// Whole-body spatial momentum (.., 6): [angular about the world origin; linear].
+    /// Whole-body spatial momentum (*batched*).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, same shape as ``q``
+    ///     Coordinate speeds.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., 6)
+    ///     ``[angular about the world origin; linear]``.
     #[pyo3(name = "momentum")]
     fn py_momentum<'py>(
         &self,
@@ -992,7 +1220,23 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[6]), out)
     }
 
-    /// The six whole-body equations A x = f (paper eq. 9-11) for reactions at world points.
+    /// The six whole-body equations ``A x = f`` (Remy & Thelen 2009, eq. 9-11).
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, same shape as ``q``
+    ///     Coordinate speeds.
+    /// points : array_like, shape (N, 3) or (n_frames, N, 3)
+    ///     World points of application of ``N`` reactions, m.
+    ///
+    /// Returns
+    /// -------
+    /// A : ndarray, shape (.., 6, 6N + nq)
+    ///     Columns multiply ``x = [F_1, M_1, ..., F_N, M_N, q̈]``.
+    /// f : ndarray, shape (.., 6)
+    ///     Force balance then moment balance about the world origin (world axes).
     #[pyo3(name = "whole_body_equations")]
     fn py_whole_body_equations<'py>(
         &self,

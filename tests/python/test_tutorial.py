@@ -28,11 +28,14 @@ def test_the_python_tutorial_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("REA_SUBJECT01", DATA)
     namespace: dict = {"__name__": "tutorial"}
-    with warnings.catch_warnings():
-        # The tutorial shows rea's warnings (subject01's TRC has rounded time stamps).
-        warnings.simplefilter("default", rea.ReaWarning)
+    with warnings.catch_warnings(record=True) as caught:
+        # The tutorial shows rea's warnings (subject01's TRC has rounded time stamps): all
+        # of them ReaWarnings, and all kept on run.warnings.
+        warnings.simplefilter("always")
         for i, code in enumerate(blocks):
             exec(compile(code, f"{TUTORIAL}, block {i + 1}", "exec"), namespace)
+    issued = [str(w.message) for w in caught if issubclass(w.category, rea.ReaWarning)]
+    assert issued and set(issued) <= set(namespace["run"].warnings), [str(w.message) for w in caught]
     for fig in ("subject01_overview.png", "subject01_knee.png"):
         assert (tmp_path / fig).stat().st_size > 10_000, fig
     assert (tmp_path / "subject01_out" / "summary.json").is_file()

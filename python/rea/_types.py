@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional, Tuple, TypedDict, Union
 __all__ = [
     "ConstraintStat",
     "ContactReactionStats",
+    "CoordinateCutoff",
     "FidelityChange",
     "FidelityCheck",
     "FidelityVerdict",
@@ -189,6 +190,16 @@ class InputFile(TypedDict):
     sha256: str
 
 
+class CoordinateCutoff(TypedDict):
+    """The low-pass cutoff the coordinates were filtered with (``[filter]
+    coordinate_cutoff``): Hz, why, and the residual-analysis cutoff of every channel analysed
+    (empty unless residual analysis was made)."""
+
+    hz: float
+    source: str
+    residual_analysis_hz: List[Dict[str, Any]]
+
+
 class RunSummary(ReaSummary):
     """``RunResult.summary()``: ``summary.json`` as ``rea run`` writes it."""
 
@@ -198,6 +209,7 @@ class RunSummary(ReaSummary):
     settings: PipelineSettings
     plate_assignments: List[Dict[str, Any]]
     flight: Dict[str, Any]
+    coordinate_cutoff: CoordinateCutoff
     warnings: List[str]
     timings_s: Dict[str, Any]
 

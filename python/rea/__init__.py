@@ -50,6 +50,7 @@ from ._api import (
 from ._types import (
     ConstraintStat,
     ContactReactionStats,
+    CoordinateCutoff,
     FidelityChange,
     FidelityCheck,
     FidelityVerdict,
@@ -99,6 +100,7 @@ __all__ = [
     "C3dEvent",
     "ConstraintStat",
     "ContactReactionStats",
+    "CoordinateCutoff",
     "Demo",
     "DuplicateNameError",
     "ExternalForce",

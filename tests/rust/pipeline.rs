@@ -175,7 +175,7 @@ fn rounded_time_stamps_are_put_on_the_uniform_grid_and_dropped_frames_are_an_err
 
 #[test]
 fn force_plates_are_assigned_to_the_feet_and_summed_per_foot() {
-    use rea_core::assign::PlateReaction;
+    use rea_core::contact::PlateReaction;
     let model = full_body(1.75, 72.0).expect("model");
     let trial = synthesize(
         &model,

@@ -22,12 +22,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::assign::{Assignment, PlateReaction, assign_plates, find_feet};
+pub use crate::contact::MeasuredReaction;
+use crate::contact::{Assignment, ContactInput, PlateReaction, assign_plates, find_feet};
 use crate::error::{Error, Result};
 use crate::ik::{IkResult, IkSettings, inverse_kinematics_observed, marker_errors};
-use crate::model::{Model, SegmentId};
+use crate::model::Model;
 use crate::optimize::{Observer, Progress};
-use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
+use crate::rea::{MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
 use crate::signal::{FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass};
 use crate::spatial::Vec3;
 use crate::time_base::uniform_time_base;
@@ -58,7 +59,7 @@ pub struct PipelineSettings {
     pub pad_seconds: f64,
     pub window: Window,
     /// Foot segments for the automatic force-plate assignment; empty (default) = found by
-    /// name ([`crate::assign::find_feet`]).
+    /// name ([`crate::contact::find_feet`]).
     pub feet: Vec<String>,
     /// Windows longer than twice this are solved by REA as consecutive segments of about
     /// this length, s (0 = never cut). Default 1.5 s (rea's choice: about one gait cycle,
@@ -104,20 +105,6 @@ impl Default for PipelineSettings {
     }
 }
 
-/// One ground reaction as measured (world axes), on its own time base.
-#[derive(Clone, Debug)]
-pub struct MeasuredReaction {
-    pub name: String,
-    /// The segment it acts on.
-    pub segment: SegmentId,
-    /// (n) times, s.
-    pub time: Vec<f64>,
-    /// (n) force N, point m, free moment Nm.
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
-}
-
 /// Lab data of one trial, parsed.
 #[derive(Clone, Debug)]
 pub struct LabTrial {
@@ -137,7 +124,7 @@ pub struct LabTrial {
     /// ([`crate::time_base`]), and warns naming both rates when it does not.
     pub rate: Option<f64>,
     /// Force plates without an ExternalLoads mapping (a C3D's plates, a GRF file given
-    /// alone): assigned to the feet from the kinematics ([`crate::assign`]) and added to
+    /// alone): assigned to the feet from the kinematics ([`crate::contact`]) and added to
     /// `reactions`.
     pub plates: Vec<PlateReaction>,
 }

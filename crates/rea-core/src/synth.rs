@@ -195,7 +195,7 @@ impl SyntheticTrial {
             contacts: self
                 .contacts
                 .iter()
-                .map(|c| crate::rea::ContactInput {
+                .map(|c| crate::contact::ContactInput {
                     name: c.name.clone(),
                     segment: c.segment,
                     on: c.on[frames.clone()].to_vec(),
@@ -220,7 +220,7 @@ impl SyntheticTrial {
             reactions: self
                 .contacts
                 .iter()
-                .map(|c| crate::pipeline::MeasuredReaction {
+                .map(|c| crate::contact::MeasuredReaction {
                     name: c.name.clone(),
                     segment: c.segment,
                     time: self.time.clone(),

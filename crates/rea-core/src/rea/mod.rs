@@ -45,27 +45,9 @@ pub use settings::{CostKind, OptimizeMode, ReaSettings, ReactionMode};
 pub use simulate::{PlateCalibration, SimOutput, SimWorkspace, Simulator};
 pub use solve::{ReaResult, solve};
 
+pub use crate::contact::ContactInput;
 use crate::error::{Error, Result};
-use crate::model::{Model, SegmentId};
-
-/// Measured reaction of one contact (e.g. one foot on the force plates), per frame, world
-/// axes: force (N) acting at `point` (m, usually the centre of pressure) plus a free
-/// `moment` (Nm). This is the paper's (ρ, F, M).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ContactInput {
-    pub name: String,
-    /// The segment the reaction acts on (for joint moments; the whole-body equations do not
-    /// depend on it).
-    pub segment: SegmentId,
-    /// (n_frames) in contact or not. Forces of frames not in contact are ignored.
-    pub on: Vec<bool>,
-    /// (n_frames) force, N.
-    pub force: Vec<[f64; 3]>,
-    /// (n_frames) point of application, m.
-    pub point: Vec<[f64; 3]>,
-    /// (n_frames) free moment, Nm.
-    pub moment: Vec<[f64; 3]>,
-}
+use crate::model::Model;
 
 /// Prepared measured inputs of one trial.
 #[derive(Clone, Debug)]

@@ -13,25 +13,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::{MeasuredReaction, PlateReaction};
 use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::kinematics::{forward_kinematics, segment_pose};
 use crate::model::{Model, SegmentId};
-use crate::pipeline::MeasuredReaction;
 use crate::spatial::Vec3;
-
-/// One force plate's measurement, not yet assigned to a segment (world axes).
-#[derive(Clone, Debug)]
-pub struct PlateReaction {
-    /// Plate name (e.g. `plate1`).
-    pub name: String,
-    /// (n) sample times, s.
-    pub time: Vec<f64>,
-    /// (n) force N, centre of pressure m (NaN where unloaded), free moment Nm.
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
-}
 
 /// How one stance on a plate was assigned.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -561,7 +561,7 @@ fn ground_wrench_matches_the_whole_body_equations() {
     let mut data = Data::new(m);
     for t in [0.05, 0.3, 0.61] {
         let (q, qd, qdd) = eval(m, p, t);
-        let w = synth::ground_wrench(m, &mut data, &q, &qd, &qdd);
+        let w = rea_core::dynamics::required_ground_wrench(m, &mut data, &q, &qd, &qdd);
         // Eq. 9 with no contacts: A q̈ = f - W, i.e. W = f - A q̈.
         let mut a = Mat::<f64>::zeros(6, m.nq());
         let mut f = [0.0; 6];
@@ -587,7 +587,7 @@ fn reactions_add_up_to_the_required_wrench_under_the_feet() {
     let (mut u_min, mut u_max, mut z_max): (f64, f64, f64) = (1.0, 0.0, 0.0);
     for f in 0..tr.n_frames() {
         let q = tr.q_at(f);
-        let w = synth::ground_wrench(
+        let w = rea_core::dynamics::required_ground_wrench(
             m,
             &mut data,
             q,

@@ -3,7 +3,7 @@
 //! is ballistic there: the whole-body centre of mass falls with gravity and the momentum
 //! about it is constant.
 //!
-//! Oracles: the six whole-body Newton-Euler equations with no reaction (`synth::ground_wrench`
+//! Oracles: the six whole-body Newton-Euler equations with no reaction (`dynamics::required_ground_wrench`
 //! of REA's q, q̇, q̈ is the rate of whole-body momentum plus the weight, so it vanishes for a
 //! ballistic body), and, independently of any acceleration rea computes, central second
 //! differences of the centre of mass of REA's output positions (`com::center_of_mass`),
@@ -24,6 +24,7 @@ use std::f64::consts::PI;
 use rea_core::builtin::{DEFAULT_HEIGHT, DEFAULT_MASS, full_body};
 use rea_core::com::center_of_mass;
 use rea_core::data::Data;
+use rea_core::dynamics::required_ground_wrench;
 use rea_core::gait::{GaitParams, GaitPattern};
 use rea_core::kinematics::{forward_kinematics, marker_positions};
 use rea_core::model::Model;
@@ -32,7 +33,6 @@ use rea_core::pipeline::{
 };
 use rea_core::rea::solve::no_observer;
 use rea_core::spatial::Vec3;
-use rea_core::synth::ground_wrench;
 
 #[path = "common/shared.rs"]
 #[allow(dead_code, reason = "this binary reads one data set only")]
@@ -131,7 +131,7 @@ fn running_truth(model: &Model, duration: f64) -> (LabTrial, Vec<f64>) {
         qdd[ty] = (f - 1.0) * g;
         // The truth's own ground wrench: vertical, f * body weight, at the point below the
         // centre of mass, zero in flight (checked).
-        let w = ground_wrench(model, &mut data, &q, &qd, &qdd);
+        let w = required_ground_wrench(model, &mut data, &q, &qd, &qdd);
         assert!((w.f - Vec3::new(0.0, f * mass * g, 0.0)).norm() < 1e-8 * mass * g);
         let point = Vec3::new(com.x, 0.0, com.z);
         let free = w.n - point.cross(&w.f);
@@ -189,7 +189,7 @@ fn check_ballistic(model: &Model, res: &PipelineResult) -> (f64, f64, usize) {
                 );
             }
             let row = k * nq..(k + 1) * nq;
-            let w = ground_wrench(
+            let w = required_ground_wrench(
                 model,
                 &mut data,
                 &r.q[row.clone()],
@@ -226,7 +226,7 @@ fn measured_flight_error(model: &Model, res: &PipelineResult) -> f64 {
     for f in &res.flight {
         for k in f[0]..=f[1] {
             let row = k * nq..(k + 1) * nq;
-            let w = ground_wrench(
+            let w = required_ground_wrench(
                 model,
                 &mut data,
                 &res.q_filtered[row.clone()],

@@ -186,6 +186,19 @@ pub fn ground_wrench(data: &Data) -> Force {
     data.root_wrench
 }
 
+/// The total wrench the ground must supply (world axes, about the world origin; `n` moment,
+/// `f` force) for the motion `(q, q̇, q̈)`: the rate of whole-body momentum plus the weight.
+/// Runs the velocity kinematics. Checked against `f − A q̈` of the whole-body equations.
+pub fn required_ground_wrench(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+) -> Force {
+    world_pass::<false>(model, data, q, qd, Some(qdd))
+}
+
 /// Composite-rigid-body algorithm: the joint-space mass matrix `M(q)` (nq x nq, symmetric,
 /// both triangles filled) into `data.mass`. Runs [`forward_kinematics`]. Allocation-free.
 /// Checked against Pinocchio's `crba` and against columns of RNEA with unit accelerations.

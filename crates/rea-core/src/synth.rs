@@ -6,8 +6,8 @@
 //! 1. `q, q̇, q̈` from the motion ([`crate::gait::GaitPattern`] or any closure).
 //! 2. The total ground wrench `W` the motion requires: the six whole-body Newton–Euler
 //!    equations (paper eq. 1–2) with no reaction, i.e. the momentum rate plus the weight,
-//!    [`ground_wrench`] (= `f − A q̈` of [`crate::whole_body::whole_body_equations`] with
-//!    zero contacts; tested against it).
+//!    [`crate::dynamics::required_ground_wrench`] (= `f − A q̈` of
+//!    [`crate::whole_body::whole_body_equations`] with zero contacts; tested against it).
 //! 3. Split between the feet by the stance weights `w_r + w_l = 1`
 //!    ([`crate::gait::contact_phases`]): each foot gets force `w_i F` acting at a centre of
 //!    pressure `p_i` on the floor `y = 0` plus a vertical free moment `w_i T`. The COPs are
@@ -28,19 +28,12 @@
 use serde::{Deserialize, Serialize};
 
 use crate::data::Data;
-use crate::dynamics::{ExternalWrench, rnea};
+use crate::dynamics::{ExternalWrench, required_ground_wrench, rnea};
 use crate::error::{Error, Result};
 use crate::gait::{Feet, GaitParams, GaitPattern, contact_phases};
 use crate::kinematics::marker_positions;
 use crate::model::{Model, SegmentId};
 use crate::spatial::{Force, Vec3};
-
-/// The total wrench the ground must supply (world axes, about the world origin; `n` moment,
-/// `f` force) for the motion `(q, q̇, q̈)`: the rate of whole-body momentum plus the weight.
-/// Runs the velocity kinematics. Checked against `f − A q̈` of the whole-body equations.
-pub fn ground_wrench(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> Force {
-    crate::dynamics::world_pass::<false>(model, data, q, qd, Some(qdd))
-}
 
 /// The centre of pressure of a wrench (world axes, about the origin) on the floor `y = 0`:
 /// the floor point about which the moment has no horizontal component, and the remaining
@@ -322,7 +315,7 @@ pub fn synthesize_motion(
         model.check_q("synthetic q", &q)?;
         crate::error::check_finite("synthetic qd", &qd)?;
         crate::error::check_finite("synthetic qdd", &qdd)?;
-        let w = ground_wrench(model, &mut data, &q, &qd, &qdd);
+        let w = required_ground_wrench(model, &mut data, &q, &qd, &qdd);
         let Some((cop, free)) = center_of_pressure(&w) else {
             return Err(Error::Numerical {
                 what: "synthetic ground reactions".into(),

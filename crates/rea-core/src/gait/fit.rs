@@ -131,7 +131,7 @@ impl GaitPattern {
             let t = self.params.cycle_duration * j as f64 / FIT_SAMPLES as f64;
             // Shapes are right by construction and t is finite.
             let _ = self.eval(t, &mut q, &mut qd, &mut qdd);
-            let wrench = crate::synth::ground_wrench(model, &mut data, &q, &qd, &qdd);
+            let wrench = crate::dynamics::required_ground_wrench(model, &mut data, &q, &qd, &qdd);
             let (mass, com) = crate::com::center_of_mass(model, &data);
             let (wr, wl) = contact_phases(&self.params, t);
             samples.push(BaseSample {

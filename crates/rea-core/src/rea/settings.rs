@@ -7,6 +7,10 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::conic::{ConicSettings, PrescribedAcceleration};
+mod fidelity;
+
+pub use fidelity::{FidelitySettings, Limits, Severity, Verdict};
+
 use crate::error::{Error, Result};
 use crate::model::{CoordinateKind, Model};
 use crate::optimize::Method;
@@ -199,7 +203,7 @@ pub struct ReaSettings {
     pub prescribed_accelerations: Vec<PrescribedAcceleration>,
     /// Limits of the fidelity verdict on the result (`[rea.fidelity]`,
     /// [`crate::fidelity`]).
-    pub fidelity: crate::fidelity::FidelitySettings,
+    pub fidelity: FidelitySettings,
 }
 
 impl Default for ReaSettings {
@@ -244,7 +248,7 @@ impl Default for ReaSettings {
             reactions: ReactionMode::Free,
             feasible: ConicSettings::default(),
             prescribed_accelerations: Vec::new(),
-            fidelity: crate::fidelity::FidelitySettings::default(),
+            fidelity: FidelitySettings::default(),
         }
     }
 }

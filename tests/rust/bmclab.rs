@@ -13,13 +13,13 @@ use std::path::Path;
 use nalgebra::DMatrix;
 use rea_core::data::Data;
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{
-    ik_coordinate_tasks, ik_task_weights, read_coordinates, read_lab_trial, with_coordinates,
-};
 use rea_core::io::osim::read_osim;
 use rea_core::io::storage::Table;
 use rea_core::kinematics::{forward_kinematics, marker_positions};
 use rea_core::model::{CoordinateKind, Model};
+use rea_core::pipeline::load::{
+    ik_coordinate_tasks, ik_task_weights, read_coordinates, read_lab_trial, with_coordinates,
+};
 use rea_core::pipeline::{LabTrial, PipelineSettings, Window, run};
 use rea_core::rea::OptimizeMode;
 use rea_core::rea::solve::no_observer;

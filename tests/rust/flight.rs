@@ -336,9 +336,9 @@ fn a_window_with_a_contact_on_every_frame_has_no_flight() {
 #[test]
 fn bmclab_running_trial_flight_and_fidelity() {
     use rea_core::io::external_loads::ExternalLoads;
-    use rea_core::io::lab::{apply_ik_tasks, read_lab_trial};
     use rea_core::io::osim::read_osim;
     use rea_core::model::CoordinateKind;
+    use rea_core::pipeline::load::{apply_ik_tasks, read_lab_trial};
 
     let Some(d) = shared::shared_dataset("bmclab-rajagopal2015-run") else {
         return;

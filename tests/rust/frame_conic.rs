@@ -787,8 +787,8 @@ fn synthetic_protocol_frames_are_all_feasible() {
 #[test]
 fn subject01_frames_are_all_feasible() {
     use rea_core::io::external_loads::ExternalLoads;
-    use rea_core::io::lab::{ik_task_weights, read_lab_trial};
     use rea_core::io::osim::read_osim;
+    use rea_core::pipeline::load::{ik_task_weights, read_lab_trial};
     use rea_core::pipeline::{PipelineSettings, Window, run};
     let Some(dir) = shared_dir() else { return };
     let model = read_osim(&dir.join("subject01_simbody.osim"))

@@ -13,12 +13,12 @@
 use std::path::Path;
 
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{
-    ik_coordinate_tasks, ik_task_weights, read_coordinates, read_lab_trial, with_coordinates,
-};
 use rea_core::io::osim::read_osim;
 use rea_core::io::storage::Table;
 use rea_core::model::{CoordinateKind, Model};
+use rea_core::pipeline::load::{
+    ik_coordinate_tasks, ik_task_weights, read_coordinates, read_lab_trial, with_coordinates,
+};
 use rea_core::pipeline::{LabTrial, PipelineResult, PipelineSettings, Window, run};
 use rea_core::rea::OptimizeMode;
 use rea_core::rea::solve::no_observer;

@@ -20,7 +20,7 @@ use rea_core::io::c3d::{
     read_c3d,
 };
 
-use rea_core::io::lab::z_up_to_y_up;
+use rea_core::pipeline::load::z_up_to_y_up;
 
 use crate::Failure;
 

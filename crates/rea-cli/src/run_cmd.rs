@@ -6,12 +6,12 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
-use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
-use rea_core::io::results::{save, summary};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
+use rea_core::pipeline::load::{TrialFiles, apply_ik_tasks, input_files, read_trial};
+use rea_core::pipeline::results::{save, summary};
 use rea_core::pipeline::{PipelineSettings, Window};
 use rea_core::rea::{OptimizeMode, ReactionMode};
 

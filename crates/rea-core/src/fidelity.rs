@@ -12,7 +12,7 @@
 //! The names are a contract (`summary.json`, Python's `result.fidelity`, other tools read
 //! them); they are the field names of [`FidelitySettings`]. Values here are SI (rad, m);
 //! `summary.json` reports rotations in degrees and lengths in millimetres
-//! ([`crate::io::results::fidelity_json`]). A check that does not apply (no markers, no
+//! ([`crate::pipeline::results::fidelity_json`]). A check that does not apply (no markers, no
 //! estimated offset, no translational coordinate) is left out.
 //!
 //! | name | value |

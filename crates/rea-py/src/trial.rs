@@ -16,10 +16,10 @@ use pyo3::types::{PyDict, PyList};
 use rea_core::Error;
 use rea_core::ik::{IkResult, IkSettings, inverse_kinematics};
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
-use rea_core::io::results::{InputFiles, fidelity_json, save, summary};
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
+use rea_core::pipeline::load::{TrialFiles, apply_ik_tasks, input_files, read_trial};
+use rea_core::pipeline::results::{InputFiles, fidelity_json, save, summary};
 use rea_core::pipeline::{PipelineResult, PipelineSettings};
 use rea_core::rea::{
     ContactInput, QuinticHermiteMotion, ReaResult, ReaSettings, TrialInputs, solve,

@@ -26,7 +26,6 @@ use crate::error::{Error, Result};
 pub mod c3d;
 pub mod external_loads;
 pub mod ik_tasks;
-pub mod lab;
 pub mod marker_set;
 pub mod osim;
 pub mod storage;
@@ -72,6 +71,5 @@ pub fn read_text(path: &Path) -> Result<String> {
         Ok(String::from_utf8_lossy(e.as_bytes()).into_owned())
     })
 }
-pub mod report;
-pub mod results;
+pub(crate) mod svg;
 pub mod urdf;

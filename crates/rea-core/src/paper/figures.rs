@@ -1,5 +1,5 @@
 //! Plots like the paper's Figs. 5–7 as standalone SVG files, drawn with the plotting
-//! helpers of `report.html` ([`crate::io::report`]):
+//! helpers of `report.html` ([`crate::io::svg`]):
 //! - Fig. 5: joint-moment RMS error at 9 mm noise (lumbar, hip, knee, ankle flexion/extension
 //!   and all joints), standard pipeline vs REA `full` and `pelvis`, mean ± SD over trials.
 //! - Fig. 6: marker, pelvis-position and joint-angle errors vs the noise level, before
@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use super::tables::{arm, group, mean, sd};
 use super::{ArmMetrics, TrialMetrics, Truth};
-use crate::io::report::{PlotSize, bar_chart, line_plot};
+use crate::io::svg::{PlotSize, bar_chart, line_plot};
 
 const COLORS: [(&str, &str); 4] = [
     ("standard", "#1f77b4"),

@@ -5,17 +5,17 @@
 
 use std::path::{Path, PathBuf};
 
+use super::LabTrial;
+use super::results::{InputFiles, file_hash};
 use crate::contact::{MeasuredReaction, PlateReaction};
 use crate::error::{Error, Result};
 use crate::ik::CoordinateTask;
 use crate::io::c3d::{ForcePlateSettings, force_plate_outputs_with, read_c3d};
 use crate::io::external_loads::{ExternalLoads, contacts_from_table};
 use crate::io::ik_tasks::{CoordinateValueType, IkSetup, IkTaskSet};
-use crate::io::results::{InputFiles, file_hash};
 use crate::io::storage::Table;
 use crate::io::trc::Markers;
 use crate::model::Model;
-use crate::pipeline::LabTrial;
 
 /// Reads the markers (`.trc`) and the reactions (a GRF `.mot`/`.sto` with the
 /// ExternalLoads that names its columns, see [`read_reactions`]) into a [`LabTrial`].

@@ -19,8 +19,16 @@
 //! 5. The analysed window (all, a time range, or one gait cycle from the reactions); data
 //!    outside it still feed the filters and splines, so its ends carry no end effects.
 //! 6. REA on the window (the standard inverse dynamics on the same inputs comes with it).
+//!
+//! Around [`run`]: [`load`] reads the lab files into a [`LabTrial`] (the format readers of
+//! [`crate::io`] put together), [`results`] writes a [`PipelineResult`] as OpenSim files and
+//! `summary.json`, [`report`] as `report.html`.
 
 use serde::{Deserialize, Serialize};
+
+pub mod load;
+pub mod report;
+pub mod results;
 
 pub use crate::contact::MeasuredReaction;
 use crate::contact::{Assignment, ContactInput, PlateReaction, assign_plates, find_feet};

@@ -14,11 +14,11 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 
-use super::external_loads::{ExternalForce, ExternalLoads};
-use super::storage::Table;
+use super::PipelineResult;
 use crate::error::{Error, Result};
+use crate::io::external_loads::{ExternalForce, ExternalLoads};
+use crate::io::storage::Table;
 use crate::model::{CoordinateKind, Model};
-use crate::pipeline::PipelineResult;
 
 /// Residual thresholds of the OpenSim "Simulation with OpenSim – best practices" guide
 /// (Hicks et al. 2015, J. Biomech. Eng. 137(2):020905): peak residual force 10–25 N, RMS
@@ -418,9 +418,9 @@ pub fn save(
     let summary = summary(model, res, settings, inputs);
     let text = serde_json::to_string_pretty(&summary)
         .map_err(|e| Error::invalid("summary", "serializable", e))?;
-    super::write_atomic(&dir.join("summary.json"), text.as_bytes())?;
+    crate::io::write_atomic(&dir.join("summary.json"), text.as_bytes())?;
     let html = super::report::report_html(model, res, &summary);
-    super::write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    crate::io::write_atomic(&dir.join("report.html"), html.as_bytes())?;
     Ok(())
 }
 

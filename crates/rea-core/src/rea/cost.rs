@@ -14,6 +14,7 @@
 use super::TrialInputs;
 use super::settings::{CostKind, ReaSettings};
 use crate::data::Data;
+use crate::error::Result;
 use crate::kinematics::{forward_kinematics, marker_positions};
 use crate::model::Model;
 use crate::spatial::Vec3;
@@ -35,8 +36,10 @@ pub struct CostSpec {
 }
 
 impl CostSpec {
-    /// The cost for a trial under the settings.
-    pub fn new(model: &Model, inputs: &TrialInputs, settings: &ReaSettings) -> Self {
+    /// The cost for a trial under the settings. Errors with [`crate::Error::UnknownName`] when a
+    /// tracked coordinate task names no coordinate of `model` (also checked by
+    /// [`ReaSettings::acceleration_variances`], which [`super::Simulator::new`] runs first).
+    pub fn new(model: &Model, inputs: &TrialInputs, settings: &ReaSettings) -> Result<Self> {
         let n = inputs.n_frames();
         let t = &inputs.time;
         let time_weights = (0..n)
@@ -53,21 +56,19 @@ impl CostSpec {
             CostKind::Coordinates => (false, true),
             CostKind::Both => (has_markers, true),
         };
-        // The names were checked by ReaSettings::acceleration_variances (Simulator::new),
-        // which runs before the cost is set up.
         let tasks = if use_markers {
-            crate::ik::resolve_tasks(model, &settings.coordinate_tasks).unwrap_or_default()
+            crate::ik::resolve_tasks(model, &settings.coordinate_tasks)?
         } else {
             Vec::new()
         };
-        Self {
+        Ok(Self {
             time_weights,
             coordinate_weights: settings.coordinate_cost_weights(model),
             marker_weights: settings.marker_cost_weights(model),
             use_markers,
             use_coordinates,
             tasks,
-        }
+        })
     }
 
     /// Length of the residual vector.

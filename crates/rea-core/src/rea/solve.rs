@@ -410,7 +410,7 @@ pub fn solve(
 ) -> Result<ReaResult> {
     let t_start = Instant::now();
     let sim = Simulator::new(model, inputs, motion, settings)?;
-    let spec = CostSpec::new(model, inputs, settings);
+    let spec = CostSpec::new(model, inputs, settings)?;
     let nq = model.nq();
     let nf = inputs.n_frames();
     let nc = inputs.contacts.len();
@@ -737,7 +737,7 @@ impl<'a> Problem<'a> {
         prior: &'a [(usize, f64)],
     ) -> Result<Self> {
         let sim = Simulator::new(model, inputs, motion, settings)?;
-        let spec = CostSpec::new(model, inputs, settings);
+        let spec = CostSpec::new(model, inputs, settings)?;
         let n_spec = spec.n_residuals(model);
         let n_res = (n_spec + prior.len()).max(1);
         Ok(Self {

@@ -3,7 +3,8 @@
 #   1. a Python virtual environment at .venv (made if missing) with requirements-test.txt,
 #   2. cargo fmt --check, and cargo clippy (all targets, warnings are errors) if clippy is
 #      installed (a visible skip otherwise: it is a rustup component, not always present),
-#   3. cargo test --workspace --release,
+#   3. cargo test --workspace --release (with tests/rust/layering.rs, the check that no module
+#      of rea-core imports a higher layer of the table in its lib.rs),
 #   4. `rea bench paper --quick`: the paper benchmark's CI subset, failing on a headline claim,
 #   5. the criterion benchmarks in a short mode (0.2 s warm-up, 0.5 s measurement each),
 #   6. the Python extension built into the venv (maturin develop --release),

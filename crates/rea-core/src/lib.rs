@@ -16,31 +16,85 @@
 //! let ty = model.coordinate_id("pelvis_ty").unwrap().0;
 //! assert!((tau[ty] - model.total_mass() * 9.80665).abs() < 1e-9);
 //! ```
-pub mod builtin;
-pub mod com;
-pub mod contact;
-pub mod data;
-pub mod dynamics;
+//!
+//! # Layers
+//!
+//! Each module imports (`use crate::...`) only modules of its own or a lower layer, and
+//! within a layer without cycles; `#[cfg(test)]` code and `tests.rs` files may use any
+//! module. `tests/rust/layering.rs` parses every `crate::` path of `src/` against this table
+//! and fails on an upward import or a cycle, and on a module missing here or in the tree.
+//!
+//! | layer | module | purpose |
+//! |---|---|---|
+//! | 0 foundations | [`error`] | the one error enum [`Error`] and [`Result`] |
+//! | 0 foundations | [`spatial`] | spatial (6-D) algebra: transforms, motions, forces, inertias (Featherstone 2008 ch. 2) |
+//! | 0 foundations | [`function`] | scalar functions of one coordinate driving a joint axis (OpenSim's `TransformAxis` functions) |
+//! | 0 foundations | [`optimize`] | derivative-free and least-squares minimisers, their settings and outcomes |
+//! | 0 foundations | [`signal`] | zero-lag Butterworth filters, interpolating splines with derivatives, resampling |
+//! | 0 foundations | `rng` | the one seeded pseudo-random generator (xoshiro256**) for synthetic data |
+//! | 0 foundations | [`time_base`] | the nominal frame grid behind a lab file's time stamps |
+//! | 1 model | [`model`] | the immutable articulated-body model: segments, joints, coordinates, markers; its builder |
+//! | 1 model | [`data`] | the per-evaluation workspace holding every buffer the algorithms write |
+//! | 1 model | [`builtin`] | the paper's full-body model, scaled to a subject |
+//! | 2 algorithms | `joint` | the per-node joint kernel (Featherstone's `jcalc`) |
+//! | 2 algorithms | [`kinematics`] | forward kinematics: poses, velocities, marker positions |
+//! | 2 algorithms | [`jacobian`] | Jacobians of points on segments and their bias accelerations |
+//! | 2 algorithms | [`com`] | centres of mass and whole-body momentum |
+//! | 2 algorithms | [`dynamics`] | inverse dynamics (RNEA), mass matrix (CRBA), forward dynamics |
+//! | 2 algorithms | [`whole_body`] | the six whole-body equations of the paper, eq. 9–11 |
+//! | 3 measurements | [`contact`] | measured ground reactions as time series, and their assignment to the feet |
+//! | 3 measurements | [`ik`] | marker inverse kinematics |
+//! | 3 measurements | [`gait`] | a parametric gait cycle with exact derivatives |
+//! | 4 REA | [`rea`] | the Residual Elimination Algorithm: frame step, simulation, cost, outer solve |
+//! | 5 assessment | [`fidelity`] | does a REA result still track the measurement: checks and verdict |
+//! | 6 files | [`io`] | readers and writers of the lab file formats (formats only, SI inside) |
+//! | 7 pipeline | [`pipeline`] | lab files to results: load, IK, filtering, REA, outputs (files, summary, report) |
+//! | 8 benchmarks | `synth` | synthetic truth made without REA code (`#[doc(hidden)]`) |
+//! | 8 benchmarks | `paper` | the paper's evaluation protocol as a benchmark (`#[doc(hidden)]`) |
+//! | 8 benchmarks | `testing` | random trees for property tests and oracles (`#[doc(hidden)]`) |
+//!
+//! `rng`, `synth`, `paper` and `testing` are public for the CLI's `bench`/`long` commands,
+//! the Python bindings, the tests and the benchmarks, but `#[doc(hidden)]`: not part of the
+//! documented library surface, and free to change. (A cargo feature would hide nothing:
+//! rea-cli and rea-py need them in every build.)
+// The modules, grouped by the layers of the table above (tests/rust/layering.rs checks it).
 pub mod error;
-pub mod fidelity;
 pub mod function;
-pub mod gait;
-pub mod ik;
-pub mod io;
-pub mod jacobian;
-pub(crate) mod joint;
-pub mod kinematics;
-pub mod model;
 pub mod optimize;
-pub mod paper;
-pub mod pipeline;
-pub mod rea;
+#[doc(hidden)]
 pub mod rng;
 pub mod signal;
 pub mod spatial;
-pub mod synth;
-pub mod testing;
 pub mod time_base;
+
+pub mod builtin;
+pub mod data;
+pub mod model;
+
+pub mod com;
+pub mod dynamics;
+pub mod jacobian;
+pub(crate) mod joint;
+pub mod kinematics;
 pub mod whole_body;
+
+pub mod contact;
+pub mod gait;
+pub mod ik;
+
+pub mod rea;
+
+pub mod fidelity;
+
+pub mod io;
+
+pub mod pipeline;
+
+#[doc(hidden)]
+pub mod paper;
+#[doc(hidden)]
+pub mod synth;
+#[doc(hidden)]
+pub mod testing;
 
 pub use error::{Error, Result};

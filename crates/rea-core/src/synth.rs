@@ -27,12 +27,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::contact::ContactInput;
 use crate::data::Data;
 use crate::dynamics::{ExternalWrench, required_ground_wrench, rnea};
 use crate::error::{Error, Result};
 use crate::gait::{Feet, GaitParams, GaitPattern, contact_phases};
 use crate::kinematics::marker_positions;
-use crate::model::{Model, SegmentId};
+use crate::model::Model;
 use crate::spatial::{Force, Vec3};
 
 /// The centre of pressure of a wrench (world axes, about the origin) on the floor `y = 0`:
@@ -134,21 +135,6 @@ impl SynthSettings {
     }
 }
 
-/// The reactions on one contact segment, per frame (world axes, floor plane `y = 0`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SyntheticContact {
-    pub segment: SegmentId,
-    pub name: String,
-    /// (n_frames) true while the foot carries load (stance weight > 0).
-    pub on: Vec<bool>,
-    /// (n_frames) force, N.
-    pub force: Vec<[f64; 3]>,
-    /// (n_frames) centre of pressure on the floor, m (the nominal contact point while off).
-    pub point: Vec<[f64; 3]>,
-    /// (n_frames) free moment, Nm (vertical only).
-    pub moment: Vec<[f64; 3]>,
-}
-
 /// A synthetic trial. Arrays are row-major with the time axis first.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SyntheticTrial {
@@ -160,8 +146,10 @@ pub struct SyntheticTrial {
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
     pub qdd: Vec<f64>,
-    /// Right then left foot.
-    pub contacts: Vec<SyntheticContact>,
+    /// Right then left foot (world axes, floor plane `y = 0`): `on` while the foot carries
+    /// load (stance weight > 0), `point` the centre of pressure on the floor (the nominal
+    /// contact point while off), `moment` the free moment (vertical only).
+    pub contacts: Vec<ContactInput>,
     /// (n_frames x nq) generalized forces of inverse dynamics with the contacts, N or Nm;
     /// the six pelvis entries are the (zero) residuals.
     pub tau: Vec<f64>,
@@ -188,14 +176,7 @@ impl SyntheticTrial {
             contacts: self
                 .contacts
                 .iter()
-                .map(|c| crate::contact::ContactInput {
-                    name: c.name.clone(),
-                    segment: c.segment,
-                    on: c.on[frames.clone()].to_vec(),
-                    force: c.force[frames.clone()].to_vec(),
-                    point: c.point[frames.clone()].to_vec(),
-                    moment: c.moment[frames.clone()].to_vec(),
-                })
+                .map(|c| c.frames(frames.clone()))
                 .collect(),
             markers: rows(&self.markers, nm * 3),
         }
@@ -291,9 +272,9 @@ pub fn synthesize_motion(
         qd: Vec::with_capacity(n * nq),
         qdd: Vec::with_capacity(n * nq),
         contacts: (0..2)
-            .map(|k| SyntheticContact {
-                segment: feet.segments[k],
+            .map(|k| ContactInput {
                 name: model.segments[feet.segments[k].0].name.clone(),
+                segment: feet.segments[k],
                 on: Vec::with_capacity(n),
                 force: Vec::with_capacity(n),
                 point: Vec::with_capacity(n),

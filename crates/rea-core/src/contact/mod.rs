@@ -3,8 +3,14 @@
 //! - [`PlateReaction`]: one force plate as read, on its own time base, not yet assigned.
 //! - [`MeasuredReaction`]: a reaction applied to a segment, on its own time base (an
 //!   ExternalLoads mapping, or a plate assigned by [`assign_plates`]).
-//! - [`ContactInput`]: a reaction on the kinematic frames, the form the REA consumes.
+//! - [`ContactInput`]: a reaction on the kinematic frames: what the REA consumes
+//!   ([`crate::rea::TrialInputs`]), what synthetic truth makes and what the pipeline returns
+//!   as the measured reactions on the kinematic time base.
 //! - [`assign_plates`], [`find_feet`]: the automatic foot-to-plate assignment.
+
+use std::ops::Range;
+
+use serde::{Deserialize, Serialize};
 
 use crate::model::SegmentId;
 
@@ -42,7 +48,7 @@ pub struct MeasuredReaction {
 /// Measured reaction of one contact (e.g. one foot on the force plates), per frame, world
 /// axes: force (N) acting at `point` (m, usually the centre of pressure) plus a free
 /// `moment` (Nm). This is the paper's (ρ, F, M).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContactInput {
     pub name: String,
     /// The segment the reaction acts on (for joint moments; the whole-body equations do not
@@ -56,4 +62,18 @@ pub struct ContactInput {
     pub point: Vec<[f64; 3]>,
     /// (n_frames) free moment, Nm.
     pub moment: Vec<[f64; 3]>,
+}
+
+impl ContactInput {
+    /// The frames `frames` of this contact (same name and segment).
+    pub fn frames(&self, frames: Range<usize>) -> ContactInput {
+        ContactInput {
+            name: self.name.clone(),
+            segment: self.segment,
+            on: self.on[frames.clone()].to_vec(),
+            force: self.force[frames.clone()].to_vec(),
+            point: self.point[frames.clone()].to_vec(),
+            moment: self.moment[frames].to_vec(),
+        }
+    }
 }

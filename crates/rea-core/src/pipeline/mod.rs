@@ -149,7 +149,7 @@ pub struct PipelineResult {
     pub qd_filtered: Vec<f64>,
     pub qdd_filtered: Vec<f64>,
     /// The measured reactions on the kinematic time base (whole trial).
-    pub reactions: Vec<ContactInputSer>,
+    pub reactions: Vec<ContactInput>,
     /// REA on the window (includes the standard inverse dynamics before).
     pub rea: ReaResult,
     /// How the force plates' stances were assigned to the feet (empty without plates).
@@ -165,16 +165,6 @@ pub struct PipelineResult {
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
     pub timings: [f64; 3],
-}
-
-/// Serializable copy of a contact input.
-#[derive(Clone, Debug, Serialize)]
-pub struct ContactInputSer {
-    pub name: String,
-    pub on: Vec<bool>,
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
 }
 
 /// The measured motion as the quintic spline of the filtered coordinates (see module docs).
@@ -683,16 +673,7 @@ pub fn run(
         q_filtered,
         qd_filtered,
         qdd_filtered,
-        reactions: contacts
-            .into_iter()
-            .map(|c| ContactInputSer {
-                name: c.name,
-                on: c.on,
-                force: c.force,
-                point: c.point,
-                moment: c.moment,
-            })
-            .collect(),
+        reactions: contacts,
         rea,
         assignments,
         fidelity,

@@ -83,18 +83,7 @@ impl TrialInputs {
             q: self.q[..n * nq].to_vec(),
             qd: self.qd[..n * nq].to_vec(),
             qdd: self.qdd[..n * nq].to_vec(),
-            contacts: self
-                .contacts
-                .iter()
-                .map(|c| ContactInput {
-                    name: c.name.clone(),
-                    segment: c.segment,
-                    on: c.on[..n].to_vec(),
-                    force: c.force[..n].to_vec(),
-                    point: c.point[..n].to_vec(),
-                    moment: c.moment[..n].to_vec(),
-                })
-                .collect(),
+            contacts: self.contacts.iter().map(|c| c.frames(0..n)).collect(),
             markers: self.markers[..n * nm3].to_vec(),
         }
     }

@@ -591,49 +591,39 @@ pub fn solve(
         let rows = k * nq..(k + 1) * nq;
         // Standard inverse dynamics on the measured inputs.
         wrenches.clear();
-        for ct in &inputs.contacts {
-            if ct.on[k] {
-                wrenches.push(ExternalWrench {
-                    segment: ct.segment,
-                    point: Vec3::from(ct.point[k]),
-                    force: Vec3::from(ct.force[k]),
-                    moment: Vec3::from(ct.moment[k]),
-                });
-            }
-        }
-        let tau = rnea(
+        wrenches.extend(
+            inputs
+                .contacts
+                .iter()
+                .filter(|ct| ct.on[k])
+                .map(|ct| wrench(ct.segment, ct.point[k], ct.force[k], ct.moment[k])),
+        );
+        let motion = [&inputs.q, &inputs.qd, &inputs.qdd].map(|v| &v[rows.clone()]);
+        residual_before[k] = frame_moments(
             model,
             &mut data,
-            &inputs.q[rows.clone()],
-            &inputs.qd[rows.clone()],
-            &inputs.qdd[rows.clone()],
+            motion,
             &wrenches,
+            root_seg,
+            &mut moments_before[rows.clone()],
         );
-        moments_before[rows.clone()].copy_from_slice(tau);
-        residual_before[k] = residual_about_root(model, &data, root_seg);
         // REA motion with the adjusted reactions.
         wrenches.clear();
-        for (c, ct) in inputs.contacts.iter().enumerate() {
-            let i = k * nc + c;
-            if out.active[i] {
-                wrenches.push(ExternalWrench {
-                    segment: ct.segment,
-                    point: Vec3::from(out.point[i]),
-                    force: Vec3::from(out.force[i]),
-                    moment: Vec3::from(out.moment[i]),
-                });
-            }
-        }
-        let tau = rnea(
+        wrenches.extend(
+            (0..nc)
+                .map(|c| (k * nc + c, inputs.contacts[c].segment))
+                .filter(|&(i, _)| out.active[i])
+                .map(|(i, seg)| wrench(seg, out.point[i], out.force[i], out.moment[i])),
+        );
+        let motion = [&out.q, &out.qd, &out.qdd].map(|v| &v[rows.clone()]);
+        residual_after[k] = frame_moments(
             model,
             &mut data,
-            &out.q[rows.clone()],
-            &out.qd[rows.clone()],
-            &out.qdd[rows.clone()],
+            motion,
             &wrenches,
+            root_seg,
+            &mut moments[rows.clone()],
         );
-        moments[rows.clone()].copy_from_slice(tau);
-        residual_after[k] = residual_about_root(model, &data, root_seg);
     }
     let (marker_errors, marker_errors_before) =
         if inputs.markers.is_empty() || model.n_markers() == 0 {
@@ -980,6 +970,39 @@ impl ReaResult {
 /// The base segment (the pelvis of a gait model, see [`Model::base_segment`]).
 fn root_segment(model: &Model) -> SegmentId {
     model.base_segment()
+}
+
+/// A reaction as the wrench RNEA takes: `force` (N) at `point` (m) plus a free `moment` (Nm),
+/// world axes, on `segment`.
+fn wrench(
+    segment: SegmentId,
+    point: [f64; 3],
+    force: [f64; 3],
+    moment: [f64; 3],
+) -> ExternalWrench {
+    ExternalWrench {
+        segment,
+        point: Vec3::from(point),
+        force: Vec3::from(force),
+        moment: Vec3::from(moment),
+    }
+}
+
+/// Inverse dynamics of one frame of `motion` (q, q̇, q̈; nq each) under `wrenches`: the
+/// generalized forces into `moments` (nq) and the residual (the ground wrench through the
+/// root joints, about the root segment origin) returned. Shared by the standard inverse
+/// dynamics on the measured inputs and the check of the REA motion.
+fn frame_moments(
+    model: &Model,
+    data: &mut Data,
+    motion: [&[f64]; 3],
+    wrenches: &[ExternalWrench],
+    root: SegmentId,
+    moments: &mut [f64],
+) -> [f64; 6] {
+    let [q, qd, qdd] = motion;
+    moments.copy_from_slice(rnea(model, data, q, qd, qdd, wrenches));
+    residual_about_root(model, data, root)
 }
 
 /// The ground wrench of the last RNEA, as force and moment about the root segment origin.

@@ -181,15 +181,6 @@ impl Transform {
         }
     }
 
-    /// Force vector given in a, expressed in b.
-    #[inline]
-    pub fn inverse_apply_force(&self, f: &Force) -> Force {
-        Force {
-            n: self.rot.tr_mul(&(f.n - self.trans.cross(&f.f))),
-            f: self.rot.tr_mul(&f.f),
-        }
-    }
-
     /// Spatial inertia given in b, expressed in a (`X* I X^-1`; Featherstone 2008 eq. 2.66).
     ///
     /// With `h' = R h` and `t` the translation, the parallel-axis shift of the rotational
@@ -258,15 +249,6 @@ impl Motion {
         Motion {
             w: self.w.cross(&m.w),
             v: self.w.cross(&m.v) + self.v.cross(&m.w),
-        }
-    }
-
-    /// Force cross product `self x* f` (Featherstone eq. 2.32).
-    #[inline]
-    pub fn cross_force(&self, f: &Force) -> Force {
-        Force {
-            n: self.w.cross(&f.n) + self.v.cross(&f.f),
-            f: self.w.cross(&f.f),
         }
     }
 

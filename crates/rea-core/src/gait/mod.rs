@@ -160,11 +160,6 @@ impl Default for GaitParams {
 }
 
 impl GaitParams {
-    /// Stride length (one full cycle), m: `speed * cycle_duration`.
-    pub fn stride_length(&self) -> f64 {
-        self.speed * self.cycle_duration
-    }
-
     /// Cadence, steps per minute.
     pub fn cadence(&self) -> f64 {
         120.0 / self.cycle_duration

@@ -20,7 +20,7 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::function::Function;
 use crate::model::{
-    AxisKind, CoordinateKind, CoordinateSpec, JointKind, JointSpec, Marker, Model, ModelBuilder,
+    AxisKind, CoordinateKind, CoordinateSpec, JointKind, JointSpec, Model, ModelBuilder,
     NodeMotion, SegmentSpec, TransformAxis,
 };
 use crate::spatial::{Mat3, Transform, Vec3, matrix_to_rpy, rpy_to_matrix};
@@ -401,20 +401,6 @@ fn write_link(out: &mut String, name: &str, mass: f64, com: &Vec3, i: &Mat3) {
 pub fn write_urdf(model: &Model, path: &Path) -> Result<()> {
     let text = model_to_urdf_string(model)?;
     super::write_atomic(path, text.as_bytes())
-}
-
-/// The model's markers as [`MarkerDef`]s (for a MarkerSet sidecar).
-pub fn marker_defs(model: &Model) -> Vec<MarkerDef> {
-    model
-        .markers
-        .iter()
-        .map(|m: &Marker| MarkerDef {
-            name: m.name.clone(),
-            parent: model.segments[m.segment.0].name.clone(),
-            location: [m.location.x, m.location.y, m.location.z],
-            weight: m.weight,
-        })
-        .collect()
 }
 
 pub(crate) fn xml_escape(s: &str) -> String {

@@ -154,13 +154,6 @@ impl Butterworth {
             .collect()
     }
 
-    /// Runs the filter over `x` into `y` (same length), starting from section states `state`
-    /// (updated to the final states). `x` and `y` may not alias; use [`Self::filter_in_place`].
-    pub fn filter_with_state(&self, x: &[f64], y: &mut [f64], state: &mut [[f64; 2]]) {
-        y.copy_from_slice(x);
-        self.filter_in_place(y, state);
-    }
-
     /// Runs the filter over `x` in place from section states `state` (updated).
     pub fn filter_in_place(&self, x: &mut [f64], state: &mut [[f64; 2]]) {
         for (s, z) in self.sections.iter().zip(state.iter_mut()) {

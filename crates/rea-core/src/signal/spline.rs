@@ -442,20 +442,9 @@ impl CubicSpline {
         (o[0], o[1], o[2])
     }
 
-    /// `[y, y', y'']` at `t` into `out`.
-    #[inline]
-    pub fn eval_into(&self, t: f64, out: &mut [f64; 3]) {
-        self.0.eval_channel_into(0, t, out);
-    }
-
     /// The knots.
     pub fn t(&self) -> &[f64] {
         self.0.t()
-    }
-
-    /// The underlying one-channel [`MultiSpline`].
-    pub fn as_multi(&self) -> &MultiSpline {
-        &self.0
     }
 }
 
@@ -480,20 +469,9 @@ impl QuinticSpline {
         (o[0], o[1], o[2])
     }
 
-    /// `[y, y', y'']` at `t` into `out`.
-    #[inline]
-    pub fn eval_into(&self, t: f64, out: &mut [f64; 3]) {
-        self.0.eval_channel_into(0, t, out);
-    }
-
     /// The knots.
     pub fn t(&self) -> &[f64] {
         self.0.t()
-    }
-
-    /// The underlying one-channel [`MultiSpline`].
-    pub fn as_multi(&self) -> &MultiSpline {
-        &self.0
     }
 }
 

@@ -37,7 +37,6 @@
 use std::path::Path;
 
 use super::trc::Markers;
-use crate::error::{Error, Result};
 
 mod bytes;
 mod force_plate;
@@ -84,17 +83,6 @@ impl Analogs {
     /// Number of samples per channel.
     pub fn n_samples(&self) -> usize {
         self.time.len()
-    }
-
-    /// Index of the channel called `label`.
-    pub fn channel_index(&self, label: &str) -> Result<usize> {
-        self.labels.iter().position(|l| l == label).ok_or_else(|| {
-            Error::unknown(
-                "analog channel",
-                label,
-                self.labels.iter().map(String::as_str),
-            )
-        })
     }
 
     /// A copy of channel `j` (`n_samples` values; empty when out of range).

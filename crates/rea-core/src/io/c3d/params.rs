@@ -163,13 +163,6 @@ impl Parameters {
             .find(|p| p.group.eq_ignore_ascii_case(group) && p.name.eq_ignore_ascii_case(name))
     }
 
-    /// Whether the file has a group called `group`.
-    pub fn has_group(&self, group: &str) -> bool {
-        self.groups
-            .iter()
-            .any(|g| g.name.eq_ignore_ascii_case(group))
-    }
-
     /// Strings of `group:name` continued by `name2`, `name3`, ... (how C3D stores more than
     /// 255 labels: `POINT:LABELS`, `POINT:LABELS2`, ...).
     pub fn strings_continued(&self, group: &str, name: &str) -> Vec<String> {

@@ -57,14 +57,21 @@
 //! of its iterates; [`ConicStep`] keeps one set-up Clarabel solver per set of active contacts
 //! and updates its data. rea's part, the dense solver included, is allocation-free; Clarabel's
 //! `solve` allocates internally (fallback only).
+//!
+//! **Files.** `settings.rs`: what the step enforces ([`ConicSettings`], [`ConstraintKind`],
+//! [`PrescribedAcceleration`]); this file: the outcomes and [`ConicStep`] (reduction, free
+//! step, recovery); `dense.rs`: the small Cholesky and triangular solves of the reduction;
+//! `ipm.rs`: the dense interior-point solver; `qp.rs`: the Clarabel fallback.
 
 // Dense kernels on small matrices index rows and columns explicitly, as in `frame`.
 #![allow(clippy::needless_range_loop)]
 
-use std::collections::BTreeMap;
-
+mod dense;
 mod ipm;
 mod qp;
+mod settings;
+
+pub use settings::{ConicSettings, ConicSolver, ConstraintKind, PrescribedAcceleration};
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -74,226 +81,8 @@ use serde::{Deserialize, Serialize};
 
 use super::frame::{EIG_TOL, RCOND_MIN};
 use super::support::tangent_basis;
-use crate::error::{Error, Result};
 use crate::spatial::Vec3;
-
-/// The inequality constraints of one contact.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ConstraintKind {
-    /// `n·F ≥ 0`: the floor pushes, never pulls.
-    Unilateral,
-    /// `‖F_t‖ ≤ μ n·F`.
-    Friction,
-    /// Centre of pressure inside the support polygon.
-    CenterOfPressure,
-    /// `|n·M| ≤ c n·F`.
-    FreeMoment,
-}
-
-impl ConstraintKind {
-    /// All kinds, in report order.
-    pub const ALL: [ConstraintKind; 4] = [
-        ConstraintKind::Unilateral,
-        ConstraintKind::Friction,
-        ConstraintKind::CenterOfPressure,
-        ConstraintKind::FreeMoment,
-    ];
-    /// snake_case name (summary keys).
-    pub fn name(self) -> &'static str {
-        match self {
-            ConstraintKind::Unilateral => "unilateral",
-            ConstraintKind::Friction => "friction",
-            ConstraintKind::CenterOfPressure => "center_of_pressure",
-            ConstraintKind::FreeMoment => "free_moment",
-        }
-    }
-}
-
-/// The solver of the reduced QP on frames whose free step violates a constraint.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ConicSolver {
-    /// rea's dense interior-point solver (CVXOPT's `coneqp` algorithm on the 6 N_contacts
-    /// reaction unknowns; a few µs per frame, allocation-free); Clarabel if it fails.
-    Dense,
-    /// Clarabel (Goulart & Chen 2024) on every such frame (~0.2 ms per frame; the reference).
-    Clarabel,
-}
-
-/// Settings of the feasible (conic) frame step. Every field with unit, default and source.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ConicSettings {
-    /// Normal force ≥ 0. Default true.
-    pub unilateral: bool,
-    /// Coulomb friction cone. Default true.
-    pub friction: bool,
-    /// Friction coefficient μ (static, shoe–floor). Default 0.8: dry shoe–floor combinations
-    /// measure about 0.5–1.0 (Chang et al. 2001, Ergonomics 44(13):1217–1232), while walking
-    /// requires about 0.2–0.3 (Redfern et al. 2001, Ergonomics 44(13):1138–1166), so 0.8 only
-    /// removes reactions no shoe could produce.
-    pub friction_coefficient: f64,
-    /// Centre of pressure inside the support polygon. Default true.
-    pub center_of_pressure: bool,
-    /// Outward margin of the support polygon, m. Default 0.02 (rea's choice: markers sit on
-    /// the skin inside the shoe's outline, and force-plate centres of pressure are accurate
-    /// to a few mm).
-    pub support_margin: f64,
-    /// Support polygons by contact segment name: vertices (m) in the segment frame, in order
-    /// around the sole. Default empty: from the markers of the segment and its descendants.
-    pub support_polygons: BTreeMap<String, Vec<[f64; 3]>>,
-    /// Foot breadth / length for a polygon from collinear markers. Default 0.37 (US Army
-    /// ANSUR 1988, Gordon et al. 1989: male mean foot length 270 mm, breadth 101 mm).
-    pub foot_breadth_ratio: f64,
-    /// Torsional-friction bound on the free moment. Default false (no agreed coefficient).
-    pub free_moment: bool,
-    /// `c` of `|n·M| ≤ c n·F`, m. Default 0.03: a uniformly loaded disc of radius R resists
-    /// `(2/3) μ R F_n`; R = 5 cm (heel or forefoot patch), μ = 0.8 give 0.027.
-    pub free_moment_coefficient: f64,
-    /// Unit surface normal (world axes). Default none: against gravity (OpenSim's +Y).
-    pub surface_normal: Option<[f64; 3]>,
-    /// Surface normals of single contacts by contact segment name (a foot on a ramp, a hand
-    /// on a wall), world axes; the others use `surface_normal`. Default empty.
-    pub surface_normals: BTreeMap<String, [f64; 3]>,
-    /// The free step counts as feasible if it violates no inequality by more than this, N or
-    /// N m. Default 1e-9.
-    pub violation_tolerance: f64,
-    /// Which solver runs the frames that need one. Default [`ConicSolver::Dense`] (with
-    /// Clarabel as its fallback).
-    pub solver: ConicSolver,
-    /// Start the dense solver from the previous frame's solution. Default true.
-    pub warm_start: bool,
-    /// Feasibility and relative gap tolerances of either solver. Default 1e-10.
-    pub solver_tolerance: f64,
-    /// Iteration limit of either solver. Default 100.
-    pub max_iterations: u32,
-    /// Call Clarabel on every frame, even when the free step is feasible (for tests and
-    /// benchmarks). Default false.
-    pub always_solve: bool,
-}
-
-impl Default for ConicSettings {
-    fn default() -> Self {
-        Self {
-            unilateral: true,
-            friction: true,
-            friction_coefficient: 0.8,
-            center_of_pressure: true,
-            support_margin: 0.02,
-            support_polygons: BTreeMap::new(),
-            foot_breadth_ratio: 0.37,
-            free_moment: false,
-            free_moment_coefficient: 0.03,
-            surface_normal: None,
-            surface_normals: BTreeMap::new(),
-            violation_tolerance: 1e-9,
-            solver: ConicSolver::Dense,
-            warm_start: true,
-            solver_tolerance: 1e-10,
-            max_iterations: 100,
-            always_solve: false,
-        }
-    }
-}
-
-fn setting_err(name: &str, msg: String) -> Error {
-    Error::Settings {
-        name: format!("feasible.{name}"),
-        msg,
-    }
-}
-
-impl ConicSettings {
-    /// Checks every field.
-    pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(setting_err(
-                    name,
-                    format!("must be a finite number > 0, got {v}"),
-                ))
-            }
-        };
-        let nonneg = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(setting_err(
-                    name,
-                    format!("must be a finite number >= 0, got {v}"),
-                ))
-            }
-        };
-        pos("friction_coefficient", self.friction_coefficient)?;
-        nonneg("support_margin", self.support_margin)?;
-        pos("foot_breadth_ratio", self.foot_breadth_ratio)?;
-        nonneg("free_moment_coefficient", self.free_moment_coefficient)?;
-        nonneg("violation_tolerance", self.violation_tolerance)?;
-        pos("solver_tolerance", self.solver_tolerance)?;
-        if self.max_iterations == 0 {
-            return Err(setting_err("max_iterations", "must be >= 1".into()));
-        }
-        let normals = self
-            .surface_normal
-            .iter()
-            .map(|n| ("surface_normal".to_string(), n))
-            .chain(
-                self.surface_normals
-                    .iter()
-                    .map(|(s, n)| (format!("surface_normals.{s}"), n)),
-            );
-        for (name, n) in normals {
-            let v = Vec3::from(*n);
-            if !v.iter().all(|x| x.is_finite()) || v.norm() < 1e-9 {
-                return Err(setting_err(
-                    &name,
-                    format!("must be a finite non-zero vector, got {n:?}"),
-                ));
-            }
-        }
-        for (seg, poly) in &self.support_polygons {
-            if poly.len() < 3 || poly.iter().flatten().any(|x| !x.is_finite()) {
-                return Err(setting_err(
-                    &format!("support_polygons.{seg}"),
-                    format!("needs at least 3 finite vertices, got {}", poly.len()),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn any_inequality(&self) -> bool {
-        self.unilateral || self.friction || self.center_of_pressure || self.free_moment
-    }
-}
-
-/// A prescribed Cartesian acceleration of a segment point (paper Appendix, eq. 22), world
-/// axes, held at every frame (a hand on a rail, a foot on a treadmill belt).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PrescribedAcceleration {
-    /// Segment name.
-    pub segment: String,
-    /// Point in the segment frame, m. Default the origin.
-    #[serde(default)]
-    pub point: [f64; 3],
-    /// Angular acceleration of the segment, rad/s² (none = free).
-    #[serde(default)]
-    pub angular: Option<[f64; 3]>,
-    /// Acceleration of the point, m/s² (none = free).
-    #[serde(default)]
-    pub linear: Option<[f64; 3]>,
-}
-
-impl PrescribedAcceleration {
-    /// Number of equations (3 per given vector).
-    pub fn n_rows(&self) -> usize {
-        3 * (self.angular.is_some() as usize + self.linear.is_some() as usize)
-    }
-}
+use dense::{cholesky, solve_lower, solve_upper_t};
 
 /// How a conic frame step ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -422,51 +211,6 @@ pub struct ConicProblem<'a> {
     pub qdd_covariance: Option<&'a [f64]>,
     /// Prescribed rows: `J` (m x nq) and `â − J̇q̇ − J q̈*` (m); none if m = 0.
     pub prescribed: Option<(MatRef<'a, f64>, &'a [f64])>,
-}
-
-fn cholesky(a: &mut Mat<f64>, n: usize) -> Option<f64> {
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for j in 0..n {
-        let mut s = a[(j, j)];
-        for k in 0..j {
-            s -= a[(j, k)] * a[(j, k)];
-        }
-        if !s.is_finite() || s <= 0.0 {
-            return None;
-        }
-        let l = s.sqrt();
-        a[(j, j)] = l;
-        lo = lo.min(s);
-        hi = hi.max(s);
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = s / l;
-        }
-    }
-    Some(if hi > 0.0 { lo / hi } else { 0.0 })
-}
-
-fn solve_lower(l: &Mat<f64>, n: usize, x: &mut [f64]) {
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
-    }
-}
-
-fn solve_upper_t(l: &Mat<f64>, n: usize, x: &mut [f64]) {
-    for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[(k, i)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
-    }
 }
 
 impl ConicStep {
@@ -1025,35 +769,5 @@ impl ConicStep {
     fn final_reaction(&self, p: &ConicProblem<'_>, j: usize, delta: &[f64]) -> (Vec3, Vec3) {
         let x = |i: usize| p.x_star[6 * j + i] + delta[6 * j + i];
         (Vec3::new(x(0), x(1), x(2)), Vec3::new(x(3), x(4), x(5)))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn defaults_validate_and_bad_values_are_named() {
-        ConicSettings::default().validate().expect("defaults");
-        let s = ConicSettings {
-            friction_coefficient: -1.0,
-            ..Default::default()
-        };
-        let e = s.validate().expect_err("negative μ").to_string();
-        assert!(e.contains("feasible.friction_coefficient"), "{e}");
-    }
-
-    #[test]
-    fn small_cholesky_solves() {
-        let mut a = Mat::from_fn(3, 3, |i, j| if i == j { 4.0 } else { 1.0 });
-        let a0 = a.clone();
-        cholesky(&mut a, 3).expect("spd");
-        let mut x = vec![1.0, 2.0, 3.0];
-        solve_lower(&a, 3, &mut x);
-        solve_upper_t(&a, 3, &mut x);
-        for i in 0..3 {
-            let s: f64 = (0..3).map(|j| a0[(i, j)] * x[j]).sum();
-            assert!((s - (i + 1) as f64).abs() < 1e-12);
-        }
     }
 }

@@ -218,19 +218,40 @@ fn filter(settings: &PipelineSettings, cutoff: f64, rate: f64, n: usize) -> Resu
     )
 }
 
-/// Step 1: the trial's markers in the model's marker order (n_frames x n_markers x 3, NaN
-/// where missing) and the IK weight per model marker (`ik_weights` or the model's, 0 for a
-/// marker without data). Warns about markers missing on either side; errors unless at
-/// least 3 weighted markers have data (or the trial brings its coordinates).
-fn match_markers(
+/// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
+/// IK task set; `None` = the model's marker weights).
+pub fn run(
     model: &Model,
     trial: &LabTrial,
     ik_weights: Option<&[f64]>,
-    warnings: &mut Vec<String>,
-) -> Result<(Vec<f64>, Vec<f64>)> {
+    settings: &PipelineSettings,
+    observer: &mut dyn Observer,
+) -> Result<PipelineResult> {
+    settings.filter.validate()?;
+    settings.ik.validate()?;
+    settings.rea.validate()?;
+    if !(settings.contact_threshold.is_finite() && settings.contact_threshold >= 0.0) {
+        return Err(Error::Settings {
+            name: "contact_threshold".into(),
+            msg: format!("must be >= 0 N, got {}", settings.contact_threshold),
+        });
+    }
     let nf = trial.time.len();
     let nm_data = trial.marker_names.len();
+    if trial.markers.len() != nf * nm_data * 3 {
+        return Err(Error::shape(
+            "markers",
+            format!("{nf} frames x {nm_data} markers x 3"),
+            trial.markers.len(),
+        ));
+    }
+    sample_rate(&trial.time, "marker")?;
+    let mut warnings = Vec::new();
+    let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
+
+    // 1. Marker matching.
     let nm = model.n_markers();
+    let nq = model.nq();
     let mut markers = vec![f64::NAN; nf * nm * 3];
     let mut weights: Vec<f64> = match ik_weights {
         Some(w) => {
@@ -313,112 +334,6 @@ fn match_markers(
             ),
         ));
     }
-    Ok((markers, weights))
-}
-
-/// Step 4: the force plates assigned to the feet from the filtered coordinates `q`
-/// (n_frames x nq; when the trial has plates) and every reaction, measured or assigned,
-/// sampled onto the kinematic time base `time`. Returns the assigned reactions, how each
-/// stance was assigned, and the contacts (measured reactions first). Warns about frames
-/// outside a reaction's span and reactions that never exceed the contact threshold.
-fn reactions_on_frames(
-    model: &Model,
-    trial: &LabTrial,
-    settings: &PipelineSettings,
-    time: &[f64],
-    q_filtered: &[f64],
-    warnings: &mut Vec<String>,
-) -> Result<(Vec<MeasuredReaction>, Vec<Assignment>, Vec<ContactInput>)> {
-    let mut assignments = Vec::new();
-    let mut assigned = Vec::new();
-    if !trial.plates.is_empty() {
-        if !(settings.plate_foot_distance.is_finite() && settings.plate_foot_distance > 0.0) {
-            return Err(Error::Settings {
-                name: "plate_foot_distance".into(),
-                msg: format!("must be > 0 m, got {}", settings.plate_foot_distance),
-            });
-        }
-        let feet = find_feet(model, &settings.feet)?;
-        let (r, a, w) = assign_plates(
-            model,
-            &feet,
-            time,
-            q_filtered,
-            &trial.plates,
-            settings.contact_threshold,
-            settings.plate_foot_distance,
-        )?;
-        assigned = r;
-        assignments = a;
-        warnings.extend(w);
-    }
-    let mut contacts = Vec::new();
-    for r in trial.reactions.iter().chain(&assigned) {
-        contacts.push(reaction_on_time_base(r, time, settings)?);
-        // Reactions are sampled onto the kinematic time base at any rate; frames outside
-        // their time span carry no load: say so.
-        if let (Some(r0), Some(r1)) = (r.time.first(), r.time.last()) {
-            let outside = time
-                .iter()
-                .filter(|t| **t < r0 - 1e-9 || **t > r1 + 1e-9)
-                .count();
-            if outside > 0 {
-                warnings.push(format!(
-                    "reaction '{}' covers {r0:.3}-{r1:.3} s, the kinematics {:.3}-{:.3} s: {outside} frames outside its span carry no load from it",
-                    r.name,
-                    time[0],
-                    time[time.len() - 1]
-                ));
-            }
-        }
-    }
-    for c in &contacts {
-        if c.on.iter().all(|o| !o) {
-            warnings.push(format!(
-                "reaction '{}' never exceeds the contact threshold of {} N: no load",
-                c.name, settings.contact_threshold
-            ));
-        }
-    }
-    Ok((assigned, assignments, contacts))
-}
-
-/// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
-/// IK task set; `None` = the model's marker weights).
-pub fn run(
-    model: &Model,
-    trial: &LabTrial,
-    ik_weights: Option<&[f64]>,
-    settings: &PipelineSettings,
-    observer: &mut dyn Observer,
-) -> Result<PipelineResult> {
-    settings.filter.validate()?;
-    settings.ik.validate()?;
-    settings.rea.validate()?;
-    if !(settings.contact_threshold.is_finite() && settings.contact_threshold >= 0.0) {
-        return Err(Error::Settings {
-            name: "contact_threshold".into(),
-            msg: format!("must be >= 0 N, got {}", settings.contact_threshold),
-        });
-    }
-    let nf = trial.time.len();
-    let nm_data = trial.marker_names.len();
-    if trial.markers.len() != nf * nm_data * 3 {
-        return Err(Error::shape(
-            "markers",
-            format!("{nf} frames x {nm_data} markers x 3"),
-            trial.markers.len(),
-        ));
-    }
-    sample_rate(&trial.time, "marker")?;
-    let mut warnings = Vec::new();
-    let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
-
-    // 1. Marker matching.
-    let nm = model.n_markers();
-    let nq = model.nq();
-    let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
-    let given = trial.coordinates.as_deref();
 
     // 2. IK.
     let t0 = std::time::Instant::now();
@@ -477,8 +392,57 @@ pub fn run(
     }
 
     // 4. Reactions onto the kinematic time base.
-    let (assigned, assignments, contacts) =
-        reactions_on_frames(model, trial, settings, &time, &q_filtered, &mut warnings)?;
+    let mut assignments = Vec::new();
+    let mut assigned = Vec::new();
+    if !trial.plates.is_empty() {
+        if !(settings.plate_foot_distance.is_finite() && settings.plate_foot_distance > 0.0) {
+            return Err(Error::Settings {
+                name: "plate_foot_distance".into(),
+                msg: format!("must be > 0 m, got {}", settings.plate_foot_distance),
+            });
+        }
+        let feet = find_feet(model, &settings.feet)?;
+        let (r, a, w) = assign_plates(
+            model,
+            &feet,
+            &time,
+            &q_filtered,
+            &trial.plates,
+            settings.contact_threshold,
+            settings.plate_foot_distance,
+        )?;
+        assigned = r;
+        assignments = a;
+        warnings.extend(w);
+    }
+    let mut contacts = Vec::new();
+    for r in trial.reactions.iter().chain(&assigned) {
+        contacts.push(reaction_on_time_base(r, &time, settings)?);
+        // Reactions are sampled onto the kinematic time base at any rate; frames outside
+        // their time span carry no load: say so.
+        if let (Some(r0), Some(r1)) = (r.time.first(), r.time.last()) {
+            let outside = time
+                .iter()
+                .filter(|t| **t < r0 - 1e-9 || **t > r1 + 1e-9)
+                .count();
+            if outside > 0 {
+                warnings.push(format!(
+                    "reaction '{}' covers {r0:.3}-{r1:.3} s, the kinematics {:.3}-{:.3} s: {outside} frames outside its span carry no load from it",
+                    r.name,
+                    time[0],
+                    time[nf - 1]
+                ));
+            }
+        }
+    }
+    for c in &contacts {
+        if c.on.iter().all(|o| !o) {
+            warnings.push(format!(
+                "reaction '{}' never exceeds the contact threshold of {} N: no load",
+                c.name, settings.contact_threshold
+            ));
+        }
+    }
     let t_filter = t1.elapsed().as_secs_f64();
 
     // 5. Window.

@@ -1,6 +1,6 @@
 """Typed views of the dicts rea returns and takes (``TypedDict``s for type checkers).
 
-The dicts themselves are made in Rust: the summaries by ``rea_core::io::results``
+The dicts themselves are made in Rust: the summaries by ``rea_core::pipeline::results``
 (``rea_summary``, ``summary``: exactly what ``summary.json`` holds), the settings by serde
 from the settings structs (``ReaSettings``, ``IkSettings``, ``PipelineSettings``;
 :func:`rea.default_settings` returns their defaults). These classes only name the keys;
@@ -162,7 +162,7 @@ class WindowSummary(TypedDict):
 
 class ReaSummary(TypedDict):
     """``ReaResult.summary()``: the keys of ``summary.json`` that depend on the REA result
-    alone (``rea_core::io::results::rea_summary``) and the ``window``."""
+    alone (``rea_core::pipeline::results::rea_summary``) and the ``window``."""
 
     window: WindowSummary
     residuals_before: ResidualStats

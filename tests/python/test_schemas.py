@@ -1,6 +1,6 @@
 """Issue 14 point 3: the Python summary and settings schemas come from Rust.
 
-The summaries are made by ``rea_core::io::results`` (what ``summary.json`` holds), the
+The summaries are made by ``rea_core::pipeline::results`` (what ``summary.json`` holds), the
 settings defaults by serde from the Rust settings structs; the ``TypedDict``s of
 ``rea._types`` name their keys. Each test here failed before the schemas moved to Rust:
 the Python copies had drifted (``peak`` for ``max``, ``marker_error_before`` for

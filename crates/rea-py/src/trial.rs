@@ -16,13 +16,13 @@ use pyo3::types::{PyDict, PyList};
 use rea_core::Error;
 use rea_core::ik::{IkResult, IkSettings, inverse_kinematics_observed};
 use rea_core::io::external_loads::ExternalLoads;
-use rea_core::io::lab::{TrialFiles, apply_ik_tasks, input_files, read_trial};
-use rea_core::io::results::{
+use rea_core::model::Model;
+use rea_core::optimize::{Observer, Progress};
+use rea_core::pipeline::load::{TrialFiles, apply_ik_tasks, input_files, read_trial};
+use rea_core::pipeline::results::{
     InputFiles, coordinate_table, fidelity_json, grf_identifiers, moment_labels, rea_summary, save,
     summary,
 };
-use rea_core::model::Model;
-use rea_core::optimize::{Observer, Progress};
 use rea_core::pipeline::{PipelineResult, PipelineSettings};
 use rea_core::rea::{
     ContactInput, QuinticHermiteMotion, ReaResult, ReaSettings, TrialInputs, solve,
@@ -191,7 +191,7 @@ fn contact_inputs(
 }
 
 /// The dict of a core `ReaResult` (arrays time-first) with its fidelity verdict, its
-/// summary (`rea_core::io::results::rea_summary` plus the `window`: `frames` the first and
+/// summary (`rea_core::pipeline::results::rea_summary` plus the `window`: `frames` the first and
 /// last frame as indices into the inputs given, `start_s`, `end_s`) and the column labels
 /// of the output files (`labels`: `moments` as `moments.sto`, `residuals` as
 /// `standard/residuals.sto`, `grf` as `grf.mot`, identifiers from `loads` when given).

@@ -19,15 +19,24 @@
 //! 5. The analysed window (all, a time range, or one gait cycle from the reactions); data
 //!    outside it still feed the filters and splines, so its ends carry no end effects.
 //! 6. REA on the window (the standard inverse dynamics on the same inputs comes with it).
+//!
+//! Around [`run`]: [`load`] reads the lab files into a [`LabTrial`] (the format readers of
+//! [`crate::io`] put together), [`results`] writes a [`PipelineResult`] as OpenSim files and
+//! `summary.json`, [`report`] as `report.html`.
 
 use serde::{Deserialize, Serialize};
 
-use crate::assign::{Assignment, PlateReaction, assign_plates, find_feet};
+pub mod load;
+pub mod report;
+pub mod results;
+
+pub use crate::contact::MeasuredReaction;
+use crate::contact::{Assignment, ContactInput, PlateReaction, assign_plates, find_feet};
 use crate::error::{Error, Result};
 use crate::ik::{IkResult, IkSettings, inverse_kinematics_observed, marker_errors};
-use crate::model::{Model, SegmentId};
+use crate::model::Model;
 use crate::optimize::{Observer, Progress};
-use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
+use crate::rea::{MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
 use crate::signal::{
     CutoffRule, FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass, residual_analysis,
 };
@@ -60,7 +69,7 @@ pub struct PipelineSettings {
     pub pad_seconds: f64,
     pub window: Window,
     /// Foot segments for the automatic force-plate assignment; empty (default) = found by
-    /// name ([`crate::assign::find_feet`]).
+    /// name ([`crate::contact::find_feet`]).
     pub feet: Vec<String>,
     /// Windows longer than twice this are solved by REA as consecutive segments of about
     /// this length, s (0 = never cut). Default 1.5 s (rea's choice: about one gait cycle,
@@ -106,20 +115,6 @@ impl Default for PipelineSettings {
     }
 }
 
-/// One ground reaction as measured (world axes), on its own time base.
-#[derive(Clone, Debug)]
-pub struct MeasuredReaction {
-    pub name: String,
-    /// The segment it acts on.
-    pub segment: SegmentId,
-    /// (n) times, s.
-    pub time: Vec<f64>,
-    /// (n) force N, point m, free moment Nm.
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
-}
-
 /// Lab data of one trial, parsed.
 #[derive(Clone, Debug)]
 pub struct LabTrial {
@@ -139,7 +134,7 @@ pub struct LabTrial {
     /// ([`crate::time_base`]), and warns naming both rates when it does not.
     pub rate: Option<f64>,
     /// Force plates without an ExternalLoads mapping (a C3D's plates, a GRF file given
-    /// alone): assigned to the feet from the kinematics ([`crate::assign`]) and added to
+    /// alone): assigned to the feet from the kinematics ([`crate::contact`]) and added to
     /// `reactions`.
     pub plates: Vec<PlateReaction>,
 }
@@ -156,7 +151,7 @@ pub struct PipelineResult {
     pub qd_filtered: Vec<f64>,
     pub qdd_filtered: Vec<f64>,
     /// The measured reactions on the kinematic time base (whole trial).
-    pub reactions: Vec<ContactInputSer>,
+    pub reactions: Vec<ContactInput>,
     /// REA on the window (includes the standard inverse dynamics before).
     pub rea: ReaResult,
     /// How the force plates' stances were assigned to the feet (empty without plates).
@@ -175,16 +170,6 @@ pub struct PipelineResult {
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
     pub timings: [f64; 3],
-}
-
-/// Serializable copy of a contact input.
-#[derive(Clone, Debug, Serialize)]
-pub struct ContactInputSer {
-    pub name: String,
-    pub on: Vec<bool>,
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
 }
 
 /// The measured motion as the quintic spline of the filtered coordinates (see module docs).
@@ -871,16 +856,7 @@ pub fn run(
         q_filtered,
         qd_filtered,
         qdd_filtered,
-        reactions: contacts
-            .into_iter()
-            .map(|c| ContactInputSer {
-                name: c.name,
-                on: c.on,
-                force: c.force,
-                point: c.point,
-                moment: c.moment,
-            })
-            .collect(),
+        reactions: contacts,
         rea,
         assignments,
         fidelity,

@@ -15,6 +15,7 @@ mod bench_cmd;
 mod convert_cmd;
 mod long_cmd;
 mod model_cmd;
+mod result_set;
 mod run_cmd;
 mod verdict;
 
@@ -91,18 +92,23 @@ enum Command {
         /// foot; the `[rea.feasible]` table of --config sets the constraints).
         #[arg(long, value_enum)]
         reactions: Option<Reactions>,
-        /// Window start, s.
-        #[arg(long)]
+        /// Window start, s (negative values are fine: `--start -1`).
+        #[arg(long, allow_negative_numbers = true)]
         start: Option<f64>,
         /// Window end, s.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         end: Option<f64>,
         /// Analyse one full gait cycle (foot strike to the next strike of the same foot).
         #[arg(long)]
         cycle: bool,
-        /// Output folder.
+        /// Output folder, replaced as one set (docs/outputs.md): a reader sees the previous
+        /// complete set or the new one, never a mix; a failed run leaves it as it was.
         #[arg(long)]
         out: PathBuf,
+        /// Replace an --out holding files rea did not write (its old content is kept as
+        /// OUT.replaced-UNIXTIME; nothing is deleted).
+        #[arg(long)]
+        force: bool,
         /// No progress or summary on stderr.
         #[arg(long)]
         quiet: bool,
@@ -148,9 +154,13 @@ enum Command {
     /// Generate the built-in synthetic walking trial (noise included), write it as TRC + GRF
     /// .mot + ExternalLoads, and run the whole pipeline on those files.
     Demo {
-        /// Output folder.
+        /// Output folder (the inputs in input/, the results beside them), replaced as one
+        /// set like `rea run --out`.
         #[arg(long, default_value = "rea-demo")]
         out: PathBuf,
+        /// Replace an --out holding files rea did not write (kept as OUT.replaced-UNIXTIME).
+        #[arg(long)]
+        force: bool,
         /// Marker noise SD, mm.
         #[arg(long, default_value_t = 6.0)]
         noise_mm: f64,
@@ -422,6 +432,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             end,
             cycle,
             out,
+            force,
             quiet,
             json,
         } => {
@@ -446,6 +457,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 end,
                 cycle,
                 out,
+                force,
                 quiet: quiet || json,
             };
             let s = run_cmd::run(&m, model.as_deref(), &args)?;
@@ -488,13 +500,14 @@ fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Demo {
             out,
+            force,
             noise_mm,
             seed,
             optimize,
             quiet,
             json,
         } => {
-            let s = run_cmd::demo(&out, noise_mm, seed, optimize.into(), quiet || json)?;
+            let s = run_cmd::demo(&out, noise_mm, seed, optimize.into(), force, quiet || json)?;
             if json {
                 println!(
                     "{}",
@@ -536,6 +549,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
 }
 
 fn main() -> ExitCode {
+    result_set::install_signal_cleanup();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -16,6 +16,7 @@ use rea_core::pipeline::{PipelineSettings, Window};
 use rea_core::rea::{OptimizeMode, ReactionMode};
 
 use crate::Failure;
+use crate::result_set::{Staging, Target};
 
 /// Arguments of `rea run` after parsing.
 pub(crate) struct RunArgs {
@@ -33,6 +34,9 @@ pub(crate) struct RunArgs {
     pub end: Option<f64>,
     pub cycle: bool,
     pub out: PathBuf,
+    /// Replace an `--out` holding files rea did not write (kept aside, see
+    /// [`crate::result_set`]).
+    pub force: bool,
     pub quiet: bool,
 }
 
@@ -104,11 +108,36 @@ impl Observer for Terminal {
     }
 }
 
-/// `rea run`: returns the summary.
+/// `rea run`: returns the summary. The results go into `args.out` as one atomic set
+/// ([`crate::result_set`]); a failed run leaves `args.out` as it was.
 pub(crate) fn run(
     model: &Model,
     model_path: Option<&Path>,
     args: &RunArgs,
+) -> Result<serde_json::Value, Failure> {
+    let inputs: Vec<&Path> = [
+        model_path,
+        args.markers.as_deref(),
+        args.kinematics.as_deref(),
+        args.grf.as_deref(),
+        args.external_loads.as_deref(),
+        args.c3d.as_deref(),
+        args.ik_tasks.as_deref(),
+        args.config.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let staging = Target::prepare(&args.out, args.force, &inputs)?.stage()?;
+    run_staged(model, model_path, args, staging)
+}
+
+/// `rea run` writing into `staging`, which is committed as `args.out` at the end.
+fn run_staged(
+    model: &Model,
+    model_path: Option<&Path>,
+    args: &RunArgs,
+    staging: Staging,
 ) -> Result<serde_json::Value, Failure> {
     let settings = read_settings(args)?;
     let files = TrialFiles {
@@ -161,7 +190,10 @@ pub(crate) fn run(
         ("external_loads", args.external_loads.as_deref()),
         ("ik_tasks", args.ik_tasks.as_deref()),
         ("config", args.config.as_deref()),
-    ])?;
+    ])?
+    .into_iter()
+    .map(|(role, path, hash)| (role, staging.public_path(&path), hash))
+    .collect();
     let settings_json =
         serde_json::to_value(&settings).map_err(|e| Failure::input(e.to_string()))?;
     if let Some(d) = res.rea.diverged_at {
@@ -172,15 +204,16 @@ pub(crate) fn run(
             ),
         });
     }
-    save(
-        &args.out,
-        model,
-        &res,
-        loads.as_ref(),
-        &settings_json,
-        &inputs,
-    )?;
+    staging.write(|dir| save(dir, model, &res, loads.as_ref(), &settings_json, &inputs))?;
+    let kept = staging.commit(&inputs)?;
     let s = summary(model, &res, &settings_json, &inputs);
+    if let Some(k) = kept {
+        eprintln!(
+            "rea: warning: --force: the previous content of {} (files rea did not write) is kept as {}",
+            args.out.display(),
+            k.display()
+        );
+    }
     if !args.quiet {
         for w in &res.warnings {
             eprintln!("rea: warning: {w}");
@@ -261,6 +294,7 @@ pub(crate) fn demo(
     noise_mm: f64,
     seed: u64,
     optimize: OptimizeMode,
+    force: bool,
     quiet: bool,
 ) -> Result<serde_json::Value, Failure> {
     use rea_core::synth::{SynthSettings, synthesize};
@@ -282,9 +316,47 @@ pub(crate) fn demo(
             ..Default::default()
         },
     )?;
-    let input = out.join("input");
-    std::fs::create_dir_all(&input)
+    // The inputs are part of the result set: written into its staging folder.
+    let staging = Target::prepare(out, force, &[])?.stage()?;
+    let input = staging.dir().join("input");
+    staging
+        .write(|_| std::fs::create_dir_all(&input))
         .map_err(|e| Failure::input(format!("{}: {e}", input.display())))?;
+    staging.write(|_| write_demo_inputs(&model, &trial, &input))?;
+    if !quiet {
+        eprintln!(
+            "rea demo: built-in 12-segment, 27-DOF model (1.75 m, 72 kg), built-in gait, 2.2 s at 120 Hz, marker noise {noise_mm} mm (seed {seed}); inputs in {}",
+            out.join("input").display()
+        );
+    }
+    let args = RunArgs {
+        markers: Some(input.join("demo_walk.trc")),
+        kinematics: None,
+        grf: Some(input.join("demo_walk_grf.mot")),
+        external_loads: Some(input.join("demo_walk_grf.xml")),
+        c3d: None,
+        z_up_to_y_up: false,
+        ik_tasks: None,
+        config: None,
+        optimize: Some(optimize),
+        reactions: None,
+        start: None,
+        end: None,
+        cycle: true,
+        out: out.to_path_buf(),
+        force,
+        quiet,
+    };
+    run_staged(&model, None, &args, staging)
+}
+
+/// The demo trial as lab files in `input`: TRC, GRF .mot + ExternalLoads, the model as
+/// .osim and its marker weights as an IK task set.
+fn write_demo_inputs(
+    model: &Model,
+    trial: &rea_core::synth::SyntheticTrial,
+    input: &Path,
+) -> Result<(), Failure> {
     // Markers as TRC (mm, like OpenSim's examples).
     let nf = trial.n_frames();
     let markers = Markers {
@@ -351,28 +423,5 @@ pub(crate) fn demo(
     rea_core::io::osim::write_osim(&model, &input.join("demo_model.osim"))?;
     // Its marker weights, which an .osim MarkerSet cannot carry (`rea run --ik-tasks`).
     crate::model_cmd::marker_weight_tasks(&model).write(&input.join("demo_ik_tasks.xml"))?;
-    if !quiet {
-        eprintln!(
-            "rea demo: built-in 12-segment, 27-DOF model (1.75 m, 72 kg), built-in gait, 2.2 s at 120 Hz, marker noise {noise_mm} mm (seed {seed}); inputs in {}",
-            input.display()
-        );
-    }
-    let args = RunArgs {
-        markers: Some(input.join("demo_walk.trc")),
-        kinematics: None,
-        grf: Some(input.join("demo_walk_grf.mot")),
-        external_loads: Some(input.join("demo_walk_grf.xml")),
-        c3d: None,
-        z_up_to_y_up: false,
-        ik_tasks: None,
-        config: None,
-        optimize: Some(optimize),
-        reactions: None,
-        start: None,
-        end: None,
-        cycle: true,
-        out: out.to_path_buf(),
-        quiet,
-    };
-    run(&model, None, &args)
+    Ok(())
 }

@@ -15,9 +15,8 @@
 //!    foreign files (only with `--force`) is not removed but kept as `OUT.replaced-UNIXTIME`.
 //!
 //! Signals: SIGINT, SIGTERM and SIGHUP are caught ([`install_signal_cleanup`]); the handler
-//! waits for the file-system step in progress (writing into the staging folder, or the swap)
-//! to finish, removes the staging folder, undoes a half-done swap, and exits with 128 + the
-//! signal number. Every error path removes the staging folder too (`Drop`). A failed run
+//! waits for the file-system step in progress (writing into the staging folder, or the whole
+//! swap) to finish, removes the staging folder and exits with 128 + the signal number. Every error path removes the staging folder too (`Drop`). A failed run
 //! therefore writes nothing into `OUT`. Only SIGKILL or a power loss can leave
 //! `.OUT.rea-tmp-PID` or `OUT.previous` behind; the next run into `OUT` repairs that.
 //!
@@ -34,36 +33,13 @@ use crate::Failure;
 /// The file that describes a set; written last, before the swap.
 pub(crate) const MANIFEST: &str = "manifest.json";
 
-/// What the signal handler must undo, guarded by one lock that every file-system step of a
-/// set holds.
-#[derive(Default)]
-struct Pending {
-    /// Staging folders to remove.
-    staging: Vec<PathBuf>,
-    /// A swap in progress: (out, previous).
-    swap: Option<(PathBuf, PathBuf)>,
-}
+/// Staging folders the signal handler must remove, behind the one lock that every
+/// file-system step of a set holds (writing into the staging folder, the swap): the handler
+/// takes it, so it never acts in the middle of a step, and a swap is never seen half-done.
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
-static PENDING: Mutex<Pending> = Mutex::new(Pending {
-    staging: Vec::new(),
-    swap: None,
-});
-
-fn pending() -> MutexGuard<'static, Pending> {
+fn pending() -> MutexGuard<'static, Vec<PathBuf>> {
     PENDING.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// Undoes what is pending (called with the lock held, by the signal handler).
-fn undo(p: &mut Pending) {
-    if let Some((out, previous)) = p.swap.take()
-        && !out.exists()
-        && previous.exists()
-    {
-        let _ = std::fs::rename(&previous, &out);
-    }
-    for s in p.staging.drain(..) {
-        let _ = std::fs::remove_dir_all(&s);
-    }
 }
 
 /// Catches SIGINT, SIGTERM and SIGHUP: the pending set is cleaned up and rea exits with
@@ -79,7 +55,9 @@ pub(crate) fn install_signal_cleanup() {
             if let Some(sig) = signals.forever().next() {
                 // Held until exit: no file-system step of the set can start after this.
                 let mut p = pending();
-                undo(&mut p);
+                for s in p.drain(..) {
+                    let _ = std::fs::remove_dir_all(&s);
+                }
                 let name = match sig {
                     SIGINT => "SIGINT",
                     SIGTERM => "SIGTERM",
@@ -92,12 +70,15 @@ pub(crate) fn install_signal_cleanup() {
     }
 }
 
-/// Sleeps `REA_TEST_SAVE_DELAY_MS` (test-only, see the module doc).
-fn test_delay() {
+/// Sleeps `REA_TEST_SAVE_DELAY_MS` before the save's step `step` and says so on stderr
+/// (`rea: test-delay STEP`), so that a kill test knows where its signal landed (test-only,
+/// see the module doc).
+fn test_delay(step: &str) {
     if let Some(ms) = std::env::var("REA_TEST_SAVE_DELAY_MS")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
     {
+        eprintln!("rea: test-delay {step}");
         std::thread::sleep(std::time::Duration::from_millis(ms));
     }
 }
@@ -301,7 +282,7 @@ impl Target {
         }
         std::fs::create_dir(&dir)
             .map_err(|e| io_failure(&dir, "making the temporary result folder", e))?;
-        p.staging.push(dir.clone());
+        p.push(dir.clone());
         Ok(Staging {
             target: self,
             dir,
@@ -358,7 +339,7 @@ impl Staging {
     /// Runs `f` on the staging folder while holding the lock that the signal handler waits
     /// for, so that a signal never races with files being made in it.
     pub(crate) fn write<T>(&self, f: impl FnOnce(&Path) -> T) -> T {
-        test_delay();
+        test_delay("write");
         let _lock = pending();
         f(&self.dir)
     }
@@ -369,7 +350,7 @@ impl Staging {
         mut self,
         inputs: &rea_core::io::results::InputFiles,
     ) -> Result<Option<PathBuf>, Failure> {
-        test_delay();
+        test_delay("manifest");
         let files = list_files(&self.dir)
             .map_err(|e| io_failure(&self.dir, "listing the result files", e))?;
         let mut listed = Vec::new();
@@ -395,7 +376,7 @@ impl Staging {
         let text = serde_json::to_string_pretty(&manifest)
             .map_err(|e| Failure::input(format!("manifest: {e}")))?;
         self.write(|d| rea_core::io::write_atomic(&d.join(MANIFEST), text.as_bytes()))?;
-        test_delay();
+        test_delay("swap");
         let out = self.target.out.clone();
         let previous = previous_of(&out);
         let kept = if self.target.keep_old {
@@ -410,26 +391,25 @@ impl Staging {
         let mut p = pending();
         let aside = kept.clone().unwrap_or(previous.clone());
         let had_old = out.exists();
-        if had_old {
-            p.swap = Some((out.clone(), aside.clone()));
-            std::fs::rename(&out, &aside)
-                .map_err(|e| io_failure(&out, "moving the previous result set aside", e))?;
+        if had_old && let Err(e) = std::fs::rename(&out, &aside) {
+            drop(p);
+            return Err(io_failure(&out, "moving the previous result set aside", e));
         }
         if let Err(e) = std::fs::rename(&self.dir, &out) {
             if had_old {
                 let _ = std::fs::rename(&aside, &out);
             }
-            p.swap = None;
+            drop(p);
             return Err(io_failure(&out, "moving the new result set in", e));
         }
-        p.staging.retain(|s| s != &self.dir);
+        p.retain(|s| s != &self.dir);
         self.done = true;
         if had_old && kept.is_none() {
             // The swap is done: OUT is the new set. Keep the lock until the previous set is
             // gone, so that a signal cannot leave half of it behind.
             let _ = std::fs::remove_dir_all(&previous);
         }
-        p.swap = None;
+        drop(p);
         Ok(kept)
     }
 }
@@ -439,7 +419,7 @@ impl Drop for Staging {
         if !self.done {
             let mut p = pending();
             let _ = std::fs::remove_dir_all(&self.dir);
-            p.staging.retain(|s| s != &self.dir);
+            p.retain(|s| s != &self.dir);
         }
     }
 }

@@ -200,7 +200,8 @@ fn run_staged(
         return Err(Failure {
             code: 3,
             msg: format!(
-                "the REA simulation diverged at frame {d} of the window; try --optimize full or a shorter window"
+                "the REA simulation diverged at frame {d} of the window; {}",
+                rea_core::plausibility::divergence_causes(model, &trial)
             ),
         });
     }

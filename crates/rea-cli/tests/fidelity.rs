@@ -174,8 +174,11 @@ fn the_demo_passes_with_the_contract_keys() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Issue 12 caught this trial only after the solve (fidelity verdict "fail", exit 4); since
+/// issue 15 the input's plausibility check refuses it first, as the units problem it is
+/// (exit 2, nothing written). The exit-4 path stays covered by the shifted-plate test.
 #[test]
-fn markers_scaled_by_a_thousandth_fail_with_exit_4() {
+fn markers_scaled_by_a_thousandth_are_refused_as_a_units_problem() {
     let d = temp_dir("scaled");
     let input = demo(&d).join("input");
     let (trc, grf, xml) = (
@@ -210,9 +213,13 @@ fn markers_scaled_by_a_thousandth_fail_with_exit_4() {
     std::fs::write(&scaled, lines.join("\n") + "\n").unwrap();
     let out = d.join("out");
     let o = run_cycle(&scaled, &grf, &xml, &out, &[]);
-    let s = assert_fails_with_every_output(&o, &out);
-    assert_eq!(status_of(&s, "marker_rms"), "fail");
-    assert!(stderr(&o).contains("fidelity: FAIL"));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("units problem") && stderr(&o).contains("Units mm"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -34,6 +34,7 @@ pub mod model;
 pub mod optimize;
 pub mod paper;
 pub mod pipeline;
+pub mod plausibility;
 pub mod rea;
 pub mod rng;
 pub mod signal;

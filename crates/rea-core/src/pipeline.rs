@@ -491,10 +491,28 @@ pub fn run(
             }
         }
         Window::Cycle => gait_cycle(&contacts).ok_or_else(|| {
+            // Say what each reaction has (issue 15: "fewer" alone was garbled).
+            let found = if contacts.is_empty() {
+                "no reaction at all".to_string()
+            } else {
+                contacts
+                    .iter()
+                    .map(|c| {
+                        let n = (1..c.on.len()).filter(|&k| c.on[k] && !c.on[k - 1]).count();
+                        format!("'{}' {n} strike(s)", c.name)
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
             Error::invalid(
                 "trial window --cycle",
-                "two strikes of the same foot in the reactions",
-                "fewer",
+                format!(
+                    "two strikes of the same foot (a rise of its reaction above {} N) within {:.3}-{:.3} s; or choose the window with --start/--end",
+                    settings.contact_threshold,
+                    time[0],
+                    time[nf - 1]
+                ),
+                found,
             )
         })?,
     };

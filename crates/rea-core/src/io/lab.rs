@@ -16,6 +16,7 @@ use crate::io::storage::Table;
 use crate::io::trc::Markers;
 use crate::model::Model;
 use crate::pipeline::{LabTrial, MeasuredReaction};
+use crate::plausibility;
 
 /// Reads the markers (`.trc`) and the reactions (a GRF `.mot`/`.sto` with the
 /// ExternalLoads that names its columns, see [`read_reactions`]) into a [`LabTrial`].
@@ -578,6 +579,31 @@ pub struct TrialFiles {
     pub z_up_to_y_up: bool,
 }
 
+/// The plausibility checks of a trial's markers ([`plausibility`]); the marker names only
+/// when the markers are the motion (no kinematics file).
+fn check_marker_data(
+    model: &Model,
+    files: &TrialFiles,
+    path: &Path,
+    t: &LabTrial,
+    units: Option<&str>,
+) -> Result<()> {
+    if files.kinematics.is_none() {
+        plausibility::check_marker_names(model, &t.marker_names, path)?;
+    }
+    plausibility::check_markers(
+        model,
+        &plausibility::MarkerData {
+            path,
+            names: &t.marker_names,
+            time: &t.time,
+            positions: &t.markers,
+            header_rate: units.and(t.rate),
+            units,
+        },
+    )
+}
+
 fn files_error(expected: &str, got: &str) -> Error {
     Error::invalid("trial files", expected, got)
 }
@@ -592,8 +618,13 @@ pub fn read_trial(
     files: &TrialFiles,
 ) -> Result<(LabTrial, Option<ExternalLoads>, Vec<String>)> {
     let mut notes = Vec::new();
+    plausibility::check_model(model)?;
     let loads = match (&files.external_loads, &files.grf) {
-        (Some(x), Some(_)) => Some(ExternalLoads::read(x)?),
+        (Some(x), Some(_)) => {
+            let l = ExternalLoads::read(x)?;
+            plausibility::check_external_loads(&l, x)?;
+            Some(l)
+        }
         (Some(_), None) => {
             return Err(files_error(
                 "a GRF file with the ExternalLoads (the ExternalLoads name its columns)",
@@ -614,6 +645,7 @@ pub fn read_trial(
         }
         (Some(c), None) => {
             let mut t = read_c3d_trial(c, &ForcePlateSettings::default(), files.z_up_to_y_up)?;
+            check_marker_data(model, files, c, &t, None)?;
             if files.grf.is_some() {
                 // Reactions from the GRF file instead of the C3D's plates.
                 t.plates.clear();
@@ -628,7 +660,7 @@ pub fn read_trial(
         }
         (None, Some(m)) => {
             let mk = Markers::read(m)?;
-            LabTrial {
+            let t = LabTrial {
                 rate: Some(mk.rate),
                 time: mk.time,
                 marker_names: mk.names,
@@ -636,7 +668,9 @@ pub fn read_trial(
                 reactions: Vec::new(),
                 coordinates: None,
                 plates: Vec::new(),
-            }
+            };
+            check_marker_data(model, files, m, &t, Some(&mk.original_units))?;
+            t
         }
         (None, None) => LabTrial {
             rate: None,
@@ -653,6 +687,10 @@ pub fn read_trial(
             Some(l) => trial.reactions = read_reactions(model, g, l)?,
             None => trial.plates = plates_from_table(&Table::read(g)?, g)?,
         }
+    }
+    let reaction_file = files.grf.as_ref().or(files.c3d.as_ref());
+    if let Some(g) = reaction_file {
+        plausibility::check_reactions(model, &trial.reactions, &trial.plates, loads.as_ref(), g)?;
     }
     match &files.kinematics {
         Some(k) => {

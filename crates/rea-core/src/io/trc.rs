@@ -413,10 +413,13 @@ impl Markers {
         let mut frame_numbers = Vec::new();
         let mut positions: Vec<f64> = Vec::new();
         let mut last_data_line = l5;
+        // The last two data rows, for the truncation check after the loop.
+        let mut tail: [Option<&str>; 2] = [None, None];
         for (ln, raw) in lines {
             if raw.trim().is_empty() {
                 continue;
             }
+            tail = [tail[1], Some(raw)];
             let fields: Vec<&str> = if raw.contains('\t') {
                 raw.split('\t').map(str::trim).collect()
             } else {
@@ -508,6 +511,12 @@ impl Markers {
                 "no data rows after the header: file truncated".into(),
             ));
         }
+        if let [Some(prev), Some(last)] = tail
+            && !text.ends_with('\n')
+            && let Some(msg) = truncated_row(prev, last)
+        {
+            return Err(err(last_data_line, 0, msg));
+        }
         if i64::try_from(time.len()).ok() != Some(num_frames) {
             return Err(err(
                 l3,
@@ -584,6 +593,40 @@ fn split_token(s: &str) -> (&str, &str) {
 }
 
 /// An integer field, also accepting an integral decimal such as `12.0`.
+/// Why the last data row `last` of a file without a final newline looks cut off, compared
+/// with the row before (`prev`): fewer fields, or its last field much shorter than the same
+/// field before (a number cut in the middle). A row with fewer fields is fine elsewhere
+/// (trailing markers missing) and so is a missing final newline, but the two together are
+/// how a copy or a write that stopped early looks (issue 15).
+fn truncated_row(prev: &str, last: &str) -> Option<String> {
+    let split = |r: &str| -> Vec<String> {
+        let f: Vec<&str> = if r.contains('\t') {
+            r.split('\t').map(str::trim).collect()
+        } else {
+            r.split_whitespace().collect()
+        };
+        let used = f.iter().rposition(|x| !x.is_empty()).map_or(0, |i| i + 1);
+        f[..used].iter().map(|x| x.to_string()).collect()
+    };
+    let (p, l) = (split(prev), split(last));
+    if l.len() < p.len() {
+        return Some(format!(
+            "the last data row ends after field {} while the row before has {} fields, and the file has no final newline: the file looks truncated (expected complete rows; if the row is complete, end the file with a newline)",
+            l.len(),
+            p.len()
+        ));
+    }
+    let k = l.len().checked_sub(1)?;
+    let (a, b) = (&l[k], p.get(k)?);
+    if b.len() >= 4 && 4 * a.len() < 3 * b.len() {
+        return Some(format!(
+            "the last data row's field {} is '{a}' where the row before has '{b}', and the file has no final newline: the row looks cut in the middle of a number (file truncated; expected complete rows; if the row is complete, end the file with a newline)",
+            k + 1
+        ));
+    }
+    None
+}
+
 fn parse_int(s: &str) -> Option<i64> {
     if let Ok(v) = s.parse::<i64>() {
         return Some(v);

@@ -15,29 +15,17 @@ use std::time::{Duration, Instant};
 
 use common::{
     DemoInputs, assert_complete_set, assert_only, demo, rea, rea_command, run_args, stderr,
-    temp_dir,
+    temp_dir, with_previous_set,
 };
 
 /// The save's steps are slowed by this much (REA_TEST_SAVE_DELAY_MS, test-only) so that
-/// signals land inside it.
+/// signals land inside it. The kill times come from rea_core's generator, seeded from the
+/// clock and printed, so that a failing sequence can be replayed with REA_KILL_SEED.
 const SAVE_DELAY_MS: u64 = 40;
 
 /// No outer optimisation: a fast run (whose fidelity verdict fails, exit 4: the set is
 /// written all the same, which is what is tested here).
 const FAST: &[&str] = &["--optimize", "none"];
-
-/// A small deterministic generator (xorshift64*), seeded from the clock and printed, so a
-/// failing sequence can be replayed with REA_KILL_SEED.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn send(pid: u32, sig: &str) {
     let _ = std::process::Command::new("kill")
@@ -130,12 +118,8 @@ fn kill_once(
 #[test]
 fn kills_at_random_points_leave_the_previous_or_the_new_complete_set() {
     let t0 = Instant::now();
-    let d = temp_dir("kill");
-    let inp = demo(&d);
-    let out = d.join("out");
     // The previous set.
-    let o = rea(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, FAST));
-    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let (d, inp, out, _) = with_previous_set("kill", FAST, 4);
     // How long a slowed run takes here.
     let t = Instant::now();
     let o = rea_command(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, FAST))
@@ -152,17 +136,16 @@ fn kills_at_random_points_leave_the_previous_or_the_new_complete_set() {
                 .duration_since(std::time::UNIX_EPOCH)
                 .unwrap()
                 .as_nanos() as u64
-                | 1
         });
     println!("REA_KILL_SEED={seed}, one slowed run {full:?}");
-    let mut rng = Rng(seed);
+    let mut rng = rea_core::rng::Rng::new(seed);
     let mut tally = Tally::default();
     let steps = ["write", "manifest", "swap"];
     let n = 30;
     for i in 0..n {
         let before = assert_complete_set(&out);
         let sig = if i % 2 == 0 { "-INT" } else { "-TERM" };
-        let r = rng.next_f64();
+        let r = rng.uniform();
         if i % 3 == 0 {
             // Anywhere in the run (and a little after its end).
             let after = full.mul_f64(0.3 + 1.2 * r);
@@ -289,12 +272,7 @@ fn files_rea_did_not_write_are_refused_unless_force_which_keeps_them() {
 
 #[test]
 fn a_failed_run_leaves_the_previous_set_and_no_temporary_file() {
-    let d = temp_dir("failed");
-    let inp = demo(&d);
-    let out = d.join("out");
-    let o = rea(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, &[]));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let before = assert_complete_set(&out);
+    let (d, inp, out, before) = with_previous_set("failed", &[], 0);
     // Bad input (a window outside the trial), and a solve that fails.
     let bad = d.join("bad.trc");
     std::fs::write(&bad, "not a trc\n").unwrap();
@@ -325,12 +303,8 @@ fn a_failed_run_leaves_the_previous_set_and_no_temporary_file() {
 
 #[test]
 fn what_a_sigkill_leaves_is_repaired_by_the_next_run() {
-    let d = temp_dir("repair");
-    let inp = demo(&d);
-    let out = d.join("out");
+    let (d, inp, out, _) = with_previous_set("repair", &[], 0);
     let run = || rea(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, &[]));
-    let o = run();
-    assert!(o.status.success(), "{}", stderr(&o));
     // Killed between the two renames of the swap: only OUT.previous.
     std::fs::rename(&out, d.join("out.previous")).unwrap();
     // And a staging folder of a process that no longer runs.

@@ -8,7 +8,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{assert_complete_set, assert_only, demo, rea, run_args, stderr, temp_dir};
+use common::{
+    assert_complete_set, assert_only, demo, rea, run_args, stderr, temp_dir, with_previous_set,
+};
 
 /// The TRC's lines with every marker value multiplied by `k` and, if given, the header's
 /// `Units` replaced.
@@ -63,12 +65,7 @@ struct Case {
 
 #[test]
 fn wrong_but_well_formed_inputs_are_refused_with_clear_messages() {
-    let d = temp_dir("bad");
-    let inp = demo(&d);
-    let out = d.join("out");
-    let o = rea(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, &[]));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let before = assert_complete_set(&out);
+    let (d, inp, out, before) = with_previous_set("bad", &[], 0);
     let cases_dir = d.join("cases");
     std::fs::create_dir_all(&cases_dir).unwrap();
     let put = |name: &str, text: &str| -> PathBuf {

@@ -10,7 +10,7 @@
 //! | [`check_markers`] units | marker distances on one segment, data over model, median below 1/3 or above 3 | a units error (x1000, x100, x10) or a model of another size; the header's `Units` is named |
 //! | [`check_markers`] size | a marker more than 100 m from the lab origin | no gait lab is that large: a corrupt value |
 //! | [`check_markers`] static | the median marker moves less than 30 mm over the trial | a static (standing) trial given to `run` (real static trials: 4-7 mm; walking, running: 290-2900 mm) |
-//! | [`check_reactions`] finite | a NaN/inf force or moment, or a NaN/inf point while loaded | names the column, the rows and times |
+//! | [`check_reactions`] finite | a NaN/inf force, or a NaN/inf point or moment under more than 20 N | names the column, the rows and times |
 //! | [`check_reactions`] size | a force above 10 body weights | walking 1.2, running 3, landing < 8 body weights |
 //! | [`check_external_loads`] | an ExternalLoads with no ExternalForce | nothing would be applied |
 //! | [`check_marker_names`] | fewer than 3 model markers named in the TRC | names both sides and hints at `--marker-set` |
@@ -33,6 +33,10 @@ pub const MAX_MARKER_DISTANCE_M: f64 = 100.0;
 pub const STATIC_RANGE_M: f64 = 0.030;
 /// Largest plausible reaction force, in body weights.
 pub const MAX_FORCE_BODY_WEIGHTS: f64 = 10.0;
+/// A centre of pressure or free moment may be NaN where the force is at most this, N (the pipeline's default
+/// contact threshold: below it a reaction carries no load; C3D plates have no centre of
+/// pressure below 10 N).
+pub const LOADED_N: f64 = 20.0;
 /// Ratio of the data's marker distances to the model's beyond which (or below its
 /// inverse) the sizes disagree.
 pub const SIZE_RATIO_LIMIT: f64 = 3.0;
@@ -523,15 +527,15 @@ pub fn check_reactions(
         let loaded = |k: usize| {
             c.force[k].iter().all(|v| v.is_finite()) && {
                 let f = c.force[k];
-                (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() > 1e-9
+                (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() > LOADED_N
             }
         };
         for (j, (series, id)) in [c.force, c.point, c.moment].iter().zip(&c.ids).enumerate() {
             for axis in 0..3 {
-                // A centre of pressure is often NaN where the plate is unloaded (no point):
-                // only a loaded frame needs one.
+                // A centre of pressure and a free moment are often NaN where the plate is
+                // unloaded (C3D plates): only a loaded frame needs them.
                 let rows: Vec<usize> = (0..series.len())
-                    .filter(|&k| !series[k][axis].is_finite() && (j != 1 || loaded(k)))
+                    .filter(|&k| !series[k][axis].is_finite() && (j == 0 || loaded(k)))
                     .collect();
                 if !rows.is_empty() {
                     let ax = ["x", "y", "z"][axis];
@@ -620,13 +624,12 @@ pub fn check_marker_names(model: &Model, names: &[String], path: &Path) -> Resul
     Err(refuse(
         format!("{}: marker names", path.display()),
         format!(
-            "at least 3 of the model's markers by name (model '{}' has {}: {}); give the model's markers with --marker-set (an OpenSim MarkerSet XML naming the file's markers), or use a model whose MarkerSet matches",
+            "at least 3 of the model's markers by name (model '{}', the model's markers: {}); give the model's markers with --marker-set (an OpenSim MarkerSet XML naming the file's markers), or use a model whose MarkerSet matches",
             model.name,
-            model.n_markers(),
             sample(model.markers.iter().map(|m| m.name.as_str()).collect())
         ),
         format!(
-            "{matched} matching; the file's {} markers: {}",
+            "{matched} matching; the data's {} markers: {}",
             names.len(),
             sample(names.iter().map(String::as_str).collect())
         ),

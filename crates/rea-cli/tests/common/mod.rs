@@ -56,24 +56,39 @@ pub fn demo(dir: &Path) -> DemoInputs {
 /// `rea run` arguments on the given markers/GRF/ExternalLoads into `out`, over one cycle,
 /// plus `extra`.
 pub fn run_args(trc: &Path, grf: &Path, xml: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a: Vec<String> = [
-        "run",
-        "--markers",
-        trc.to_str().unwrap(),
-        "--grf",
-        grf.to_str().unwrap(),
-        "--external-loads",
-        xml.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--cycle",
-        "--quiet",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    a.extend(extra.iter().map(|s| s.to_string()));
+    let mut a = vec!["run".to_string()];
+    for (flag, path) in [
+        ("--markers", trc),
+        ("--grf", grf),
+        ("--external-loads", xml),
+        ("--out", out),
+    ] {
+        a.push(flag.to_string());
+        a.push(path.display().to_string());
+    }
+    a.extend(
+        ["--cycle", "--quiet"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string()),
+    );
     a
+}
+
+/// A fresh folder `tag` with the demo's inputs and a first result set in `out` made from
+/// them with `extra` (which must exit with `code`): (folder, inputs, out, its manifest).
+pub fn with_previous_set(
+    tag: &str,
+    extra: &[&str],
+    code: i32,
+) -> (PathBuf, DemoInputs, PathBuf, serde_json::Value) {
+    let d = temp_dir(tag);
+    let inp = demo(&d);
+    let out = d.join("out");
+    let o = rea(&run_args(&inp.trc, &inp.grf, &inp.xml, &out, extra));
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
+    let m = assert_complete_set(&out);
+    (d, inp, out, m)
 }
 
 fn sha256(path: &Path) -> String {

@@ -594,10 +594,11 @@ fn split_token(s: &str) -> (&str, &str) {
 
 /// An integer field, also accepting an integral decimal such as `12.0`.
 /// Why the last data row `last` of a file without a final newline looks cut off, compared
-/// with the row before (`prev`): fewer fields, or its last field much shorter than the same
-/// field before (a number cut in the middle). A row with fewer fields is fine elsewhere
-/// (trailing markers missing) and so is a missing final newline, but the two together are
-/// how a copy or a write that stopped early looks (issue 15).
+/// with the row before (`prev`): it ends inside a marker's three coordinates, or its last
+/// field is much shorter than the same field before (a number of 8 or more characters cut
+/// in the middle). A row ending after a whole marker is fine (trailing markers missing) and
+/// so is a missing final newline, but these with no final newline are how a copy or a write
+/// that stopped early looks (issue 15).
 fn truncated_row(prev: &str, last: &str) -> Option<String> {
     let split = |r: &str| -> Vec<String> {
         let f: Vec<&str> = if r.contains('\t') {
@@ -609,16 +610,18 @@ fn truncated_row(prev: &str, last: &str) -> Option<String> {
         f[..used].iter().map(|x| x.to_string()).collect()
     };
     let (p, l) = (split(prev), split(last));
-    if l.len() < p.len() {
+    // Ending inside a marker's X Y Z (a row may end early only after a whole marker).
+    if l.len() < p.len() && (l.len().saturating_sub(2)) % 3 != 0 {
         return Some(format!(
-            "the last data row ends after field {} while the row before has {} fields, and the file has no final newline: the file looks truncated (expected complete rows; if the row is complete, end the file with a newline)",
+            "the last data row ends after field {} (inside a marker's X Y Z) while the row before has {} fields, and the file has no final newline: the file looks truncated (expected complete rows; if the row is complete, end the file with a newline)",
             l.len(),
             p.len()
         ));
     }
+    // A number much shorter than the one above it, from a writer of long numbers.
     let k = l.len().checked_sub(1)?;
     let (a, b) = (&l[k], p.get(k)?);
-    if b.len() >= 4 && 4 * a.len() < 3 * b.len() {
+    if b.len() >= 8 && 4 * a.len() < 3 * b.len() {
         return Some(format!(
             "the last data row's field {} is '{a}' where the row before has '{b}', and the file has no final newline: the row looks cut in the middle of a number (file truncated; expected complete rows; if the row is complete, end the file with a newline)",
             k + 1

@@ -421,8 +421,8 @@ fn write_demo_inputs(
     .write(&input.join("demo_walk_grf.xml"))?;
     // The model the trial was made with, so that the inputs are a complete trial that any
     // tool (rea run --model, OpenSim) can be run on.
-    rea_core::io::osim::write_osim(&model, &input.join("demo_model.osim"))?;
+    rea_core::io::osim::write_osim(model, &input.join("demo_model.osim"))?;
     // Its marker weights, which an .osim MarkerSet cannot carry (`rea run --ik-tasks`).
-    crate::model_cmd::marker_weight_tasks(&model).write(&input.join("demo_ik_tasks.xml"))?;
+    crate::model_cmd::marker_weight_tasks(model).write(&input.join("demo_ik_tasks.xml"))?;
     Ok(())
 }

@@ -605,7 +605,7 @@ pub fn check_marker_names(model: &Model, names: &[String], path: &Path) -> Resul
     let matched = model
         .markers
         .iter()
-        .filter(|m| names.iter().any(|n| *n == m.name))
+        .filter(|m| names.contains(&m.name))
         .count();
     if matched >= 3 {
         return Ok(());

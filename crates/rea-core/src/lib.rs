@@ -16,6 +16,7 @@
 //! let ty = model.coordinate_id("pelvis_ty").unwrap().0;
 //! assert!((tau[ty] - model.total_mass() * 9.80665).abs() < 1e-9);
 //! ```
+pub mod adjust;
 pub mod assign;
 pub mod builtin;
 pub mod com;

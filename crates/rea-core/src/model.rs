@@ -933,3 +933,46 @@ impl Model {
         self.segments.iter().filter_map(inertia_warning).collect()
     }
 }
+
+impl Model {
+    /// A copy of this model whose segment `seg` has other inertial parameters (mass kg,
+    /// centre of mass m and inertia about it kg m², segment frame), validated like the
+    /// builder does; the kinematics are unchanged (model adjustment, [`crate::adjust`]).
+    pub fn with_segment_inertia(
+        &self,
+        seg: SegmentId,
+        mass: f64,
+        com: Vec3,
+        inertia: Mat3,
+    ) -> Result<Model> {
+        let Some(sg) = self.segments.get(seg.0) else {
+            return Err(Error::model(format!(
+                "segment #{} of {}",
+                seg.0,
+                self.segments.len()
+            )));
+        };
+        if !(mass.is_finite() && mass >= 0.0) {
+            return Err(Error::invalid(
+                format!("segment '{}' mass", sg.name),
+                "a finite mass >= 0 kg",
+                mass,
+            ));
+        }
+        check_vec(&format!("segment '{}' com", sg.name), &com)?;
+        check_inertia(&sg.name, &inertia)?;
+        let mut m = self.clone();
+        let (node, node_from_segment) = m.segment_node[seg.0];
+        let s = &mut m.segments[seg.0];
+        s.mass = mass;
+        s.com = com;
+        s.inertia = inertia;
+        let n = &mut m.nodes[node];
+        n.inertia = node_from_segment.apply_inertia(&Inertia::from_com(mass, &com, &inertia));
+        n.massive = n.inertia != Inertia::zero();
+        n.com = node_from_segment.apply_point(&com);
+        let r = node_from_segment.rot;
+        n.inertia_com = r * inertia * r.transpose();
+        Ok(m)
+    }
+}

@@ -170,6 +170,15 @@ pub struct PipelineResult {
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
     pub timings: [f64; 3],
+    /// The model adjustment estimated over the window (issue 16, [`crate::adjust`]);
+    /// `None` when it could not be estimated (a warning says why). summary.json's
+    /// `model_adjustment`.
+    #[serde(skip)]
+    pub model_adjustment: Option<crate::adjust::ModelAdjustment>,
+    /// The model REA ran on when the adjustment was applied (`adjust_model.mode` not
+    /// `none`); `None` = the model as given.
+    #[serde(skip)]
+    pub adjusted_model: Option<Model>,
 }
 
 /// Serializable copy of a contact input.
@@ -524,6 +533,18 @@ pub fn run(
 
     // 6. REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
+    // Model adjustment (issue 16): estimated from the filtered kinematics and the reactions
+    // of the window; REA runs on the adjusted model when adjust_model.mode asks.
+    let (model_adjustment, adjusted_model) = crate::adjust::adjust_in_pipeline(
+        model,
+        [&q_filtered, &qd_filtered, &qdd_filtered],
+        &contacts,
+        (a, b),
+        rate,
+        settings,
+        &mut warnings,
+    )?;
+    let model = adjusted_model.as_ref().unwrap_or(model);
     let track_markers = weights.iter().any(|w| *w > 0.0);
     let inputs_of = |a: usize, b: usize| {
         let w = a..b + 1;
@@ -704,6 +725,8 @@ pub fn run(
         flight,
         warnings,
         timings: [t_ik, t_filter, t_rea],
+        model_adjustment,
+        adjusted_model,
     })
 }
 

@@ -200,6 +200,9 @@ pub struct ReaSettings {
     /// Limits of the fidelity verdict on the result (`[rea.fidelity]`,
     /// [`crate::fidelity`]).
     pub fidelity: crate::fidelity::FidelitySettings,
+    /// Model adjustment (`[rea.adjust_model]`, [`crate::adjust`]): estimated and reported
+    /// by the lab pipeline always, applied when `mode` asks. Not used by [`crate::rea::solve`].
+    pub adjust_model: crate::adjust::AdjustSettings,
 }
 
 impl Default for ReaSettings {
@@ -245,6 +248,7 @@ impl Default for ReaSettings {
             feasible: ConicSettings::default(),
             prescribed_accelerations: Vec::new(),
             fidelity: crate::fidelity::FidelitySettings::default(),
+            adjust_model: crate::adjust::AdjustSettings::default(),
         }
     }
 }
@@ -361,6 +365,7 @@ impl ReaSettings {
         positive("divergence_bound", self.divergence_bound)?;
         self.feasible.validate()?;
         self.fidelity.validate()?;
+        self.adjust_model.validate()?;
         for (k, p) in self.prescribed_accelerations.iter().enumerate() {
             let name = format!("prescribed_accelerations[{k}] ({})", p.segment);
             let finite = p

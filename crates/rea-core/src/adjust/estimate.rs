@@ -1,0 +1,533 @@
+//! Bounded, regularised least squares of the inertial corrections (see [`super`]).
+//!
+//! Unknowns `x`: one mass factor `α_g` per segment group (every segment of the group has
+//! mass `α_g m`, the same centre of mass and inertia `α_g I_c`: a scaled copy, as RRA
+//! distributes its mass change and OpenSim's Scale tool preserves the mass distribution) and
+//! the centre of mass `c_s` (segment frame, inertia about the centre of mass kept) of the
+//! chosen segments. Per frame `k`, the residual is the standard pipeline's residual
+//! `r_k(x) = W (Σ_s Y_s,k π_s(x) − w_k)` (moments about the base segment's origin), and
+//!
+//! ```text
+//!   min_x  Σ_k |r_k(x)|² / σ²  +  Σ_j ((x_j − x0_j) / sd_j)²   subject to  lo ≤ x ≤ hi
+//! ```
+//!
+//! solved by Gauss–Newton (`π_s` is bilinear in `α` and `c`: a few iterations) with a
+//! box-constrained quadratic step (active set). `σ²` is the residual variance, estimated
+//! from the fit. The standard errors come from the posterior covariance `H⁻¹` of the
+//! Bayesian linear regression at the estimate (Gelman et al. 2013, ch. 14) with `σ²`
+//! inflated by the number of frames per independent sample (the filtered kinematics are
+//! correlated over `rate / (2 f_c)` frames). The fit itself weighs the frames as
+//! independent, so the prior only regularises what the data leave open: measured on the
+//! synthetic wrong torso without noise (one cycle), the inflated weighting in the fit left
+//! the anterior torso COM 2.1 mm off (the prior pulling toward the wrong model), the
+//! uninflated 0.3 mm.
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+
+use super::regressor::{N_PARAMS, SegmentRegressor, apply, segment_regressors};
+use crate::data::Data;
+use crate::error::{Error, Result};
+use crate::model::{Model, SegmentId};
+use crate::spatial::{Mat3, Vec3};
+
+/// What the estimator is asked for (built by [`super::AdjustSettings::problem`]).
+#[derive(Clone, Debug)]
+pub struct Problem {
+    /// Segment groups whose masses scale together, with a name each.
+    pub groups: Vec<(String, Vec<SegmentId>)>,
+    /// Segments whose centre of mass is estimated.
+    pub coms: Vec<SegmentId>,
+    /// Bounds of the mass factors.
+    pub mass_bounds: [f64; 2],
+    /// Prior SD of the mass factors (relative).
+    pub mass_prior_sd: f64,
+    /// Largest distance of an estimated centre of mass from the model's, per axis, m.
+    pub com_bound: f64,
+    /// Prior SD of the centre of mass, per axis, m.
+    pub com_prior_sd: f64,
+    /// Row weights: 1 / force scale (N), 1 / moment scale (N m).
+    pub force_scale: f64,
+    pub moment_scale: f64,
+}
+
+/// The observations: states of the frames used and the measured reactions (any number of
+/// trials, concatenated).
+#[derive(Clone, Debug, Default)]
+pub struct Observations {
+    /// (n x nq) coordinates, speeds, accelerations (rad, m; /s; /s²).
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    /// (n) total measured reaction: force (N) then moment about the world origin (N m),
+    /// world axes.
+    pub wrench: Vec<[f64; 6]>,
+    /// Frames per independent sample (>= 1): the sampling rate over twice the kinematic
+    /// filter's cutoff.
+    pub correlation_frames: f64,
+}
+
+impl Observations {
+    pub fn n_frames(&self) -> usize {
+        self.wrench.len()
+    }
+    /// Appends another trial's frames.
+    pub fn append(&mut self, other: Observations) {
+        let (n0, n1) = (self.n_frames() as f64, other.n_frames() as f64);
+        self.correlation_frames = if n0 + n1 > 0.0 {
+            (self.correlation_frames * n0 + other.correlation_frames * n1) / (n0 + n1)
+        } else {
+            1.0
+        };
+        self.q.extend(other.q);
+        self.qd.extend(other.qd);
+        self.qdd.extend(other.qdd);
+        self.wrench.extend(other.wrench);
+    }
+}
+
+/// One estimated unknown.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Parameter {
+    /// `mass_factor[<group>]` or `com_<x|y|z>[<segment>]`.
+    pub name: String,
+    pub prior: f64,
+    pub value: f64,
+    /// Standard error (posterior SD).
+    pub se: f64,
+    pub bounds: [f64; 2],
+    pub at_bound: bool,
+}
+
+/// A parameter combination the data do not determine better than the prior.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Combination {
+    /// Singular value of the whitened regressor along it (< 1: the prior dominates).
+    pub singular_value: f64,
+    /// Unit direction in prior-SD units, entries above 0.1 in magnitude, by name.
+    pub combination: Vec<(String, f64)>,
+}
+
+/// The estimate and its diagnostics.
+#[derive(Clone, Debug)]
+pub struct Estimate {
+    pub problem: Problem,
+    pub parameters: Vec<Parameter>,
+    /// Posterior covariance of the parameters.
+    pub covariance: DMatrix<f64>,
+    /// Singular values of the whitened regressor (rows / σ, columns × prior SD), descending.
+    pub singular_values: Vec<f64>,
+    pub unidentifiable: Vec<Combination>,
+    /// (n) residual of the standard pipeline, world axes, moments about the base origin,
+    /// with the model's parameters and with the estimate.
+    pub residual_before: Vec<[f64; 6]>,
+    pub residual_after: Vec<[f64; 6]>,
+    pub iterations: usize,
+    /// Residual SD per weighted row at the estimate (before the correlation inflation).
+    pub sigma: f64,
+}
+
+/// Per-frame regressors, shifted to the base origin.
+struct Frames {
+    y: Vec<SegmentRegressor>,
+    w: Vec<[f64; 6]>,
+    ns: usize,
+}
+
+fn shift(v: &mut [f64; 6], p: &Vec3) {
+    let f = Vec3::new(v[0], v[1], v[2]);
+    let m = Vec3::new(v[3], v[4], v[5]) - p.cross(&f);
+    v[3] = m.x;
+    v[4] = m.y;
+    v[5] = m.z;
+}
+
+fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
+    let nq = model.nq();
+    let n = obs.n_frames();
+    for (what, v) in [("q", &obs.q), ("qd", &obs.qd), ("qdd", &obs.qdd)] {
+        if v.len() != n * nq {
+            return Err(Error::shape(
+                format!("model adjustment {what}"),
+                format!("{n} frames x {nq} coordinates"),
+                v.len(),
+            ));
+        }
+    }
+    let ns = model.n_segments();
+    let base = model.base_segment().0;
+    let mut data = Data::new(model);
+    let mut y = vec![[[0.0; N_PARAMS]; 6]; n * ns];
+    let mut w = obs.wrench.clone();
+    for k in 0..n {
+        let r = k * nq..(k + 1) * nq;
+        let yk = &mut y[k * ns..(k + 1) * ns];
+        segment_regressors(
+            model,
+            &mut data,
+            &obs.q[r.clone()],
+            &obs.qd[r.clone()],
+            &obs.qdd[r],
+            yk,
+        );
+        let (node, node_from_segment) = model.segment_node[base];
+        let p = data.node_world[node].compose(&node_from_segment).trans;
+        for ys in yk.iter_mut() {
+            for j in 0..N_PARAMS {
+                let mut col = [0.0; 6];
+                for i in 0..6 {
+                    col[i] = ys[i][j];
+                }
+                shift(&mut col, &p);
+                for i in 3..6 {
+                    ys[i][j] = col[i];
+                }
+            }
+        }
+        shift(&mut w[k], &p);
+    }
+    Ok(Frames { y, w, ns })
+}
+
+/// Segment parameters of the current unknowns.
+struct Layout {
+    /// Per segment: its group (index into x) if any.
+    group_of: Vec<Option<usize>>,
+    /// Per segment: offset of its COM unknowns in x, if any.
+    com_of: Vec<Option<usize>>,
+    n: usize,
+}
+
+fn base_parameters(model: &Model, s: usize, com: &Vec3) -> [f64; N_PARAMS] {
+    let sg = &model.segments[s];
+    super::regressor::standard_parameters(sg.mass, com, &sg.inertia)
+}
+
+/// d π / d c_i at mass m (inertia about the centre of mass fixed).
+fn dparam_dcom(m: f64, c: &Vec3, i: usize) -> [f64; N_PARAMS] {
+    let mut e = Vec3::zeros();
+    e[i] = 1.0;
+    // I = I_c + m (cᵀc 1 − c cᵀ): d/dc_i = m (2 c_i 1 − e cᵀ − c eᵀ).
+    let d: Mat3 = (Mat3::identity() * (2.0 * c[i]) - e * c.transpose() - c * e.transpose()) * m;
+    let mut out = [0.0; N_PARAMS];
+    out[1 + i] = m;
+    out[4] = d[(0, 0)];
+    out[5] = d[(1, 1)];
+    out[6] = d[(2, 2)];
+    out[7] = d[(0, 1)];
+    out[8] = d[(0, 2)];
+    out[9] = d[(1, 2)];
+    out
+}
+
+fn segment_state(model: &Model, lay: &Layout, x: &[f64], s: usize) -> (f64, Vec3) {
+    let alpha = lay.group_of[s].map_or(1.0, |g| x[g]);
+    let com = lay.com_of[s].map_or(model.segments[s].com, |o| {
+        Vec3::new(x[o], x[o + 1], x[o + 2])
+    });
+    (alpha, com)
+}
+
+/// Residual (unweighted) and the weighted Jacobian contribution of frame `k`.
+fn frame_residual(
+    model: &Model,
+    fr: &Frames,
+    lay: &Layout,
+    x: &[f64],
+    k: usize,
+    jac: Option<&mut [[f64; 6]]>,
+) -> [f64; 6] {
+    let ns = fr.ns;
+    let mut r = [0.0; 6];
+    let mut jac = jac;
+    if let Some(j) = jac.as_deref_mut() {
+        j.iter_mut().for_each(|c| *c = [0.0; 6]);
+    }
+    for s in 0..ns {
+        if model.segments[s].mass <= 0.0 {
+            continue;
+        }
+        let y = &fr.y[k * ns + s];
+        let (alpha, com) = segment_state(model, lay, x, s);
+        let base = base_parameters(model, s, &com);
+        let wb = apply(y, &base);
+        for i in 0..6 {
+            r[i] += alpha * wb[i];
+        }
+        if let Some(j) = jac.as_deref_mut() {
+            if let Some(g) = lay.group_of[s] {
+                for i in 0..6 {
+                    j[g][i] += wb[i];
+                }
+            }
+            if let Some(o) = lay.com_of[s] {
+                for a in 0..3 {
+                    let d = apply(y, &dparam_dcom(model.segments[s].mass, &com, a));
+                    for i in 0..6 {
+                        j[o + a][i] += alpha * d[i];
+                    }
+                }
+            }
+        }
+    }
+    for i in 0..6 {
+        r[i] -= fr.w[k][i];
+    }
+    r
+}
+
+/// Minimises `½ δᵀ H δ − gᵀ δ` over `lo ≤ δ ≤ hi` (H positive definite) by an active set
+/// on the bounds (Lawson & Hanson 1974 ch. 23, for boxes). Returns δ and which bound is
+/// active per entry.
+fn box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lo: &[f64], hi: &[f64]) -> DVector<f64> {
+    let n = g.len();
+    let mut fixed: Vec<Option<f64>> = vec![None; n];
+    let mut d = DVector::zeros(n);
+    for _ in 0..(4 * n + 4) {
+        let free: Vec<usize> = (0..n).filter(|&i| fixed[i].is_none()).collect();
+        for i in 0..n {
+            if let Some(v) = fixed[i] {
+                d[i] = v;
+            }
+        }
+        if !free.is_empty() {
+            let hf = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
+            let gf = DVector::from_fn(free.len(), |a, _| {
+                let i = free[a];
+                g[i] - (0..n)
+                    .filter(|&j| fixed[j].is_some())
+                    .map(|j| h[(i, j)] * d[j])
+                    .sum::<f64>()
+            });
+            let sol = hf
+                .clone()
+                .cholesky()
+                .map(|c| c.solve(&gf))
+                .unwrap_or_else(|| hf.pseudo_inverse(1e-12).map(|p| p * &gf).unwrap_or(gf));
+            for (a, &i) in free.iter().enumerate() {
+                d[i] = sol[a];
+            }
+        }
+        let mut changed = false;
+        for i in 0..n {
+            if fixed[i].is_none() {
+                if d[i] < lo[i] {
+                    fixed[i] = Some(lo[i]);
+                    changed = true;
+                } else if d[i] > hi[i] {
+                    fixed[i] = Some(hi[i]);
+                    changed = true;
+                }
+            }
+        }
+        if changed {
+            continue;
+        }
+        // Release a bound whose multiplier has the wrong sign.
+        let grad = h * &d - g;
+        for i in 0..n {
+            if let Some(v) = fixed[i] {
+                let at_lo = v <= lo[i];
+                if (at_lo && grad[i] < 0.0) || (!at_lo && grad[i] > 0.0) {
+                    fixed[i] = None;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
+}
+
+/// Estimates the unknowns of `problem` from `obs` (see the module docs).
+pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<Estimate> {
+    let n = obs.n_frames();
+    if n < 2 {
+        return Err(Error::invalid(
+            "model adjustment frames",
+            "at least 2 frames with kinematics and reactions",
+            n,
+        ));
+    }
+    let ns = model.n_segments();
+    let mut lay = Layout {
+        group_of: vec![None; ns],
+        com_of: vec![None; ns],
+        n: 0,
+    };
+    let mut names = Vec::new();
+    let (mut x0, mut sd, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (g, (name, members)) in problem.groups.iter().enumerate() {
+        for s in members {
+            lay.group_of[s.0] = Some(g);
+        }
+        names.push(format!("mass_factor[{name}]"));
+        x0.push(1.0);
+        sd.push(problem.mass_prior_sd);
+        lo.push(problem.mass_bounds[0]);
+        hi.push(problem.mass_bounds[1]);
+    }
+    for s in &problem.coms {
+        lay.com_of[s.0] = Some(x0.len());
+        let c = model.segments[s.0].com;
+        for (a, ax) in ["x", "y", "z"].iter().enumerate() {
+            names.push(format!("com_{ax}[{}]", model.segments[s.0].name));
+            x0.push(c[a]);
+            sd.push(problem.com_prior_sd);
+            lo.push(c[a] - problem.com_bound);
+            hi.push(c[a] + problem.com_bound);
+        }
+    }
+    lay.n = x0.len();
+    let np = lay.n;
+    let fr = regressor_frames(model, obs)?;
+    let wrow = |i: usize| {
+        if i < 3 {
+            1.0 / problem.force_scale
+        } else {
+            1.0 / problem.moment_scale
+        }
+    };
+    let rss = |x: &[f64]| -> f64 {
+        (0..n)
+            .map(|k| {
+                let r = frame_residual(model, &fr, &lay, x, k, None);
+                (0..6).map(|i| (r[i] * wrow(i)).powi(2)).sum::<f64>()
+            })
+            .sum()
+    };
+    let corr = obs.correlation_frames.max(1.0);
+    let dof = ((6 * n) as f64 - np as f64).max(1.0);
+    let mut x = x0.clone();
+    let mut sigma2 = (rss(&x) / dof).max(1e-24);
+    let mut iterations = 0;
+    let mut jac = vec![[0.0; 6]; np];
+    let mut hdata = DMatrix::zeros(np, np);
+    for round in 0..3 {
+        for _ in 0..30 {
+            iterations += 1;
+            let mut h = DMatrix::<f64>::zeros(np, np);
+            let mut g = DVector::<f64>::zeros(np);
+            for k in 0..n {
+                let r = frame_residual(model, &fr, &lay, &x, k, Some(&mut jac));
+                for a in 0..np {
+                    for i in 0..6 {
+                        let wa = jac[a][i] * wrow(i) * wrow(i);
+                        g[a] -= wa * r[i];
+                        for b in a..np {
+                            h[(a, b)] += wa * jac[b][i];
+                        }
+                    }
+                }
+            }
+            for a in 0..np {
+                for b in 0..a {
+                    h[(a, b)] = h[(b, a)];
+                }
+            }
+            hdata = h.clone();
+            // The fit weighs the frames as independent (the prior only regularises what
+            // the data leave open); the standard errors below count the correlation.
+            let s2 = sigma2;
+            let mut hh = h / s2;
+            let mut gg = g / s2;
+            for a in 0..np {
+                hh[(a, a)] += 1.0 / (sd[a] * sd[a]);
+                gg[a] -= (x[a] - x0[a]) / (sd[a] * sd[a]);
+            }
+            let dlo: Vec<f64> = (0..np).map(|a| lo[a] - x[a]).collect();
+            let dhi: Vec<f64> = (0..np).map(|a| hi[a] - x[a]).collect();
+            let d = box_qp(&hh, &gg, &dlo, &dhi);
+            for a in 0..np {
+                x[a] = (x[a] + d[a]).clamp(lo[a], hi[a]);
+            }
+            let small = (0..np).all(|a| d[a].abs() <= 1e-12 * sd[a].max(1e-300) * 1e3);
+            if small {
+                break;
+            }
+        }
+        let new = (rss(&x) / dof).max(1e-24);
+        let done = round > 0 && (new / sigma2 - 1.0).abs() < 1e-3;
+        sigma2 = new;
+        if done {
+            break;
+        }
+    }
+    // Posterior covariance and identifiability at the estimate.
+    let s2 = sigma2 * corr;
+    let mut post = &hdata / s2;
+    for a in 0..np {
+        post[(a, a)] += 1.0 / (sd[a] * sd[a]);
+    }
+    let covariance = post.clone().try_inverse().ok_or_else(|| Error::Numerical {
+        what: "model adjustment".into(),
+        msg: "the posterior information matrix is singular".into(),
+    })?;
+    let white = DMatrix::from_fn(np, np, |a, b| hdata[(a, b)] * sd[a] * sd[b] / s2);
+    let eig = SymmetricEigen::new(white);
+    let mut order: Vec<usize> = (0..np).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let singular_values: Vec<f64> = order
+        .iter()
+        .map(|&i| eig.eigenvalues[i].max(0.0).sqrt())
+        .collect();
+    let unidentifiable = order
+        .iter()
+        .filter(|&&i| eig.eigenvalues[i].max(0.0).sqrt() < 1.0)
+        .map(|&i| Combination {
+            singular_value: eig.eigenvalues[i].max(0.0).sqrt(),
+            combination: (0..np)
+                .filter(|&a| eig.eigenvectors[(a, i)].abs() > 0.1)
+                .map(|a| (names[a].clone(), eig.eigenvectors[(a, i)]))
+                .collect(),
+        })
+        .collect();
+    let tol = |a: usize| 1e-9 * (hi[a] - lo[a]).abs().max(1e-12);
+    let parameters = (0..np)
+        .map(|a| Parameter {
+            name: names[a].clone(),
+            prior: x0[a],
+            value: x[a],
+            se: covariance[(a, a)].max(0.0).sqrt(),
+            bounds: [lo[a], hi[a]],
+            at_bound: x[a] <= lo[a] + tol(a) || x[a] >= hi[a] - tol(a),
+        })
+        .collect();
+    let residual = |x: &[f64]| -> Vec<[f64; 6]> {
+        (0..n)
+            .map(|k| frame_residual(model, &fr, &lay, x, k, None))
+            .collect()
+    };
+    Ok(Estimate {
+        problem: problem.clone(),
+        parameters,
+        covariance,
+        singular_values,
+        unidentifiable,
+        residual_before: residual(&x0),
+        residual_after: residual(&x),
+        iterations,
+        sigma: sigma2.sqrt(),
+    })
+}
+
+impl Estimate {
+    /// Mass factor and centre of mass of segment `s` at the estimate.
+    pub fn segment(&self, model: &Model, s: SegmentId) -> (f64, Vec3) {
+        let mut alpha = 1.0;
+        let mut com = model.segments[s.0].com;
+        for (g, (_, members)) in self.problem.groups.iter().enumerate() {
+            if members.contains(&s) {
+                alpha = self.parameters[g].value;
+            }
+        }
+        let ng = self.problem.groups.len();
+        if let Some(k) = self.problem.coms.iter().position(|c| *c == s) {
+            for a in 0..3 {
+                com[a] = self.parameters[ng + 3 * k + a].value;
+            }
+        }
+        (alpha, com)
+    }
+}

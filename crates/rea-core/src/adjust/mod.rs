@@ -1,0 +1,564 @@
+//! Model errors: estimate mass and centre-of-mass corrections from the whole-body equations,
+//! apply them, report them (issue 16).
+//!
+//! REA makes the six whole-body equations (paper eq. 1-2) hold exactly, so a wrong total
+//! mass or a torso centre of mass a few cm off has to be absorbed by the kinematics and the
+//! reactions. The equations are linear in each segment's inertial parameters
+//! ([`regressor`]), so the standard pipeline's kinematics (IK, filtered; q, q̇, q̈ per frame)
+//! and the measured reactions determine corrections by least squares ([`estimate`]):
+//! - `mass`: one mass factor for the whole body (RRA's recommended mass change, distributed
+//!   over the segments in proportion to their masses as RRA's log advises; the vertical
+//!   force balance `dm = mean F_y residual / g` is its first-order version),
+//! - `com`: the centre of mass of chosen segments (default the torso, as RRA's
+//!   `adjust_com_to_reduce_residuals` with `adjusted_com_body` = torso),
+//! - `mass+com`: both, the mass change shared between the COM segments and the rest of the
+//!   body as the data say (prior: the model's distribution),
+//! - `segments`: bounded segment-group masses with a prior toward the model
+//!   (AddBiomechanics, Werling et al. 2023, optimises bounded segment masses) plus the COMs.
+//!
+//! The default (`none`) estimates the `mass+com` set and reports it, but REA runs on the
+//! model as given: estimate and report always, apply only when asked (issue 16; the
+//! evidence for keeping it so is in docs/subject01.md, "Model adjustment").
+
+pub mod estimate;
+pub mod regressor;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+pub use estimate::{Estimate, Observations, Problem};
+
+use crate::error::{Error, Result};
+use crate::model::{Model, SegmentId};
+use crate::rea::ContactInput;
+
+/// What is estimated and applied.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AdjustMode {
+    /// Estimate the `mass+com` set and report it; REA runs on the model as given.
+    #[default]
+    #[serde(rename = "none")]
+    None,
+    #[serde(rename = "com")]
+    Com,
+    #[serde(rename = "mass")]
+    Mass,
+    #[serde(rename = "mass+com")]
+    MassCom,
+    #[serde(rename = "segments")]
+    Segments,
+}
+
+impl AdjustMode {
+    /// Parses the CLI spelling (`none|com|mass|mass+com|segments`).
+    pub fn parse(s: &str) -> Result<Self> {
+        Ok(match s {
+            "none" => Self::None,
+            "com" => Self::Com,
+            "mass" => Self::Mass,
+            "mass+com" => Self::MassCom,
+            "segments" => Self::Segments,
+            _ => {
+                return Err(Error::invalid(
+                    "--adjust-model",
+                    "one of none, com, mass, mass+com, segments",
+                    s,
+                ));
+            }
+        })
+    }
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Com => "com",
+            Self::Mass => "mass",
+            Self::MassCom => "mass+com",
+            Self::Segments => "segments",
+        }
+    }
+}
+
+/// Settings of the model adjustment (`[rea.adjust_model]` of --config; Python
+/// `adjust_model={...}` or `adjust_model="mass+com"` through `mode`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdjustSettings {
+    /// What is applied (see [`AdjustMode`]). Default `none`: estimated and reported only.
+    pub mode: AdjustMode,
+    /// Segments whose centre of mass is estimated. Default `["torso"]` (RRA's
+    /// `adjusted_com_body` in OpenSim's gait examples); a name the model lacks is an error
+    /// unless the list is the default, which is then skipped with a warning.
+    pub com_segments: Vec<String>,
+    /// Segment groups of the `segments` mode (each list scales together). Empty (default):
+    /// one group per segment, left and right (`_r`/`_l`) paired.
+    pub mass_groups: Vec<Vec<String>>,
+    /// Bounds of a mass factor. Default [0.7, 1.3]: rea's choice, wider than the mass
+    /// errors of scaled generic models (RRA's recommended changes of a few kg on 70 kg) and
+    /// narrow enough that an unobservable group cannot run away.
+    pub mass_bounds: [f64; 2],
+    /// Prior SD of a mass factor (relative to the model). Default 0.1: rea's choice, the
+    /// spread of segment mass fractions between cadaver studies (Dempster 1955 vs. de Leva
+    /// 1996 differ by about 10 % for the trunk).
+    pub mass_prior_sd: f64,
+    /// Largest change of an estimated centre of mass, per axis, m. Default 0.1: rea's
+    /// choice (RRA's torso COM changes are a few cm).
+    pub com_bound_m: f64,
+    /// Prior SD of an estimated centre of mass, per axis, m. Default 0.05 (rea's choice:
+    /// looser than any plausible model error, so the data decide wherever they can).
+    pub com_prior_sd_m: f64,
+    /// Scale of the residual force and moment rows, N and N m. Default 15 N and 50 N m:
+    /// the RMS thresholds of Hicks et al. (2015) for residuals, so that a force and a
+    /// moment residual at the threshold weigh the same.
+    pub row_scale: [f64; 2],
+}
+
+impl Default for AdjustSettings {
+    fn default() -> Self {
+        Self {
+            mode: AdjustMode::None,
+            com_segments: vec!["torso".into()],
+            mass_groups: Vec::new(),
+            mass_bounds: [0.7, 1.3],
+            mass_prior_sd: 0.1,
+            com_bound_m: 0.1,
+            com_prior_sd_m: 0.05,
+            row_scale: [15.0, 50.0],
+        }
+    }
+}
+
+impl AdjustSettings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, msg: String| {
+            Err(Error::Settings {
+                name: format!("adjust_model.{name}"),
+                msg,
+            })
+        };
+        let [a, b] = self.mass_bounds;
+        if !(a.is_finite() && b.is_finite() && 0.0 < a && a <= 1.0 && 1.0 <= b) {
+            return bad(
+                "mass_bounds",
+                format!(
+                    "must be [lo, hi] with 0 < lo <= 1 <= hi, got {:?}",
+                    self.mass_bounds
+                ),
+            );
+        }
+        for (name, v) in [
+            ("mass_prior_sd", self.mass_prior_sd),
+            ("com_bound_m", self.com_bound_m),
+            ("com_prior_sd_m", self.com_prior_sd_m),
+            ("row_scale[0]", self.row_scale[0]),
+            ("row_scale[1]", self.row_scale[1]),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, format!("must be a finite number > 0, got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The estimation problem of `mode` on `model` (`mode = None` gives the `mass+com`
+    /// set, which is what is reported when nothing is applied). Warnings go to `warnings`.
+    pub fn problem(
+        &self,
+        model: &Model,
+        mode: AdjustMode,
+        warnings: &mut Vec<String>,
+    ) -> Result<Problem> {
+        self.validate()?;
+        let massive: Vec<SegmentId> = (0..model.n_segments())
+            .filter(|&s| model.segments[s].mass > 0.0)
+            .map(SegmentId)
+            .collect();
+        let mut coms = Vec::new();
+        if mode != AdjustMode::Mass {
+            let default = self.com_segments == AdjustSettings::default().com_segments;
+            for name in &self.com_segments {
+                match model.segment_id(name) {
+                    Ok(s) if model.segments[s.0].mass > 0.0 => coms.push(s),
+                    Ok(_) => warnings.push(format!(
+                        "model adjustment: segment '{name}' has no mass; its centre of mass is not estimated"
+                    )),
+                    Err(_) if default => warnings.push(format!(
+                        "model adjustment: the model has no segment '{name}' (the default com_segments); no centre of mass is estimated"
+                    )),
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        let rest = |exclude: &[SegmentId]| -> Vec<SegmentId> {
+            massive
+                .iter()
+                .copied()
+                .filter(|s| !exclude.contains(s))
+                .collect()
+        };
+        let groups: Vec<(String, Vec<SegmentId>)> = match mode {
+            AdjustMode::Com => Vec::new(),
+            AdjustMode::Mass => vec![("all".into(), massive.clone())],
+            AdjustMode::None | AdjustMode::MassCom => {
+                if coms.is_empty() {
+                    vec![("all".into(), massive.clone())]
+                } else {
+                    let name = coms
+                        .iter()
+                        .map(|s| model.segments[s.0].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join("+");
+                    vec![(name, coms.clone()), ("rest".into(), rest(&coms))]
+                }
+            }
+            AdjustMode::Segments => {
+                if self.mass_groups.is_empty() {
+                    symmetric_groups(model, &massive)
+                } else {
+                    let mut out = Vec::new();
+                    let mut seen = Vec::new();
+                    for g in &self.mass_groups {
+                        let mut ids = Vec::new();
+                        for name in g {
+                            let s = model.segment_id(name)?;
+                            if seen.contains(&s) {
+                                return Err(Error::Settings {
+                                    name: "adjust_model.mass_groups".into(),
+                                    msg: format!("segment '{name}' is in two groups"),
+                                });
+                            }
+                            seen.push(s);
+                            ids.push(s);
+                        }
+                        out.push((g.join("+"), ids));
+                    }
+                    out
+                }
+            }
+        };
+        Ok(Problem {
+            groups: groups.into_iter().filter(|(_, m)| !m.is_empty()).collect(),
+            coms,
+            mass_bounds: self.mass_bounds,
+            mass_prior_sd: self.mass_prior_sd,
+            com_bound: self.com_bound_m,
+            com_prior_sd: self.com_prior_sd_m,
+            force_scale: self.row_scale[0],
+            moment_scale: self.row_scale[1],
+        })
+    }
+}
+
+/// One group per massive segment, a `_r` segment paired with its `_l` twin.
+fn symmetric_groups(model: &Model, massive: &[SegmentId]) -> Vec<(String, Vec<SegmentId>)> {
+    let mut out: Vec<(String, Vec<SegmentId>)> = Vec::new();
+    let mut used = vec![false; model.n_segments()];
+    for &s in massive {
+        if used[s.0] {
+            continue;
+        }
+        used[s.0] = true;
+        let name = &model.segments[s.0].name;
+        let twin = name
+            .strip_suffix("_r")
+            .map(|b| format!("{b}_l"))
+            .or_else(|| name.strip_suffix("_l").map(|b| format!("{b}_r")))
+            .and_then(|t| model.segment_id(&t).ok())
+            .filter(|t| massive.contains(t) && !used[t.0]);
+        match twin {
+            Some(t) => {
+                used[t.0] = true;
+                let base = name.trim_end_matches("_r").trim_end_matches("_l");
+                out.push((format!("{base}_r+{base}_l"), vec![s, t]));
+            }
+            None => out.push((name.clone(), vec![s])),
+        }
+    }
+    out
+}
+
+/// The measured total reaction of frames `frames` (force, then moment about the world
+/// origin, world axes; contacts off carry nothing).
+pub fn measured_wrenches(
+    contacts: &[ContactInput],
+    frames: std::ops::Range<usize>,
+) -> Vec<[f64; 6]> {
+    frames
+        .map(|k| {
+            let mut w = [0.0; 6];
+            for c in contacts.iter().filter(|c| c.on[k]) {
+                let f = crate::spatial::Vec3::from(c.force[k]);
+                let p = crate::spatial::Vec3::from(c.point[k]);
+                let n = p.cross(&f) + crate::spatial::Vec3::from(c.moment[k]);
+                for i in 0..3 {
+                    w[i] += f[i];
+                    w[3 + i] += n[i];
+                }
+            }
+            w
+        })
+        .collect()
+}
+
+/// A copy of `model` with the estimate applied: every segment of a mass group has mass and
+/// inertia scaled by its factor, every COM segment its estimated centre of mass (inertia
+/// about the centre of mass kept, as RRA moves the COM).
+pub fn adjusted_model(model: &Model, est: &Estimate) -> Result<Model> {
+    let mut m = model.clone();
+    for s in 0..model.n_segments() {
+        let (alpha, com) = est.segment(model, SegmentId(s));
+        let sg = &model.segments[s];
+        if alpha != 1.0 || com != sg.com {
+            m = m.with_segment_inertia(SegmentId(s), alpha * sg.mass, com, sg.inertia * alpha)?;
+        }
+    }
+    Ok(m)
+}
+
+/// Residual statistics as summary.json's `residuals_before` (per component RMS and max).
+fn residual_json(r: &[[f64; 6]]) -> Value {
+    let mut out = serde_json::Map::new();
+    for (j, c) in ["FX", "FY", "FZ", "MX", "MY", "MZ"].iter().enumerate() {
+        let n = r.len().max(1) as f64;
+        let rms = (r.iter().map(|x| x[j] * x[j]).sum::<f64>() / n).sqrt();
+        let max = r.iter().map(|x| x[j].abs()).fold(0.0, f64::max);
+        out.insert(c.to_string(), json!({ "rms": rms, "max": max }));
+    }
+    Value::Object(out)
+}
+
+/// The estimate, whether it was applied, and everything summary.json reports about it.
+#[derive(Clone, Debug)]
+pub struct ModelAdjustment {
+    pub applied: bool,
+    pub mode: AdjustMode,
+    pub estimate: Estimate,
+    /// Frames used (all trials).
+    pub n_frames: usize,
+    /// Seconds spent estimating.
+    pub seconds: f64,
+}
+
+impl ModelAdjustment {
+    /// `summary.json`'s `model_adjustment` (issue 16's names are a contract):
+    /// `{"applied", "total_mass_kg": {"before", "after", "se"}, "segments": {"<segment>":
+    /// {"mass_kg": {"before", "after", "se", "at_bound"}, "com_m": {"before", "after",
+    /// "se"}}}}`, COMs in the segment's own frame; plus `mode`, `residuals_before` /
+    /// `residuals_after` (standard pipeline with the model / with the estimate, world axes,
+    /// moments about the base origin), `identifiability` and `parameters`.
+    pub fn to_json(&self, model: &Model) -> Value {
+        let est = &self.estimate;
+        let p = &est.problem;
+        let ng = p.groups.len();
+        // Total mass and its SE: M = Σ_g α_g m_g + fixed.
+        let mut grad = vec![0.0; est.parameters.len()];
+        let mut after = 0.0;
+        for s in 0..model.n_segments() {
+            let (alpha, _) = est.segment(model, SegmentId(s));
+            after += alpha * model.segments[s].mass;
+        }
+        for (g, (_, members)) in p.groups.iter().enumerate() {
+            grad[g] = members.iter().map(|s| model.segments[s.0].mass).sum();
+        }
+        let np = grad.len();
+        let var: f64 = (0..np)
+            .map(|a| {
+                (0..np)
+                    .map(|b| grad[a] * est.covariance[(a, b)] * grad[b])
+                    .sum::<f64>()
+            })
+            .sum();
+        let mut segments = serde_json::Map::new();
+        for s in 0..model.n_segments() {
+            let sid = SegmentId(s);
+            let group = p.groups.iter().position(|(_, m)| m.contains(&sid));
+            let com_k = p.coms.iter().position(|c| *c == sid);
+            if group.is_none() && com_k.is_none() {
+                continue;
+            }
+            let sg = &model.segments[s];
+            let (alpha, com) = est.segment(model, sid);
+            let mass = match group {
+                Some(g) => json!({
+                    "before": sg.mass, "after": alpha * sg.mass,
+                    "se": sg.mass * est.parameters[g].se,
+                    "at_bound": est.parameters[g].at_bound,
+                }),
+                None => {
+                    json!({ "before": sg.mass, "after": sg.mass, "se": 0.0, "at_bound": false })
+                }
+            };
+            let com_se = com_k.map(|k| [0, 1, 2].map(|a| est.parameters[ng + 3 * k + a].se));
+            let com_at_bound =
+                com_k.is_some_and(|k| (0..3).any(|a| est.parameters[ng + 3 * k + a].at_bound));
+            segments.insert(
+                sg.name.clone(),
+                json!({
+                    "mass_kg": mass,
+                    "com_m": {
+                        "before": [sg.com.x, sg.com.y, sg.com.z],
+                        "after": [com.x, com.y, com.z],
+                        "se": com_se.map(|v| v.to_vec()),
+                        "at_bound": com_at_bound,
+                    },
+                }),
+            );
+        }
+        json!({
+            "applied": self.applied,
+            "mode": self.mode.as_str(),
+            "total_mass_kg": { "before": model.total_mass(), "after": after, "se": var.max(0.0).sqrt() },
+            "segments": segments,
+            "residuals_before": residual_json(&est.residual_before),
+            "residuals_after": residual_json(&est.residual_after),
+            "residual_frame": "standard pipeline (IK, filtered) with the model's and with the estimated parameters; world axes, moments about the base segment origin",
+            "rra_mass_change_kg": rra_mass_change(model, &est.residual_before),
+            "identifiability": {
+                "parameters": est.parameters.iter().map(|p| p.name.clone()).collect::<Vec<_>>(),
+                "singular_values": est.singular_values,
+                "singular_values_note": "of the regressor with rows divided by the residual SD (inflated by the frames per independent sample) and columns scaled by the prior SD; below 1 the prior dominates",
+                "unidentifiable": est.unidentifiable,
+                "residual_sd_weighted": est.sigma,
+            },
+            "parameters": est.parameters,
+            "n_frames": self.n_frames,
+            "iterations": est.iterations,
+            "seconds": self.seconds,
+        })
+    }
+}
+
+/// RRA's recommended mass change: `dm = mean(F_y residual) / g` (OpenSim RRA's log, "Total
+/// mass change"), from the standard residuals `r` (force rows world axes). Negative when the
+/// model is too heavy. Gravity along −y assumed by RRA; here along the model's gravity.
+pub fn rra_mass_change(model: &Model, r: &[[f64; 6]]) -> f64 {
+    let g = model.gravity;
+    let gn = g.norm();
+    if r.is_empty() || gn == 0.0 {
+        return 0.0;
+    }
+    let up = -g / gn;
+    let mean: f64 = r
+        .iter()
+        .map(|x| x[0] * up.x + x[1] * up.y + x[2] * up.z)
+        .sum::<f64>()
+        / r.len() as f64;
+    -mean / gn
+}
+
+/// Estimates (and, when `settings.mode` asks, prepares the adjusted model) from the
+/// observations (see [`Observations`]). Returns the report and the adjusted model when
+/// applied.
+pub fn adjust_from_observations(
+    model: &Model,
+    obs: &Observations,
+    settings: &AdjustSettings,
+    warnings: &mut Vec<String>,
+) -> Result<(ModelAdjustment, Option<Model>)> {
+    let t0 = std::time::Instant::now();
+    // Reported only (mode none): the default runs say nothing new about the model.
+    let mut scratch = Vec::new();
+    let sink = if settings.mode == AdjustMode::None {
+        &mut scratch
+    } else {
+        warnings
+    };
+    let problem = settings.problem(model, settings.mode, sink)?;
+    let est = estimate::estimate(model, obs, &problem)?;
+    let applied = settings.mode != AdjustMode::None;
+    let adjusted = if applied {
+        Some(adjusted_model(model, &est)?)
+    } else {
+        None
+    };
+    Ok((
+        ModelAdjustment {
+            applied,
+            mode: settings.mode,
+            estimate: est,
+            n_frames: obs.n_frames(),
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+        adjusted,
+    ))
+}
+
+/// The observations of the standard pipeline: the filtered `[q, q̇, q̈]` (whole trial,
+/// `n_frames x nq`) of frames `a..=b` and the measured total reaction low-pass filtered
+/// like the coordinates (zero-lag Butterworth of `settings.filter`'s order at its
+/// coordinate cutoff, over the whole trial). Filtering both sides of the equations alike
+/// is what removes the bias that different cutoffs put into inverse dynamics (Kristianslund,
+/// Krosshaug & van den Bogert 2012, J. Biomech. 45:666); measured on the synthetic wrong
+/// torso without noise (tests/rust/adjust.rs): with the reactions at the pipeline's 50 Hz
+/// the torso COM came out 10 mm off, with them at the kinematic cutoff 0.1 mm.
+pub fn pipeline_observations(
+    qqq: [&[f64]; 3],
+    nq: usize,
+    contacts: &[ContactInput],
+    (a, b): (usize, usize),
+    rate: f64,
+    settings: &crate::pipeline::PipelineSettings,
+) -> Result<Observations> {
+    let nf = qqq[0].len() / nq.max(1);
+    let w = measured_wrenches(contacts, 0..nf);
+    let fc = settings.filter.coordinate_cutoff_hz;
+    let flat: Vec<f64> = w.iter().flatten().copied().collect();
+    let filtered = if fc < 0.5 * rate && nf > 2 {
+        let pad = ((settings.pad_seconds * rate).round() as usize).clamp(1, nf - 1);
+        crate::signal::ZeroLagLowpass::new(
+            settings.filter.order,
+            fc,
+            rate,
+            Some(pad),
+            settings.filter.cutoff_correction,
+        )?
+        .apply_channels(&flat, 6)?
+    } else {
+        flat
+    };
+    Ok(Observations {
+        q: qqq[0][a * nq..(b + 1) * nq].to_vec(),
+        qd: qqq[1][a * nq..(b + 1) * nq].to_vec(),
+        qdd: qqq[2][a * nq..(b + 1) * nq].to_vec(),
+        wrench: (a..=b)
+            .map(|k| std::array::from_fn(|i| filtered[k * 6 + i]))
+            .collect(),
+        correlation_frames: (rate / (2.0 * fc)).max(1.0),
+    })
+}
+
+/// The pipeline's call ([`crate::pipeline::run`], step 6): the estimate from
+/// [`pipeline_observations`] of the window `(a, b)`. When nothing is to be applied (mode
+/// `none`), a failed estimate is a warning, not an error.
+pub fn adjust_in_pipeline(
+    model: &Model,
+    qqq: [&[f64]; 3],
+    contacts: &[ContactInput],
+    window: (usize, usize),
+    rate: f64,
+    settings: &crate::pipeline::PipelineSettings,
+    warnings: &mut Vec<String>,
+) -> Result<(Option<ModelAdjustment>, Option<Model>)> {
+    let adj = &settings.rea.adjust_model;
+    let out = pipeline_observations(qqq, model.nq(), contacts, window, rate, settings)
+        .and_then(|obs| adjust_from_observations(model, &obs, adj, warnings));
+    match out {
+        Ok((a, m)) => Ok((Some(a), m)),
+        Err(e) if adj.mode == AdjustMode::None => {
+            warnings.push(format!("model adjustment not estimated: {e}"));
+            Ok((None, None))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Segment masses and COMs of a model by name (for comparisons and tests).
+pub fn inertial_table(model: &Model) -> BTreeMap<String, (f64, [f64; 3])> {
+    model
+        .segments
+        .iter()
+        .map(|s| (s.name.clone(), (s.mass, [s.com.x, s.com.y, s.com.z])))
+        .collect()
+}

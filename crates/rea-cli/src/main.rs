@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 use rea_core::Error;
 use rea_core::model::Model;
 
+mod adjust_cmd;
 mod bench_cmd;
 mod convert_cmd;
 mod long_cmd;
@@ -100,6 +101,13 @@ enum Command {
         /// Analyse one full gait cycle (foot strike to the next strike of the same foot).
         #[arg(long)]
         cycle: bool,
+        /// Model adjustment (issue 16): `none` (default: estimated and reported in
+        /// summary.json's `model_adjustment`, not applied), `com` (torso COM, as RRA),
+        /// `mass` (total mass), `mass+com`, `segments` (segment-group masses + COM). When
+        /// applied, REA runs on the adjusted model and it is written as model_adjusted.*;
+        /// `[rea.adjust_model]` of --config sets the rest.
+        #[arg(long, value_name = "none|com|mass|mass+com|segments")]
+        adjust_model: Option<String>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -109,6 +117,35 @@ enum Command {
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// Estimates one set of mass and centre-of-mass corrections from several trials of one
+    /// subject (standard pipeline kinematics and reactions of each) and writes the adjusted
+    /// model and adjustment.json (the `model_adjustment` of summary.json).
+    AdjustModel {
+        /// Model: .osim, .urdf (with --marker-set) or the built-in model when omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// OpenSim MarkerSet XML for a URDF model.
+        #[arg(long)]
+        marker_set: Option<PathBuf>,
+        /// One trial, as comma-separated KEY=PATH with keys markers, kinematics, grf,
+        /// external_loads, c3d (the files of `rea run`), e.g.
+        /// `--trial markers=walk1.trc,grf=walk1_grf.mot,external_loads=walk1_grf.xml`.
+        /// Repeat for every trial.
+        #[arg(long, required = true)]
+        trial: Vec<String>,
+        /// What is estimated: com, mass, mass+com (default), segments.
+        #[arg(long, default_value = "mass+com")]
+        adjust_model: String,
+        /// Settings file (TOML, the fields of PipelineSettings; `[rea.adjust_model]`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// No summary on stderr.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Benchmarks: `rea bench paper` reproduces the paper's synthetic evaluation.
     Bench {
@@ -421,6 +458,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             start,
             end,
             cycle,
+            adjust_model,
             out,
             quiet,
             json,
@@ -445,6 +483,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 start,
                 end,
                 cycle,
+                adjust_model,
                 out,
                 quiet: quiet || json,
             };
@@ -456,6 +495,31 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 );
             }
             verdict::check(&s, &args.out)
+        }
+        Command::AdjustModel {
+            model,
+            marker_set,
+            trial,
+            adjust_model,
+            config,
+            out,
+            quiet,
+        } => {
+            let m = load_model(
+                model.as_deref(),
+                marker_set.as_deref(),
+                rea_core::builtin::DEFAULT_HEIGHT,
+                rea_core::builtin::DEFAULT_MASS,
+            )?;
+            adjust_cmd::adjust_model(
+                &m,
+                model.as_deref(),
+                &trial,
+                &adjust_model,
+                config.as_deref(),
+                &out,
+                quiet,
+            )
         }
         Command::Bench {
             command:

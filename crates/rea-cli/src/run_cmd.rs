@@ -32,6 +32,8 @@ pub(crate) struct RunArgs {
     pub start: Option<f64>,
     pub end: Option<f64>,
     pub cycle: bool,
+    /// `--adjust-model` (issue 16).
+    pub adjust_model: Option<String>,
     pub out: PathBuf,
     pub quiet: bool,
 }
@@ -51,6 +53,9 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
     }
     if let Some(r) = args.reactions {
         s.rea.reactions = r;
+    }
+    if let Some(a) = &args.adjust_model {
+        s.rea.adjust_model.mode = rea_core::adjust::AdjustMode::parse(a)?;
     }
     match (args.start, args.end, args.cycle) {
         (_, _, true) if args.start.is_some() || args.end.is_some() => {
@@ -180,6 +185,16 @@ pub(crate) fn run(
         &settings_json,
         &inputs,
     )?;
+    // The adjusted model REA ran on, in the input's format (issue 16).
+    if let Some(adjusted) = &res.adjusted_model {
+        let written =
+            rea_core::adjust::write::write_adjusted_model(&args.out, model_path, model, adjusted)?;
+        if !args.quiet {
+            for p in written {
+                eprintln!("rea: adjusted model written to {}", p.display());
+            }
+        }
+    }
     let s = summary(model, &res, &settings_json, &inputs);
     if !args.quiet {
         for w in &res.warnings {
@@ -371,6 +386,7 @@ pub(crate) fn demo(
         start: None,
         end: None,
         cycle: true,
+        adjust_model: None,
         out: out.to_path_buf(),
         quiet,
     };

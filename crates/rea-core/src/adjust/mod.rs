@@ -22,6 +22,8 @@
 
 pub mod estimate;
 pub mod regressor;
+pub mod report;
+pub mod write;
 
 use std::collections::BTreeMap;
 
@@ -561,4 +563,41 @@ pub fn inertial_table(model: &Model) -> BTreeMap<String, (f64, [f64; 3])> {
         .iter()
         .map(|s| (s.name.clone(), (s.mass, [s.com.x, s.com.y, s.com.z])))
         .collect()
+}
+
+/// The observations of a finished pipeline run (its filtered kinematics and reactions over
+/// its window; `time` = the trial's marker times), for estimates over several trials
+/// ([`Observations::append`], `rea adjust-model`).
+pub fn observations_from_result(
+    model: &Model,
+    res: &crate::pipeline::PipelineResult,
+    time: &[f64],
+    settings: &crate::pipeline::PipelineSettings,
+) -> Result<Observations> {
+    let n = time.len();
+    if n < 2 || time[n - 1] <= time[0] {
+        return Err(Error::shape("trial time", "at least 2 increasing times", n));
+    }
+    let rate = (n - 1) as f64 / (time[n - 1] - time[0]);
+    let contacts: Vec<ContactInput> = res
+        .reactions
+        .iter()
+        .map(|c| ContactInput {
+            name: c.name.clone(),
+            // Not used: the whole-body equations do not depend on it.
+            segment: SegmentId(0),
+            on: c.on.clone(),
+            force: c.force.clone(),
+            point: c.point.clone(),
+            moment: c.moment.clone(),
+        })
+        .collect();
+    pipeline_observations(
+        [&res.q_filtered, &res.qd_filtered, &res.qdd_filtered],
+        model.nq(),
+        &contacts,
+        (res.window[0], res.window[1]),
+        rate,
+        settings,
+    )
 }

@@ -32,7 +32,7 @@ pub mod osim;
 pub mod storage;
 pub mod trc;
 
-mod text;
+pub(crate) mod text;
 mod xml;
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and

@@ -455,6 +455,9 @@ pub fn report_html(model: &Model, res: &PipelineResult, summary: &Value) -> Stri
             ],
         ));
     }
+    h.push_str(&crate::adjust::report::html_section(
+        &summary["model_adjustment"],
+    ));
     h.push_str("<h2>Coordinates: IK (filtered) vs REA</h2>");
     for (i, c) in model.coordinates.iter().enumerate() {
         let (f, unit) = match c.kind {

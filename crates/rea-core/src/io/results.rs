@@ -300,6 +300,7 @@ pub fn summary(
         "plate_assignments": res.assignments,
         "flight": flight_summary(res),
         "warnings": res.warnings,
+        "model_adjustment": res.model_adjustment.as_ref().map(|m| m.to_json(model)),
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
     })
 }

@@ -506,13 +506,19 @@ def run(
     or ``"none"``. ``reactions``: ``"free"`` or ``"feasible"`` (as in :func:`solve`).
     Keyword arguments are ``ReaSettings`` fields, or the pipeline's
     ``filter`` (dict), ``contact_threshold``, ``pad_seconds``, ``feet``,
-    ``plate_foot_distance``, ``ik`` (dict).
+    ``plate_foot_distance``, ``ik`` (dict). ``adjust_model``: ``"none"`` (default: the
+    mass and torso-COM corrections are estimated and reported in
+    ``summary()["model_adjustment"]``, not applied), ``"com"``, ``"mass"``, ``"mass+com"``,
+    ``"segments"``, or a dict of ``AdjustSettings`` fields.
 
     The result is judged against the measurement (``result.fidelity``, limits in
     ``fidelity={...}``): a failing verdict raises :class:`FidelityError` whose ``result`` is
     the complete :class:`RunResult` (``save`` still works), unless ``strict=False``, which
     returns it with a :class:`ReaWarning` (as a warning verdict always does)."""
     pipeline = {k: settings.pop(k) for k in list(settings) if k in _PIPELINE_KEYS}
+    # adjust_model="mass+com" is short for adjust_model={"mode": "mass+com"} (issue 16).
+    if isinstance(settings.get("adjust_model"), str):
+        settings["adjust_model"] = {"mode": settings["adjust_model"]}
     if "window" in pipeline:
         raise TypeError("give the window as the 'window' argument")
     pipeline["window"] = _window_arg(window)

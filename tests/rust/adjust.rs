@@ -271,9 +271,13 @@ fn exact_kinematics_give_the_truth() {
         wrench: rea_core::adjust::measured_wrenches(&inputs.contacts, 0..n),
         correlation_frames: 10.0,
     };
-    let p = AdjustSettings::default()
-        .problem(&wrong, AdjustMode::MassCom, &mut Vec::new())
-        .unwrap();
+    // All three COM components (the default estimates the horizontal ones only).
+    let p = AdjustSettings {
+        com_axes: "xyz".into(),
+        ..Default::default()
+    }
+    .problem(&wrong, AdjustMode::MassCom, &mut Vec::new())
+    .unwrap();
     let e = estimate(&wrong, &obs, &p).unwrap();
     let tc = torso_com(&truth);
     let want = [1.0 / 1.12, 1.0, tc.x, tc.y, tc.z];
@@ -286,10 +290,11 @@ fn exact_kinematics_give_the_truth() {
 }
 
 /// Issue 16, "Done when", without noise, through the whole pipeline (IK, 6 Hz filter,
-/// one gait cycle): total mass within 0.05 kg, torso COM within 0.5 mm anterior; REA's
-/// joint-moment error against the truth at least 30 % smaller than without adjustment.
-/// Not met (see `vertical_com_and_kinematics_at_the_issues_tolerances`): the vertical COM
-/// and the kinematic error.
+/// one gait cycle): total mass within 0.05 kg (measured 0.02), torso COM within 0.5 mm
+/// anterior (0.23 mm; the vertical is held at the model's, `com_axes = "xz"`); REA's
+/// joint-moment error against the truth at least 30 % smaller than without adjustment
+/// (4.37 -> 1.02 N m). Not met (see `vertical_com_and_kinematics_at_the_issues_tolerances`):
+/// the kinematic error.
 #[test]
 fn wrong_torso_is_recovered_without_noise() {
     let (without, with, truth) = recovery(0.0, 1);
@@ -312,7 +317,7 @@ fn wrong_torso_is_recovered_without_noise() {
     );
 }
 
-/// Issue 16, "Done when", at 6 mm marker noise: total mass within 0.5 kg.
+/// Issue 16, "Done when", at 6 mm marker noise: total mass within 0.5 kg (measured 0.10).
 #[test]
 fn total_mass_is_recovered_at_6_mm_noise() {
     let (_, with, truth) = recovery(0.006, 3);
@@ -324,10 +329,12 @@ fn total_mass_is_recovered_at_6_mm_noise() {
 }
 
 /// The parts of issue 16's "Done when" that rea does not meet yet, measured (run with
-/// `--ignored`): without noise the vertical torso COM (-18 mm on one cycle at 6 Hz) and the
-/// REA kinematic error (0.199 -> 0.185 deg: the mocap/force-plate offset REA estimates
-/// absorbs most of a constant COM error already); at 6 mm the torso COM (anterior 24 mm,
-/// se 24 mm: the residual noise of one cycle does not determine it) and REA's errors.
+/// `--ignored`): without noise the REA kinematic error (0.199 -> 0.185 deg: the
+/// mocap/force-plate offset REA estimates absorbs most of a constant COM error already;
+/// COM 0.23 mm anterior, the vertical held at the model's by the default `com_axes = "xz"`;
+/// with "xyz" it came out 18 mm off); at 6 mm the torso COM (23 mm anterior, 43 mm lateral,
+/// SE 24 mm: the residual noise of one cycle does not determine it) and REA's errors
+/// (kinematics 0.666 -> 0.662 deg, moments 4.6 -> 5.2 N m).
 #[test]
 #[ignore]
 fn vertical_com_and_kinematics_at_the_issues_tolerances() {

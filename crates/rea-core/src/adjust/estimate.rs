@@ -37,6 +37,9 @@ pub struct Problem {
     pub groups: Vec<(String, Vec<SegmentId>)>,
     /// Segments whose centre of mass is estimated.
     pub coms: Vec<SegmentId>,
+    /// Which components (segment axes x, y, z) of those are unknowns; the others are held
+    /// at the model's value (bounds of zero width).
+    pub com_axes: [bool; 3],
     /// Bounds of the mass factors.
     pub mass_bounds: [f64; 2],
     /// Prior SD of the mass factors (relative).
@@ -192,8 +195,8 @@ fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
 struct Layout {
     /// Per segment: its group (index into x) if any.
     group_of: Vec<Option<usize>>,
-    /// Per segment: offset of its COM unknowns in x, if any.
-    com_of: Vec<Option<usize>>,
+    /// Per segment: index in x of each estimated COM component.
+    com_of: Vec<[Option<usize>; 3]>,
     n: usize,
 }
 
@@ -221,9 +224,12 @@ fn dparam_dcom(m: f64, c: &Vec3, i: usize) -> [f64; N_PARAMS] {
 
 fn segment_state(model: &Model, lay: &Layout, x: &[f64], s: usize) -> (f64, Vec3) {
     let alpha = lay.group_of[s].map_or(1.0, |g| x[g]);
-    let com = lay.com_of[s].map_or(model.segments[s].com, |o| {
-        Vec3::new(x[o], x[o + 1], x[o + 2])
-    });
+    let mut com = model.segments[s].com;
+    for a in 0..3 {
+        if let Some(i) = lay.com_of[s][a] {
+            com[a] = x[i];
+        }
+    }
     (alpha, com)
 }
 
@@ -259,11 +265,11 @@ fn frame_residual(
                     j[g][i] += wb[i];
                 }
             }
-            if let Some(o) = lay.com_of[s] {
-                for a in 0..3 {
+            for a in 0..3 {
+                if let Some(o) = lay.com_of[s][a] {
                     let d = apply(y, &dparam_dcom(model.segments[s].mass, &com, a));
                     for i in 0..6 {
-                        j[o + a][i] += alpha * d[i];
+                        j[o][i] += alpha * d[i];
                     }
                 }
             }
@@ -353,7 +359,7 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
     let ns = model.n_segments();
     let mut lay = Layout {
         group_of: vec![None; ns],
-        com_of: vec![None; ns],
+        com_of: vec![[None; 3]; ns],
         n: 0,
     };
     let mut names = Vec::new();
@@ -369,9 +375,12 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         hi.push(problem.mass_bounds[1]);
     }
     for s in &problem.coms {
-        lay.com_of[s.0] = Some(x0.len());
         let c = model.segments[s.0].com;
         for (a, ax) in ["x", "y", "z"].iter().enumerate() {
+            if !problem.com_axes[a] {
+                continue;
+            }
+            lay.com_of[s.0][a] = Some(x0.len());
             names.push(format!("com_{ax}[{}]", model.segments[s.0].name));
             x0.push(c[a]);
             sd.push(problem.com_prior_sd);
@@ -522,12 +531,24 @@ impl Estimate {
                 alpha = self.parameters[g].value;
             }
         }
-        let ng = self.problem.groups.len();
-        if let Some(k) = self.problem.coms.iter().position(|c| *c == s) {
-            for a in 0..3 {
-                com[a] = self.parameters[ng + 3 * k + a].value;
+        for a in 0..3 {
+            if let Some(i) = self.com_index(s, a) {
+                com[a] = self.parameters[i].value;
             }
         }
         (alpha, com)
+    }
+
+    /// Index into `parameters` of component `axis` of segment `s`'s centre of mass, if
+    /// estimated.
+    pub fn com_index(&self, s: SegmentId, axis: usize) -> Option<usize> {
+        let p = &self.problem;
+        let k = p.coms.iter().position(|c| *c == s)?;
+        if !p.com_axes[axis] {
+            return None;
+        }
+        let per = p.com_axes.iter().filter(|b| **b).count();
+        let before = p.com_axes[..axis].iter().filter(|b| **b).count();
+        Some(p.groups.len() + per * k + before)
     }
 }

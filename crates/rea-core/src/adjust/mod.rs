@@ -93,6 +93,13 @@ pub struct AdjustSettings {
     /// `adjusted_com_body` in OpenSim's gait examples); a name the model lacks is an error
     /// unless the list is the default, which is then skipped with a warning.
     pub com_segments: Vec<String>,
+    /// Which components of those centres of mass are estimated (segment axes), a subset of
+    /// `"xyz"`. Default `"xz"`: the horizontal ones, as RRA adjusts the torso COM to remove
+    /// the mean MX and MZ residual moments (OpenSim RRA documentation); the vertical one is
+    /// seen only through horizontal accelerations and tilts and was not identifiable
+    /// (posterior SD 38 mm on subject01 0.75-1.25 s, 40 mm on one synthetic cycle without
+    /// noise, docs/subject01.md). The others stay at the model's values.
+    pub com_axes: String,
     /// Segment groups of the `segments` mode (each list scales together). Empty (default):
     /// one group per segment, left and right (`_r`/`_l`) paired.
     pub mass_groups: Vec<Vec<String>>,
@@ -121,6 +128,7 @@ impl Default for AdjustSettings {
         Self {
             mode: AdjustMode::None,
             com_segments: vec!["torso".into()],
+            com_axes: "xz".into(),
             mass_groups: Vec::new(),
             mass_bounds: [0.7, 1.3],
             mass_prior_sd: 0.1,
@@ -148,6 +156,12 @@ impl AdjustSettings {
                     "must be [lo, hi] with 0 < lo <= 1 <= hi, got {:?}",
                     self.mass_bounds
                 ),
+            );
+        }
+        if self.com_axes.is_empty() || !self.com_axes.chars().all(|c| "xyz".contains(c)) {
+            return bad(
+                "com_axes",
+                format!("must be a non-empty subset of \"xyz\", got {:?}", self.com_axes),
             );
         }
         for (name, v) in [
@@ -243,6 +257,7 @@ impl AdjustSettings {
         Ok(Problem {
             groups: groups.into_iter().filter(|(_, m)| !m.is_empty()).collect(),
             coms,
+            com_axes: ['x', 'y', 'z'].map(|c| self.com_axes.contains(c)),
             mass_bounds: self.mass_bounds,
             mass_prior_sd: self.mass_prior_sd,
             com_bound: self.com_bound_m,
@@ -353,7 +368,6 @@ impl ModelAdjustment {
     pub fn to_json(&self, model: &Model) -> Value {
         let est = &self.estimate;
         let p = &est.problem;
-        let ng = p.groups.len();
         // Total mass and its SE: M = Σ_g α_g m_g + fixed.
         let mut grad = vec![0.0; est.parameters.len()];
         let mut after = 0.0;
@@ -392,9 +406,12 @@ impl ModelAdjustment {
                     json!({ "before": sg.mass, "after": sg.mass, "se": 0.0, "at_bound": false })
                 }
             };
-            let com_se = com_k.map(|k| [0, 1, 2].map(|a| est.parameters[ng + 3 * k + a].se));
-            let com_at_bound =
-                com_k.is_some_and(|k| (0..3).any(|a| est.parameters[ng + 3 * k + a].at_bound));
+            // A component held at the model's value has SE 0.
+            let com_se = com_k.map(|_| {
+                [0, 1, 2].map(|a| est.com_index(sid, a).map_or(0.0, |i| est.parameters[i].se))
+            });
+            let com_at_bound = (0..3)
+                .any(|a| est.com_index(sid, a).is_some_and(|i| est.parameters[i].at_bound));
             segments.insert(
                 sg.name.clone(),
                 json!({

@@ -13,7 +13,6 @@
 //! Short mode for CI: `cargo bench -p rea-core --bench rea -- --quick`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use rea_core::builtin::full_body;
 use rea_core::rea::conic::{ConicSettings, ConicSolver, ConicStatus, ConicStep};
 use rea_core::rea::frame::FrameStep;
 use rea_core::rea::solve::no_observer;
@@ -22,22 +21,13 @@ use rea_core::rea::{
     TrialInputs, solve,
 };
 use rea_core::rng::Rng;
-use rea_core::synth::{SynthSettings, synthesize};
 use rea_core::testing::ContactFrame;
 
+#[path = "common/noisy_cycle.rs"]
+mod noisy_cycle;
+
 fn inputs() -> (rea_core::model::Model, TrialInputs) {
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            noise_sd: 0.006,
-            seed: 2,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
-    let inputs = trial.trial_inputs(0..133);
-    (model, inputs)
+    noisy_cycle::noisy_cycle()
 }
 
 fn rea(c: &mut Criterion) {

@@ -289,6 +289,15 @@ class Model:
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """Joint-space mass matrix ``(nq, nq)`` (CRBA; symmetric) (*batched*)."""
 
+    def inertial_regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
+        """The inertial-parameter regressor of the ground wrench (.., n_segments, 6, 10):
+        rows [F; M] world axes about the origin, columns [m, m c, Ixx, Iyy, Izz, Ixy, Ixz,
+        Iyz] (segment frame, about the segment origin). ``(Y * p).sum((-3, -1))`` with
+        ``p = inertial_parameters()`` is the wrench the ground supplies."""
+        ...
+    def inertial_parameters(self) -> FloatArray:
+        """The ten standard inertial parameters per segment (n_segments, 10)."""
+        ...
     def inverse_dynamics(
         self,
         q: ArrayLike,

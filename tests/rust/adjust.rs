@@ -83,6 +83,16 @@ fn regressor_columns_are_finite_differences_of_rnea() {
         [g.f.x, g.f.y, g.f.z, g.n.x, g.n.y, g.n.z]
     };
     let h = 1e-4;
+    let check = |what: &str, wp: [f64; 6], wm: [f64; 6], want: [f64; 6]| {
+        for k in 0..6 {
+            let fd = (wp[k] - wm[k]) / (2.0 * h);
+            assert!(
+                (fd - want[k]).abs() < 1e-6 * want[k].abs().max(1.0),
+                "{what} row {k}: fd {fd} vs regressor {}",
+                want[k]
+            );
+        }
+    };
     for s in [
         model.segment_id("torso").unwrap(),
         model.segment_id("femur_r").unwrap(),
@@ -99,16 +109,7 @@ fn regressor_columns_are_finite_differences_of_rnea() {
         let d0 = standard_parameters(sg.mass, &sg.com, &sg.inertia);
         let d1 = standard_parameters(sg.mass + 1.0, &sg.com, &sg.inertia);
         let dpi: [f64; N_PARAMS] = std::array::from_fn(|j| d1[j] - d0[j]);
-        let want = apply(&y[s.0], &dpi);
-        for k in 0..6 {
-            let fd = (wp[k] - wm[k]) / (2.0 * h);
-            assert!(
-                (fd - want[k]).abs() < 1e-6 * want[k].abs().max(1.0),
-                "{} mass row {k}: fd {fd} vs regressor {}",
-                sg.name,
-                want[k]
-            );
-        }
+        check(&format!("{} mass", sg.name), wp, wm, apply(&y[s.0], &dpi));
         // COM x.
         let dc = Vec3::new(h, 0.0, 0.0);
         let (wp, wm) = (
@@ -126,16 +127,7 @@ fn regressor_columns_are_finite_differences_of_rnea() {
         let pp = standard_parameters(sg.mass, &(sg.com + dc), &sg.inertia);
         let pm = standard_parameters(sg.mass, &(sg.com - dc), &sg.inertia);
         let dpi: [f64; N_PARAMS] = std::array::from_fn(|j| (pp[j] - pm[j]) / (2.0 * h));
-        let want = apply(&y[s.0], &dpi);
-        for k in 0..6 {
-            let fd = (wp[k] - wm[k]) / (2.0 * h);
-            assert!(
-                (fd - want[k]).abs() < 1e-6 * want[k].abs().max(1.0),
-                "{} com row {k}: fd {fd} vs regressor {}",
-                sg.name,
-                want[k]
-            );
-        }
+        check(&format!("{} com x", sg.name), wp, wm, apply(&y[s.0], &dpi));
     }
 }
 

@@ -53,16 +53,12 @@ fn residual_rms(r: &[[f64; 6]]) -> [f64; 6] {
 /// translations).
 fn change(model: &Model, res: &PipelineResult) -> (f64, f64) {
     let c = &res.rea.rms_change;
-    let rot = rms(
-        (0..model.nq())
-            .filter(|&i| model.coordinates[i].kind == CoordinateKind::Rotational)
-            .map(|i| c[i].to_degrees()),
-    );
-    let tr = rms(
-        (0..model.nq())
-            .filter(|&i| model.coordinates[i].kind == CoordinateKind::Translational)
-            .map(|i| c[i] * 1e3),
-    );
+    let rot = rms((0..model.nq())
+        .filter(|&i| model.coordinates[i].kind == CoordinateKind::Rotational)
+        .map(|i| c[i].to_degrees()));
+    let tr = rms((0..model.nq())
+        .filter(|&i| model.coordinates[i].kind == CoordinateKind::Translational)
+        .map(|i| c[i] * 1e3));
     (rot, tr)
 }
 
@@ -87,7 +83,14 @@ fn subject01_rea_estimate_beside_rra() {
     .unwrap();
     let ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).unwrap();
     let lab = with_coordinates(lab, &ik);
-    let plain = run(&model, &lab, None, &settings(AdjustMode::None), &mut no_observer()).unwrap();
+    let plain = run(
+        &model,
+        &lab,
+        None,
+        &settings(AdjustMode::None),
+        &mut no_observer(),
+    )
+    .unwrap();
     let obs = rea_core::adjust::observations_from_result(
         &model,
         &plain,
@@ -109,7 +112,10 @@ fn subject01_rea_estimate_beside_rra() {
     let rra_res = with_model(&rra, AdjustMode::Com).residual_before;
     let t0 = torso(&model);
     let tr = torso(&rra);
-    let dm_rea = rea_core::adjust::rra_mass_change(&model, &with_model(&model, AdjustMode::Com).residual_before);
+    let dm_rea = rea_core::adjust::rra_mass_change(
+        &model,
+        &with_model(&model, AdjustMode::Com).residual_before,
+    );
     eprintln!(
         "model: total mass {:.3} kg, torso COM ({:.1}, {:.1}, {:.1}) mm",
         model.total_mass(),
@@ -134,9 +140,18 @@ fn subject01_rea_estimate_beside_rra() {
     eprintln!("  model            {}", fmt(before));
     eprintln!("  RRA-adjusted     {}", fmt(residual_rms(&rra_res)));
     let (c0r, c0t) = change(&model, &plain);
-    let rra_run = run(&rra, &lab, None, &settings(AdjustMode::None), &mut no_observer()).unwrap();
+    let rra_run = run(
+        &rra,
+        &lab,
+        None,
+        &settings(AdjustMode::None),
+        &mut no_observer(),
+    )
+    .unwrap();
     let (cr_r, cr_t) = change(&rra, &rra_run);
-    eprintln!("REA kinematic change RMS: model {c0r:.3} deg / {c0t:.2} mm; RRA-adjusted {cr_r:.3} deg / {cr_t:.2} mm");
+    eprintln!(
+        "REA kinematic change RMS: model {c0r:.3} deg / {c0t:.2} mm; RRA-adjusted {cr_r:.3} deg / {cr_t:.2} mm"
+    );
     for mode in [AdjustMode::Com, AdjustMode::MassCom, AdjustMode::Mass] {
         let res = run(&model, &lab, None, &settings(mode), &mut no_observer()).unwrap();
         let adj = res.model_adjustment.as_ref().unwrap();
@@ -170,7 +185,11 @@ fn subject01_rea_estimate_beside_rra() {
                 .map(|k| (r[k] / if k < 3 { 15.0 } else { 50.0 }).powi(2))
                 .sum::<f64>()
         };
-        assert!(w(after) <= w(before) * (1.0 + 1e-9), "{} {after:?} vs {before:?}", mode.as_str());
+        assert!(
+            w(after) <= w(before) * (1.0 + 1e-9),
+            "{} {after:?} vs {before:?}",
+            mode.as_str()
+        );
         assert!(adj.applied);
     }
 }

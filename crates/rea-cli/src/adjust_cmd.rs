@@ -8,7 +8,6 @@ use rea_core::adjust::{
 };
 use rea_core::io::lab::{TrialFiles, read_trial};
 use rea_core::model::Model;
-use rea_core::pipeline::PipelineSettings;
 use rea_core::rea::OptimizeMode;
 use rea_core::rea::solve::no_observer;
 
@@ -56,15 +55,7 @@ pub(crate) fn adjust_model(
     out: &Path,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let mut settings = match config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
-            toml::from_str::<PipelineSettings>(&text)
-                .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?
-        }
-        None => PipelineSettings::default(),
-    };
+    let mut settings = crate::run_cmd::read_config(config)?;
     let mode = AdjustMode::parse(mode)?;
     if mode == AdjustMode::None {
         return Err(Failure::input(

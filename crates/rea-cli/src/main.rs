@@ -353,6 +353,16 @@ impl Failure {
     }
 }
 
+/// [`load_model`] with the built-in model's default height and mass.
+fn load_default_model(path: Option<&Path>, marker_set: Option<&Path>) -> Result<Model, Failure> {
+    load_model(
+        path,
+        marker_set,
+        rea_core::builtin::DEFAULT_HEIGHT,
+        rea_core::builtin::DEFAULT_MASS,
+    )
+}
+
 /// Loads a model file by extension, or the built-in model.
 pub(crate) fn load_model(
     path: Option<&Path>,
@@ -463,12 +473,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             quiet,
             json,
         } => {
-            let m = load_model(
-                model.as_deref(),
-                marker_set.as_deref(),
-                rea_core::builtin::DEFAULT_HEIGHT,
-                rea_core::builtin::DEFAULT_MASS,
-            )?;
+            let m = load_default_model(model.as_deref(), marker_set.as_deref())?;
             let args = run_cmd::RunArgs {
                 markers,
                 kinematics,
@@ -505,12 +510,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             out,
             quiet,
         } => {
-            let m = load_model(
-                model.as_deref(),
-                marker_set.as_deref(),
-                rea_core::builtin::DEFAULT_HEIGHT,
-                rea_core::builtin::DEFAULT_MASS,
-            )?;
+            let m = load_default_model(model.as_deref(), marker_set.as_deref())?;
             adjust_cmd::adjust_model(
                 &m,
                 model.as_deref(),

@@ -38,8 +38,9 @@ pub(crate) struct RunArgs {
     pub quiet: bool,
 }
 
-fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
-    let mut s = match &args.config {
+/// The settings of a `--config` TOML file (the defaults without one).
+pub(crate) fn read_config(config: Option<&Path>) -> Result<PipelineSettings, Failure> {
+    Ok(match config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
@@ -47,7 +48,11 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
                 .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?
         }
         None => PipelineSettings::default(),
-    };
+    })
+}
+
+fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
+    let mut s = read_config(args.config.as_deref())?;
     if let Some(m) = args.optimize {
         s.rea.optimize = m;
     }

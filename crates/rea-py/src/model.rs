@@ -876,6 +876,47 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[nq]), out)
     }
 
+    /// The inertial-parameter regressor of the ground wrench (issue 16,
+    /// `rea_core::adjust::regressor`): (.., n_segments, 6, 10), rows [F; M] world axes about
+    /// the world origin, columns [m, m c (3), I_xx, I_yy, I_zz, I_xy, I_xz, I_yz] (segment
+    /// frame, inertia about the segment origin).
+    fn inertial_regressor<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        use rea_core::adjust::regressor::{N_PARAMS, segment_regressors};
+        let q = self.frames(q, "q", true)?;
+        let qd = self.frames_like(qd, "qd", &q, "q")?;
+        let qdd = self.frames_like(qdd, "qdd", &q, "q")?;
+        let ns = self.model.n_segments();
+        let out = self.compute(py, q.n_frames, ns * 6 * N_PARAMS, |m, d, k, out| {
+            let mut y = vec![[[0.0; N_PARAMS]; 6]; ns];
+            segment_regressors(m, d, q.frame(k), qd.frame(k), qdd.frame(k), &mut y);
+            for (o, v) in out.iter_mut().zip(y.iter().flatten().flatten()) {
+                *o = *v;
+            }
+            Ok(())
+        })?;
+        convert::array(py, &q.out_shape(&[ns, 6, N_PARAMS]), out)
+    }
+
+    /// The ten standard inertial parameters of every segment (n_segments, 10), in the
+    /// order of `inertial_regressor`'s columns.
+    fn inertial_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let m = &self.model;
+        let out: Vec<f64> = m
+            .segments
+            .iter()
+            .flat_map(|s| {
+                rea_core::adjust::regressor::standard_parameters(s.mass, &s.com, &s.inertia)
+            })
+            .collect();
+        convert::array(py, &[m.n_segments(), 10], out)
+    }
+
     /// Forward dynamics: generalized accelerations (.., nq).
     #[pyo3(name = "forward_dynamics", signature = (q, qd, tau, wrenches = None))]
     fn py_forward_dynamics<'py>(

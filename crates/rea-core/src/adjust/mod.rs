@@ -161,7 +161,10 @@ impl AdjustSettings {
         if self.com_axes.is_empty() || !self.com_axes.chars().all(|c| "xyz".contains(c)) {
             return bad(
                 "com_axes",
-                format!("must be a non-empty subset of \"xyz\", got {:?}", self.com_axes),
+                format!(
+                    "must be a non-empty subset of \"xyz\", got {:?}",
+                    self.com_axes
+                ),
             );
         }
         for (name, v) in [
@@ -410,8 +413,10 @@ impl ModelAdjustment {
             let com_se = com_k.map(|_| {
                 [0, 1, 2].map(|a| est.com_index(sid, a).map_or(0.0, |i| est.parameters[i].se))
             });
-            let com_at_bound = (0..3)
-                .any(|a| est.com_index(sid, a).is_some_and(|i| est.parameters[i].at_bound));
+            let com_at_bound = (0..3).any(|a| {
+                est.com_index(sid, a)
+                    .is_some_and(|i| est.parameters[i].at_bound)
+            });
             segments.insert(
                 sg.name.clone(),
                 json!({

@@ -24,22 +24,22 @@ pub const N_PARAMS: usize = 10;
 /// about the world origin), columns the parameters in the module's order.
 pub type SegmentRegressor = [[f64; N_PARAMS]; 6];
 
+/// The six entries of a symmetric inertia in OpenSim's order `xx, yy, zz, xy, xz, yz`.
+pub fn inertia_entries(i: &Mat3) -> [f64; 6] {
+    [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)].map(|rc| i[rc])
+}
+
 /// The ten standard parameters of a segment from its mass, centre of mass and inertia about
 /// the centre of mass (segment frame).
 pub fn standard_parameters(mass: f64, com: &Vec3, inertia_com: &Mat3) -> [f64; N_PARAMS] {
-    let i = Inertia::from_com(mass, com, inertia_com).ibar;
-    [
-        mass,
-        mass * com.x,
-        mass * com.y,
-        mass * com.z,
-        i[(0, 0)],
-        i[(1, 1)],
-        i[(2, 2)],
-        i[(0, 1)],
-        i[(0, 2)],
-        i[(1, 2)],
-    ]
+    let i = inertia_entries(&Inertia::from_com(mass, com, inertia_com).ibar);
+    let mut out = [0.0; N_PARAMS];
+    out[0] = mass;
+    for a in 0..3 {
+        out[1 + a] = mass * com[a];
+    }
+    out[4..].copy_from_slice(&i);
+    out
 }
 
 /// The inertia (segment frame) of basis parameter `j` (all others zero).

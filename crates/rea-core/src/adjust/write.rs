@@ -46,35 +46,25 @@ pub fn patch_osim(text: &str, path: &Path, before: &Model, after: &Model) -> Res
                     b.name
                 ))
             })?;
-        let i = &a.inertia;
+        let i = super::regressor::inertia_entries(&a.inertia);
         let mut values: Vec<(&str, String)> = vec![
             ("mass", num(a.mass)),
             (
                 "mass_center",
                 format!("{} {} {}", num(a.com.x), num(a.com.y), num(a.com.z)),
             ),
-            (
-                "inertia",
-                [
-                    i[(0, 0)],
-                    i[(1, 1)],
-                    i[(2, 2)],
-                    i[(0, 1)],
-                    i[(0, 2)],
-                    i[(1, 2)],
-                ]
-                .map(num)
-                .join(" "),
-            ),
+            ("inertia", i.map(num).join(" ")),
         ];
-        for (tag, v) in [
-            ("inertia_xx", i[(0, 0)]),
-            ("inertia_yy", i[(1, 1)]),
-            ("inertia_zz", i[(2, 2)]),
-            ("inertia_xy", i[(0, 1)]),
-            ("inertia_xz", i[(0, 2)]),
-            ("inertia_yz", i[(1, 2)]),
-        ] {
+        // OpenSim 3: one element per entry.
+        let tags = [
+            "inertia_xx",
+            "inertia_yy",
+            "inertia_zz",
+            "inertia_xy",
+            "inertia_xz",
+            "inertia_yz",
+        ];
+        for (tag, v) in tags.into_iter().zip(i) {
             values.push((tag, num(v)));
         }
         let mut found_mass = false;

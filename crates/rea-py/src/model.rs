@@ -219,6 +219,19 @@ impl PyModel {
     }
 
     /// Reads q-like input `what` that must have the same shape as `like`.
+    /// A state: `q` (batched) and `qd`, `qdd` of its shape.
+    fn state(
+        &self,
+        q: &Bound<'_, PyAny>,
+        qd: &Bound<'_, PyAny>,
+        qdd: &Bound<'_, PyAny>,
+    ) -> PyResult<[Frames; 3]> {
+        let q = self.frames(q, "q", true)?;
+        let qd = self.frames_like(qd, "qd", &q, "q")?;
+        let qdd = self.frames_like(qdd, "qdd", &q, "q")?;
+        Ok([q, qd, qdd])
+    }
+
     fn frames_like(
         &self,
         obj: &Bound<'_, PyAny>,
@@ -888,9 +901,7 @@ impl PyModel {
         qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         use rea_core::adjust::regressor::{N_PARAMS, segment_regressors};
-        let q = self.frames(q, "q", true)?;
-        let qd = self.frames_like(qd, "qd", &q, "q")?;
-        let qdd = self.frames_like(qdd, "qdd", &q, "q")?;
+        let [q, qd, qdd] = self.state(q, qd, qdd)?;
         let ns = self.model.n_segments();
         let out = self.compute(py, q.n_frames, ns * 6 * N_PARAMS, |m, d, k, out| {
             let mut y = vec![[[0.0; N_PARAMS]; 6]; ns];

@@ -47,28 +47,21 @@ pub fn patch_osim(text: &str, path: &Path, before: &Model, after: &Model) -> Res
                 ))
             })?;
         let i = super::regressor::inertia_entries(&a.inertia);
-        let mut values: Vec<(&str, String)> = vec![
-            ("mass", num(a.mass)),
+        let mut values: Vec<(String, String)> = vec![
+            ("mass".into(), num(a.mass)),
             (
-                "mass_center",
+                "mass_center".into(),
                 format!("{} {} {}", num(a.com.x), num(a.com.y), num(a.com.z)),
             ),
-            ("inertia", i.map(num).join(" ")),
+            ("inertia".into(), i.map(num).join(" ")),
         ];
-        // OpenSim 3: one element per entry.
-        let tags = [
-            "inertia_xx",
-            "inertia_yy",
-            "inertia_zz",
-            "inertia_xy",
-            "inertia_xz",
-            "inertia_yz",
-        ];
-        for (tag, v) in tags.into_iter().zip(i) {
-            values.push((tag, num(v)));
+        // OpenSim 3: one element per entry, `inertia_xx` ... `inertia_yz`.
+        for (axes, v) in ["xx", "yy", "zz", "xy", "xz", "yz"].into_iter().zip(i) {
+            values.push((format!("inertia_{axes}"), num(v)));
         }
         let mut found_mass = false;
         for (tag, v) in values {
+            let tag = tag.as_str();
             let Some(el) = body.children().find(|n| n.has_tag_name(tag)) else {
                 continue;
             };

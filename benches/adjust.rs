@@ -4,6 +4,10 @@
 //! run so that the ratio is on one machine state. Target: the estimate under 10 % of an REA
 //! solve.
 //!
+//! Measured (`--quick`, 2-core AMD EPYC shared with other builds, load average ~12, so the
+//! absolute times are inflated and the ratios are what counts): estimate 3.18 ms for one
+//! trial, 15.4 ms for five, REA pelvis solve 1.06 s: 0.3 % and 1.5 % of one solve.
+//!
 //! Short mode for CI: `cargo bench -p rea-core --bench adjust -- --quick`.
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -1227,6 +1227,10 @@ def run(
         :func:`default_settings`): ``filter`` (dict), ``contact_threshold``,
         ``pad_seconds``, ``feet``, ``segment_seconds``, ``lead_seconds``,
         ``plate_foot_distance``, ``ik`` (dict).
+    adjust_model : str or dict, optional
+        ``"none"`` (default: the mass and torso-COM corrections are estimated and reported
+        in ``summary()["model_adjustment"]``, not applied), ``"com"``, ``"mass"``,
+        ``"mass+com"``, ``"segments"``, or a dict of ``AdjustSettings`` fields.
 
     Returns
     -------
@@ -1234,6 +1238,9 @@ def run(
     """
     _check_model(model)
     pipeline = {k: settings.pop(k) for k in list(settings) if k in _PIPELINE_KEYS}
+    # adjust_model="mass+com" is short for adjust_model={"mode": "mass+com"} (issue 16).
+    if isinstance(settings.get("adjust_model"), str):
+        settings["adjust_model"] = {"mode": settings["adjust_model"]}
     if "window" in pipeline:
         raise TypeError("give the window as the 'window' argument")
     pipeline["window"] = _window_arg(window)

@@ -33,6 +33,8 @@ pub(crate) struct RunArgs {
     pub start: Option<f64>,
     pub end: Option<f64>,
     pub cycle: bool,
+    /// `--adjust-model` (issue 16).
+    pub adjust_model: Option<String>,
     pub out: PathBuf,
     /// Replace an `--out` holding files rea did not write (kept aside, see
     /// [`crate::result_set`]).
@@ -40,8 +42,9 @@ pub(crate) struct RunArgs {
     pub quiet: bool,
 }
 
-fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
-    let mut s = match &args.config {
+/// The settings of a `--config` TOML file (the defaults without one).
+pub(crate) fn read_config(config: Option<&Path>) -> Result<PipelineSettings, Failure> {
+    Ok(match config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
@@ -49,12 +52,19 @@ fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
                 .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?
         }
         None => PipelineSettings::default(),
-    };
+    })
+}
+
+fn read_settings(args: &RunArgs) -> Result<PipelineSettings, Failure> {
+    let mut s = read_config(args.config.as_deref())?;
     if let Some(m) = args.optimize {
         s.rea.optimize = m;
     }
     if let Some(r) = args.reactions {
         s.rea.reactions = r;
+    }
+    if let Some(a) = &args.adjust_model {
+        s.rea.adjust_model.mode = rea_core::adjust::AdjustMode::parse(a)?;
     }
     match (args.start, args.end, args.cycle) {
         (_, _, true) if args.start.is_some() || args.end.is_some() => {
@@ -205,7 +215,24 @@ fn run_staged(
             ),
         });
     }
-    staging.write(|dir| save(dir, model, &res, loads.as_ref(), &settings_json, &inputs))?;
+    staging.write(|dir| -> Result<(), Failure> {
+        save(dir, model, &res, loads.as_ref(), &settings_json, &inputs)?;
+        // The adjusted model REA ran on, in the input's format (issue 16).
+        if let Some(adjusted) = &res.adjusted_model {
+            let written = rea_core::pipeline::adjusted_model::write_adjusted_model(
+                dir, model_path, model, adjusted,
+            )?;
+            if !args.quiet {
+                for p in written {
+                    eprintln!(
+                        "rea: adjusted model written to {}",
+                        staging.public_path(&p.display().to_string())
+                    );
+                }
+            }
+        }
+        Ok(())
+    })?;
     let kept = staging.commit(&inputs)?;
     let s = summary(model, &res, &settings_json, &inputs);
     if let Some(k) = kept {
@@ -344,6 +371,7 @@ pub(crate) fn demo(
         start: None,
         end: None,
         cycle: true,
+        adjust_model: None,
         out: out.to_path_buf(),
         force,
         quiet,

@@ -45,6 +45,7 @@
 //! | 3 measurements | [`contact`] | measured ground reactions as time series, and their assignment to the feet |
 //! | 3 measurements | [`ik`] | marker inverse kinematics |
 //! | 3 measurements | [`gait`] | a parametric gait cycle with exact derivatives |
+//! | 3 measurements | [`adjust`] | segment masses and centres of mass estimated from motion and reactions (the inertial regressor) |
 //! | 4 REA | [`rea`] | the Residual Elimination Algorithm: frame step, simulation, cost, outer solve |
 //! | 5 assessment | [`fidelity`] | does a REA result still track the measurement: checks and verdict |
 //! | 6 files | [`io`] | readers and writers of the lab file formats (formats only, SI inside) |
@@ -78,6 +79,7 @@ pub(crate) mod joint;
 pub mod kinematics;
 pub mod whole_body;
 
+pub mod adjust;
 pub mod contact;
 pub mod gait;
 pub mod ik;

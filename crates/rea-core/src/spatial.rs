@@ -252,6 +252,15 @@ impl Motion {
         }
     }
 
+    /// Force cross product `self x* f` (Featherstone eq. 2.32).
+    #[inline]
+    pub fn cross_force(&self, f: &Force) -> Force {
+        Force {
+            n: self.w.cross(&f.n) + self.v.cross(&f.f),
+            f: self.w.cross(&f.f),
+        }
+    }
+
     /// Scaled copy.
     #[inline]
     pub fn scale(&self, s: f64) -> Motion {

@@ -323,6 +323,7 @@ pub fn summary(
         "flight": flight_summary(res),
         "coordinate_cutoff": { "hz": res.coordinate_cutoff.hz, "source": res.coordinate_cutoff.source, "residual_analysis_hz": res.coordinate_cutoff.residual_analysis.iter().map(|(n, c)| json!({ "coordinate": n, "hz": c })).collect::<Vec<_>>() },
         "warnings": res.warnings,
+        "model_adjustment": res.model_adjustment.as_ref().map(|m| m.to_json(model)),
         "timings_s": { "ik": res.timings[0], "filter": res.timings[1], "rea": res.timings[2], "rea_detail": r.timings },
     });
     if let Value::Object(m) = pipeline {

@@ -204,6 +204,9 @@ pub struct ReaSettings {
     /// Limits of the fidelity verdict on the result (`[rea.fidelity]`,
     /// [`crate::fidelity`]).
     pub fidelity: FidelitySettings,
+    /// Model adjustment (`[rea.adjust_model]`, [`crate::adjust`]): estimated and reported
+    /// by the lab pipeline always, applied when `mode` asks. Not used by [`crate::rea::solve`].
+    pub adjust_model: crate::adjust::AdjustSettings,
 }
 
 impl Default for ReaSettings {
@@ -249,6 +252,7 @@ impl Default for ReaSettings {
             feasible: ConicSettings::default(),
             prescribed_accelerations: Vec::new(),
             fidelity: FidelitySettings::default(),
+            adjust_model: crate::adjust::AdjustSettings::default(),
         }
     }
 }
@@ -365,6 +369,7 @@ impl ReaSettings {
         positive("divergence_bound", self.divergence_bound)?;
         self.feasible.validate()?;
         self.fidelity.validate()?;
+        self.adjust_model.validate()?;
         for (k, p) in self.prescribed_accelerations.iter().enumerate() {
             let name = format!("prescribed_accelerations[{k}] ({})", p.segment);
             let finite = p

@@ -11,10 +11,12 @@ use clap::{Parser, Subcommand};
 use rea_core::Error;
 use rea_core::model::Model;
 
+mod adjust_cmd;
 mod bench_cmd;
 mod convert_cmd;
 mod long_cmd;
 mod model_cmd;
+mod result_set;
 mod run_cmd;
 mod scale_cmd;
 mod verdict;
@@ -98,24 +100,65 @@ enum Command {
         /// foot; the `[rea.feasible]` table of --config sets the constraints).
         #[arg(long, value_enum)]
         reactions: Option<Reactions>,
-        /// Window start, s.
-        #[arg(long)]
+        /// Window start, s (negative values are fine: `--start -1`).
+        #[arg(long, allow_negative_numbers = true)]
         start: Option<f64>,
         /// Window end, s.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         end: Option<f64>,
         /// Analyse one full gait cycle (foot strike to the next strike of the same foot).
         #[arg(long)]
         cycle: bool,
-        /// Output folder.
+        /// Model adjustment (issue 16): `none` (default: estimated and reported in
+        /// summary.json's `model_adjustment`, not applied), `com` (torso COM, as RRA),
+        /// `mass` (total mass), `mass+com`, `segments` (segment-group masses + COM). When
+        /// applied, REA runs on the adjusted model and it is written as model_adjusted.*;
+        /// `[rea.adjust_model]` of --config sets the rest.
+        #[arg(long, value_name = "none|com|mass|mass+com|segments")]
+        adjust_model: Option<String>,
+        /// Output folder, replaced as one set (docs/outputs.md): a reader sees the previous
+        /// complete set or the new one, never a mix; a failed run leaves it as it was.
         #[arg(long)]
         out: PathBuf,
+        /// Replace an --out holding files rea did not write (its old content is kept as
+        /// OUT.replaced-UNIXTIME; nothing is deleted).
+        #[arg(long)]
+        force: bool,
         /// No progress or summary on stderr.
         #[arg(long)]
         quiet: bool,
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// Estimates one set of mass and centre-of-mass corrections from several trials of one
+    /// subject (standard pipeline kinematics and reactions of each) and writes the adjusted
+    /// model and adjustment.json (the `model_adjustment` of summary.json).
+    AdjustModel {
+        /// Model: .osim, .urdf (with --marker-set) or the built-in model when omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// OpenSim MarkerSet XML for a URDF model.
+        #[arg(long)]
+        marker_set: Option<PathBuf>,
+        /// One trial, as comma-separated KEY=PATH with keys markers, kinematics, grf,
+        /// external_loads, c3d (the files of `rea run`), e.g.
+        /// `--trial markers=walk1.trc,grf=walk1_grf.mot,external_loads=walk1_grf.xml`.
+        /// Repeat for every trial.
+        #[arg(long, required = true)]
+        trial: Vec<String>,
+        /// What is estimated: com, mass, mass+com (default), segments.
+        #[arg(long, default_value = "mass+com")]
+        adjust_model: String,
+        /// Settings file (TOML, the fields of PipelineSettings; `[rea.adjust_model]`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// No summary on stderr.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Benchmarks: `rea bench paper` reproduces the paper's synthetic evaluation.
     Bench {
@@ -155,9 +198,13 @@ enum Command {
     /// Generate the built-in synthetic walking trial (noise included), write it as TRC + GRF
     /// .mot + ExternalLoads, and run the whole pipeline on those files.
     Demo {
-        /// Output folder.
+        /// Output folder (the inputs in input/, the results beside them), replaced as one
+        /// set like `rea run --out`.
         #[arg(long, default_value = "rea-demo")]
         out: PathBuf,
+        /// Replace an --out holding files rea did not write (kept as OUT.replaced-UNIXTIME).
+        #[arg(long)]
+        force: bool,
         /// Marker noise SD, mm.
         #[arg(long, default_value_t = 6.0)]
         noise_mm: f64,
@@ -323,6 +370,16 @@ impl Failure {
     }
 }
 
+/// [`load_model`] with the built-in model's default height and mass.
+fn load_default_model(path: Option<&Path>, marker_set: Option<&Path>) -> Result<Model, Failure> {
+    load_model(
+        path,
+        marker_set,
+        rea_core::builtin::DEFAULT_HEIGHT,
+        rea_core::builtin::DEFAULT_MASS,
+    )
+}
+
 /// Loads a model file by extension, or the built-in model.
 pub(crate) fn load_model(
     path: Option<&Path>,
@@ -428,7 +485,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
             start,
             end,
             cycle,
+            adjust_model,
             out,
+            force,
             quiet,
             json,
             scale_setup,
@@ -437,12 +496,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 Some(setup) => Some(scale_cmd::scale_for_run(setup, model.as_deref(), &out)?),
                 None => model,
             };
-            let m = load_model(
-                model.as_deref(),
-                marker_set.as_deref(),
-                rea_core::builtin::DEFAULT_HEIGHT,
-                rea_core::builtin::DEFAULT_MASS,
-            )?;
+            let m = load_default_model(model.as_deref(), marker_set.as_deref())?;
             let args = run_cmd::RunArgs {
                 markers,
                 kinematics,
@@ -457,7 +511,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 start,
                 end,
                 cycle,
+                adjust_model,
                 out,
+                force,
                 quiet: quiet || json,
             };
             let s = run_cmd::run(&m, model.as_deref(), &args)?;
@@ -468,6 +524,26 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 );
             }
             verdict::check(&s, &args.out)
+        }
+        Command::AdjustModel {
+            model,
+            marker_set,
+            trial,
+            adjust_model,
+            config,
+            out,
+            quiet,
+        } => {
+            let m = load_default_model(model.as_deref(), marker_set.as_deref())?;
+            adjust_cmd::adjust_model(
+                &m,
+                model.as_deref(),
+                &trial,
+                &adjust_model,
+                config.as_deref(),
+                &out,
+                quiet,
+            )
         }
         Command::Bench {
             command:
@@ -500,13 +576,14 @@ fn run(cli: Cli) -> Result<(), Failure> {
         },
         Command::Demo {
             out,
+            force,
             noise_mm,
             seed,
             optimize,
             quiet,
             json,
         } => {
-            let s = run_cmd::demo(&out, noise_mm, seed, optimize.into(), quiet || json)?;
+            let s = run_cmd::demo(&out, noise_mm, seed, optimize.into(), force, quiet || json)?;
             if json {
                 println!(
                     "{}",
@@ -549,6 +626,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
 }
 
 fn main() -> ExitCode {
+    result_set::install_signal_cleanup();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,8 +6,8 @@
 //! 1. `q, q̇, q̈` from the motion ([`crate::gait::GaitPattern`] or any closure).
 //! 2. The total ground wrench `W` the motion requires: the six whole-body Newton–Euler
 //!    equations (paper eq. 1–2) with no reaction, i.e. the momentum rate plus the weight,
-//!    [`ground_wrench`] (= `f − A q̈` of [`crate::whole_body::whole_body_equations`] with
-//!    zero contacts; tested against it).
+//!    [`crate::dynamics::required_ground_wrench`] (= `f − A q̈` of
+//!    [`crate::whole_body::whole_body_equations`] with zero contacts; tested against it).
 //! 3. Split between the feet by the stance weights `w_r + w_l = 1`
 //!    ([`crate::gait::contact_phases`]): each foot gets force `w_i F` acting at a centre of
 //!    pressure `p_i` on the floor `y = 0` plus a vertical free moment `w_i T`. The COPs are
@@ -27,20 +27,14 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::contact::ContactInput;
 use crate::data::Data;
-use crate::dynamics::{ExternalWrench, rnea};
+use crate::dynamics::{ExternalWrench, required_ground_wrench, rnea};
 use crate::error::{Error, Result};
 use crate::gait::{Feet, GaitParams, GaitPattern, contact_phases};
 use crate::kinematics::marker_positions;
-use crate::model::{Model, SegmentId};
+use crate::model::Model;
 use crate::spatial::{Force, Vec3};
-
-/// The total wrench the ground must supply (world axes, about the world origin; `n` moment,
-/// `f` force) for the motion `(q, q̇, q̈)`: the rate of whole-body momentum plus the weight.
-/// Runs the velocity kinematics. Checked against `f − A q̈` of the whole-body equations.
-pub fn ground_wrench(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> Force {
-    crate::dynamics::world_pass::<false>(model, data, q, qd, Some(qdd))
-}
 
 /// The centre of pressure of a wrench (world axes, about the origin) on the floor `y = 0`:
 /// the floor point about which the moment has no horizontal component, and the remaining
@@ -141,21 +135,6 @@ impl SynthSettings {
     }
 }
 
-/// The reactions on one contact segment, per frame (world axes, floor plane `y = 0`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SyntheticContact {
-    pub segment: SegmentId,
-    pub name: String,
-    /// (n_frames) true while the foot carries load (stance weight > 0).
-    pub on: Vec<bool>,
-    /// (n_frames) force, N.
-    pub force: Vec<[f64; 3]>,
-    /// (n_frames) centre of pressure on the floor, m (the nominal contact point while off).
-    pub point: Vec<[f64; 3]>,
-    /// (n_frames) free moment, Nm (vertical only).
-    pub moment: Vec<[f64; 3]>,
-}
-
 /// A synthetic trial. Arrays are row-major with the time axis first.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SyntheticTrial {
@@ -167,8 +146,10 @@ pub struct SyntheticTrial {
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
     pub qdd: Vec<f64>,
-    /// Right then left foot.
-    pub contacts: Vec<SyntheticContact>,
+    /// Right then left foot (world axes, floor plane `y = 0`): `on` while the foot carries
+    /// load (stance weight > 0), `point` the centre of pressure on the floor (the nominal
+    /// contact point while off), `moment` the free moment (vertical only).
+    pub contacts: Vec<ContactInput>,
     /// (n_frames x nq) generalized forces of inverse dynamics with the contacts, N or Nm;
     /// the six pelvis entries are the (zero) residuals.
     pub tau: Vec<f64>,
@@ -195,14 +176,7 @@ impl SyntheticTrial {
             contacts: self
                 .contacts
                 .iter()
-                .map(|c| crate::rea::ContactInput {
-                    name: c.name.clone(),
-                    segment: c.segment,
-                    on: c.on[frames.clone()].to_vec(),
-                    force: c.force[frames.clone()].to_vec(),
-                    point: c.point[frames.clone()].to_vec(),
-                    moment: c.moment[frames.clone()].to_vec(),
-                })
+                .map(|c| c.frames(frames.clone()))
                 .collect(),
             markers: rows(&self.markers, nm * 3),
         }
@@ -220,7 +194,7 @@ impl SyntheticTrial {
             reactions: self
                 .contacts
                 .iter()
-                .map(|c| crate::pipeline::MeasuredReaction {
+                .map(|c| crate::contact::MeasuredReaction {
                     name: c.name.clone(),
                     segment: c.segment,
                     time: self.time.clone(),
@@ -298,9 +272,9 @@ pub fn synthesize_motion(
         qd: Vec::with_capacity(n * nq),
         qdd: Vec::with_capacity(n * nq),
         contacts: (0..2)
-            .map(|k| SyntheticContact {
-                segment: feet.segments[k],
+            .map(|k| ContactInput {
                 name: model.segments[feet.segments[k].0].name.clone(),
+                segment: feet.segments[k],
                 on: Vec::with_capacity(n),
                 force: Vec::with_capacity(n),
                 point: Vec::with_capacity(n),
@@ -322,7 +296,7 @@ pub fn synthesize_motion(
         model.check_q("synthetic q", &q)?;
         crate::error::check_finite("synthetic qd", &qd)?;
         crate::error::check_finite("synthetic qdd", &qdd)?;
-        let w = ground_wrench(model, &mut data, &q, &qd, &qdd);
+        let w = required_ground_wrench(model, &mut data, &q, &qd, &qdd);
         let Some((cop, free)) = center_of_pressure(&w) else {
             return Err(Error::Numerical {
                 what: "synthetic ground reactions".into(),

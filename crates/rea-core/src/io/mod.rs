@@ -26,14 +26,13 @@ use crate::error::{Error, Result};
 pub mod c3d;
 pub mod external_loads;
 pub mod ik_tasks;
-pub mod lab;
 pub mod marker_set;
 pub mod osim;
 pub mod scale_setup;
 pub mod storage;
 pub mod trc;
 
-mod text;
+pub(crate) mod text;
 mod xml;
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
@@ -73,6 +72,5 @@ pub fn read_text(path: &Path) -> Result<String> {
         Ok(String::from_utf8_lossy(e.as_bytes()).into_owned())
     })
 }
-pub mod report;
-pub mod results;
+pub(crate) mod svg;
 pub mod urdf;

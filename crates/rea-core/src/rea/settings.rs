@@ -7,6 +7,10 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::conic::{ConicSettings, PrescribedAcceleration};
+mod fidelity;
+
+pub use fidelity::{FidelitySettings, Limits, Severity, Verdict};
+
 use crate::error::{Error, Result};
 use crate::model::{CoordinateKind, Model};
 use crate::optimize::Method;
@@ -199,7 +203,10 @@ pub struct ReaSettings {
     pub prescribed_accelerations: Vec<PrescribedAcceleration>,
     /// Limits of the fidelity verdict on the result (`[rea.fidelity]`,
     /// [`crate::fidelity`]).
-    pub fidelity: crate::fidelity::FidelitySettings,
+    pub fidelity: FidelitySettings,
+    /// Model adjustment (`[rea.adjust_model]`, [`crate::adjust`]): estimated and reported
+    /// by the lab pipeline always, applied when `mode` asks. Not used by [`crate::rea::solve`].
+    pub adjust_model: crate::adjust::AdjustSettings,
 }
 
 impl Default for ReaSettings {
@@ -244,7 +251,8 @@ impl Default for ReaSettings {
             reactions: ReactionMode::Free,
             feasible: ConicSettings::default(),
             prescribed_accelerations: Vec::new(),
-            fidelity: crate::fidelity::FidelitySettings::default(),
+            fidelity: FidelitySettings::default(),
+            adjust_model: crate::adjust::AdjustSettings::default(),
         }
     }
 }
@@ -361,6 +369,7 @@ impl ReaSettings {
         positive("divergence_bound", self.divergence_bound)?;
         self.feasible.validate()?;
         self.fidelity.validate()?;
+        self.adjust_model.validate()?;
         for (k, p) in self.prescribed_accelerations.iter().enumerate() {
             let name = format!("prescribed_accelerations[{k}] ({})", p.segment);
             let finite = p

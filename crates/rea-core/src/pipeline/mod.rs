@@ -19,15 +19,27 @@
 //! 5. The analysed window (all, a time range, or one gait cycle from the reactions); data
 //!    outside it still feed the filters and splines, so its ends carry no end effects.
 //! 6. REA on the window (the standard inverse dynamics on the same inputs comes with it).
+//!
+//! Around [`run`]: [`load`] reads the lab files into a [`LabTrial`] (the format readers of
+//! [`crate::io`] put together), [`results`] writes a [`PipelineResult`] as OpenSim files and
+//! `summary.json`, [`report`] as `report.html`.
 
 use serde::{Deserialize, Serialize};
 
-use crate::assign::{Assignment, PlateReaction, assign_plates, find_feet};
+pub mod adjust;
+pub mod adjusted_model;
+pub mod load;
+pub mod plausibility;
+pub mod report;
+pub mod results;
+
+pub use crate::contact::MeasuredReaction;
+use crate::contact::{Assignment, ContactInput, PlateReaction, assign_plates, find_feet};
 use crate::error::{Error, Result};
 use crate::ik::{IkResult, IkSettings, inverse_kinematics_observed, marker_errors};
-use crate::model::{Model, SegmentId};
+use crate::model::Model;
 use crate::optimize::{Observer, Progress};
-use crate::rea::{ContactInput, MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
+use crate::rea::{MeasuredMotion, ReaResult, ReaSettings, TrialInputs, solve};
 use crate::signal::{
     CutoffRule, FilterSettings, MultiSpline, SplineKind, ZeroLagLowpass, residual_analysis,
 };
@@ -60,7 +72,7 @@ pub struct PipelineSettings {
     pub pad_seconds: f64,
     pub window: Window,
     /// Foot segments for the automatic force-plate assignment; empty (default) = found by
-    /// name ([`crate::assign::find_feet`]).
+    /// name ([`crate::contact::find_feet`]).
     pub feet: Vec<String>,
     /// Windows longer than twice this are solved by REA as consecutive segments of about
     /// this length, s (0 = never cut). Default 1.5 s (rea's choice: about one gait cycle,
@@ -106,20 +118,6 @@ impl Default for PipelineSettings {
     }
 }
 
-/// One ground reaction as measured (world axes), on its own time base.
-#[derive(Clone, Debug)]
-pub struct MeasuredReaction {
-    pub name: String,
-    /// The segment it acts on.
-    pub segment: SegmentId,
-    /// (n) times, s.
-    pub time: Vec<f64>,
-    /// (n) force N, point m, free moment Nm.
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
-}
-
 /// Lab data of one trial, parsed.
 #[derive(Clone, Debug)]
 pub struct LabTrial {
@@ -139,7 +137,7 @@ pub struct LabTrial {
     /// ([`crate::time_base`]), and warns naming both rates when it does not.
     pub rate: Option<f64>,
     /// Force plates without an ExternalLoads mapping (a C3D's plates, a GRF file given
-    /// alone): assigned to the feet from the kinematics ([`crate::assign`]) and added to
+    /// alone): assigned to the feet from the kinematics ([`crate::contact`]) and added to
     /// `reactions`.
     pub plates: Vec<PlateReaction>,
 }
@@ -156,7 +154,7 @@ pub struct PipelineResult {
     pub qd_filtered: Vec<f64>,
     pub qdd_filtered: Vec<f64>,
     /// The measured reactions on the kinematic time base (whole trial).
-    pub reactions: Vec<ContactInputSer>,
+    pub reactions: Vec<ContactInput>,
     /// REA on the window (includes the standard inverse dynamics before).
     pub rea: ReaResult,
     /// How the force plates' stances were assigned to the feet (empty without plates).
@@ -175,16 +173,15 @@ pub struct PipelineResult {
     pub warnings: Vec<String>,
     /// Seconds spent in IK, filtering, REA.
     pub timings: [f64; 3],
-}
-
-/// Serializable copy of a contact input.
-#[derive(Clone, Debug, Serialize)]
-pub struct ContactInputSer {
-    pub name: String,
-    pub on: Vec<bool>,
-    pub force: Vec<[f64; 3]>,
-    pub point: Vec<[f64; 3]>,
-    pub moment: Vec<[f64; 3]>,
+    /// The model adjustment estimated over the window (issue 16, [`crate::adjust`]);
+    /// `None` when it could not be estimated (a warning says why). summary.json's
+    /// `model_adjustment`.
+    #[serde(skip)]
+    pub model_adjustment: Option<crate::adjust::ModelAdjustment>,
+    /// The model REA ran on when the adjustment was applied (`adjust_model.mode` not
+    /// `none`); `None` = the model as given.
+    #[serde(skip)]
+    pub adjusted_model: Option<Model>,
 }
 
 /// The measured motion as the quintic spline of the filtered coordinates (see module docs).
@@ -653,10 +650,28 @@ pub fn run(
             }
         }
         Window::Cycle => gait_cycle(&contacts).ok_or_else(|| {
+            // Say what each reaction has (issue 15: "fewer" alone was garbled).
+            let found = if contacts.is_empty() {
+                "no reaction at all".to_string()
+            } else {
+                contacts
+                    .iter()
+                    .map(|c| {
+                        let n = (1..c.on.len()).filter(|&k| c.on[k] && !c.on[k - 1]).count();
+                        format!("'{}' {n} strike(s)", c.name)
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
             Error::invalid(
                 "trial window --cycle",
-                "two strikes of the same foot in the reactions",
-                "fewer",
+                format!(
+                    "two strikes of the same foot (a rise of its reaction above {} N) within {:.3}-{:.3} s; or choose the window with --start/--end",
+                    settings.contact_threshold,
+                    time[0],
+                    time[nf - 1]
+                ),
+                found,
             )
         })?,
     };
@@ -707,6 +722,18 @@ pub fn run(
 
     // 6. REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
+    // Model adjustment (issue 16): estimated from the filtered kinematics and the reactions
+    // of the window; REA runs on the adjusted model when adjust_model.mode asks.
+    let (model_adjustment, adjusted_model) = adjust::adjust_in_pipeline(
+        model,
+        [&q_filtered, &qd_filtered, &qdd_filtered],
+        &contacts,
+        (a, b),
+        (rate, coordinate_cutoff.hz),
+        settings,
+        &mut warnings,
+    )?;
+    let model = adjusted_model.as_ref().unwrap_or(model);
     let track_markers = weights.iter().any(|w| *w > 0.0);
     let inputs_of = |a: usize, b: usize| {
         let w = a..b + 1;
@@ -871,16 +898,7 @@ pub fn run(
         q_filtered,
         qd_filtered,
         qdd_filtered,
-        reactions: contacts
-            .into_iter()
-            .map(|c| ContactInputSer {
-                name: c.name,
-                on: c.on,
-                force: c.force,
-                point: c.point,
-                moment: c.moment,
-            })
-            .collect(),
+        reactions: contacts,
         rea,
         assignments,
         fidelity,
@@ -888,6 +906,8 @@ pub fn run(
         coordinate_cutoff,
         warnings,
         timings: [t_ik, t_filter, t_rea],
+        model_adjustment,
+        adjusted_model,
     })
 }
 

@@ -363,14 +363,9 @@ fn bmclab_running_trial_flight_and_fidelity() {
         ..Default::default()
     };
     let weights = apply_ik_tasks(&model, &d.join("run_Setup_IK.xml"), &mut settings.ik).unwrap();
-    let res = run(
-        &model,
-        &trial,
-        Some(&weights),
-        &settings,
-        &mut no_observer(),
-    )
-    .unwrap();
+    let run_with =
+        |s: &PipelineSettings| run(&model, &trial, Some(&weights), s, &mut no_observer()).unwrap();
+    let res = run_with(&settings);
     let r = &res.rea;
     let a = res.window[0];
 
@@ -442,14 +437,7 @@ fn bmclab_running_trial_flight_and_fidelity() {
     // running motion above it, and REA, which tracks the filtered motion, is then more than
     // 1 deg RMS from the IK.
     settings.filter.coordinate_cutoff = rea_core::signal::CutoffRule::Fixed;
-    let fixed = run(
-        &model,
-        &trial,
-        Some(&weights),
-        &settings,
-        &mut no_observer(),
-    )
-    .unwrap();
+    let fixed = run_with(&settings);
     assert_eq!(fixed.coordinate_cutoff.hz, 6.0);
     let (fixed_rms, _) = worst_angle_change(&model, &fixed, &fixed.ik.q);
     eprintln!("with 6 Hz: worst angle change vs IK RMS {fixed_rms:?} deg");

@@ -210,6 +210,7 @@ class RunSummary(ReaSummary):
     plate_assignments: List[Dict[str, Any]]
     flight: Dict[str, Any]
     coordinate_cutoff: CoordinateCutoff
+    model_adjustment: Optional[Dict[str, Any]]
     warnings: List[str]
     timings_s: Dict[str, Any]
 
@@ -244,6 +245,7 @@ class ReaSettings(TypedDict, total=False):
     f_tol: float
     feasible: Dict[str, Any]
     fidelity: Dict[str, Any]
+    adjust_model: Dict[str, Any]
     force_sd: float
     initial_state_sd: List[float]
     joint_acceleration_sd: float

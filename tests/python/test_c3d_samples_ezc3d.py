@@ -209,6 +209,7 @@ def test_convert_and_run_on_other_labs_c3d(rea_cli, tmp_path, spec):
     # naming the data's markers, and writes nothing.
     res = rea_cli("run", "--c3d", path, "--out", str(tmp_path / "run"))
     assert res.returncode == 2, (res.returncode, res.stderr)
-    assert "at least 3 model markers" in res.stderr, res.stderr
+    assert "expected at least 3 of the model's markers" in res.stderr, res.stderr
+    assert "--marker-set" in res.stderr, res.stderr
     assert theirs["point_labels"][0] in res.stderr, res.stderr
     assert not (tmp_path / "run" / "summary.json").exists()

@@ -453,17 +453,23 @@ def test_every_result_carries_its_fidelity_verdict(lab_run, trial):
 
 
 def test_a_failing_verdict_raises_fidelity_error_carrying_the_result(tmp_path):
-    # Markers in the wrong units (scaled by 1/1000): nothing tracks them.
+    # The right foot's plate shifted by 0.3 m (its centre of pressure): the moment arm can
+    # only be matched by bending the motion. (Markers scaled by 1/1000, the case this test
+    # used before, are now refused up front as a units problem: test_plausibility.py.)
     t = rea.synthesize(MODEL, duration=2.2)
-    write_lab_files(tmp_path, dict(t, markers=t["markers"] / 1000.0))
+    shifted = [
+        dict(c, point=c["point"] + np.array([0.3, 0.0, 0.0])) if c["segment"] == "calcn_r" else c
+        for c in t["contacts"]
+    ]
+    write_lab_files(tmp_path, dict(t, contacts=shifted))
     files = dict(markers=tmp_path / "trial.trc", grf=tmp_path / "grf.mot", external_loads=tmp_path / "grf.xml")
-    with pytest.raises(rea.FidelityError, match="does not track the measurement: marker_rms") as e:
+    with pytest.raises(rea.FidelityError, match="does not track the measurement") as e:
         rea.run(MODEL, **files, window="cycle")
     assert isinstance(e.value, rea.ReaError)
     res = e.value.result
     assert isinstance(res, rea.RunResult)
     assert e.value.fidelity["verdict"] == res.fidelity["verdict"] == "fail"
-    assert {c["name"]: c["status"] for c in res.fidelity["checks"]}["marker_rms"] == "fail"
+    assert {c["name"]: c["status"] for c in res.fidelity["checks"]}["rotation_rms_change"] == "fail"
     # Nothing is lost: the result can still be saved, marked.
     res.save(tmp_path / "out")
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["fidelity"]["verdict"] == "fail"

@@ -1164,9 +1164,25 @@ impl PyModel {
     }
 
     /// The inertial-parameter regressor of the ground wrench (issue 16,
-    /// `rea_core::adjust::regressor`): (.., n_segments, 6, 10), rows [F; M] world axes about
-    /// the world origin, columns [m, m c (3), I_xx, I_yy, I_zz, I_xy, I_xz, I_yz] (segment
-    /// frame, inertia about the segment origin).
+    /// ``rea_core::adjust::regressor``) (*batched*).
+    ///
+    /// Rows [F; M] in world axes about the world origin; columns [m, m c (3), I_xx, I_yy,
+    /// I_zz, I_xy, I_xz, I_yz] (segment frame, inertia about the segment origin). The
+    /// regressor times :meth:`inertial_parameters` is each segment's share of the ground
+    /// wrench.
+    ///
+    /// Parameters
+    /// ----------
+    /// q : array_like, shape (nq,) or (n_frames, nq)
+    ///     Coordinates in the order of ``coordinate_names`` (rad or m).
+    /// qd : array_like, same shape as ``q``
+    ///     Coordinate speeds.
+    /// qdd : array_like, same shape as ``q``
+    ///     Coordinate accelerations.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (.., n_segments, 6, 10)
     fn inertial_regressor<'py>(
         &self,
         py: Python<'py>,
@@ -1188,8 +1204,12 @@ impl PyModel {
         convert::array(py, &q.out_shape(&[ns, 6, N_PARAMS]), out)
     }
 
-    /// The ten standard inertial parameters of every segment (n_segments, 10), in the
-    /// order of `inertial_regressor`'s columns.
+    /// The ten standard inertial parameters of every segment, in the order of
+    /// :meth:`inertial_regressor`'s columns.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (n_segments, 10)
     fn inertial_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let m = &self.model;
         let out: Vec<f64> = m

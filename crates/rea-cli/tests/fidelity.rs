@@ -4,29 +4,14 @@
 //! marked; the limits come from `[rea.fidelity]` of --config.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::{rea, stderr, temp_dir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rea-cli-fidelity-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn rea(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rea"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use std::process::Output;
 
 fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// The demo's lab files in `d/demo/input`.

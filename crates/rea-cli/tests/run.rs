@@ -3,22 +3,10 @@
 //! markers; residuals vanish; missing motion input exits with code 2 and writes nothing.
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rea-cli-run-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn rea(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_rea"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{rea, temp_dir};
+use std::path::Path;
 
 fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()

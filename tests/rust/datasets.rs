@@ -816,8 +816,8 @@ fn rea_is_residual_free_and_faithful_on_every_dataset() {
     // where the measured reactions themselves put the whole-body centre of mass further than
     // that from the markers' (fidelity::consistency), within that distance: no residual-free
     // motion with these reactions can be closer, and the verdict says so.
-    // Measured: subject01 --cycle 0.633-1.867 s 0.58 deg RMS (pelvis_rotation), 1.88 deg max,
-    // pelvis 2.95 / 1.22 / 2.52 mm; BMClab 0.05-0.75 s 0.81 / 2.21 deg, pelvis 2.87 / 7.03 /
+    // Measured: subject01 --cycle 0.633-1.867 s 0.59 deg RMS (pelvis_rotation), 1.88 deg max,
+    // pelvis 3.00 / 1.20 / 2.20 mm against misfits of 2.55 / 1.32 / 1.21 mm; BMClab 0.05-0.75 s 0.81 / 2.21 deg, pelvis 2.87 / 7.03 /
     // 1.36 mm against a vertical misfit of 8.35 mm.
     let mut failures = Vec::new();
     for d in datasets() {

@@ -152,3 +152,92 @@ fn full_search_keeps_every_initial_joint_angle_near_its_measurement() {
         }
     }
 }
+
+#[test]
+fn issue_12_windows_track_opensims_ik_in_both_modes() {
+    // Issue 12 "Done when": subject01 0.4-1.6 s and 0.5-2.0 s, `pelvis` and `full`, rea's
+    // defaults with the lab's IK set-up (marker weights, coordinate tasks): every angle,
+    // pelvis included, within 1.0 deg RMS and 3 deg max of OpenSim's IK
+    // (`subject01_walk1_ik.mot`, the independent measurement; it covers 0.4-1.6 s, RRA's
+    // window: beyond it, of rea's unfiltered IK, which is within 0.015 deg of OpenSim's
+    // where both exist, tests/rust/datasets.rs), and the pelvis origin within 3 mm RMS of rea's filtered IK net of
+    // the estimated offset, on every axis. Measured (session 8, torsion bound 5 cm): worst
+    // angle 0.48 deg RMS / 1.88 deg max (0.4-1.6 s, ankle_angle_r: mostly the 6 Hz filter
+    // REA tracks), 0.69 / 1.88 deg (0.5-2.0 s, pelvis_rotation / ankle_angle_r); pelvis
+    // origin 1.6 / 1.5 / 2.1 mm and 2.3 / 2.5 / 2.3 mm (`full` within 0.15 mm). With the
+    // torsion bound at 2 cm (before) the lateral change at 0.5-2.0 s was 3.01 / 3.06 mm.
+    let Some(d) = shared_dir() else { return };
+    let model = read_osim(&d.join("subject01_simbody.osim"))
+        .expect("osim")
+        .model;
+    let loads = ExternalLoads::read(&d.join("subject01_walk1_grf.xml")).expect("loads");
+    let setup = d.join("subject01_Setup_IK.xml");
+    let lab = read_lab_trial(
+        &model,
+        &d.join("subject01_walk1.trc"),
+        &d.join("subject01_walk1_grf.mot"),
+        &loads,
+    )
+    .expect("trial");
+    let osim_ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
+    let w = ik_task_weights(&model, &setup).expect("weights");
+    let nq = model.nq();
+    let mut failures = Vec::new();
+    for window in [(0.4, 1.6), (0.5, 2.0)] {
+        for mode in [OptimizeMode::Pelvis, OptimizeMode::Full] {
+            let mut s = PipelineSettings {
+                window: Window::Range {
+                    start: window.0,
+                    end: window.1,
+                },
+                ..Default::default()
+            };
+            s.rea.optimize = mode;
+            s.ik.coordinate_tasks = ik_coordinate_tasks(&model, &setup).expect("tasks");
+            let res = run(&model, &lab, Some(&w), &s, &mut no_observer()).expect("pipeline");
+            let r = &res.rea;
+            let (mut worst_rms, mut worst_max) = ((0.0f64, ""), (0.0f64, ""));
+            for (i, c) in model.coordinates().iter().enumerate() {
+                if c.locked || c.kind != rea_core::model::CoordinateKind::Rotational {
+                    continue;
+                }
+                let d: Vec<f64> = r
+                    .time
+                    .iter()
+                    .enumerate()
+                    .map(|(k, t)| {
+                        let reference = match osim_ik.time.iter().position(|s| (s - t).abs() < 1e-3)
+                        {
+                            Some(j) => osim_ik.q[j * nq + i],
+                            None => res.ik.q[(res.window[0] + k) * nq + i],
+                        };
+                        (r.q[k * nq + i] - reference).to_degrees()
+                    })
+                    .collect();
+                let rms = rms(d.iter().copied());
+                let max = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                if rms > worst_rms.0 {
+                    worst_rms = (rms, &c.name);
+                }
+                if max > worst_max.0 {
+                    worst_max = (max, &c.name);
+                }
+            }
+            let net = r.root_change_net_of_offset.map(|v| v * 1e3);
+            eprintln!(
+                "{window:?} {mode:?}: worst angle {:.2} deg RMS ({}), {:.2} deg max ({}); pelvis net of the offset {net:.2?} mm; verdict {:?}",
+                worst_rms.0, worst_rms.1, worst_max.0, worst_max.1, res.fidelity.verdict
+            );
+            if worst_rms.0 > 1.0 || worst_max.0 > 3.0 {
+                failures.push(format!(
+                    "{window:?} {mode:?}: {:.2} deg RMS ({}), {:.2} deg max ({})",
+                    worst_rms.0, worst_rms.1, worst_max.0, worst_max.1
+                ));
+            }
+            if net.iter().any(|v| *v > 3.0) {
+                failures.push(format!("{window:?} {mode:?}: pelvis {net:.2?} mm"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

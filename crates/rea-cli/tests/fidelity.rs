@@ -125,6 +125,7 @@ fn the_demo_passes_with_the_contract_keys() {
         "translation_max_change",
         "translation_end_change",
         "offset_at_bound",
+        "calibration_at_bound",
         "optimizer_not_converged",
         "diverged",
         "residual_after",

@@ -26,6 +26,7 @@
 //! | `translation_max_change` | the same for the largest change |
 //! | `translation_end_change` | the same at the first or last frame |
 //! | `offset_at_bound` | largest `|offset_k| / offset_bound_k` over the estimated offset components |
+//! | `calibration_at_bound` | largest `|c_k| / calibration_bound_k` over the estimated force-plate calibration components (gain, tilt_x, tilt_z, torsion) |
 //! | `optimizer_not_converged` | simulations used; flagged when the outer search stopped for any reason but its convergence test (evaluation or iteration budget, stall, cancel) |
 //! | `diverged` | 1 when the final simulation diverged, else 0 |
 //! | `residual_after` | largest `|residual|` left on the REA motion, N or Nm |
@@ -317,6 +318,9 @@ pub fn assess(
     let use_markers = has_markers && settings.cost != CostKind::Coordinates;
     if use_markers && settings.estimate_offset && settings.optimize != OptimizeMode::None {
         checks.extend(offset_check(result, settings));
+    }
+    if !result.contacts.is_empty() && settings.optimize != OptimizeMode::None {
+        checks.extend(calibration_check(result, settings));
     }
     checks.push(optimizer_check(result, settings));
     checks.push(divergence_check(result, limits));
@@ -620,6 +624,57 @@ fn offset_check(result: &ReaResult, settings: &ReaSettings) -> Option<Check> {
             .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m })
             * 1e3,
         settings.offset_bound[k] * 1e3
+    ));
+    Some(c)
+}
+
+/// `calibration_at_bound`: the estimated force-plate calibration component nearest its
+/// bound, over the solved segments (`None` when no component has a bound).
+fn calibration_check(result: &ReaResult, settings: &ReaSettings) -> Option<Check> {
+    const NAMES: [&str; 4] = ["gain", "tilt_x", "tilt_z", "torsion"];
+    let calibrations: Vec<[f64; 4]> = if result.segments.is_empty() {
+        vec![result.plate_calibration.as_array()]
+    } else {
+        result
+            .segments
+            .iter()
+            .map(|s| s.plate_calibration.as_array())
+            .collect()
+    };
+    let mut worst: Option<(f64, usize, f64)> = None;
+    for c in &calibrations {
+        for k in 0..4 {
+            let b = settings.calibration_bound[k];
+            if b > 0.0 {
+                let r = c[k].abs() / b;
+                if worst.is_none_or(|w| r > w.0) {
+                    worst = Some((r, k, c[k]));
+                }
+            }
+        }
+    }
+    let (ratio, k, value) = worst?;
+    // The search clamps at the bound; 0.1 % below it counts as at it (as the offset's).
+    let at = 1.0 - 1e-3;
+    let mut c = flag_check(
+        "calibration_at_bound",
+        ratio,
+        at,
+        Unit::Ratio,
+        ratio >= at,
+        settings.fidelity.calibration_at_bound,
+    );
+    c.coordinate = Some(format!("calibration_{}", NAMES[k]));
+    let (unit, scale) = match k {
+        0 => ("", 1.0),
+        1 | 2 => (" deg", 180.0 / std::f64::consts::PI),
+        _ => (" mm", 1e3),
+    };
+    c.detail = Some(format!(
+        "plate calibration {} {:.3}{unit}, bound {:.3}{unit}",
+        NAMES[k],
+        value * scale,
+        settings.calibration_bound[k] * scale
     ));
     Some(c)
 }

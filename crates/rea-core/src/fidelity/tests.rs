@@ -72,6 +72,7 @@ fn case() -> Case {
         segments: vec![SegmentInfo {
             frames: [0, NF - 1],
             offset: [0.0; 3],
+            plate_calibration: Default::default(),
             status: Status::Converged,
             evaluations: 100,
         }],
@@ -312,6 +313,61 @@ fn offset_at_its_bound_warns_only_when_estimated() {
     c.settings.estimate_offset = true;
     c.settings.fidelity.offset_at_bound = Severity::Fail;
     assert_eq!(c.assess().verdict, Verdict::Fail);
+}
+
+#[test]
+fn plate_calibration_at_its_bound_warns_only_with_reactions() {
+    use crate::contact::GroundReaction;
+    use crate::rea::PlateCalibration;
+    let mut c = case();
+    // No reactions: no calibration was estimated, no check.
+    assert!(
+        c.assess()
+            .checks
+            .iter()
+            .all(|c| c.name != "calibration_at_bound")
+    );
+    let time = c.result.time.clone();
+    c.result.contacts = vec![GroundReaction::from_samples(
+        "right".into(),
+        "calcn_r".to_string(),
+        time,
+        vec![[0.0, 700.0, 0.0]; NF],
+        vec![[0.0; 3]; NF],
+        vec![[0.0; 3]; NF],
+    )];
+    let interior = PlateCalibration {
+        gain: 0.01,
+        tilt_x: 0.001,
+        tilt_z: -0.002,
+        torsion: -0.03,
+    };
+    c.result.segments[0].plate_calibration = interior;
+    let f = c.assess();
+    let k = check(&f, "calibration_at_bound");
+    assert_eq!(k.status, Verdict::Pass);
+    assert_eq!(k.coordinate.as_deref(), Some("calibration_torsion"));
+    assert!((k.value - 0.03 / c.settings.calibration_bound[3]).abs() < 1e-12);
+    // The torsion held at its bound (a second segment, as the pipeline's long windows).
+    let mut second = c.result.segments[0].clone();
+    second.plate_calibration.torsion = -c.settings.calibration_bound[3];
+    c.result.segments.push(second);
+    let f = c.assess();
+    let k = check(&f, "calibration_at_bound");
+    assert_eq!(k.status, Verdict::Warn);
+    assert_eq!(k.coordinate.as_deref(), Some("calibration_torsion"));
+    assert!(
+        k.detail.as_deref().unwrap().contains("torsion -50.000 mm"),
+        "{k:?}"
+    );
+    assert_eq!(f.verdict, Verdict::Warn);
+    c.settings.fidelity.calibration_at_bound = Severity::Fail;
+    assert_eq!(c.assess().verdict, Verdict::Fail);
+    // A component that is not estimated (bound 0) never counts.
+    c.settings.calibration_bound[3] = 0.0;
+    let k = check(&c.assess(), "calibration_at_bound").clone();
+    assert_eq!(k.coordinate.as_deref(), Some("calibration_gain"));
+    assert_eq!(k.status, Verdict::Pass);
 }
 
 #[test]

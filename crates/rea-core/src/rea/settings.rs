@@ -174,10 +174,15 @@ pub struct ReaSettings {
     /// Bounds of the force-plate calibration estimated with the offset
     /// ([`super::simulate::PlateCalibration`]: vertical gain, tilts about x and z in rad,
     /// free-moment torsion in m); a component with bound 0 is not estimated. Default
-    /// (0.05, 0.035, 0.035, 0.02): a 5 % gain (a 3.6 kg mass mismatch at 72 kg), 2 deg of
-    /// tilt of the plates' vertical axis and 2 cm of torsion arm (14 N m of free moment at
+    /// (0.05, 0.035, 0.035, 0.05): a 5 % gain (a 3.6 kg mass mismatch at 72 kg), 2 deg of
+    /// tilt of the plates' vertical axis and 5 cm of torsion arm (35 N m of free moment at
     /// body weight); rea's choice, an extension of the paper's section 2.7. The tilts carry
-    /// a prior ([`ReaSettings::calibration_sd`]).
+    /// a prior ([`ReaSettings::calibration_sd`]). The bounds guard the search, they are not
+    /// a prior: a component at its bound is flagged by the fidelity check
+    /// `calibration_at_bound`. Measured (docs/fidelity.md): on a model without arms
+    /// (subject01's Gait2354) the torsion settles at 2.5-3.9 cm, taking up the yaw moment
+    /// of the missing arm swing; held at a 2 cm bound it pushed the lateral tilt to
+    /// compensate and the lateral pelvis path off by 3.0-3.1 mm (0.5-2.0 s).
     pub calibration_bound: [f64; 4],
     /// Scales of those components in the search. Default (0.005, 0.002, 0.002, 0.002).
     pub calibration_scale: [f64; 4],
@@ -263,7 +268,7 @@ impl Default for ReaSettings {
             q_scale: [1f64.to_radians(), 0.005],
             qd_scale: [10f64.to_radians(), 0.05],
             offset_scale: 0.005,
-            calibration_bound: [0.05, 0.035, 0.035, 0.02],
+            calibration_bound: [0.05, 0.035, 0.035, 0.05],
             calibration_scale: [0.005, 0.002, 0.002, 0.002],
             calibration_sd: [0.0, 0.25f64.to_radians(), 0.25f64.to_radians(), 0.0],
             initial_state_sd: [2f64.to_radians(), 0.01, 20f64.to_radians(), 0.1],

@@ -134,6 +134,8 @@ pub struct SegmentInfo {
     pub frames: [usize; 2],
     /// Its estimated (or fixed) offset, m.
     pub offset: [f64; 3],
+    /// Its estimated force-plate calibration (zero when not estimated).
+    pub plate_calibration: PlateCalibration,
     pub status: Status,
     pub evaluations: usize,
 }
@@ -653,6 +655,7 @@ pub fn solve(
     let segment = SegmentInfo {
         frames: [0, nf.saturating_sub(1)],
         offset,
+        plate_calibration: calibration,
         status: report.status,
         evaluations: report.evaluations,
     };

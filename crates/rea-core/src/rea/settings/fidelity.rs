@@ -126,6 +126,12 @@ pub struct FidelitySettings {
     /// a working lab's calibration error, so it is a symptom of a wrong basin (issue 12:
     /// whole-trial demo at its 50 mm bounds, 459 mm marker RMS).
     pub offset_at_bound: Severity,
+    /// An estimated force-plate calibration component at its bound (`calibration_bound`).
+    /// Default warn, as `offset_at_bound`: the bounds guard the search and are not a prior,
+    /// so a component held there means the search wanted more and traded the rest for it
+    /// (measured on subject01 with a 2 cm torsion bound: the lateral plate tilt took up
+    /// the difference and the pelvis path moved 3.0 mm laterally).
+    pub calibration_at_bound: Severity,
     /// The outer search stopped other than by its convergence test (budget, stall,
     /// cancel). Default warn: the best point so far is used and may still track; the
     /// measured checks above decide.
@@ -148,6 +154,7 @@ impl Default for FidelitySettings {
             translation_end_change: Limits::new(0.020, 0.050),
             residual_after: Limits::new(1e-6, 1e-6),
             offset_at_bound: Severity::Warn,
+            calibration_at_bound: Severity::Warn,
             optimizer_not_converged: Severity::Warn,
             diverged: Severity::Fail,
         }

@@ -320,6 +320,63 @@ fn a_window_with_a_contact_on_every_frame_has_no_flight() {
     );
 }
 
+#[test]
+fn regression_a_stance_without_its_reaction_is_support_not_flight() {
+    // Session 7 saw a walking window whose first frame had no plate load taken for flight:
+    // the warning said "ballistic" and the coordinate filter switched to the running rule.
+    // Here the second stance (0.35-0.60 s) of the synthetic run loses its reaction over
+    // 0.42-0.52 s (a foot on the floor off the plates): the measured centre of mass is held
+    // up there (the truth's mean vertical acceleration over those frames is about +1 g), so the
+    // frames are support without a reaction, not flight; the window 0.37-0.57 s has no flight,
+    // and the coordinate cutoff stays the fixed 6 Hz (the `auto` rule asks for flight).
+    let model = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).unwrap();
+    let (mut trial, _) = running_truth(&model, 1.05);
+    for r in &mut trial.reactions {
+        for (k, t) in r.time.clone().iter().enumerate() {
+            if (0.42..=0.52).contains(t) {
+                r.force[k] = [0.0; 3];
+            }
+        }
+    }
+    let settings = PipelineSettings {
+        window: Window::Range {
+            start: 0.37,
+            end: 0.57,
+        },
+        ..Default::default()
+    };
+    let res = run(&model, &trial, None, &settings, &mut no_observer()).unwrap();
+    eprintln!(
+        "flight {:?}, supported {:?}; warnings {:?}",
+        res.flight, res.supported_without_reaction, res.warnings
+    );
+    assert!(res.flight.is_empty(), "{:?}", res.flight);
+    assert_eq!(res.supported_without_reaction.len(), 1);
+    let a = res.window[0];
+    let [f0, f1] = res.supported_without_reaction[0];
+    let (t0, t1) = (res.rea.time[f0 - a], res.rea.time[f1 - a]);
+    // Within two frames of the edges (the reactions are filtered at 50 Hz before the
+    // contact threshold).
+    assert!(
+        (t0 - 0.42).abs() <= 2.0 / RATE + 1e-9 && (t1 - 0.52).abs() <= 2.0 / RATE + 1e-9,
+        "{t0:.3}-{t1:.3} s"
+    );
+    let warning = res
+        .warnings
+        .iter()
+        .find(|w| w.contains("supported"))
+        .expect("a warning naming the supported frames");
+    assert!(
+        warning.contains("not flight") && warning.contains("off the plates"),
+        "{warning}"
+    );
+    assert!(res.warnings.iter().all(|w| !w.contains("(flight)")));
+    assert_eq!(
+        res.coordinate_cutoff.hz,
+        settings.filter.coordinate_cutoff_hz
+    );
+}
+
 /// The running trial of `../shared/data/bmclab-rajagopal2015-run` (README: flight
 /// 0.297-0.403 s and 0.663-~0.755 s by a 20 N threshold on the 300 Hz GRF), 0.05-0.75 s,
 /// rea's IK with the lab's IK task set, `--optimize pelvis` (the default): the flight

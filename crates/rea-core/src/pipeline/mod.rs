@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 pub mod adjust;
 pub mod adjusted_model;
 pub mod load;
+pub mod no_contact;
 pub mod plausibility;
 pub mod report;
 pub mod results;
@@ -161,10 +162,15 @@ pub struct PipelineResult {
     /// Does the REA result still track the measurement ([`crate::fidelity`]; tracked
     /// markers: IK weight > 0).
     pub fidelity: crate::fidelity::Fidelity,
-    /// Flight intervals inside the window: runs of frames where no measured contact is on,
-    /// `[first, last]` (inclusive indices into the marker frames, like `window`). REA gives
-    /// these frames no reaction, so the whole body is ballistic there.
+    /// Flight intervals inside the window: runs of frames where no measured contact is on
+    /// and the measured centre of mass falls ([`no_contact`]), `[first, last]` (inclusive
+    /// indices into the marker frames, like `window`). REA gives these frames no reaction,
+    /// so the whole body is ballistic there.
     pub flight: Vec<[usize; 2]>,
+    /// Runs of the window with no measured contact on where the measured body is held up
+    /// (a foot off the plates, [`no_contact`]): REA has no reaction to give there and cannot
+    /// track them; a warning says so.
+    pub supported_without_reaction: Vec<[usize; 2]>,
     /// The cutoff the coordinates were low-pass filtered with, and why
     /// ([`crate::signal::CutoffRule`]).
     pub coordinate_cutoff: CoordinateCutoff,
@@ -477,10 +483,25 @@ pub fn run(
 
     // 5. Window.
     let (a, b) = analysed_window(settings, trial, &time, &contacts)?;
-    let flight = flight_intervals(&contacts, a, b);
-    if !flight.is_empty() {
-        warnings.push(flight_warning(&flight, &time, a, b));
+    let no_contact =
+        no_contact::no_contact_runs(model, &contacts, &time, (&q_filtered, &qd_filtered), (a, b));
+    if !no_contact.flight.is_empty() {
+        warnings.push(no_contact::flight_warning(
+            &no_contact.flight,
+            &time,
+            (a, b),
+        ));
     }
+    if !no_contact.supported.is_empty() {
+        warnings.push(no_contact::supported_warning(
+            &no_contact.supported,
+            &time,
+            (a, b),
+        ));
+    }
+    let flight: Vec<[usize; 2]> = no_contact.flight.iter().map(|r| r.frames).collect();
+    let supported_without_reaction: Vec<[usize; 2]> =
+        no_contact.supported.iter().map(|r| r.frames).collect();
 
     // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
     // with flight (running) is filtered again at the cutoff the data call for. The plates
@@ -565,6 +586,7 @@ pub fn run(
         assignments,
         fidelity,
         flight,
+        supported_without_reaction,
         coordinate_cutoff,
         warnings,
         timings: [t_ik, t_filter, t_rea],
@@ -1348,44 +1370,6 @@ fn points_off_contact(c: &mut GroundReaction) {
             }
         }
     }
-}
-
-/// Runs of frames `a..=b` where no contact is on (flight), as inclusive `[first, last]`.
-fn flight_intervals(contacts: &[GroundReaction], a: usize, b: usize) -> Vec<[usize; 2]> {
-    let mut out: Vec<[usize; 2]> = Vec::new();
-    for k in a..=b {
-        if contacts.iter().any(|c| c.on[k]) {
-            continue;
-        }
-        match out.last_mut() {
-            Some(last) if last[1] + 1 == k => last[1] = k,
-            _ => out.push([k, k]),
-        }
-    }
-    out
-}
-
-/// The warning for flight frames in the window `a..=b` (issue 13: a window that starts in
-/// a flight phase ran without a word).
-fn flight_warning(flight: &[[usize; 2]], time: &[f64], a: usize, b: usize) -> String {
-    let n: usize = flight.iter().map(|f| f[1] - f[0] + 1).sum();
-    let list = flight
-        .iter()
-        .map(|f| format!("{:.3}-{:.3} s", time[f[0]], time[f[1]]))
-        .collect::<Vec<_>>()
-        .join(", ");
-    let mut msg = format!(
-        "{n} of the window's {} frames have no contact on (flight) in {} interval{}: {list}; REA gives them no reaction, so the body is ballistic there (a foot loaded off the plates would be taken for flight)",
-        b - a + 1,
-        flight.len(),
-        if flight.len() == 1 { "" } else { "s" },
-    );
-    if n == b - a + 1 {
-        msg.push_str("; the whole window is in flight");
-    } else if flight[0][0] == a {
-        msg.push_str("; the window starts in flight");
-    }
-    msg
 }
 
 /// The first full gait cycle: from a strike (off → on) of one contact to its next strike.

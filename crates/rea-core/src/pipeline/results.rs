@@ -232,14 +232,21 @@ pub fn fidelity_json(f: &crate::fidelity::Fidelity) -> Value {
     })
 }
 
-/// Frames of the window with no contact on (flight) and their time ranges, s.
+/// Frames of the window with no contact on where the body falls (flight) and their time
+/// ranges, s; `supported_without_reaction` the same for the runs where the measured body is
+/// held up without a reaction (a foot off the plates, [`crate::pipeline::no_contact`]).
 fn flight_summary(res: &PipelineResult) -> Value {
     let t0 = res.rea.time.first().copied().unwrap_or(0.0);
     let t = |k: usize| res.rea.time.get(k - res.window[0]).copied().unwrap_or(t0);
-    json!({
-        "frames": res.flight.iter().map(|f| f[1] - f[0] + 1).sum::<usize>(),
-        "intervals_s": res.flight.iter().map(|f| [t(f[0]), t(f[1])]).collect::<Vec<_>>(),
-    })
+    let runs = |r: &[[usize; 2]]| {
+        json!({
+            "frames": r.iter().map(|f| f[1] - f[0] + 1).sum::<usize>(),
+            "intervals_s": r.iter().map(|f| [t(f[0]), t(f[1])]).collect::<Vec<_>>(),
+        })
+    };
+    let mut flight = runs(&res.flight);
+    flight["supported_without_reaction"] = runs(&res.supported_without_reaction);
+    flight
 }
 
 /// The part of the summary that depends on the REA result alone (no pipeline, no files):

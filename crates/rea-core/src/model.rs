@@ -312,47 +312,29 @@ impl Model {
         self.coordinates.iter().map(|c| c.default).collect()
     }
     pub fn coordinate_names(&self) -> Vec<&str> {
-        self.coordinates.iter().map(|c| c.name.as_str()).collect()
+        names(&self.coordinates)
     }
     pub fn segment_names(&self) -> Vec<&str> {
-        self.segments.iter().map(|c| c.name.as_str()).collect()
+        names(&self.segments)
     }
     pub fn marker_names(&self) -> Vec<&str> {
-        self.markers.iter().map(|c| c.name.as_str()).collect()
+        names(&self.markers)
     }
     /// Looks a segment up by name.
     pub fn segment_id(&self, name: &str) -> Result<SegmentId> {
-        self.segments
-            .iter()
-            .position(|s| s.name == name)
-            .map(SegmentId)
-            .ok_or_else(|| Error::unknown("segment", name, self.segment_names()))
+        position_by_name("segment", &self.segments, name).map(SegmentId)
     }
     /// Looks a coordinate up by name.
     pub fn coordinate_id(&self, name: &str) -> Result<CoordinateId> {
-        self.coordinates
-            .iter()
-            .position(|s| s.name == name)
-            .map(CoordinateId)
-            .ok_or_else(|| Error::unknown("coordinate", name, self.coordinate_names()))
+        position_by_name("coordinate", &self.coordinates, name).map(CoordinateId)
     }
     /// Looks a marker up by name.
     pub fn marker_id(&self, name: &str) -> Result<MarkerId> {
-        self.markers
-            .iter()
-            .position(|s| s.name == name)
-            .map(MarkerId)
-            .ok_or_else(|| Error::unknown("marker", name, self.marker_names()))
+        position_by_name("marker", &self.markers, name).map(MarkerId)
     }
     /// Looks a joint up by name.
     pub fn joint_id(&self, name: &str) -> Result<JointId> {
-        self.joints
-            .iter()
-            .position(|s| s.name == name)
-            .map(JointId)
-            .ok_or_else(|| {
-                Error::unknown("joint", name, self.joints.iter().map(|j| j.name.as_str()))
-            })
+        position_by_name("joint", &self.joints, name).map(JointId)
     }
     /// Checks a `q`-sized slice (length and finiteness); `what` names it in errors.
     pub fn check_q(&self, what: &str, q: &[f64]) -> Result<()> {
@@ -495,6 +477,36 @@ pub fn normalized_axis(axis: &Vec3) -> Vec3 {
     } else {
         axis / n
     }
+}
+
+/// A part of a model looked up by its name (segment, joint, coordinate, marker).
+trait Named {
+    fn name(&self) -> &str;
+}
+/// `Named` for the parts that keep their name in a `name` field.
+macro_rules! named_by_field {
+    ($($part:ty),*) => {
+        $(impl Named for $part {
+            fn name(&self) -> &str {
+                &self.name
+            }
+        })*
+    };
+}
+named_by_field!(Segment, Joint, Coordinate, Marker);
+
+/// The names of `items`, in order.
+fn names<T: Named>(items: &[T]) -> Vec<&str> {
+    items.iter().map(Named::name).collect()
+}
+
+/// The index of the first of `items` called `name`, or [`Error::unknown`] listing the
+/// known names of that `kind`.
+fn position_by_name<T: Named>(kind: &'static str, items: &[T], name: &str) -> Result<usize> {
+    items
+        .iter()
+        .position(|s| s.name() == name)
+        .ok_or_else(|| Error::unknown(kind, name, items.iter().map(Named::name)))
 }
 
 fn check_vec(what: &str, v: &Vec3) -> Result<()> {

@@ -188,7 +188,6 @@ impl Table {
     /// empty or duplicate labels; a row with the wrong number of fields; a field that is not
     /// a number; non-finite or non-increasing time; a second header.
     pub fn from_str(text: &str, path: &Path) -> Result<Self> {
-        let text = text.trim_start_matches('\u{feff}');
         let mut lines = numbered_lines(text);
         let header = StorageHeader::parse(&mut lines, path)?;
         let (label_line, labels) = column_labels(&mut lines, header.last_line, path)?;

@@ -1,9 +1,11 @@
 //! Small helpers shared by the line-oriented text readers (`storage`, `trc`): line numbering,
 //! field splitting and number parsing and formatting. Private to `io`.
 
-/// Lines of `text` with their 1-based line numbers; a trailing `\r` (CRLF files) is removed.
+/// Lines of `text` with their 1-based line numbers; a leading byte-order mark (files saved by
+/// Windows editors) and a trailing `\r` on each line (CRLF files) are removed.
 pub(crate) fn numbered_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    text.split('\n')
+    text.trim_start_matches('\u{feff}')
+        .split('\n')
         .enumerate()
         .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
 }

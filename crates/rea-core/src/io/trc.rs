@@ -227,7 +227,6 @@ impl Markers {
     /// `NumFrames` disagreeing with the file (expected and found), a data row with too many
     /// fields, a field that is not a number, non-increasing time, no data rows.
     pub fn from_str(text: &str, path: &Path) -> Result<Self> {
-        let text = text.trim_start_matches('\u{feff}');
         let mut lines = numbered_lines(text);
         let n_lines = text.split('\n').count();
         let mut next_line = |what: &str| next_line(&mut lines, what, n_lines, path);

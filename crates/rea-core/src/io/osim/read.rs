@@ -412,6 +412,17 @@ fn add_joints(
     Ok(())
 }
 
+/// OpenSim 3's one element per inertia component, in the order of OpenSim 4's `inertia`
+/// (Ixx Iyy Izz Ixy Ixz Iyz, kg m²).
+pub(super) const INERTIA_TAGS: [&str; 6] = [
+    "inertia_xx",
+    "inertia_yy",
+    "inertia_zz",
+    "inertia_xy",
+    "inertia_xz",
+    "inertia_yz",
+];
+
 fn read_body(b: &Node, name: &str, path: &Path) -> Result<SegmentSpec> {
     let mass = child_number(b, "mass", path)?.ok_or_else(|| {
         Error::xml(
@@ -445,17 +456,7 @@ fn read_body(b: &Node, name: &str, path: &Path) -> Result<SegmentSpec> {
         None => {
             // OpenSim 3: one element per component.
             let mut c = [0.0; 6];
-            for (k, tag) in [
-                "inertia_xx",
-                "inertia_yy",
-                "inertia_zz",
-                "inertia_xy",
-                "inertia_xz",
-                "inertia_yz",
-            ]
-            .iter()
-            .enumerate()
-            {
+            for (k, tag) in INERTIA_TAGS.iter().enumerate() {
                 // Rounded as OpenSim 4 rounds them when it upgrades the file.
                 c[k] = upgrade_rounded(child_number(b, tag, path)?.unwrap_or(0.0));
             }

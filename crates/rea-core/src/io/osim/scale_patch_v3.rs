@@ -28,19 +28,11 @@ use roxmltree::Node;
 use super::super::marker_set::MarkerSpec;
 use super::super::xml::{child, child_name, child_path, escape, objects};
 use super::joints::upgrade_rounded;
+use super::read::INERTIA_TAGS;
 use super::scale_patch::{
     Edit, OsimPatch, format_number, join, mul, translation_function_edits, vec3,
 };
 use crate::error::{Error, Result};
-
-const INERTIA_TAGS: [&str; 6] = [
-    "inertia_xx",
-    "inertia_yy",
-    "inertia_zz",
-    "inertia_xy",
-    "inertia_xz",
-    "inertia_yz",
-];
 
 /// The scaling edits of an OpenSim 3 document (see the module docs).
 pub(super) fn scaling_edits(

@@ -66,138 +66,187 @@ fn series_over<'a>(
         .collect()
 }
 
+/// A figure: file name, caption, SVG document.
+type Figure = (String, String, String);
+
+/// One line-plot panel: title, unit, and the per-arm metric it plots.
+type Panel<'a> = (&'a str, &'a str, &'a dyn Fn(&ArmMetrics) -> f64);
+
 /// The figures `(file name, caption, SVG)` the results support (a figure needs at least two
 /// x values, or the 9 mm group for Fig. 5).
-pub fn figures(results: &[TrialMetrics]) -> Vec<(String, String, String)> {
-    let mut out = Vec::new();
+pub fn figures(results: &[TrialMetrics]) -> Vec<Figure> {
+    [
+        fig5_moment_errors(results),
+        fig6_kinematic_errors(results),
+        fig7_offsets(results),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// Fig. 5: joint-moment RMS error per joint group at 9 mm noise, mean ± SD per arm; `None`
+/// without 9 mm gait trials.
+fn fig5_moment_errors(results: &[TrialMetrics]) -> Option<Figure> {
     let g9 = group(results, Truth::Gait, 9.0, 0.0);
-    if !g9.is_empty() {
-        let cats = ["back", "hip", "knee", "ankle", "all joints"];
-        let series: Vec<(&str, Vec<f64>, Vec<f64>, &str)> = COLORS
-            .iter()
-            .map(|&(name, color)| {
-                let a = arm(&g9, name);
-                let col = |j: usize| a.iter().map(|x| x.moment_rms[j]).collect::<Vec<_>>();
-                (
-                    name,
-                    (0..5).map(|j| mean(&col(j))).collect(),
-                    (0..5).map(|j| sd(&col(j))).collect(),
-                    color,
-                )
-            })
-            .collect();
-        let title = format!(
-            "Fig. 5: joint-moment RMS error, 9 mm noise ({} trials)",
-            g9.len()
-        );
-        out.push((
-            "fig5_moment_errors.svg".to_string(),
-            "Fig. 5: joint-moment errors at 9 mm noise".to_string(),
-            stack(&[bar_chart(PANEL, &title, "Nm", &cats, &series)]),
-        ));
+    if g9.is_empty() {
+        return None;
     }
-    let mut noise: Vec<f64> = results
+    let cats = ["back", "hip", "knee", "ankle", "all joints"];
+    let series: Vec<(&str, Vec<f64>, Vec<f64>, &str)> = COLORS
         .iter()
-        .filter(|r| r.truth == Truth::Gait && r.offset_mm == 0.0 && r.noise_mm > 0.0)
-        .map(|r| r.noise_mm)
-        .collect();
-    noise.sort_by(f64::total_cmp);
-    noise.dedup();
-    if noise.len() >= 2 {
-        let keys: Vec<(f64, f64)> = noise.iter().map(|&n| (n, 0.0)).collect();
-        let panels: Vec<String> = [
+        .map(|&(name, color)| {
+            let a = arm(&g9, name);
+            let col = |j: usize| a.iter().map(|x| x.moment_rms[j]).collect::<Vec<_>>();
             (
-                "Fig. 6: marker error vs truth",
-                "mm",
-                &(|x: &ArmMetrics| 1e3 * x.marker_rms) as &dyn Fn(&ArmMetrics) -> f64,
-            ),
+                name,
+                (0..5).map(|j| mean(&col(j))).collect(),
+                (0..5).map(|j| sd(&col(j))).collect(),
+                color,
+            )
+        })
+        .collect();
+    let title = format!(
+        "Fig. 5: joint-moment RMS error, 9 mm noise ({} trials)",
+        g9.len()
+    );
+    Some((
+        "fig5_moment_errors.svg".to_string(),
+        "Fig. 5: joint-moment errors at 9 mm noise".to_string(),
+        stack(&[bar_chart(PANEL, &title, "Nm", &cats, &series)]),
+    ))
+}
+
+/// The distinct values of `x` over the gait trials that `keep` selects, ascending.
+fn gait_levels(
+    results: &[TrialMetrics],
+    keep: impl Fn(&TrialMetrics) -> bool,
+    x: impl Fn(&TrialMetrics) -> f64,
+) -> Vec<f64> {
+    let mut v: Vec<f64> = results
+        .iter()
+        .filter(|r| r.truth == Truth::Gait && keep(r))
+        .map(x)
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// One line plot per panel over the x values `xs` (group keys `keys`), every arm a series.
+fn metric_panels(
+    results: &[TrialMetrics],
+    keys: &[(f64, f64)],
+    xs: &[f64],
+    x_label: &str,
+    panels: &[Panel],
+) -> Vec<String> {
+    panels
+        .iter()
+        .map(|(title, unit, f)| {
+            line_plot(
+                PANEL,
+                title,
+                unit,
+                x_label,
+                xs,
+                &series_over(results, keys, *f),
+                true,
+            )
+        })
+        .collect()
+}
+
+/// Fig. 6: marker, pelvis-position and joint-angle errors vs the noise level (gait, no
+/// offset); `None` with fewer than two noise levels.
+fn fig6_kinematic_errors(results: &[TrialMetrics]) -> Option<Figure> {
+    let noise = gait_levels(
+        results,
+        |r| r.offset_mm == 0.0 && r.noise_mm > 0.0,
+        |r| r.noise_mm,
+    );
+    if noise.len() < 2 {
+        return None;
+    }
+    let keys: Vec<(f64, f64)> = noise.iter().map(|&n| (n, 0.0)).collect();
+    let panels = metric_panels(
+        results,
+        &keys,
+        &noise,
+        "mm noise",
+        &[
+            ("Fig. 6: marker error vs truth", "mm", &|x| {
+                1e3 * x.marker_rms
+            }),
             ("pelvis position error", "mm", &|x| 1e3 * x.pelvis_rms),
             ("joint angle error", "deg", &|x| x.angle_rms.to_degrees()),
-        ]
-        .iter()
-        .map(|(title, unit, f)| {
-            line_plot(
-                PANEL,
-                title,
-                unit,
-                "mm noise",
-                &noise,
-                &series_over(results, &keys, *f),
-                true,
-            )
-        })
-        .collect();
-        out.push((
-            "fig6_kinematic_errors.svg".to_string(),
-            "Fig. 6: kinematic errors vs noise".to_string(),
-            stack(&panels),
-        ));
+        ],
+    );
+    Some((
+        "fig6_kinematic_errors.svg".to_string(),
+        "Fig. 6: kinematic errors vs noise".to_string(),
+        stack(&panels),
+    ))
+}
+
+/// Fig. 7: marker and all-joint moment errors vs the marker offset at 9 mm noise, and the
+/// recovered offset's RMS error per axis; `None` with fewer than two offsets.
+fn fig7_offsets(results: &[TrialMetrics]) -> Option<Figure> {
+    let offsets = gait_levels(results, |r| r.noise_mm == 9.0, |r| r.offset_mm);
+    if offsets.len() < 2 {
+        return None;
     }
-    let mut offsets: Vec<f64> = results
-        .iter()
-        .filter(|r| r.truth == Truth::Gait && r.noise_mm == 9.0)
-        .map(|r| r.offset_mm)
-        .collect();
-    offsets.sort_by(f64::total_cmp);
-    offsets.dedup();
-    if offsets.len() >= 2 {
-        let keys: Vec<(f64, f64)> = offsets.iter().map(|&o| (9.0, o)).collect();
-        let mut panels: Vec<String> = [
-            (
-                "Fig. 7: marker error vs truth, 9 mm noise",
-                "mm",
-                &(|x: &ArmMetrics| 1e3 * x.marker_rms) as &dyn Fn(&ArmMetrics) -> f64,
-            ),
+    let keys: Vec<(f64, f64)> = offsets.iter().map(|&o| (9.0, o)).collect();
+    let mut panels = metric_panels(
+        results,
+        &keys,
+        &offsets,
+        "mm offset",
+        &[
+            ("Fig. 7: marker error vs truth, 9 mm noise", "mm", &|x| {
+                1e3 * x.marker_rms
+            }),
             ("all-joint moment error", "Nm", &|x| x.moment_rms[4]),
-        ]
+        ],
+    );
+    panels.push(line_plot(
+        PANEL,
+        "REA full: RMS of offset estimate − truth per axis",
+        "mm",
+        "mm offset",
+        &offsets,
+        &offset_error_series(results, &keys),
+        true,
+    ));
+    Some((
+        "fig7_offsets.svg".to_string(),
+        "Fig. 7: errors vs offset".to_string(),
+        stack(&panels),
+    ))
+}
+
+/// Recovered offset error per axis, REA full: RMS over trials at each group key (bias and
+/// scatter together; the vertical component is unbiased but scatters, RESULTS.md).
+fn offset_error_series(
+    results: &[TrialMetrics],
+    keys: &[(f64, f64)],
+) -> Vec<(&'static str, Vec<f64>, &'static str)> {
+    [("X", "#d62728"), ("Y (up)", "#9467bd"), ("Z", "#8c564b")]
         .iter()
-        .map(|(title, unit, f)| {
-            line_plot(
-                PANEL,
-                title,
-                unit,
-                "mm offset",
-                &offsets,
-                &series_over(results, &keys, *f),
-                true,
-            )
-        })
-        .collect();
-        // Recovered offset error per axis, REA full: RMS over trials (bias and scatter
-        // together; the vertical component is unbiased but scatters, RESULTS.md).
-        let axes: Vec<(&str, Vec<f64>, &str)> =
-            [("X", "#d62728"), ("Y (up)", "#9467bd"), ("Z", "#8c564b")]
+        .enumerate()
+        .map(|(c, &(name, color))| {
+            let ys = keys
                 .iter()
-                .enumerate()
-                .map(|(c, &(name, color))| {
-                    let ys = keys
+                .map(|&(n, o)| {
+                    let a = arm(&group(results, Truth::Gait, n, o), "full");
+                    let sq: Vec<f64> = a
                         .iter()
-                        .map(|&(n, o)| {
-                            let a = arm(&group(results, Truth::Gait, n, o), "full");
-                            let sq: Vec<f64> = a
-                                .iter()
-                                .map(|x| (1e3 * x.offset_error_xyz[c]).powi(2))
-                                .collect();
-                            mean(&sq).sqrt()
-                        })
+                        .map(|x| (1e3 * x.offset_error_xyz[c]).powi(2))
                         .collect();
-                    (name, ys, color)
+                    mean(&sq).sqrt()
                 })
                 .collect();
-        panels.push(line_plot(
-            PANEL,
-            "REA full: RMS of offset estimate − truth per axis",
-            "mm",
-            "mm offset",
-            &offsets,
-            &axes,
-            true,
-        ));
-        out.push((
-            "fig7_offsets.svg".to_string(),
-            "Fig. 7: errors vs offset".to_string(),
-            stack(&panels),
-        ));
-    }
-    out
+            (name, ys, color)
+        })
+        .collect()
 }

@@ -270,25 +270,45 @@ fn table4(s: &mut String, results: &[TrialMetrics]) {
     }
 }
 
-fn errors_table(s: &mut String, results: &[TrialMetrics]) {
-    let _ = writeln!(
-        s,
-        "\n## Errors vs truth (Figs. 5–7), Table 2's residuals and time (means over trials)\n"
-    );
-    let _ = writeln!(
-        s,
-        "| truth | noise (mm) | offset (mm) | arm | moment RMS all (Nm) | residual F RMS (N) | residual M RMS (Nm) | marker RMS (mm) | pelvis pos. RMS (mm) | joint angle RMS (deg) | offset error (mm) | time (s) | trials |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-    );
+/// Writes a section: `heading`, the table head `head` (header and rule lines), then one row
+/// per trial group and arm of `arms`: truth, noise, offset, arm, then the cells `cells` makes
+/// from the arm's trials (already joined with ` | `).
+fn group_arm_table(
+    s: &mut String,
+    results: &[TrialMetrics],
+    heading: &str,
+    head: &str,
+    arms: &[&str],
+    cells: impl Fn(&[&ArmMetrics]) -> String,
+) {
+    let _ = writeln!(s, "\n## {heading}\n");
+    let _ = writeln!(s, "{head}");
     for (truth, n, o) in groups(results) {
         let trials = group(results, truth, n, o);
-        for arm_name in super::ARMS {
+        for &arm_name in arms {
             let a = arm(&trials, arm_name);
-            let m =
-                |f: &dyn Fn(&ArmMetrics) -> f64| mean(&a.iter().map(|x| f(x)).collect::<Vec<_>>());
             let _ = writeln!(
                 s,
-                "| {} | {n} | {o} | {arm_name} | {:.2} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.3} | {:.2} | {:.2} | {} |",
+                "| {} | {n} | {o} | {arm_name} | {} |",
                 truth_name(truth),
+                cells(&a)
+            );
+        }
+    }
+}
+
+fn errors_table(s: &mut String, results: &[TrialMetrics]) {
+    group_arm_table(
+        s,
+        results,
+        "Errors vs truth (Figs. 5–7), Table 2's residuals and time (means over trials)",
+        "| truth | noise (mm) | offset (mm) | arm | moment RMS all (Nm) | residual F RMS (N) | residual M RMS (Nm) | marker RMS (mm) | pelvis pos. RMS (mm) | joint angle RMS (deg) | offset error (mm) | time (s) | trials |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        &super::ARMS,
+        |a| {
+            let m =
+                |f: &dyn Fn(&ArmMetrics) -> f64| mean(&a.iter().map(|x| f(x)).collect::<Vec<_>>());
+            format!(
+                "{:.2} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.3} | {:.2} | {:.2} | {}",
                 m(&|x| x.moment_rms[4]),
                 m(&|x| x.residual_force_rms),
                 m(&|x| x.residual_moment_rms),
@@ -298,9 +318,9 @@ fn errors_table(s: &mut String, results: &[TrialMetrics]) {
                 m(&|x| x.offset_error * 1e3),
                 m(&|x| x.seconds),
                 a.len()
-            );
-        }
-    }
+            )
+        },
+    );
 }
 
 pub(crate) fn truth_name(t: Truth) -> &'static str {
@@ -311,18 +331,13 @@ pub(crate) fn truth_name(t: Truth) -> &'static str {
 }
 
 fn offsets_table(s: &mut String, results: &[TrialMetrics]) {
-    let _ = writeln!(
+    group_arm_table(
         s,
-        "\n## Offset recovery per axis (Fig. 7; estimate − truth, mm, mean ± SD over trials; X anterior, Y up, Z right)\n"
-    );
-    let _ = writeln!(
-        s,
-        "| truth | noise (mm) | offset (mm) | arm | X | Y | Z | pelvis_ty error (mm) |\n|---|---|---|---|---|---|---|---|"
-    );
-    for (truth, n, o) in groups(results) {
-        let trials = group(results, truth, n, o);
-        for arm_name in ["full", "pelvis"] {
-            let a = arm(&trials, arm_name);
+        results,
+        "Offset recovery per axis (Fig. 7; estimate − truth, mm, mean ± SD over trials; X anterior, Y up, Z right)",
+        "| truth | noise (mm) | offset (mm) | arm | X | Y | Z | pelvis_ty error (mm) |\n|---|---|---|---|---|---|---|---|",
+        &["full", "pelvis"],
+        |a| {
             let cell = |c: usize| {
                 let v: Vec<f64> = a.iter().map(|x| 1e3 * x.offset_error_xyz[c]).collect();
                 format!("{:+.2} ± {:.2}", mean(&v), sd(&v))
@@ -332,17 +347,9 @@ fn offsets_table(s: &mut String, results: &[TrialMetrics]) {
                 .iter()
                 .filter_map(|x| x.error_rms.get(4).map(|e| 1e3 * e))
                 .collect();
-            let _ = writeln!(
-                s,
-                "| {} | {n} | {o} | {arm_name} | {} | {} | {} | {:.2} |",
-                truth_name(truth),
-                cell(0),
-                cell(1),
-                cell(2),
-                mean(&ty)
-            );
-        }
-    }
+            format!("{} | {} | {} | {:.2}", cell(0), cell(1), cell(2), mean(&ty))
+        },
+    );
 }
 
 fn table3(s: &mut String, results: &[TrialMetrics], names: &[String]) {

@@ -50,7 +50,7 @@ use crate::ik::{CoordinateTask, IkSettings, inverse_kinematics};
 use crate::io::ik_tasks::{CoordinateValueType, IkTaskSet};
 use crate::io::marker_set::{self, MarkerSpec};
 use crate::io::osim::{BodyValues, OsimPatch, osim_from_str, patch_osim};
-use crate::io::scale_setup::{ScaleSetup, ScalingStep};
+use crate::io::scale_setup::{MarkerPlacerSetup, Measurement, ScaleSetup, ScalingStep};
 use crate::io::trc::Markers;
 use crate::kinematics::{forward_kinematics, marker_positions, segment_pose};
 use crate::model::{Marker, Model};
@@ -112,170 +112,257 @@ pub struct ScaleResult {
     pub warnings: Vec<String>,
 }
 
-/// Runs the ScaleTool of `setup` (see the module docs).
+/// Runs the ScaleTool of `setup` (see the module docs): the marker set, the scale factors
+/// and scaling ([`scale_model`]), then the marker placement ([`place_static_markers`]).
 pub fn scale(setup: &ScaleSetup, options: &ScaleOptions) -> Result<ScaleResult> {
-    let model_path = match (&options.model, &setup.model_file) {
-        (Some(p), _) => p.clone(),
-        (None, Some(f)) => setup.resolve(f),
-        (None, None) => {
-            return Err(Error::invalid(
-                format!("{}: GenericModelMaker/model_file", setup.path.display()),
-                "the generic model (or give one with --model)",
-                "nothing",
-            ));
-        }
-    };
+    let model_path = generic_model_path(setup, options)?;
     let text = crate::io::read_text(&model_path)?;
     let generic = osim_from_str(&text, &model_path)?.model;
     let mut warnings = Vec::new();
 
     // 1. The marker set.
-    let mut specs = model_markers(&text, &model_path)?;
-    if let Some(f) = &setup.marker_set_file {
-        for m in marker_set::read(&setup.resolve(f))? {
-            specs.retain(|s| s.name != m.name);
-            specs.push(m);
-        }
-    }
+    let specs = generic_marker_specs(setup, &text, &model_path)?;
     let generic = with_marker_specs(&generic, &specs, &mut warnings)?;
-    let trial_for = |file: &Option<String>, what: &str| -> Result<Markers> {
-        let p = match (&options.static_trial, file) {
-            (Some(p), _) => p.clone(),
-            (None, Some(f)) => setup.resolve(f),
-            (None, None) => {
-                return Err(Error::invalid(
-                    format!("{}: {what}/marker_file", setup.path.display()),
-                    "the static trial (or give one with --static)",
-                    "nothing",
-                ));
-            }
-        };
-        Markers::read(&p)
-    };
 
     // 2-3. Scale factors and scaling.
-    let mut factors: Vec<(String, [f64; 3])> = generic
-        .segments()
-        .iter()
-        .map(|s| (s.name.clone(), [1.0; 3]))
-        .collect();
-    let mut measurements = Vec::new();
-    let mass = options.mass.unwrap_or(setup.mass);
-    let mut scaled_osim = text.clone();
-    let mut scaled_specs = specs.clone();
-    if let Some(scaler) = setup.scaler.as_ref().filter(|s| s.apply) {
-        let needs_trial = scaler.scaling_order.contains(&ScalingStep::Measurements)
-            && scaler.measurements.iter().any(|m| m.apply);
-        let trial = if needs_trial {
-            Some(trial_for(&scaler.marker_file, "ModelScaler")?)
-        } else {
-            None
-        };
-        let range = scaler.time_range;
-        for step in &scaler.scaling_order {
-            match step {
-                ScalingStep::Measurements => {
-                    let (Some(trial), true) = (&trial, needs_trial) else {
-                        continue;
-                    };
-                    let range = range.ok_or_else(|| {
-                        Error::invalid(
-                            format!("{}: ModelScaler/time_range", setup.path.display()),
-                            "two times (s) over which to average the marker distances",
-                            "nothing",
-                        )
-                    })?;
-                    let reports =
-                        scale_factors(&generic, trial, range, setup, &mut factors, &mut warnings)?;
-                    measurements = reports;
-                }
-                ScalingStep::ManualScale => {
-                    for s in scaler.manual_scales.iter().filter(|s| s.apply) {
-                        match factors.iter_mut().find(|(n, _)| *n == s.segment) {
-                            Some((_, f)) => *f = s.scales,
-                            None => warnings.push(format!(
-                                "manual scale for '{}': no such body in the model; not used",
-                                s.segment
-                            )),
-                        }
-                    }
-                }
-            }
-        }
-        let (patch, new_specs) = scaling_patch(
-            &generic,
-            &factors,
-            &specs,
-            scaler.preserve_mass_distribution,
-            mass,
-            &setup.name,
-        )?;
-        scaled_osim = patch_osim(&text, &model_path, &patch)?;
-        scaled_specs = new_specs;
-    }
-    let scaled = with_marker_specs(
-        &osim_from_str(&scaled_osim, &model_path)?.model,
-        &scaled_specs,
+    let scaled = scale_model(
+        setup,
+        options,
+        &generic,
+        &text,
+        &model_path,
+        &specs,
+        &mut warnings,
+    )?;
+    let model = with_marker_specs(
+        &osim_from_str(&scaled.osim, &model_path)?.model,
+        &scaled.specs,
         &mut Vec::new(),
     )?;
 
     // 4. Marker placement.
     let mut result = ScaleResult {
-        factors,
-        measurements,
-        osim: scaled_osim.clone(),
-        scaled_osim,
-        model: scaled.clone(),
-        markers: scaled_specs.clone(),
+        factors: scaled.factors,
+        measurements: scaled.measurements,
+        osim: scaled.osim.clone(),
+        scaled_osim: scaled.osim,
+        model: model.clone(),
+        markers: scaled.specs.clone(),
         static_q: None,
         moved: Vec::new(),
         static_errors: None,
         warnings,
     };
     if let Some(placer) = setup.placer.as_ref().filter(|p| p.apply) {
-        if placer.coordinate_file.is_some() {
-            return Err(Error::Unsupported {
-                what: format!(
-                    "{}: MarkerPlacer/coordinate_file (rea's static IK takes default_value and manual_value coordinate tasks only)",
-                    setup.path.display()
-                ),
-            });
-        }
-        let trial = trial_for(&placer.marker_file, "MarkerPlacer")?;
-        let range = placer.time_range.ok_or_else(|| {
-            Error::invalid(
-                format!("{}: MarkerPlacer/time_range", setup.path.display()),
-                "two times (s) over which to average the static trial",
-                "nothing",
-            )
-        })?;
-        let placed = place_markers(
-            &scaled,
-            &scaled_specs,
-            &trial,
-            range,
-            &placer.tasks,
-            &options.ik,
-            &setup.path,
+        place_static_markers(
+            setup,
+            options,
+            placer,
+            &model_path,
+            &model,
+            &scaled.specs,
+            &mut result,
         )?;
-        result.warnings.extend(placed.warnings);
-        let patch = OsimPatch {
-            markers: Some(placed.markers.clone()),
-            name: Some(setup.name.clone()).filter(|n| !n.is_empty()),
-            ..Default::default()
-        };
-        result.osim = patch_osim(&result.scaled_osim, &model_path, &patch)?;
-        result.model = with_marker_specs(
-            &osim_from_str(&result.osim, &model_path)?.model,
-            &placed.markers,
-            &mut Vec::new(),
-        )?;
-        result.markers = placed.markers;
-        result.static_q = Some(placed.q);
-        result.moved = placed.moved;
-        result.static_errors = Some(placed.errors);
     }
     Ok(result)
+}
+
+/// The generic model's file: `--model`, else the set-up's `GenericModelMaker/model_file`.
+fn generic_model_path(setup: &ScaleSetup, options: &ScaleOptions) -> Result<PathBuf> {
+    match (&options.model, &setup.model_file) {
+        (Some(p), _) => Ok(p.clone()),
+        (None, Some(f)) => Ok(setup.resolve(f)),
+        (None, None) => Err(Error::invalid(
+            format!("{}: GenericModelMaker/model_file", setup.path.display()),
+            "the generic model (or give one with --model)",
+            "nothing",
+        )),
+    }
+}
+
+/// The generic model's markers (`text`, the model file) with those of the set-up's
+/// `marker_set_file` replacing markers of the same name and adding the others.
+fn generic_marker_specs(
+    setup: &ScaleSetup,
+    text: &str,
+    model_path: &Path,
+) -> Result<Vec<MarkerSpec>> {
+    let mut specs = model_markers(text, model_path)?;
+    if let Some(f) = &setup.marker_set_file {
+        for m in marker_set::read(&setup.resolve(f))? {
+            specs.retain(|s| s.name != m.name);
+            specs.push(m);
+        }
+    }
+    Ok(specs)
+}
+
+/// Reads the static trial of the tool `what` (`ModelScaler`, `MarkerPlacer`): `--static`,
+/// else the tool's `marker_file`.
+fn static_trial(
+    setup: &ScaleSetup,
+    options: &ScaleOptions,
+    file: &Option<String>,
+    what: &str,
+) -> Result<Markers> {
+    let p = match (&options.static_trial, file) {
+        (Some(p), _) => p.clone(),
+        (None, Some(f)) => setup.resolve(f),
+        (None, None) => {
+            return Err(Error::invalid(
+                format!("{}: {what}/marker_file", setup.path.display()),
+                "the static trial (or give one with --static)",
+                "nothing",
+            ));
+        }
+    };
+    Markers::read(&p)
+}
+
+/// What the ModelScaler makes: the factors, their measurements, the scaled `.osim` text and
+/// its marker specs (the generic ones when scaling is off).
+struct ScaledModel {
+    factors: Vec<(String, [f64; 3])>,
+    measurements: Vec<MeasurementReport>,
+    osim: String,
+    specs: Vec<MarkerSpec>,
+}
+
+/// Steps 2-3 of the ScaleTool: the scale factors in the set-up's `scaling_order`
+/// (measurements, then or instead manual scales) and the scaled model text. Unused manual
+/// scales and measurements are reported in `warnings`.
+fn scale_model(
+    setup: &ScaleSetup,
+    options: &ScaleOptions,
+    generic: &Model,
+    text: &str,
+    model_path: &Path,
+    specs: &[MarkerSpec],
+    warnings: &mut Vec<String>,
+) -> Result<ScaledModel> {
+    let mut scaled = ScaledModel {
+        factors: generic
+            .segments()
+            .iter()
+            .map(|s| (s.name.clone(), [1.0; 3]))
+            .collect(),
+        measurements: Vec::new(),
+        osim: text.to_string(),
+        specs: specs.to_vec(),
+    };
+    let Some(scaler) = setup.scaler.as_ref().filter(|s| s.apply) else {
+        return Ok(scaled);
+    };
+    let mass = options.mass.unwrap_or(setup.mass);
+    let needs_trial = scaler.scaling_order.contains(&ScalingStep::Measurements)
+        && scaler.measurements.iter().any(|m| m.apply);
+    let trial = if needs_trial {
+        Some(static_trial(
+            setup,
+            options,
+            &scaler.marker_file,
+            "ModelScaler",
+        )?)
+    } else {
+        None
+    };
+    let range = scaler.time_range;
+    for step in &scaler.scaling_order {
+        match step {
+            ScalingStep::Measurements => {
+                let (Some(trial), true) = (&trial, needs_trial) else {
+                    continue;
+                };
+                let range = range.ok_or_else(|| {
+                    Error::invalid(
+                        format!("{}: ModelScaler/time_range", setup.path.display()),
+                        "two times (s) over which to average the marker distances",
+                        "nothing",
+                    )
+                })?;
+                scaled.measurements =
+                    scale_factors(generic, trial, range, setup, &mut scaled.factors, warnings)?;
+            }
+            ScalingStep::ManualScale => {
+                for s in scaler.manual_scales.iter().filter(|s| s.apply) {
+                    match scaled.factors.iter_mut().find(|(n, _)| *n == s.segment) {
+                        Some((_, f)) => *f = s.scales,
+                        None => warnings.push(format!(
+                            "manual scale for '{}': no such body in the model; not used",
+                            s.segment
+                        )),
+                    }
+                }
+            }
+        }
+    }
+    let (patch, new_specs) = scaling_patch(
+        generic,
+        &scaled.factors,
+        specs,
+        scaler.preserve_mass_distribution,
+        mass,
+        &setup.name,
+    )?;
+    scaled.osim = patch_osim(text, model_path, &patch)?;
+    scaled.specs = new_specs;
+    Ok(scaled)
+}
+
+/// Step 4 of the ScaleTool: places the markers of the scaled `model` (`specs`) on the
+/// MarkerPlacer's static pose and writes the final model, markers, static pose, moved
+/// markers and errors into `result`.
+fn place_static_markers(
+    setup: &ScaleSetup,
+    options: &ScaleOptions,
+    placer: &MarkerPlacerSetup,
+    model_path: &Path,
+    model: &Model,
+    specs: &[MarkerSpec],
+    result: &mut ScaleResult,
+) -> Result<()> {
+    if placer.coordinate_file.is_some() {
+        return Err(Error::Unsupported {
+            what: format!(
+                "{}: MarkerPlacer/coordinate_file (rea's static IK takes default_value and manual_value coordinate tasks only)",
+                setup.path.display()
+            ),
+        });
+    }
+    let trial = static_trial(setup, options, &placer.marker_file, "MarkerPlacer")?;
+    let range = placer.time_range.ok_or_else(|| {
+        Error::invalid(
+            format!("{}: MarkerPlacer/time_range", setup.path.display()),
+            "two times (s) over which to average the static trial",
+            "nothing",
+        )
+    })?;
+    let placed = place_markers(
+        model,
+        specs,
+        &trial,
+        range,
+        &placer.tasks,
+        &options.ik,
+        &setup.path,
+    )?;
+    result.warnings.extend(placed.warnings);
+    let patch = OsimPatch {
+        markers: Some(placed.markers.clone()),
+        name: Some(setup.name.clone()).filter(|n| !n.is_empty()),
+        ..Default::default()
+    };
+    result.osim = patch_osim(&result.scaled_osim, model_path, &patch)?;
+    result.model = with_marker_specs(
+        &osim_from_str(&result.osim, model_path)?.model,
+        &placed.markers,
+        &mut Vec::new(),
+    )?;
+    result.markers = placed.markers;
+    result.static_q = Some(placed.q);
+    result.moved = placed.moved;
+    result.static_errors = Some(placed.errors);
+    Ok(())
 }
 
 /// The model's own marker set as specs (empty when it has none).
@@ -342,65 +429,10 @@ pub fn scale_factors(
     forward_kinematics(generic, &mut data, &generic.default_q());
     let mut world = vec![Vec3::zeros(); generic.n_markers()];
     marker_positions(generic, &data, &mut world);
-    let (start, end) = find_frame_range(&trial.time, range[0], range[1]);
+    let frames = find_frame_range(&trial.time, range[0], range[1]);
     let mut reports = Vec::new();
     for m in scaler.measurements.iter().filter(|m| m.apply) {
-        let mut pairs = Vec::new();
-        let mut usable = !m.pairs.is_empty();
-        if m.pairs.is_empty() {
-            warnings.push(format!(
-                "measurement '{}': no marker pairs; not used",
-                m.name
-            ));
-        }
-        for [a, b] in &m.pairs {
-            let model_len = match (generic.marker_id(a), generic.marker_id(b)) {
-                (Ok(i), Ok(j)) => (world[i.0] - world[j.0]).norm(),
-                _ => {
-                    warnings.push(format!(
-                        "measurement '{}': marker pair ({a}, {b}) not both on the model; measurement not used",
-                        m.name
-                    ));
-                    usable = false;
-                    f64::NAN
-                }
-            };
-            let exp_len = match (trial.marker_index(a), trial.marker_index(b)) {
-                (Ok(i), Ok(j)) => {
-                    let mut sum = 0.0;
-                    for f in start..=end {
-                        let (Some(p), Some(q)) = (trial.position(f, i), trial.position(f, j))
-                        else {
-                            continue;
-                        };
-                        sum +=
-                            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2))
-                                .sqrt();
-                    }
-                    sum / (end - start + 1) as f64
-                }
-                _ => {
-                    warnings.push(format!(
-                        "measurement '{}': marker pair ({a}, {b}) not both in the trial; measurement not used",
-                        m.name
-                    ));
-                    usable = false;
-                    f64::NAN
-                }
-            };
-            if usable && exp_len.is_nan() {
-                warnings.push(format!(
-                    "measurement '{}': marker {a} or {b} is missing in a frame of {}-{} s; measurement not used",
-                    m.name, range[0], range[1]
-                ));
-                usable = false;
-            }
-            pairs.push(PairReport {
-                markers: [a.clone(), b.clone()],
-                model: model_len,
-                experimental: exp_len,
-            });
-        }
+        let (pairs, usable) = measure_pairs(generic, &world, trial, frames, range, m, warnings);
         let factor = if usable {
             let f =
                 pairs.iter().map(|p| p.experimental / p.model).sum::<f64>() / pairs.len() as f64;
@@ -409,21 +441,7 @@ pub fn scale_factors(
             None
         };
         if let Some(f) = factor {
-            for bs in &m.bodies {
-                match factors.iter_mut().find(|(n, _)| *n == bs.body) {
-                    Some((_, s)) => {
-                        for k in 0..3 {
-                            if bs.axes[k] {
-                                s[k] = f;
-                            }
-                        }
-                    }
-                    None => warnings.push(format!(
-                        "measurement '{}': body '{}' is not in the model; not scaled",
-                        m.name, bs.body
-                    )),
-                }
-            }
+            apply_measurement_factor(m, f, factors, warnings);
         }
         reports.push(MeasurementReport {
             name: m.name.clone(),
@@ -432,6 +450,104 @@ pub fn scale_factors(
         });
     }
     Ok(reports)
+}
+
+/// The model (default pose, marker positions `world`) and trial (mean over the frames
+/// `start..=end`) distances of each marker pair of `m`, and whether the measurement is usable:
+/// it has pairs, each marker on the model and in the trial, and no distance is NaN (a marker
+/// missing in a frame of `range`). Why a measurement is not used goes into `warnings`.
+fn measure_pairs(
+    generic: &Model,
+    world: &[Vec3],
+    trial: &Markers,
+    (start, end): (usize, usize),
+    range: [f64; 2],
+    m: &Measurement,
+    warnings: &mut Vec<String>,
+) -> (Vec<PairReport>, bool) {
+    let mut pairs = Vec::new();
+    let mut usable = !m.pairs.is_empty();
+    if m.pairs.is_empty() {
+        warnings.push(format!(
+            "measurement '{}': no marker pairs; not used",
+            m.name
+        ));
+    }
+    for [a, b] in &m.pairs {
+        let model_len = match (generic.marker_id(a), generic.marker_id(b)) {
+            (Ok(i), Ok(j)) => (world[i.0] - world[j.0]).norm(),
+            _ => {
+                warnings.push(format!(
+                    "measurement '{}': marker pair ({a}, {b}) not both on the model; measurement not used",
+                    m.name
+                ));
+                usable = false;
+                f64::NAN
+            }
+        };
+        let exp_len = match (trial.marker_index(a), trial.marker_index(b)) {
+            (Ok(i), Ok(j)) => mean_trial_distance(trial, i, j, start, end),
+            _ => {
+                warnings.push(format!(
+                    "measurement '{}': marker pair ({a}, {b}) not both in the trial; measurement not used",
+                    m.name
+                ));
+                usable = false;
+                f64::NAN
+            }
+        };
+        if usable && exp_len.is_nan() {
+            warnings.push(format!(
+                "measurement '{}': marker {a} or {b} is missing in a frame of {}-{} s; measurement not used",
+                m.name, range[0], range[1]
+            ));
+            usable = false;
+        }
+        pairs.push(PairReport {
+            markers: [a.clone(), b.clone()],
+            model: model_len,
+            experimental: exp_len,
+        });
+    }
+    (pairs, usable)
+}
+
+/// The distance between the trial's markers `i` and `j`, summed over the frames
+/// `start..=end` where both are present and divided by the number of frames, m.
+fn mean_trial_distance(trial: &Markers, i: usize, j: usize, start: usize, end: usize) -> f64 {
+    let mut sum = 0.0;
+    for f in start..=end {
+        let (Some(p), Some(q)) = (trial.position(f, i), trial.position(f, j)) else {
+            continue;
+        };
+        sum += ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+    }
+    sum / (end - start + 1) as f64
+}
+
+/// Sets the factor `f` of measurement `m` on the axes it names of each of its bodies in
+/// `factors`; a body not in the model is reported in `warnings`.
+fn apply_measurement_factor(
+    m: &Measurement,
+    f: f64,
+    factors: &mut [(String, [f64; 3])],
+    warnings: &mut Vec<String>,
+) {
+    for bs in &m.bodies {
+        match factors.iter_mut().find(|(n, _)| *n == bs.body) {
+            Some((_, s)) => {
+                for k in 0..3 {
+                    if bs.axes[k] {
+                        s[k] = f;
+                    }
+                }
+            }
+            None => warnings.push(format!(
+                "measurement '{}': body '{}' is not in the model; not scaled",
+                m.name, bs.body
+            )),
+        }
+    }
 }
 
 /// Mass, centre of mass and inertia of a body scaled by `s` (OpenSim's `Body::scale` and
@@ -613,7 +729,44 @@ pub fn place_markers(
         .cloned()
         .collect();
     let model = with_marker_specs(model, &specs, &mut warnings)?;
-    // The IK target: rows with t in [t0, t1] (range clamped to the data), plain mean.
+    let (t0, t1, rows) = static_rows(trial, range, setup_path)?;
+    // The placement positions: findFrameRange, NaN frames left out per marker.
+    let frames = find_frame_range(&trial.time, t0, t1);
+    let (target, placed) = static_targets(&model, trial, &rows, frames);
+    let weights: Vec<f64> = model
+        .markers()
+        .iter()
+        .map(|m| match tasks.marker_task(&m.name) {
+            Some(t) if t.apply => t.weight,
+            _ => 0.0,
+        })
+        .collect();
+    let settings = static_ik_settings(&model, tasks, ik, setup_path)?;
+    let res = inverse_kinematics(&model, &target, 1, &weights, &settings, None)?;
+    let q = res.q[..model.nq()].to_vec();
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &q);
+    let mut world = vec![Vec3::zeros(); model.n_markers()];
+    marker_positions(&model, &data, &mut world);
+    let errors = static_marker_errors(&world, &target, &weights);
+    let (markers, moved) = moved_marker_specs(&model, &data, &specs, &placed, &mut warnings);
+    Ok(Placement {
+        markers,
+        q,
+        moved,
+        errors,
+        warnings,
+    })
+}
+
+/// The static trial's time range `range` clamped to the data (`t0`, `t1`) and the rows with
+/// a time in it (the IK target's rows); an error when no row is in the range.
+fn static_rows(
+    trial: &Markers,
+    range: [f64; 2],
+    setup_path: &Path,
+) -> Result<(f64, f64, Vec<usize>)> {
+    let nf = trial.n_frames();
     let t0 = range[0].max(trial.time[0]);
     let t1 = range[1].min(trial.time[nf - 1]);
     let rows: Vec<usize> = (0..nf)
@@ -630,8 +783,19 @@ pub fn place_markers(
             format!("{} to {} s", range[0], range[1]),
         ));
     }
-    // The placement positions: findFrameRange, NaN frames left out per marker.
-    let (start, end) = find_frame_range(&trial.time, t0, t1);
+    Ok((t0, t1, rows))
+}
+
+/// Per marker of `model`: the IK target (plain mean over `rows`, missing positions counted
+/// as zero, as a flat `n_markers * 3` vector) and the placement position (mean over the
+/// frames `start..=end` where the marker is present and not NaN; NaN when never). Markers not
+/// in the trial keep NaN in both.
+fn static_targets(
+    model: &Model,
+    trial: &Markers,
+    rows: &[usize],
+    (start, end): (usize, usize),
+) -> (Vec<f64>, Vec<[f64; 3]>) {
     let nm = model.n_markers();
     let mut target = vec![f64::NAN; nm * 3];
     let mut placed = vec![[f64::NAN; 3]; nm];
@@ -640,7 +804,7 @@ pub fn place_markers(
             continue;
         };
         let mut sum = [0.0; 3];
-        for &r in &rows {
+        for &r in rows {
             if let Some(p) = trial.position(r, j) {
                 for c in 0..3 {
                     sum[c] += p[c];
@@ -666,16 +830,19 @@ pub fn place_markers(
             placed[k] = acc.map(|a| a / n as f64);
         }
     }
-    let weights: Vec<f64> = model
-        .markers()
-        .iter()
-        .map(|m| match tasks.marker_task(&m.name) {
-            Some(t) if t.apply => t.weight,
-            _ => 0.0,
-        })
-        .collect();
-    // The coordinate tasks keep their OpenSim weights: the IK weighs them against the
-    // weighted mean of the squared marker errors, as OpenSim's Assembler does.
+    (target, placed)
+}
+
+/// `ik` with the set-up's applied coordinate tasks in place of its own. The coordinate tasks
+/// keep their OpenSim weights: the IK weighs them against the weighted mean of the squared
+/// marker errors, as OpenSim's Assembler does. Errors on a coordinate the model lacks and on
+/// `from_file` values.
+fn static_ik_settings(
+    model: &Model,
+    tasks: &IkTaskSet,
+    ik: &IkSettings,
+    setup_path: &Path,
+) -> Result<IkSettings> {
     let mut settings = ik.clone();
     settings.coordinate_tasks.clear();
     for t in tasks.coordinate_tasks.iter().filter(|t| t.apply) {
@@ -697,14 +864,14 @@ pub fn place_markers(
             value,
         });
     }
-    let res = inverse_kinematics(&model, &target, 1, &weights, &settings, None)?;
-    let q = res.q[..model.nq()].to_vec();
-    let mut data = Data::new(&model);
-    forward_kinematics(&model, &mut data, &q);
-    let mut world = vec![Vec3::zeros(); nm];
-    marker_positions(&model, &data, &mut world);
+    Ok(settings)
+}
+
+/// RMS and largest distance between the posed markers `world` and the finite targets
+/// `target` (flat, `n_markers * 3`) of the weighted markers, m (RMS 0 when none).
+fn static_marker_errors(world: &[Vec3], target: &[f64], weights: &[f64]) -> (f64, f64) {
     let (mut sq, mut worst, mut count) = (0.0, 0.0_f64, 0usize);
-    for k in 0..nm {
+    for k in 0..world.len() {
         let t = Vec3::new(target[k * 3], target[k * 3 + 1], target[k * 3 + 2]);
         if weights[k] > 0.0 && t.iter().all(|x| x.is_finite()) {
             let e = (world[k] - t).norm();
@@ -713,7 +880,20 @@ pub fn place_markers(
             count += 1;
         }
     }
-    let mut out = specs.clone();
+    ((sq / count.max(1) as f64).sqrt(), worst)
+}
+
+/// `specs` with each free marker moved to its placement position `placed` expressed in its
+/// segment's frame at the static pose (`data`), and the names of the moved markers. Fixed
+/// markers stay; one without a placement position stays with a warning.
+fn moved_marker_specs(
+    model: &Model,
+    data: &Data,
+    specs: &[MarkerSpec],
+    placed: &[[f64; 3]],
+    warnings: &mut Vec<String>,
+) -> (Vec<MarkerSpec>, Vec<String>) {
+    let mut out = specs.to_vec();
     let mut moved = Vec::new();
     for (k, mk) in model.markers().iter().enumerate() {
         let Some(spec) = out.iter_mut().find(|s| s.name == mk.name) else {
@@ -730,18 +910,12 @@ pub fn place_markers(
             ));
             continue;
         }
-        let pose = segment_pose(&model, &data, mk.segment);
+        let pose = segment_pose(model, data, mk.segment);
         let local = pose.inverse_apply_point(&Vec3::from(p));
         spec.location = [local.x, local.y, local.z];
         moved.push(mk.name.clone());
     }
-    Ok(Placement {
-        markers: out,
-        q,
-        moved,
-        errors: ((sq / count.max(1) as f64).sqrt(), worst),
-        warnings,
-    })
+    (out, moved)
 }
 
 /// The files [`write_outputs`] wrote.

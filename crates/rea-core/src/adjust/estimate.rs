@@ -346,16 +346,19 @@ fn box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lo: &[f64], hi: &[f64]) -> DVector
     d
 }
 
-/// Estimates the unknowns of `problem` from `obs` (see the module docs).
-pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<Estimate> {
-    let n = obs.n_frames();
-    if n < 2 {
-        return Err(Error::invalid(
-            "model adjustment frames",
-            "at least 2 frames with kinematics and reactions",
-            n,
-        ));
-    }
+/// The unknowns of a [`Problem`] in the order of `x`: names, prior means (`x0`, the model's
+/// values), prior standard deviations and bounds.
+struct Unknowns {
+    names: Vec<String>,
+    x0: Vec<f64>,
+    sd: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+/// Where each unknown of `problem` sits in `x` (mass factors of the groups first, then the
+/// chosen COM components of each segment of `problem.coms`) and its prior and bounds.
+fn unknowns(model: &Model, problem: &Problem) -> (Layout, Unknowns) {
     let ns = model.n_segments();
     let mut lay = Layout {
         group_of: vec![None; ns],
@@ -389,52 +392,98 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         }
     }
     lay.n = x0.len();
-    let np = lay.n;
-    let fr = regressor_frames(model, obs)?;
-    let wrow = |i: usize| {
-        if i < 3 {
-            1.0 / problem.force_scale
-        } else {
-            1.0 / problem.moment_scale
-        }
+    let unknowns = Unknowns {
+        names,
+        x0,
+        sd,
+        lo,
+        hi,
     };
-    let rss = |x: &[f64]| -> f64 {
-        (0..n)
+    (lay, unknowns)
+}
+
+/// The weight of residual row `i` (0-2 force, 3-5 moment): one over its scale.
+fn row_weight(problem: &Problem, i: usize) -> f64 {
+    if i < 3 {
+        1.0 / problem.force_scale
+    } else {
+        1.0 / problem.moment_scale
+    }
+}
+
+/// What the frames, regressors and layout of one estimation are.
+struct Fit<'a> {
+    model: &'a Model,
+    fr: &'a Frames,
+    lay: &'a Layout,
+    problem: &'a Problem,
+    n_frames: usize,
+}
+
+impl Fit<'_> {
+    /// The weighted residual sum of squares over all frames at `x`.
+    fn rss(&self, x: &[f64]) -> f64 {
+        (0..self.n_frames)
             .map(|k| {
-                let r = frame_residual(model, &fr, &lay, x, k, None);
-                (0..6).map(|i| (r[i] * wrow(i)).powi(2)).sum::<f64>()
+                let r = frame_residual(self.model, self.fr, self.lay, x, k, None);
+                (0..6)
+                    .map(|i| (r[i] * row_weight(self.problem, i)).powi(2))
+                    .sum::<f64>()
             })
             .sum()
-    };
-    let corr = obs.correlation_frames.max(1.0);
-    let dof = ((6 * n) as f64 - np as f64).max(1.0);
+    }
+
+    /// The Gauss-Newton information matrix `H = Jᵀ W J` and gradient `g = -Jᵀ W r` of the
+    /// weighted residuals at `x`; `jac` is the per-frame Jacobian workspace.
+    fn normal_equations(&self, x: &[f64], jac: &mut [[f64; 6]]) -> (DMatrix<f64>, DVector<f64>) {
+        let np = self.lay.n;
+        let wrow = |i: usize| row_weight(self.problem, i);
+        let mut h = DMatrix::<f64>::zeros(np, np);
+        let mut g = DVector::<f64>::zeros(np);
+        for k in 0..self.n_frames {
+            let r = frame_residual(self.model, self.fr, self.lay, x, k, Some(&mut *jac));
+            for a in 0..np {
+                for i in 0..6 {
+                    let wa = jac[a][i] * wrow(i) * wrow(i);
+                    g[a] -= wa * r[i];
+                    for b in a..np {
+                        h[(a, b)] += wa * jac[b][i];
+                    }
+                }
+            }
+        }
+        for a in 0..np {
+            for b in 0..a {
+                h[(a, b)] = h[(b, a)];
+            }
+        }
+        (h, g)
+    }
+
+    /// The residual of every frame at `x`.
+    fn residuals(&self, x: &[f64]) -> Vec<[f64; 6]> {
+        (0..self.n_frames)
+            .map(|k| frame_residual(self.model, self.fr, self.lay, x, k, None))
+            .collect()
+    }
+}
+
+/// The maximum a-posteriori fit: bounded Gauss-Newton steps (at most 30) with the prior,
+/// in up to three rounds that re-estimate the residual variance `sigma2` from the fit.
+/// Returns `x`, `sigma2`, the number of steps and the data's information matrix at the
+/// last step.
+fn fit_map(fit: &Fit, u: &Unknowns, dof: f64) -> (Vec<f64>, f64, usize, DMatrix<f64>) {
+    let np = fit.lay.n;
+    let Unknowns { x0, sd, lo, hi, .. } = u;
     let mut x = x0.clone();
-    let mut sigma2 = (rss(&x) / dof).max(1e-24);
+    let mut sigma2 = (fit.rss(&x) / dof).max(1e-24);
     let mut iterations = 0;
     let mut jac = vec![[0.0; 6]; np];
     let mut hdata = DMatrix::zeros(np, np);
     for round in 0..3 {
         for _ in 0..30 {
             iterations += 1;
-            let mut h = DMatrix::<f64>::zeros(np, np);
-            let mut g = DVector::<f64>::zeros(np);
-            for k in 0..n {
-                let r = frame_residual(model, &fr, &lay, &x, k, Some(&mut jac));
-                for a in 0..np {
-                    for i in 0..6 {
-                        let wa = jac[a][i] * wrow(i) * wrow(i);
-                        g[a] -= wa * r[i];
-                        for b in a..np {
-                            h[(a, b)] += wa * jac[b][i];
-                        }
-                    }
-                }
-            }
-            for a in 0..np {
-                for b in 0..a {
-                    h[(a, b)] = h[(b, a)];
-                }
-            }
+            let (h, g) = fit.normal_equations(&x, &mut jac);
             hdata = h.clone();
             // The fit weighs the frames as independent (the prior only regularises what
             // the data leave open); the standard errors below count the correlation.
@@ -456,23 +505,22 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
                 break;
             }
         }
-        let new = (rss(&x) / dof).max(1e-24);
+        let new = (fit.rss(&x) / dof).max(1e-24);
         let done = round > 0 && (new / sigma2 - 1.0).abs() < 1e-3;
         sigma2 = new;
         if done {
             break;
         }
     }
-    // Posterior covariance and identifiability at the estimate.
-    let s2 = sigma2 * corr;
-    let mut post = &hdata / s2;
-    for a in 0..np {
-        post[(a, a)] += 1.0 / (sd[a] * sd[a]);
-    }
-    let covariance = post.clone().try_inverse().ok_or_else(|| Error::Numerical {
-        what: "model adjustment".into(),
-        msg: "the posterior information matrix is singular".into(),
-    })?;
+    (x, sigma2, iterations, hdata)
+}
+
+/// The singular values of the prior-whitened information `hdata` (scaled by one over `s2`),
+/// largest first, and the combinations of unknowns (components above 0.1) whose singular
+/// value is below 1: the data tell less about them than the prior.
+fn identifiability(hdata: &DMatrix<f64>, u: &Unknowns, s2: f64) -> (Vec<f64>, Vec<Combination>) {
+    let np = u.sd.len();
+    let sd = &u.sd;
     let white = DMatrix::from_fn(np, np, |a, b| hdata[(a, b)] * sd[a] * sd[b] / s2);
     let eig = SymmetricEigen::new(white);
     let mut order: Vec<usize> = (0..np).collect();
@@ -488,14 +536,52 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
             singular_value: eig.eigenvalues[i].max(0.0).sqrt(),
             combination: (0..np)
                 .filter(|&a| eig.eigenvectors[(a, i)].abs() > 0.1)
-                .map(|a| (names[a].clone(), eig.eigenvectors[(a, i)]))
+                .map(|a| (u.names[a].clone(), eig.eigenvectors[(a, i)]))
                 .collect(),
         })
         .collect();
+    (singular_values, unidentifiable)
+}
+
+/// Estimates the unknowns of `problem` from `obs` (see the module docs).
+pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<Estimate> {
+    let n = obs.n_frames();
+    if n < 2 {
+        return Err(Error::invalid(
+            "model adjustment frames",
+            "at least 2 frames with kinematics and reactions",
+            n,
+        ));
+    }
+    let (lay, u) = unknowns(model, problem);
+    let np = lay.n;
+    let fr = regressor_frames(model, obs)?;
+    let fit = Fit {
+        model,
+        fr: &fr,
+        lay: &lay,
+        problem,
+        n_frames: n,
+    };
+    let corr = obs.correlation_frames.max(1.0);
+    let dof = ((6 * n) as f64 - np as f64).max(1.0);
+    let (x, sigma2, iterations, hdata) = fit_map(&fit, &u, dof);
+    // Posterior covariance and identifiability at the estimate.
+    let s2 = sigma2 * corr;
+    let mut post = &hdata / s2;
+    for a in 0..np {
+        post[(a, a)] += 1.0 / (u.sd[a] * u.sd[a]);
+    }
+    let covariance = post.clone().try_inverse().ok_or_else(|| Error::Numerical {
+        what: "model adjustment".into(),
+        msg: "the posterior information matrix is singular".into(),
+    })?;
+    let (singular_values, unidentifiable) = identifiability(&hdata, &u, s2);
+    let Unknowns { x0, lo, hi, .. } = &u;
     let tol = |a: usize| 1e-9 * (hi[a] - lo[a]).abs().max(1e-12);
     let parameters = (0..np)
         .map(|a| Parameter {
-            name: names[a].clone(),
+            name: u.names[a].clone(),
             prior: x0[a],
             value: x[a],
             se: covariance[(a, a)].max(0.0).sqrt(),
@@ -503,19 +589,14 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
             at_bound: x[a] <= lo[a] + tol(a) || x[a] >= hi[a] - tol(a),
         })
         .collect();
-    let residual = |x: &[f64]| -> Vec<[f64; 6]> {
-        (0..n)
-            .map(|k| frame_residual(model, &fr, &lay, x, k, None))
-            .collect()
-    };
     Ok(Estimate {
         problem: problem.clone(),
         parameters,
         covariance,
         singular_values,
         unidentifiable,
-        residual_before: residual(&x0),
-        residual_after: residual(&x),
+        residual_before: fit.residuals(x0),
+        residual_after: fit.residuals(&x),
         iterations,
         sigma: sigma2.sqrt(),
     })

@@ -388,70 +388,12 @@ impl ModelAdjustment {
     /// where it comes from or why it is null.
     pub fn to_json(&self, model: &Model) -> Value {
         let est = &self.estimate;
-        let p = &est.problem;
-        // Total mass and its SE: M = Σ_g α_g m_g + fixed.
-        let mut grad = vec![0.0; est.parameters.len()];
-        let mut after = 0.0;
-        for s in 0..model.n_segments() {
-            let (alpha, _) = est.segment(model, SegmentId(s));
-            after += alpha * model.segments()[s].mass;
-        }
-        for (g, (_, members)) in p.groups.iter().enumerate() {
-            grad[g] = members.iter().map(|s| model.segments()[s.0].mass).sum();
-        }
-        let np = grad.len();
-        let var: f64 = (0..np)
-            .map(|a| {
-                (0..np)
-                    .map(|b| grad[a] * est.covariance[(a, b)] * grad[b])
-                    .sum::<f64>()
-            })
-            .sum();
-        let mut segments = serde_json::Map::new();
-        for s in 0..model.n_segments() {
-            let sid = SegmentId(s);
-            let group = p.groups.iter().position(|(_, m)| m.contains(&sid));
-            let com_k = p.coms.iter().position(|c| *c == sid);
-            if group.is_none() && com_k.is_none() {
-                continue;
-            }
-            let sg = &model.segments()[s];
-            let (alpha, com) = est.segment(model, sid);
-            let mass = match group {
-                Some(g) => json!({
-                    "before": sg.mass, "after": alpha * sg.mass,
-                    "se": sg.mass * est.parameters[g].se,
-                    "at_bound": est.parameters[g].at_bound,
-                }),
-                None => {
-                    json!({ "before": sg.mass, "after": sg.mass, "se": 0.0, "at_bound": false })
-                }
-            };
-            // A component held at the model's value has SE 0.
-            let com_se = com_k.map(|_| {
-                [0, 1, 2].map(|a| est.com_index(sid, a).map_or(0.0, |i| est.parameters[i].se))
-            });
-            let com_at_bound = (0..3).any(|a| {
-                est.com_index(sid, a)
-                    .is_some_and(|i| est.parameters[i].at_bound)
-            });
-            segments.insert(
-                sg.name.clone(),
-                json!({
-                    "mass_kg": mass,
-                    "com_m": {
-                        "before": [sg.com.x, sg.com.y, sg.com.z],
-                        "after": [com.x, com.y, com.z],
-                        "se": com_se.map(|v| v.to_vec()),
-                        "at_bound": com_at_bound,
-                    },
-                }),
-            );
-        }
+        let (after, mass_se) = total_mass_after(est, model);
+        let segments = segments_json(est, model);
         json!({
             "applied": self.applied,
             "mode": self.mode.as_str(),
-            "total_mass_kg": { "before": model.total_mass(), "after": after, "se": var.max(0.0).sqrt() },
+            "total_mass_kg": { "before": model.total_mass(), "after": after, "se": mass_se },
             "segments": segments,
             "residuals_before": residual_json(&est.residual_before),
             "residuals_after": residual_json(&est.residual_after),
@@ -480,6 +422,79 @@ impl ModelAdjustment {
             },
         })
     }
+}
+
+/// The total mass at the estimate `est` of `model` and its standard error, kg:
+/// `M = Σ_g α_g m_g + fixed`, its variance `∇Mᵀ C ∇M` with the covariance `C` of the estimate.
+fn total_mass_after(est: &Estimate, model: &Model) -> (f64, f64) {
+    let p = &est.problem;
+    let mut grad = vec![0.0; est.parameters.len()];
+    let mut after = 0.0;
+    for s in 0..model.n_segments() {
+        let (alpha, _) = est.segment(model, SegmentId(s));
+        after += alpha * model.segments()[s].mass;
+    }
+    for (g, (_, members)) in p.groups.iter().enumerate() {
+        grad[g] = members.iter().map(|s| model.segments()[s.0].mass).sum();
+    }
+    let np = grad.len();
+    let var: f64 = (0..np)
+        .map(|a| {
+            (0..np)
+                .map(|b| grad[a] * est.covariance[(a, b)] * grad[b])
+                .sum::<f64>()
+        })
+        .sum();
+    (after, var.max(0.0).sqrt())
+}
+
+/// `model_adjustment.segments` of [`ModelAdjustment::to_json`]: each segment with an
+/// estimated mass or COM, its mass and COM before and after, their SEs and whether a
+/// bound holds them.
+fn segments_json(est: &Estimate, model: &Model) -> serde_json::Map<String, Value> {
+    let p = &est.problem;
+    let mut segments = serde_json::Map::new();
+    for s in 0..model.n_segments() {
+        let sid = SegmentId(s);
+        let group = p.groups.iter().position(|(_, m)| m.contains(&sid));
+        let com_k = p.coms.iter().position(|c| *c == sid);
+        if group.is_none() && com_k.is_none() {
+            continue;
+        }
+        let sg = &model.segments()[s];
+        let (alpha, com) = est.segment(model, sid);
+        let mass = match group {
+            Some(g) => json!({
+                "before": sg.mass, "after": alpha * sg.mass,
+                "se": sg.mass * est.parameters[g].se,
+                "at_bound": est.parameters[g].at_bound,
+            }),
+            None => {
+                json!({ "before": sg.mass, "after": sg.mass, "se": 0.0, "at_bound": false })
+            }
+        };
+        // A component held at the model's value has SE 0.
+        let com_se = com_k.map(|_| {
+            [0, 1, 2].map(|a| est.com_index(sid, a).map_or(0.0, |i| est.parameters[i].se))
+        });
+        let com_at_bound = (0..3).any(|a| {
+            est.com_index(sid, a)
+                .is_some_and(|i| est.parameters[i].at_bound)
+        });
+        segments.insert(
+            sg.name.clone(),
+            json!({
+                "mass_kg": mass,
+                "com_m": {
+                    "before": [sg.com.x, sg.com.y, sg.com.z],
+                    "after": [com.x, com.y, com.z],
+                    "se": com_se.map(|v| v.to_vec()),
+                    "at_bound": com_at_bound,
+                },
+            }),
+        );
+    }
+    segments
 }
 
 /// RRA's recommended mass change: `dm = mean(F_y residual) / g` (OpenSim RRA's log, "Total

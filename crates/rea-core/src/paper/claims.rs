@@ -56,6 +56,18 @@ impl ClaimReport {
 ///    offset estimated: reported only (see the comment at the check).
 pub fn check_claims(results: &[TrialMetrics], coordinate_names: &[String]) -> ClaimReport {
     let mut r = ClaimReport::default();
+    check_residuals(&mut r, results);
+    let g9 = group(results, Truth::Gait, 9.0, 0.0);
+    if !g9.is_empty() {
+        check_moment_errors(&mut r, &g9);
+    }
+    check_offsets(&mut r, results, &g9);
+    check_recorded_kinematics(&mut r, results, coordinate_names);
+    r
+}
+
+/// Claim 1: every REA arm of every trial leaves residuals below 1e-6 N and Nm.
+fn check_residuals(r: &mut ClaimReport, results: &[TrialMetrics]) {
     for t in results {
         for a in t.arms.iter().filter(|a| a.arm != "standard") {
             r.check(
@@ -71,39 +83,47 @@ pub fn check_claims(results: &[TrialMetrics], coordinate_names: &[String]) -> Cl
             );
         }
     }
-    let g9 = group(results, Truth::Gait, 9.0, 0.0);
-    if !g9.is_empty() {
-        for t in &g9 {
-            let st = arm(&[t], "standard")[0].moment_rms[4];
-            for a in t.arms.iter().filter(|a| a.arm != "standard") {
-                r.check(
-                    a.moment_rms[4] < st,
-                    format!(
-                        "9 mm seed {}: {} all-joint moment error {:.2} Nm < standard {st:.2} Nm",
-                        t.seed, a.arm, a.moment_rms[4]
-                    ),
-                );
-            }
-        }
-        for arm_name in ["full", "pelvis"] {
-            for (j, name, bound) in [
-                (0, "lumbar", 30.0),
-                (1, "hip", 0.0),
-                (2, "knee", -12.0),
-                (3, "ankle", -30.0),
-            ] {
-                let red = reductions(&g9, arm_name, j);
-                if red.is_empty() {
-                    continue;
-                }
-                let m = mean(&red);
-                r.check(
-                    m > bound,
-                    format!("9 mm: {arm_name} {name} moment error reduction {m:.1} % > {bound} %"),
-                );
-            }
+}
+
+/// Claim 2 on the 9 mm trials without offset `g9`: each REA arm's all-joint moment error
+/// below the standard pipeline's per trial, and the mean reductions per joint above their
+/// bounds.
+fn check_moment_errors(r: &mut ClaimReport, g9: &[&TrialMetrics]) {
+    for t in g9 {
+        let st = arm(&[t], "standard")[0].moment_rms[4];
+        for a in t.arms.iter().filter(|a| a.arm != "standard") {
+            r.check(
+                a.moment_rms[4] < st,
+                format!(
+                    "9 mm seed {}: {} all-joint moment error {:.2} Nm < standard {st:.2} Nm",
+                    t.seed, a.arm, a.moment_rms[4]
+                ),
+            );
         }
     }
+    for arm_name in ["full", "pelvis"] {
+        for (j, name, bound) in [
+            (0, "lumbar", 30.0),
+            (1, "hip", 0.0),
+            (2, "knee", -12.0),
+            (3, "ankle", -30.0),
+        ] {
+            let red = reductions(g9, arm_name, j);
+            if red.is_empty() {
+                continue;
+            }
+            let m = mean(&red);
+            r.check(
+                m > bound,
+                format!("9 mm: {arm_name} {name} moment error reduction {m:.1} % > {bound} %"),
+            );
+        }
+    }
+}
+
+/// Claim 3: with the largest offset on 9 mm noise, the all-joint moment error within 30 % of
+/// the error without offset (`g9`) and the horizontal offset recovered within 2 mm.
+fn check_offsets(r: &mut ClaimReport, results: &[TrialMetrics], g9: &[&TrialMetrics]) {
     let mut offsets: Vec<f64> = results
         .iter()
         .filter(|t| t.truth == Truth::Gait && t.noise_mm == 9.0 && t.offset_mm > 0.0)
@@ -113,7 +133,7 @@ pub fn check_claims(results: &[TrialMetrics], coordinate_names: &[String]) -> Cl
     if let (Some(&omax), false) = (offsets.last(), g9.is_empty()) {
         let go = group(results, Truth::Gait, 9.0, omax);
         for arm_name in ["full", "pelvis"] {
-            let base: Vec<f64> = arm(&g9, arm_name).iter().map(|a| a.moment_rms[4]).collect();
+            let base: Vec<f64> = arm(g9, arm_name).iter().map(|a| a.moment_rms[4]).collect();
             if base.is_empty() {
                 continue;
             }
@@ -136,6 +156,15 @@ pub fn check_claims(results: &[TrialMetrics], coordinate_names: &[String]) -> Cl
             }
         }
     }
+}
+
+/// Claim 4: on the recorded kinematics, REA's change of each angle under 1 deg RMS and of
+/// each pelvis translation under 3 mm RMS (the free vertical one at 9 mm reported only).
+fn check_recorded_kinematics(
+    r: &mut ClaimReport,
+    results: &[TrialMetrics],
+    coordinate_names: &[String],
+) {
     let roots: Vec<usize> = ["pelvis_tx", "pelvis_ty", "pelvis_tz"]
         .iter()
         .filter_map(|n| coordinate_names.iter().position(|c| c == n))
@@ -185,5 +214,4 @@ pub fn check_claims(results: &[TrialMetrics], coordinate_names: &[String]) -> Cl
             }
         }
     }
-    r
 }

@@ -94,41 +94,9 @@ impl RealKinematics {
             ));
         }
         let t = &table.time;
-        let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-        // Uniform up to time stamps rounded to the millisecond (subject01's files: 60 Hz
-        // written with 3 decimals, steps 0.016–0.017 s); the filter takes the mean rate.
-        if let Some(k) = (1..n).find(|&k| ((t[k] - t[k - 1]) - dt).abs() > 0.05 * dt + 5e-4) {
-            return Err(Error::invalid(
-                format!("{source}: time step at row {}", k + 1),
-                format!("uniform sampling (mean step {dt:.6} s) for the 6 Hz filter"),
-                t[k] - t[k - 1],
-            ));
-        }
+        let dt = uniform_step(t, source)?;
         let nq = model.nq();
-        let default = model.default_q();
-        let mut y = vec![0.0; n * nq];
-        let (mut mapped, mut held) = (Vec::new(), Vec::new());
-        for (i, c) in model.coordinates().iter().enumerate() {
-            match table.labels.iter().position(|l| *l == c.name) {
-                Some(j) => {
-                    let f = if table.in_degrees && c.kind == CoordinateKind::Rotational {
-                        std::f64::consts::PI / 180.0
-                    } else {
-                        1.0
-                    };
-                    for k in 0..n {
-                        y[k * nq + i] = table.data[k * table.n_cols() + j] * f;
-                    }
-                    mapped.push(c.name.clone());
-                }
-                None => {
-                    for k in 0..n {
-                        y[k * nq + i] = default[i];
-                    }
-                    held.push(c.name.clone());
-                }
-            }
-        }
+        let (y, mapped, held) = coordinates_from_columns(model, table);
         if mapped.is_empty() {
             return Err(Error::model(format!(
                 "{source}: no column is named like a coordinate of model '{}' (columns: {})",
@@ -190,17 +158,61 @@ impl RealKinematics {
     /// Zeni et al. (2008) events on the spline, sampled at the file's frames and refined by
     /// a parabola through the extreme sample and its neighbours.
     fn detect_events(&self, model: &Model, table: &Table) -> Result<GaitEvents> {
+        let t = &table.time;
+        let s = self.sole_distances(model, t)?;
+        // Extrema at least 0.2 s (a fifth of a cycle) from any larger one, not at the ends.
+        let half = ((0.2 / (t[1] - t[0])).round() as usize).max(1);
+        let strikes = [
+            extrema(t, &s[0][0], 1.0, half),
+            extrema(t, &s[1][0], 1.0, half),
+        ];
+        let toe_offs = [
+            extrema(t, &s[0][1], -1.0, half),
+            extrema(t, &s[1][1], -1.0, half),
+        ];
+        let Some(&rs) = strikes[0].first() else {
+            return Err(Error::invalid(
+                format!("{}: gait events", self.source),
+                "a right heel strike (maximum of the right heel's distance ahead of the pelvis) inside the trial",
+                "none",
+            ));
+        };
+        let cycle = if let Some(r2) = next_after(&strikes[0], rs + 0.3) {
+            r2 - rs
+        } else if let Some(l) = next_after(&strikes[1], rs) {
+            2.0 * (l - rs)
+        } else {
+            return Err(Error::invalid(
+                format!("{}: gait events", self.source),
+                "a second right heel strike or a left heel strike after the first right one",
+                format!(
+                    "right strikes {:?}, left strikes {:?}",
+                    strikes[0], strikes[1]
+                ),
+            ));
+        };
+        let double_support = double_support_fraction(&strikes, &toe_offs, rs, cycle);
+        Ok(GaitEvents {
+            strikes,
+            toe_offs,
+            right_strike: rs,
+            cycle,
+            double_support,
+        })
+    }
+
+    /// At each time of `t`: `[foot][heel, toe]` distance of the sole points ahead of the
+    /// pelvis along its horizontal heading, m, on the spline's pose.
+    fn sole_distances(&self, model: &Model, t: &[f64]) -> Result<[[Vec<f64>; 2]; 2]> {
         let feet = Feet::from_model(model, &GaitParams::default().feet)?;
         let pelvis = model.segments().iter().position(|s| s.parent.is_none());
         let Some(pelvis) = pelvis.map(crate::model::SegmentId) else {
             return Err(Error::model("the model has no root segment".to_string()));
         };
         let nq = model.nq();
-        let t = &table.time;
         let n = t.len();
         let mut data = Data::new(model);
         let (mut q, mut qd, mut qdd) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
-        // [foot][heel, toe] anterior distance from the pelvis along its horizontal heading.
         let mut s = [[vec![0.0; n], vec![0.0; n]], [vec![0.0; n], vec![0.0; n]]];
         for k in 0..n {
             self.spline.eval_all(t[k], &mut q, &mut qd, &mut qdd)?;
@@ -219,78 +231,7 @@ impl RealKinematics {
                 }
             }
         }
-        // Extrema at least 0.2 s (a fifth of a cycle) from any larger one, not at the ends.
-        let half = ((0.2 / (t[1] - t[0])).round() as usize).max(1);
-        let extrema = |v: &[f64], sign: f64| -> Vec<f64> {
-            let mut out = Vec::new();
-            for k in 1..n - 1 {
-                let lo = k.saturating_sub(half);
-                let hi = (k + half).min(n - 1);
-                if k == lo || k == hi {
-                    continue;
-                }
-                if (lo..=hi).all(|j| j == k || sign * v[j] < sign * v[k]) {
-                    let (a, b, c) = (v[k - 1], v[k], v[k + 1]);
-                    let den = a - 2.0 * b + c;
-                    let shift = if den.abs() > 0.0 {
-                        0.5 * (a - c) / den
-                    } else {
-                        0.0
-                    };
-                    out.push(t[k] + shift.clamp(-0.5, 0.5) * (t[k + 1] - t[k]));
-                }
-            }
-            out
-        };
-        let strikes = [extrema(&s[0][0], 1.0), extrema(&s[1][0], 1.0)];
-        let toe_offs = [extrema(&s[0][1], -1.0), extrema(&s[1][1], -1.0)];
-        let Some(&rs) = strikes[0].first() else {
-            return Err(Error::invalid(
-                format!("{}: gait events", self.source),
-                "a right heel strike (maximum of the right heel's distance ahead of the pelvis) inside the trial",
-                "none",
-            ));
-        };
-        let next = |v: &[f64], after: f64| v.iter().copied().find(|&x| x > after);
-        let cycle = if let Some(r2) = next(&strikes[0], rs + 0.3) {
-            r2 - rs
-        } else if let Some(l) = next(&strikes[1], rs) {
-            2.0 * (l - rs)
-        } else {
-            return Err(Error::invalid(
-                format!("{}: gait events", self.source),
-                "a second right heel strike or a left heel strike after the first right one",
-                format!(
-                    "right strikes {:?}, left strikes {:?}",
-                    strikes[0], strikes[1]
-                ),
-            ));
-        };
-        let mut ds = Vec::new();
-        for (foot, &strike) in [(0usize, &rs)]
-            .into_iter()
-            .chain(next(&strikes[1], rs).as_ref().map(|l| (1usize, l)))
-        {
-            // Double support after a strike of `foot` ends at the other foot's toe-off.
-            if let Some(off) = next(&toe_offs[1 - foot], strike) {
-                let f = (off - strike) / cycle;
-                if (0.01..=0.4).contains(&f) {
-                    ds.push(f);
-                }
-            }
-        }
-        let double_support = if ds.is_empty() {
-            0.12
-        } else {
-            ds.iter().sum::<f64>() / ds.len() as f64
-        };
-        Ok(GaitEvents {
-            strikes,
-            toe_offs,
-            right_strike: rs,
-            cycle,
-            double_support,
-        })
+        Ok(s)
     }
 
     /// Minus the stance-weighted mean sole height over the file's span (module docs, step 4).
@@ -341,5 +282,115 @@ impl RealKinematics {
             *t += t0;
         }
         Ok(trial)
+    }
+}
+
+/// The mean time step of `t` (at least 2 times), s; an error when a step differs from it by
+/// more than 5 % plus 0.5 ms. `source` names the file in messages.
+fn uniform_step(t: &[f64], source: &str) -> Result<f64> {
+    let n = t.len();
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    // Uniform up to time stamps rounded to the millisecond (subject01's files: 60 Hz
+    // written with 3 decimals, steps 0.016–0.017 s); the filter takes the mean rate.
+    if let Some(k) = (1..n).find(|&k| ((t[k] - t[k - 1]) - dt).abs() > 0.05 * dt + 5e-4) {
+        return Err(Error::invalid(
+            format!("{source}: time step at row {}", k + 1),
+            format!("uniform sampling (mean step {dt:.6} s) for the 6 Hz filter"),
+            t[k] - t[k - 1],
+        ));
+    }
+    Ok(dt)
+}
+
+/// The `n_rows x nq` coordinates of `model` from the columns of `table` named like them
+/// (degrees converted for rotational ones), the model's default where no column is, and
+/// the names of the mapped and of the held coordinates.
+fn coordinates_from_columns(model: &Model, table: &Table) -> (Vec<f64>, Vec<String>, Vec<String>) {
+    let n = table.n_rows();
+    let nq = model.nq();
+    let default = model.default_q();
+    let mut y = vec![0.0; n * nq];
+    let (mut mapped, mut held) = (Vec::new(), Vec::new());
+    for (i, c) in model.coordinates().iter().enumerate() {
+        match table.labels.iter().position(|l| *l == c.name) {
+            Some(j) => {
+                let f = if table.in_degrees && c.kind == CoordinateKind::Rotational {
+                    std::f64::consts::PI / 180.0
+                } else {
+                    1.0
+                };
+                for k in 0..n {
+                    y[k * nq + i] = table.data[k * table.n_cols() + j] * f;
+                }
+                mapped.push(c.name.clone());
+            }
+            None => {
+                for k in 0..n {
+                    y[k * nq + i] = default[i];
+                }
+                held.push(c.name.clone());
+            }
+        }
+    }
+    (y, mapped, held)
+}
+
+/// The times of the maxima (`sign` 1) or minima (`sign` -1) of `v` (sampled at `t`) that
+/// are the extreme of the `half` samples on either side, not at the ends, each refined by
+/// a parabola through the sample and its neighbours (at most half a step).
+fn extrema(t: &[f64], v: &[f64], sign: f64, half: usize) -> Vec<f64> {
+    let n = t.len();
+    let mut out = Vec::new();
+    for k in 1..n - 1 {
+        let lo = k.saturating_sub(half);
+        let hi = (k + half).min(n - 1);
+        if k == lo || k == hi {
+            continue;
+        }
+        if (lo..=hi).all(|j| j == k || sign * v[j] < sign * v[k]) {
+            let (a, b, c) = (v[k - 1], v[k], v[k + 1]);
+            let den = a - 2.0 * b + c;
+            let shift = if den.abs() > 0.0 {
+                0.5 * (a - c) / den
+            } else {
+                0.0
+            };
+            out.push(t[k] + shift.clamp(-0.5, 0.5) * (t[k + 1] - t[k]));
+        }
+    }
+    out
+}
+
+/// The first of the ascending times `v` after `after`.
+fn next_after(v: &[f64], after: f64) -> Option<f64> {
+    v.iter().copied().find(|&x| x > after)
+}
+
+/// The double-support fraction of the cycle: the mean, over the right strike `rs` and the
+/// next left strike, of the time to the other foot's toe-off over `cycle` (fractions
+/// outside 0.01-0.4 left out; 0.12 when none is left).
+fn double_support_fraction(
+    strikes: &[Vec<f64>; 2],
+    toe_offs: &[Vec<f64>; 2],
+    rs: f64,
+    cycle: f64,
+) -> f64 {
+    let mut ds = Vec::new();
+    for (foot, &strike) in [(0usize, &rs)]
+        .into_iter()
+        .chain(next_after(&strikes[1], rs).as_ref().map(|l| (1usize, l)))
+    {
+        // Double support after a strike of `foot` ends at the other foot's toe-off.
+        if let Some(off) = next_after(&toe_offs[1 - foot], strike) {
+            let f = (off - strike) / cycle;
+            if (0.01..=0.4).contains(&f) {
+                ds.push(f);
+            }
+        }
+    }
+    if ds.is_empty() {
+        0.12
+    } else {
+        ds.iter().sum::<f64>() / ds.len() as f64
     }
 }

@@ -102,7 +102,6 @@ fn metrics(
     seconds: f64,
 ) -> ArmMetrics {
     let nq = model.nq();
-    let nm = model.n_markers();
     let [a, b] = res.window;
     let r = &res.rea;
     let (q, moments): (&[f64], &[f64]) = if standard {
@@ -112,19 +111,8 @@ fn metrics(
     };
     let nf = b - a + 1;
     let roots = model.root_coordinates();
-    let idx = |name: &str| model.coordinate_id(name).map(|c| c.0).ok();
-    let mom_err = |coords: &[usize]| {
-        rms(coords
-            .iter()
-            .flat_map(|&i| (0..nf).map(move |k| moments[k * nq + i] - truth.tau[(a + k) * nq + i])))
-    };
-    let mut moment_rms = [0.0; 5];
-    for (j, (_, names)) in TABLE4_COORDINATES.iter().enumerate() {
-        let c: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
-        moment_rms[j] = mom_err(&c);
-    }
     let joints: Vec<usize> = (0..nq).filter(|i| !roots.contains(i)).collect();
-    moment_rms[4] = mom_err(&joints);
+    let moment_rms = moment_errors(model, truth, moments, (a, nf), &joints);
     let res_src = if standard {
         &r.residual_before
     } else {
@@ -136,26 +124,14 @@ fn metrics(
     let residual_moment_rms = rms(res_src
         .iter()
         .map(|x| (x[3] * x[3] + x[4] * x[4] + x[5] * x[5]).sqrt()));
-    // Marker error vs the true markers: model markers at q.
-    let mut data = crate::data::Data::new(model);
-    let mut pts = vec![crate::spatial::Vec3::zeros(); nm];
-    let mut errs = Vec::with_capacity(nf * nm);
-    for k in 0..nf {
-        crate::kinematics::forward_kinematics(model, &mut data, &q[k * nq..(k + 1) * nq]);
-        crate::kinematics::marker_positions(model, &data, &mut pts);
-        for m in 0..nm {
-            let t = &truth.markers_true[((a + k) * nm + m) * 3..((a + k) * nm + m) * 3 + 3];
-            errs.push(
-                ((pts[m].x - t[0]).powi(2) + (pts[m].y - t[1]).powi(2) + (pts[m].z - t[2]).powi(2))
-                    .sqrt(),
-            );
-        }
-    }
-    let trans: Vec<usize> = roots
-        .iter()
-        .copied()
-        .filter(|&i| model.coordinates()[i].kind == CoordinateKind::Translational)
-        .collect();
+    let of_kind = |coords: &[usize], kind: CoordinateKind| -> Vec<usize> {
+        coords
+            .iter()
+            .copied()
+            .filter(|&i| model.coordinates()[i].kind == kind)
+            .collect()
+    };
+    let trans = of_kind(&roots, CoordinateKind::Translational);
     let pelvis_rms = rms((0..nf).map(|k| {
         trans
             .iter()
@@ -163,11 +139,7 @@ fn metrics(
             .sum::<f64>()
             .sqrt()
     }));
-    let angles: Vec<usize> = joints
-        .iter()
-        .copied()
-        .filter(|&i| model.coordinates()[i].kind == CoordinateKind::Rotational)
-        .collect();
+    let angles = of_kind(&joints, CoordinateKind::Rotational);
     let angle_rms = rms(angles
         .iter()
         .flat_map(|&i| (0..nf).map(move |k| q[k * nq + i] - truth.q[(a + k) * nq + i])));
@@ -195,7 +167,7 @@ fn metrics(
         moment_rms,
         residual_force_rms,
         residual_moment_rms,
-        marker_rms: rms(errs.into_iter()),
+        marker_rms: marker_error_rms(model, truth, q, (a, nf)),
         pelvis_rms,
         angle_rms,
         offset_error,
@@ -204,6 +176,59 @@ fn metrics(
         error_rms,
         seconds,
     }
+}
+
+/// RMS error of the joint moments `moments` (`nf` window frames from frame `a`, `nf x nq`)
+/// against the truth: per joint group of Table 4, then over all `joints`, Nm.
+fn moment_errors(
+    model: &Model,
+    truth: &SyntheticTrial,
+    moments: &[f64],
+    (a, nf): (usize, usize),
+    joints: &[usize],
+) -> [f64; 5] {
+    let nq = model.nq();
+    let idx = |name: &str| model.coordinate_id(name).map(|c| c.0).ok();
+    let mom_err = |coords: &[usize]| {
+        rms(coords
+            .iter()
+            .flat_map(|&i| (0..nf).map(move |k| moments[k * nq + i] - truth.tau[(a + k) * nq + i])))
+    };
+    let mut moment_rms = [0.0; 5];
+    for (j, (_, names)) in TABLE4_COORDINATES.iter().enumerate() {
+        let c: Vec<usize> = names.iter().filter_map(|n| idx(n)).collect();
+        moment_rms[j] = mom_err(&c);
+    }
+    moment_rms[4] = mom_err(joints);
+    moment_rms
+}
+
+/// RMS distance between the model's markers at the coordinates `q` (`nf` window frames
+/// from frame `a`) and the true marker positions, m.
+fn marker_error_rms(
+    model: &Model,
+    truth: &SyntheticTrial,
+    q: &[f64],
+    (a, nf): (usize, usize),
+) -> f64 {
+    let nq = model.nq();
+    let nm = model.n_markers();
+    // Marker error vs the true markers: model markers at q.
+    let mut data = crate::data::Data::new(model);
+    let mut pts = vec![crate::spatial::Vec3::zeros(); nm];
+    let mut errs = Vec::with_capacity(nf * nm);
+    for k in 0..nf {
+        crate::kinematics::forward_kinematics(model, &mut data, &q[k * nq..(k + 1) * nq]);
+        crate::kinematics::marker_positions(model, &data, &mut pts);
+        for m in 0..nm {
+            let t = &truth.markers_true[((a + k) * nm + m) * 3..((a + k) * nm + m) * 3 + 3];
+            errs.push(
+                ((pts[m].x - t[0]).powi(2) + (pts[m].y - t[1]).powi(2) + (pts[m].z - t[2]).powi(2))
+                    .sqrt(),
+            );
+        }
+    }
+    rms(errs.into_iter())
 }
 
 /// Seconds of a recorded-kinematics trial left out of the analysed window at each end.

@@ -266,29 +266,7 @@ pub fn synthesize_motion(
     let n = settings.n_frames();
     let mut data = Data::new(model);
     let (mut q, mut qd, mut qdd) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
-    let mut out = SyntheticTrial {
-        time: Vec::with_capacity(n),
-        coordinate_names: model.coordinates().iter().map(|c| c.name.clone()).collect(),
-        marker_names: model.markers().iter().map(|c| c.name.clone()).collect(),
-        q: Vec::with_capacity(n * nq),
-        qd: Vec::with_capacity(n * nq),
-        qdd: Vec::with_capacity(n * nq),
-        contacts: (0..2)
-            .map(|k| {
-                GroundReaction::with_capacity(
-                    model.segments()[feet.segments[k].0].name.clone(),
-                    feet.segments[k],
-                    n,
-                )
-            })
-            .collect(),
-        tau: Vec::with_capacity(n * nq),
-        markers: Vec::with_capacity(n * nm * 3),
-        markers_true: Vec::with_capacity(n * nm * 3),
-        seed: settings.seed,
-        noise_sd: settings.noise_sd,
-        offset: settings.offset,
-    };
+    let mut out = empty_trial(model, settings, &feet, n);
     let mut rng = crate::rng::Rng::new(settings.seed);
     let mut mk = vec![Vec3::zeros(); nm];
     for frame in 0..n {
@@ -311,56 +289,129 @@ pub fn synthesize_motion(
         let (wr, wl) = contact_phases(&settings.gait, t);
         let weights = [wr, wl];
         let nominal = [0, 1].map(|k| feet.nominal_cop(model, &data, &settings.gait, k, t));
-        let mean_nominal = nominal[0] * wr + nominal[1] * wl;
-        let err = cop - mean_nominal;
-        let sum_sq = wr * wr + wl * wl;
-        let points = [0, 1].map(|k| nominal[k] + err * (weights[k] / sum_sq));
-        // Vertical free moment left after the forces at their COPs.
-        let mut free_total = free;
-        // `free` is about the total COP; re-express for the split points (moments of the
-        // horizontal force components differ between p and the p_i).
-        for k in 0..2 {
-            let f = w.f * weights[k];
-            let d = points[k] - cop;
-            free_total -= d.z * f.x - d.x * f.z;
-        }
-        let mut wrenches = [None, None];
-        for k in 0..2 {
-            let c = &mut out.contacts[k];
-            let on = weights[k] > 0.0;
-            let force = if on { w.f * weights[k] } else { Vec3::zeros() };
-            let moment = Vec3::new(0.0, if on { free_total * weights[k] } else { 0.0 }, 0.0);
-            c.push(t, on, force.into(), points[k].into(), moment.into());
-            if on {
-                wrenches[k] = Some(ExternalWrench {
-                    segment: feet.segments[k],
-                    point: points[k],
-                    force,
-                    moment,
-                });
-            }
-        }
+        let (points, free_total) = split_reaction(&w, cop, free, nominal, weights);
+        let wrenches = push_foot_reactions(&mut out, &feet, t, &w, points, free_total, weights);
         let reactions: Vec<ExternalWrench> = wrenches.into_iter().flatten().collect();
         let tau = rnea(model, &mut data, &q, &qd, &qdd, &reactions);
         out.tau.extend_from_slice(tau);
         marker_positions(model, &data, &mut mk);
-        for p in &mk {
-            for a in 0..3 {
-                out.markers_true.push(p[a]);
-                let noise = if settings.noise_sd > 0.0 {
-                    settings.noise_sd * rng.normal()
-                } else {
-                    0.0
-                };
-                out.markers.push(p[a] + noise + settings.offset[a]);
-            }
-        }
+        push_measured_markers(&mut out, &mk, settings, &mut rng);
         out.time.push(t);
         out.q.extend_from_slice(&q);
         out.qd.extend_from_slice(&qd);
         out.qdd.extend_from_slice(&qdd);
     }
     Ok(out)
+}
+
+/// A trial of `model` with room for `n` frames and no frames yet: names, seed, noise and
+/// offset of `settings`, one empty reaction per foot of `feet`.
+fn empty_trial(model: &Model, settings: &SynthSettings, feet: &Feet, n: usize) -> SyntheticTrial {
+    let nq = model.nq();
+    let nm = model.n_markers();
+    SyntheticTrial {
+        time: Vec::with_capacity(n),
+        coordinate_names: model.coordinates().iter().map(|c| c.name.clone()).collect(),
+        marker_names: model.markers().iter().map(|c| c.name.clone()).collect(),
+        q: Vec::with_capacity(n * nq),
+        qd: Vec::with_capacity(n * nq),
+        qdd: Vec::with_capacity(n * nq),
+        contacts: (0..2)
+            .map(|k| {
+                GroundReaction::with_capacity(
+                    model.segments()[feet.segments[k].0].name.clone(),
+                    feet.segments[k],
+                    n,
+                )
+            })
+            .collect(),
+        tau: Vec::with_capacity(n * nq),
+        markers: Vec::with_capacity(n * nm * 3),
+        markers_true: Vec::with_capacity(n * nm * 3),
+        seed: settings.seed,
+        noise_sd: settings.noise_sd,
+        offset: settings.offset,
+    }
+}
+
+/// Splits the ground wrench `w` (centre of pressure `cop`, vertical free moment `free`)
+/// between the feet by their `weights`: each foot's point is its nominal centre of pressure
+/// moved by its share of the offset of `cop` from the weighted mean of the nominal ones.
+/// Returns the points and the vertical free moment left after the forces at them.
+fn split_reaction(
+    w: &Force,
+    cop: Vec3,
+    free: f64,
+    nominal: [Vec3; 2],
+    weights: [f64; 2],
+) -> ([Vec3; 2], f64) {
+    let [wr, wl] = weights;
+    let mean_nominal = nominal[0] * wr + nominal[1] * wl;
+    let err = cop - mean_nominal;
+    let sum_sq = wr * wr + wl * wl;
+    let points = [0, 1].map(|k| nominal[k] + err * (weights[k] / sum_sq));
+    // Vertical free moment left after the forces at their COPs.
+    let mut free_total = free;
+    // `free` is about the total COP; re-express for the split points (moments of the
+    // horizontal force components differ between p and the p_i).
+    for k in 0..2 {
+        let f = w.f * weights[k];
+        let d = points[k] - cop;
+        free_total -= d.z * f.x - d.x * f.z;
+    }
+    (points, free_total)
+}
+
+/// Appends frame `t` of each foot's reaction to `out.contacts` (force and free moment by
+/// the foot's weight, at its point; zero when the foot is off) and returns the wrench of
+/// each loaded foot.
+fn push_foot_reactions(
+    out: &mut SyntheticTrial,
+    feet: &Feet,
+    t: f64,
+    w: &Force,
+    points: [Vec3; 2],
+    free_total: f64,
+    weights: [f64; 2],
+) -> [Option<ExternalWrench>; 2] {
+    let mut wrenches = [None, None];
+    for k in 0..2 {
+        let c = &mut out.contacts[k];
+        let on = weights[k] > 0.0;
+        let force = if on { w.f * weights[k] } else { Vec3::zeros() };
+        let moment = Vec3::new(0.0, if on { free_total * weights[k] } else { 0.0 }, 0.0);
+        c.push(t, on, force.into(), points[k].into(), moment.into());
+        if on {
+            wrenches[k] = Some(ExternalWrench {
+                segment: feet.segments[k],
+                point: points[k],
+                force,
+                moment,
+            });
+        }
+    }
+    wrenches
+}
+
+/// Appends the marker positions `mk` to `out.markers_true` and, with the noise (normal,
+/// `settings.noise_sd`, drawn from `rng`) and the constant offset, to `out.markers`.
+fn push_measured_markers(
+    out: &mut SyntheticTrial,
+    mk: &[Vec3],
+    settings: &SynthSettings,
+    rng: &mut crate::rng::Rng,
+) {
+    for p in mk {
+        for a in 0..3 {
+            out.markers_true.push(p[a]);
+            let noise = if settings.noise_sd > 0.0 {
+                settings.noise_sd * rng.normal()
+            } else {
+                0.0
+            };
+            out.markers.push(p[a] + noise + settings.offset[a]);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -45,72 +45,14 @@ impl GaitPattern {
         // Zero the periodic parts that are fitted; the base pass sees the rest.
         for (k, &c) in idx.iter().enumerate() {
             if (k == 1 && fit_h) || (k != 1 && fit_b) {
-                self.channels[c].series = Fourier {
-                    period: tp,
-                    mean: 0.0,
-                    cos: vec![0.0; kh],
-                    sin: vec![0.0; kh],
-                };
+                self.channels[c].series = zero_series(tp);
             }
         }
         let base = self.base_pass(model, &feet);
         // Parameters: tx and tz harmonics (balance), ty mean and harmonics (height).
         let n_params = if fit_b { 4 * kh } else { 0 } + if fit_h { 2 * kh + 1 } else { 0 };
-        let unpack = |theta: &DVector<f64>| -> [Fourier; 3] {
-            let mut f = [0, 1, 2].map(|_| Fourier {
-                period: tp,
-                mean: 0.0,
-                cos: vec![0.0; kh],
-                sin: vec![0.0; kh],
-            });
-            let mut k = 0;
-            for (axis, series) in f.iter_mut().enumerate() {
-                let fitted = if axis == 1 { fit_h } else { fit_b };
-                if !fitted {
-                    continue;
-                }
-                if axis == 1 {
-                    series.mean = theta[k];
-                    k += 1;
-                }
-                for h in 0..kh {
-                    series.cos[h] = theta[k];
-                    series.sin[h] = theta[k + 1];
-                    k += 2;
-                }
-            }
-            f
-        };
-        let mut theta = DVector::<f64>::zeros(n_params);
-        let mut r = base.residuals(&unpack(&theta), fit_h, fit_b);
-        for _iter in 0..20 {
-            let mut jac = DMatrix::<f64>::zeros(r.len(), n_params);
-            let step = 1e-7;
-            for p in 0..n_params {
-                let mut th = theta.clone();
-                th[p] += step;
-                let rp = base.residuals(&unpack(&th), fit_h, fit_b);
-                jac.set_column(p, &((rp - &r) / step));
-            }
-            let jt = jac.transpose();
-            let mut normal = &jt * &jac;
-            let damping = 1e-10 * normal.trace().max(1e-12) / n_params.max(1) as f64;
-            for p in 0..n_params {
-                normal[(p, p)] += damping;
-            }
-            let Some(chol) = normal.cholesky() else {
-                return Err(Error::Numerical {
-                    what: "gait pelvis fit".into(),
-                    msg: "normal equations are not positive definite".into(),
-                });
-            };
-            let delta = chol.solve(&(-(&jt * &r)));
-            theta += &delta;
-            r = base.residuals(&unpack(&theta), fit_h, fit_b);
-            if delta.amax() < 1e-10 {
-                break;
-            }
-        }
+        let unpack = |theta: &DVector<f64>| translation_series(theta, tp, fit_h, fit_b);
+        let theta = fit_gauss_newton(&base, n_params, &unpack, fit_h, fit_b)?;
         let fitted = unpack(&theta);
         for (k, &c) in idx.iter().enumerate() {
             if (k == 1 && fit_h) || (k != 1 && fit_b) {
@@ -152,6 +94,83 @@ impl GaitPattern {
         }
         BasePass { samples }
     }
+}
+
+/// A Fourier series of period `tp` with [`FIT_HARMONICS`] harmonics, all zero.
+fn zero_series(tp: f64) -> Fourier {
+    Fourier {
+        period: tp,
+        mean: 0.0,
+        cos: vec![0.0; FIT_HARMONICS],
+        sin: vec![0.0; FIT_HARMONICS],
+    }
+}
+
+/// The tx, ty, tz series of the parameters `theta`: for each fitted axis (ty with
+/// `fit_h`, tx and tz with `fit_b`) the ty mean first, then cos, sin per harmonic; the
+/// others zero.
+fn translation_series(theta: &DVector<f64>, tp: f64, fit_h: bool, fit_b: bool) -> [Fourier; 3] {
+    let mut f = [0, 1, 2].map(|_| zero_series(tp));
+    let mut k = 0;
+    for (axis, series) in f.iter_mut().enumerate() {
+        let fitted = if axis == 1 { fit_h } else { fit_b };
+        if !fitted {
+            continue;
+        }
+        if axis == 1 {
+            series.mean = theta[k];
+            k += 1;
+        }
+        for h in 0..FIT_HARMONICS {
+            series.cos[h] = theta[k];
+            series.sin[h] = theta[k + 1];
+            k += 2;
+        }
+    }
+    f
+}
+
+/// Gauss-Newton (at most 20 steps, forward-difference Jacobian, slightly damped normal
+/// equations) on the residuals of `base` over the `n_params` parameters that `unpack`
+/// turns into the translation series, from zero.
+fn fit_gauss_newton(
+    base: &BasePass,
+    n_params: usize,
+    unpack: &dyn Fn(&DVector<f64>) -> [Fourier; 3],
+    fit_h: bool,
+    fit_b: bool,
+) -> Result<DVector<f64>> {
+    let mut theta = DVector::<f64>::zeros(n_params);
+    let mut r = base.residuals(&unpack(&theta), fit_h, fit_b);
+    for _iter in 0..20 {
+        let mut jac = DMatrix::<f64>::zeros(r.len(), n_params);
+        let step = 1e-7;
+        for p in 0..n_params {
+            let mut th = theta.clone();
+            th[p] += step;
+            let rp = base.residuals(&unpack(&th), fit_h, fit_b);
+            jac.set_column(p, &((rp - &r) / step));
+        }
+        let jt = jac.transpose();
+        let mut normal = &jt * &jac;
+        let damping = 1e-10 * normal.trace().max(1e-12) / n_params.max(1) as f64;
+        for p in 0..n_params {
+            normal[(p, p)] += damping;
+        }
+        let Some(chol) = normal.cholesky() else {
+            return Err(Error::Numerical {
+                what: "gait pelvis fit".into(),
+                msg: "normal equations are not positive definite".into(),
+            });
+        };
+        let delta = chol.solve(&(-(&jt * &r)));
+        theta += &delta;
+        r = base.residuals(&unpack(&theta), fit_h, fit_b);
+        if delta.amax() < 1e-10 {
+            break;
+        }
+    }
+    Ok(theta)
 }
 
 /// Errors unless `pelvis_tx/ty/tz` (coordinates `c`) drive world X, Y, Z translations of the

@@ -45,6 +45,15 @@ pub fn html_section(adj: &Value) -> String {
                 .unwrap_or(""))
         );
     }
+    push_total_mass(&mut h, adj);
+    push_segment_table(&mut h, adj);
+    push_residual_table(&mut h, adj);
+    push_identifiability(&mut h, adj);
+    h
+}
+
+/// The total mass before and after, its SE and RRA's recommended change.
+fn push_total_mass(h: &mut String, adj: &Value) {
     let m = &adj["total_mass_kg"];
     let _ = write!(
         h,
@@ -54,6 +63,10 @@ pub fn html_section(adj: &Value) -> String {
         num(&m["se"], 1.0, 3),
         num(&adj["rra_mass_change_kg"], 1.0, 3)
     );
+}
+
+/// The table of the adjusted segments: mass and COM before, after, SE.
+fn push_segment_table(h: &mut String, adj: &Value) {
     h.push_str("<table border='1' cellpadding='3' style='border-collapse:collapse;font-size:13px'><tr><th>segment</th><th>mass kg before</th><th>after</th><th>SE</th><th>at bound</th><th>COM mm before (x, y, z)</th><th>after</th><th>SE</th></tr>");
     if let Some(segs) = adj["segments"].as_object() {
         for (name, s) in segs {
@@ -80,6 +93,10 @@ pub fn html_section(adj: &Value) -> String {
         }
     }
     h.push_str("</table>");
+}
+
+/// The table of the standard residuals' RMS with the model and with the estimate.
+fn push_residual_table(h: &mut String, adj: &Value) {
     h.push_str("<table border='1' cellpadding='3' style='border-collapse:collapse;font-size:13px'><tr><th>standard residual RMS</th><th>FX</th><th>FY</th><th>FZ</th><th>MX</th><th>MY</th><th>MZ</th></tr>");
     for (label, key) in [
         ("with the model", "residuals_before"),
@@ -92,6 +109,11 @@ pub fn html_section(adj: &Value) -> String {
         h.push_str("</tr>");
     }
     h.push_str("</table>");
+}
+
+/// The singular values of the whitened regressor and the count of combinations left at
+/// the prior.
+fn push_identifiability(h: &mut String, adj: &Value) {
     let id = &adj["identifiability"];
     let sv = id["singular_values"].as_array().map_or(String::new(), |a| {
         a.iter()
@@ -105,5 +127,4 @@ pub fn html_section(adj: &Value) -> String {
         "<p>Identifiability: singular values of the whitened regressor {sv} (below 1 the prior dominates); {n_un} parameter combination{} left at the prior. Forces N, moments Nm, world axes about the pelvis origin; COMs in the segment's frame.</p>",
         if n_un == 1 { "" } else { "s" }
     );
-    h
 }

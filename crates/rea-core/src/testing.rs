@@ -4,8 +4,8 @@
 use crate::error::Result;
 use crate::function::Function;
 use crate::model::{
-    AxisKind, CoordinateKind, CoordinateSpec, JointKind, JointSpec, Model, ModelBuilder, SegmentId,
-    SegmentSpec, TransformAxis,
+    AxisKind, CoordinateId, CoordinateKind, CoordinateSpec, JointKind, JointSpec, Model,
+    ModelBuilder, SegmentId, SegmentSpec, TransformAxis,
 };
 use crate::rng::Rng;
 use crate::spatial::{Mat3, Transform, Vec3, axis_angle};
@@ -42,175 +42,194 @@ fn random_inertia(r: &mut Rng, mass: f64) -> Mat3 {
     (i + i.transpose()) * 0.5
 }
 
+/// The builder of a random tree with its random stream and its count of coordinates.
+struct RandomTree {
+    r: Rng,
+    b: ModelBuilder,
+    /// Coordinates added so far (the next is `q{nc}`).
+    nc: usize,
+}
+
+impl RandomTree {
+    /// Adds coordinate `q{nc}` of `kind` with a random default.
+    fn new_coord(&mut self, kind: CoordinateKind) -> CoordinateId {
+        let mut spec = CoordinateSpec::new(&format!("q{}", self.nc), kind);
+        spec.default = self.r.range(-0.3, 0.3);
+        self.nc += 1;
+        self.b.add_coordinate(spec)
+    }
+
+    /// An axis of `kind` along `axis` driven by `coordinate` through `function`.
+    fn axis(
+        kind: AxisKind,
+        axis: Vec3,
+        coordinate: CoordinateId,
+        function: Function,
+    ) -> TransformAxis {
+        TransformAxis {
+            kind,
+            axis,
+            coordinate: Some(coordinate),
+            function,
+        }
+    }
+
+    /// The six axes of a free joint: translations then rotations along x, y, z, each with
+    /// a coordinate of its own.
+    fn free_axes(&mut self) -> Vec<TransformAxis> {
+        let kinds = [AxisKind::Translation, AxisKind::Rotation];
+        let mut axes = Vec::new();
+        for ak in kinds {
+            for axis in [Vec3::x(), Vec3::y(), Vec3::z()] {
+                let c = self.new_coord(coordinate_kind(ak));
+                axes.push(Self::axis(ak, axis, c, Function::Identity));
+            }
+        }
+        axes
+    }
+
+    /// A random joint: revolute, prismatic, fixed or multi-axis (with coordinate functions
+    /// when `functions`), with its axes.
+    fn random_joint(&mut self, functions: bool) -> Result<(JointKind, Vec<TransformAxis>)> {
+        let pick = self.r.below(if functions { 5 } else { 4 });
+        Ok(match pick {
+            0 | 1 => {
+                let (kind, ak) = if pick == 0 {
+                    (JointKind::Revolute, AxisKind::Rotation)
+                } else {
+                    (JointKind::Prismatic, AxisKind::Translation)
+                };
+                let c = self.new_coord(coordinate_kind(ak));
+                let axis = random_unit(&mut self.r);
+                (kind, vec![Self::axis(ak, axis, c, Function::Identity)])
+            }
+            2 => (JointKind::Fixed, Vec::new()),
+            _ => (JointKind::Custom, self.custom_axes(functions && pick == 4)?),
+        })
+    }
+
+    /// 2-6 random axes, at most three of each kind (more would be linearly dependent). With
+    /// `functions` the axes follow coordinate functions and several share one coordinate.
+    fn custom_axes(&mut self, functions: bool) -> Result<Vec<TransformAxis>> {
+        let n_axes = 2 + self.r.below(4);
+        let mut shared = None;
+        let (mut n_rot, mut n_trans) = (0, 0);
+        let mut axes = Vec::new();
+        for _ in 0..n_axes {
+            let want_rot = self.r.uniform() < 0.6;
+            let ak = if (want_rot && n_rot < 3) || n_trans >= 3 {
+                AxisKind::Rotation
+            } else {
+                AxisKind::Translation
+            };
+            if ak == AxisKind::Rotation {
+                n_rot += 1
+            } else {
+                n_trans += 1
+            }
+            let (c, function) = if functions {
+                let c = match shared {
+                    Some(c) if self.r.uniform() < 0.6 => c,
+                    _ => {
+                        let c = self.new_coord(CoordinateKind::Rotational);
+                        shared = Some(c);
+                        c
+                    }
+                };
+                (c, random_function(&mut self.r)?)
+            } else {
+                (self.new_coord(coordinate_kind(ak)), Function::Identity)
+            };
+            let axis = random_unit(&mut self.r);
+            axes.push(Self::axis(ak, axis, c, function));
+        }
+        Ok(axes)
+    }
+}
+
+/// The kind of coordinate an axis of kind `ak` moves along.
+fn coordinate_kind(ak: AxisKind) -> CoordinateKind {
+    if ak == AxisKind::Translation {
+        CoordinateKind::Translational
+    } else {
+        CoordinateKind::Rotational
+    }
+}
+
+/// A random coordinate function: linear, cubic polynomial or natural cubic spline.
+fn random_function(r: &mut Rng) -> Result<Function> {
+    Ok(match r.below(3) {
+        0 => Function::Linear {
+            slope: r.range(-1.5, 1.5),
+            intercept: r.range(-0.1, 0.1),
+        },
+        1 => Function::Polynomial {
+            coefficients: vec![
+                r.range(-0.1, 0.1),
+                r.range(-1.0, 1.0),
+                r.range(-0.5, 0.5),
+                r.range(-0.3, 0.3),
+            ],
+        },
+        _ => {
+            let xs: Vec<f64> = (0..6).map(|k| -2.0 + 0.8 * k as f64).collect();
+            let ys: Vec<f64> = xs.iter().map(|_| r.range(-0.3, 0.3)).collect();
+            Function::natural_cubic_spline(xs, ys)?
+        }
+    })
+}
+
 /// A random tree of `n_segments` segments. Joints are revolute, prismatic, fixed or
 /// multi-axis (2–6 axes, translations and rotations); with `functions` some axes follow
 /// splines, polynomials or linear functions of their coordinate, and some coordinates drive
 /// several axes (like OpenSim's knee). The first joint is a 6-axis free joint (the
 /// "pelvis") when `floating`. Markers: two per segment.
 pub fn random_tree(seed: u64, n_segments: usize, functions: bool, floating: bool) -> Result<Model> {
-    let mut r = Rng::new(seed);
-    let mut b = ModelBuilder::new(&format!("random{seed}"));
-    b.gravity(Vec3::new(0.3, -9.81, 0.1));
-    let mut nc = 0usize;
+    let mut t = RandomTree {
+        r: Rng::new(seed),
+        b: ModelBuilder::new(&format!("random{seed}")),
+        nc: 0,
+    };
+    t.b.gravity(Vec3::new(0.3, -9.81, 0.1));
     for s in 0..n_segments.max(1) {
+        let r = &mut t.r;
         let mass = r.range(0.5, 10.0);
-        let seg = b.add_segment(SegmentSpec {
+        let spec = SegmentSpec {
             name: format!("seg{s}"),
             mass,
             com: Vec3::new(r.range(-0.2, 0.2), r.range(-0.3, 0.1), r.range(-0.2, 0.2)),
-            inertia: random_inertia(&mut r, mass),
-        });
+            inertia: random_inertia(r, mass),
+        };
+        let seg = t.b.add_segment(spec);
         let parent = if s == 0 {
             None
         } else {
-            Some(SegmentId(r.below(s)))
+            Some(SegmentId(t.r.below(s)))
         };
-        let mut axes = Vec::new();
-        let mut new_coord = |b: &mut ModelBuilder, kind: CoordinateKind, r: &mut Rng| {
-            let mut spec = CoordinateSpec::new(&format!("q{nc}"), kind);
-            spec.default = r.range(-0.3, 0.3);
-            nc += 1;
-            b.add_coordinate(spec)
-        };
-        let kind;
-        if s == 0 && floating {
-            kind = JointKind::Custom;
-            for (k, ak) in [
-                AxisKind::Translation,
-                AxisKind::Translation,
-                AxisKind::Translation,
-                AxisKind::Rotation,
-                AxisKind::Rotation,
-                AxisKind::Rotation,
-            ]
-            .iter()
-            .enumerate()
-            {
-                let ck = if *ak == AxisKind::Translation {
-                    CoordinateKind::Translational
-                } else {
-                    CoordinateKind::Rotational
-                };
-                let c = new_coord(&mut b, ck, &mut r);
-                let axis = [Vec3::x(), Vec3::y(), Vec3::z()][k % 3];
-                axes.push(TransformAxis {
-                    kind: *ak,
-                    axis,
-                    coordinate: Some(c),
-                    function: Function::Identity,
-                });
-            }
+        let (kind, axes) = if s == 0 && floating {
+            (JointKind::Custom, t.free_axes())
         } else {
-            let pick = r.below(if functions { 5 } else { 4 });
-            match pick {
-                0 => {
-                    kind = JointKind::Revolute;
-                    let c = new_coord(&mut b, CoordinateKind::Rotational, &mut r);
-                    axes.push(TransformAxis {
-                        kind: AxisKind::Rotation,
-                        axis: random_unit(&mut r),
-                        coordinate: Some(c),
-                        function: Function::Identity,
-                    });
-                }
-                1 => {
-                    kind = JointKind::Prismatic;
-                    let c = new_coord(&mut b, CoordinateKind::Translational, &mut r);
-                    axes.push(TransformAxis {
-                        kind: AxisKind::Translation,
-                        axis: random_unit(&mut r),
-                        coordinate: Some(c),
-                        function: Function::Identity,
-                    });
-                }
-                2 => kind = JointKind::Fixed,
-                _ => {
-                    kind = JointKind::Custom;
-                    let n_axes = 2 + r.below(4);
-                    let mut shared = None;
-                    let (mut n_rot, mut n_trans) = (0, 0);
-                    for _ in 0..n_axes {
-                        // At most three of each kind (more would be linearly dependent).
-                        let want_rot = r.uniform() < 0.6;
-                        let ak = if (want_rot && n_rot < 3) || n_trans >= 3 {
-                            AxisKind::Rotation
-                        } else {
-                            AxisKind::Translation
-                        };
-                        if ak == AxisKind::Rotation {
-                            n_rot += 1
-                        } else {
-                            n_trans += 1
-                        }
-                        let ck = if ak == AxisKind::Translation {
-                            CoordinateKind::Translational
-                        } else {
-                            CoordinateKind::Rotational
-                        };
-                        let (c, function) = if functions && pick == 4 {
-                            // Coordinate functions; several axes share one coordinate.
-                            let c = match shared {
-                                Some(c) if r.uniform() < 0.6 => c,
-                                _ => {
-                                    let c = new_coord(&mut b, CoordinateKind::Rotational, &mut r);
-                                    shared = Some(c);
-                                    c
-                                }
-                            };
-                            let f = match r.below(3) {
-                                0 => Function::Linear {
-                                    slope: r.range(-1.5, 1.5),
-                                    intercept: r.range(-0.1, 0.1),
-                                },
-                                1 => Function::Polynomial {
-                                    coefficients: vec![
-                                        r.range(-0.1, 0.1),
-                                        r.range(-1.0, 1.0),
-                                        r.range(-0.5, 0.5),
-                                        r.range(-0.3, 0.3),
-                                    ],
-                                },
-                                _ => {
-                                    let xs: Vec<f64> =
-                                        (0..6).map(|k| -2.0 + 0.8 * k as f64).collect();
-                                    let ys: Vec<f64> =
-                                        xs.iter().map(|_| r.range(-0.3, 0.3)).collect();
-                                    Function::natural_cubic_spline(xs, ys)?
-                                }
-                            };
-                            (c, f)
-                        } else {
-                            (new_coord(&mut b, ck, &mut r), Function::Identity)
-                        };
-                        axes.push(TransformAxis {
-                            kind: ak,
-                            axis: random_unit(&mut r),
-                            coordinate: Some(c),
-                            function,
-                        });
-                    }
-                }
-            }
-        }
-        b.add_joint(JointSpec {
+            t.random_joint(functions)?
+        };
+        let r = &mut t.r;
+        let (parent_from_joint, child_from_joint) =
+            (random_transform(r, 0.4), random_transform(r, 0.2));
+        t.b.add_joint(JointSpec {
             name: format!("joint{s}"),
             kind,
             parent,
             child: seg,
-            parent_from_joint: random_transform(&mut r, 0.4),
-            child_from_joint: random_transform(&mut r, 0.2),
+            parent_from_joint,
+            child_from_joint,
             axes,
         });
         for m in 0..2 {
-            b.add_marker(
-                &format!("m{s}_{m}"),
-                seg,
-                Vec3::new(r.range(-0.2, 0.2), r.range(-0.2, 0.2), r.range(-0.2, 0.2)),
-                1.0 + m as f64,
-            );
+            let r = &mut t.r;
+            let location = Vec3::new(r.range(-0.2, 0.2), r.range(-0.2, 0.2), r.range(-0.2, 0.2));
+            t.b.add_marker(&format!("m{s}_{m}"), seg, location, 1.0 + m as f64);
         }
     }
-    b.build()
+    t.b.build()
 }
 
 /// A random state (q, q̇, q̈) for a model, from a seed.

@@ -77,8 +77,7 @@ pub struct ExternalLoads {
 impl ExternalLoads {
     /// Reads an ExternalLoads XML file.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = super::read_text(path)?;
-        Self::from_str(&text, path)
+        super::read_parsed(path, Self::from_str)
     }
 
     /// Parses ExternalLoads XML: the first `<ExternalLoads>` element anywhere in the document

@@ -94,8 +94,7 @@ pub struct IkTaskSet {
 impl IkTaskSet {
     /// Reads the first `<IKTaskSet>` of a file (a task set file or a tool set-up).
     pub fn read(path: &Path) -> Result<Self> {
-        let text = super::read_text(path)?;
-        Self::from_str(&text, path)
+        super::read_parsed(path, Self::from_str)
     }
 
     /// Parses the first `<IKTaskSet>` element anywhere in `text`; `path` is for messages.

@@ -45,8 +45,7 @@ pub struct MarkerSpec {
 
 /// Reads a MarkerSet from a file (a marker set file or a model: the first `<MarkerSet>`).
 pub fn read(path: &Path) -> Result<Vec<MarkerSpec>> {
-    let text = super::read_text(path)?;
-    parse_marker_set_str(&text, path)
+    super::read_parsed(path, parse_marker_set_str)
 }
 
 /// Parses the first `<MarkerSet>` element found anywhere in the XML `text`; `path` is used

@@ -67,6 +67,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Reads the text file `path` and parses it with `parse` (a format's `from_str`, which gets
+/// `path` for its messages).
+pub(crate) fn read_parsed<T>(
+    path: &Path,
+    parse: impl FnOnce(&str, &Path) -> Result<T>,
+) -> Result<T> {
+    parse(&read_text(path)?, path)
+}
+
 /// Reads a whole text file, mapping errors to [`Error::Io`].
 pub fn read_text(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;

@@ -127,8 +127,7 @@ pub struct ScaleSetup {
 impl ScaleSetup {
     /// Reads a set-up file.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = super::read_text(path)?;
-        Self::from_str(&text, path)
+        super::read_parsed(path, Self::from_str)
     }
 
     /// Parses a set-up; `path` is used in messages and by [`ScaleSetup::resolve`].

@@ -177,8 +177,7 @@ impl Table {
 
     /// Reads a `.sto`/`.mot` file. See [`Table::from_str`] for what is checked.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = super::read_text(path)?;
-        Self::from_str(&text, path)
+        super::read_parsed(path, Self::from_str)
     }
 
     /// Parses Storage text; `path` is used in error messages only.

@@ -215,8 +215,7 @@ impl Markers {
 
     /// Reads a TRC file (see [`Markers::from_str`]).
     pub fn read(path: &Path) -> Result<Self> {
-        let text = super::read_text(path)?;
-        Self::from_str(&text, path)
+        super::read_parsed(path, Self::from_str)
     }
 
     /// Parses TRC text; `path` is used in error messages only.

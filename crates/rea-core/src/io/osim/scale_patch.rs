@@ -168,90 +168,130 @@ fn scaling_edits(text: &str, model: &Node, path: &Path, patch: &OsimPatch) -> Re
         .collect();
     let frames = Frames::new(model, &ground, names.clone());
     let mut edits: Vec<Edit> = Vec::new();
-    let factor_of = |base: &Base| match base {
+    let cx = Joints {
+        model,
+        frames: &frames,
+        patch,
+        path,
+    };
+    offset_frame_edits(&cx, &mut edits)?;
+    custom_joint_edits(text, &cx, &mut edits)?;
+    for b in &body_nodes {
+        body_edits(b, patch, path, &mut edits)?;
+    }
+    Ok(edits)
+}
+
+/// What the frame and joint edits read: the model element, its frames, the patch and the
+/// file's path (for messages).
+struct Joints<'c, 'a, 'i> {
+    model: &'c Node<'a, 'i>,
+    frames: &'c Frames<'a, 'i>,
+    patch: &'c OsimPatch,
+    path: &'c Path,
+}
+
+/// The factors of the body a frame is based on (`None` on the ground or a body without).
+fn base_factors(patch: &OsimPatch, base: &Base) -> Option<[f64; 3]> {
+    match base {
         Base::Body(b) => patch.factors.get(b).copied(),
         Base::Ground => None,
-    };
+    }
+}
 
-    // Offset frames: translation ⊙ s of the parent's base body.
-    for f in model
+/// The elements called `tag` anywhere under `model`, in document order.
+fn elements_named<'a, 'i>(model: &Node<'a, 'i>, tag: &str) -> impl Iterator<Item = Node<'a, 'i>> {
+    model
         .descendants()
-        .filter(|n| n.is_element() && n.tag_name().name() == "PhysicalOffsetFrame")
-    {
+        .filter(move |n| n.is_element() && n.tag_name().name() == tag)
+}
+
+/// Offset frames: translation ⊙ s of the parent's base body.
+fn offset_frame_edits(cx: &Joints, edits: &mut Vec<Edit>) -> Result<()> {
+    for f in elements_named(cx.model, "PhysicalOffsetFrame") {
         let Some(socket) = child(&f, "socket_parent") else {
             continue;
         };
-        let parent = frames.resolve_socket(&socket, &component_path(&f), path)?;
-        let (Some(s), Some(t)) = (factor_of(&parent.base), child(&f, "translation")) else {
+        let parent = cx
+            .frames
+            .resolve_socket(&socket, &component_path(&f), cx.path)?;
+        let (Some(s), Some(t)) = (
+            base_factors(cx.patch, &parent.base),
+            child(&f, "translation"),
+        ) else {
             continue;
         };
-        let v = vec3(&f, "translation", path)?;
+        let v = vec3(&f, "translation", cx.path)?;
         edits.push((
             t.range(),
             format!("<translation>{}</translation>", join(mul(v, s))),
         ));
     }
+    Ok(())
+}
 
-    // CustomJoint translation functions, by the parent frame's base body.
-    for j in model
-        .descendants()
-        .filter(|n| n.is_element() && n.tag_name().name() == "CustomJoint")
-    {
+/// CustomJoint translation functions, by the parent frame's base body.
+fn custom_joint_edits(text: &str, cx: &Joints, edits: &mut Vec<Edit>) -> Result<()> {
+    for j in elements_named(cx.model, "CustomJoint") {
         let Some(socket) = child(&j, "socket_parent_frame") else {
             continue;
         };
-        let parent = frames.resolve_socket(&socket, &component_path(&j), path)?;
-        let Some(s) = factor_of(&parent.base) else {
+        let parent = cx
+            .frames
+            .resolve_socket(&socket, &component_path(&j), cx.path)?;
+        let Some(s) = base_factors(cx.patch, &parent.base) else {
             continue;
         };
-        edits.extend(translation_function_edits(text, &j, s, false, path)?);
+        edits.extend(translation_function_edits(text, &j, s, false, cx.path)?);
     }
+    Ok(())
+}
 
-    // Bodies: inertial values and attached geometry.
-    for b in &body_nodes {
-        let name = b.attribute("name").unwrap_or("");
-        if let Some(v) = patch.bodies.get(name) {
-            for (tag, value) in [
-                ("mass", format_number(v.mass)),
-                ("mass_center", join(v.mass_center)),
-                ("inertia", v.inertia.map(format_number).join(" ")),
-            ] {
-                let c = child(b, tag).ok_or_else(|| {
-                    Error::xml(
+/// Body `b`: its new inertial values (`mass`, `mass_center`, `inertia`, which must be in
+/// place) and its attached geometry's `scale_factors` times the body's factors.
+fn body_edits(b: &Node, patch: &OsimPatch, path: &Path, edits: &mut Vec<Edit>) -> Result<()> {
+    let name = b.attribute("name").unwrap_or("");
+    if let Some(v) = patch.bodies.get(name) {
+        for (tag, value) in [
+            ("mass", format_number(v.mass)),
+            ("mass_center", join(v.mass_center)),
+            ("inertia", v.inertia.map(format_number).join(" ")),
+        ] {
+            let c = child(b, tag).ok_or_else(|| {
+                Error::xml(
+                    path,
+                    child_path(b, tag),
+                    "missing: the scaled value has no place (OpenSim 4 layout expected)",
+                )
+            })?;
+            if tag == "inertia" {
+                let n = child_numbers(b, "inertia", path)?.unwrap_or_default().len();
+                if n != 6 {
+                    return Err(Error::xml(
                         path,
                         child_path(b, tag),
-                        "missing: the scaled value has no place (OpenSim 4 layout expected)",
-                    )
-                })?;
-                if tag == "inertia" {
-                    let n = child_numbers(b, "inertia", path)?.unwrap_or_default().len();
-                    if n != 6 {
-                        return Err(Error::xml(
-                            path,
-                            child_path(b, tag),
-                            format!("expected 6 values (Ixx Iyy Izz Ixy Ixz Iyz), got {n}"),
-                        ));
-                    }
+                        format!("expected 6 values (Ixx Iyy Izz Ixy Ixz Iyz), got {n}"),
+                    ));
                 }
-                edits.push((c.range(), format!("<{tag}>{value}</{tag}>")));
             }
-        }
-        if let (Some(s), Some(g)) = (patch.factors.get(name), child(b, "attached_geometry")) {
-            for sf in g
-                .children()
-                .filter(Node::is_element)
-                .filter_map(|m| child(&m, "scale_factors"))
-            {
-                let parent = sf.parent_element().unwrap_or(g);
-                let v = vec3(&parent, "scale_factors", path)?;
-                edits.push((
-                    sf.range(),
-                    format!("<scale_factors>{}</scale_factors>", join(mul(v, *s))),
-                ));
-            }
+            edits.push((c.range(), format!("<{tag}>{value}</{tag}>")));
         }
     }
-    Ok(edits)
+    if let (Some(s), Some(g)) = (patch.factors.get(name), child(b, "attached_geometry")) {
+        for sf in g
+            .children()
+            .filter(Node::is_element)
+            .filter_map(|m| child(&m, "scale_factors"))
+        {
+            let parent = sf.parent_element().unwrap_or(g);
+            let v = vec3(&parent, "scale_factors", path)?;
+            edits.push((
+                sf.range(),
+                format!("<scale_factors>{}</scale_factors>", join(mul(v, *s))),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The edits that scale the translation functions of the CustomJoint `joint` whose parent

@@ -193,15 +193,7 @@ pub fn discover(dir: &Path) -> Result<(Vec<StudyTrial>, Vec<String>)> {
         .filter(|(_, s)| s.tool == Tool::Ik)
     {
         used[i] = true;
-        // The ID/RRA set-ups on this IK's output: RRA first (its window is REA's job).
-        let mut partners: Vec<usize> = (0..setups.len())
-            .filter(|&j| {
-                let s = &setups[j];
-                s.tool != Tool::Ik
-                    && matches!((&s.motion_in, &ik.motion_out), (Some(a), Some(b)) if same_file(a, b))
-            })
-            .collect();
-        partners.sort_by_key(|&j| if setups[j].tool == Tool::Rra { 0 } else { 1 });
+        let partners = partners_of(&setups, ik);
         for &j in &partners {
             used[j] = true;
         }
@@ -229,36 +221,68 @@ pub fn discover(dir: &Path) -> Result<(Vec<StudyTrial>, Vec<String>)> {
                 continue;
             }
         };
-        let window = p.window.or(ik.window);
-        let subject = ik
-            .path
-            .parent()
-            .and_then(|d| d.file_name())
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let raw = ik
-            .markers
-            .as_ref()
-            .and_then(|m| m.file_stem())
-            .map_or(ik.name.clone(), |s| s.to_string_lossy().into_owned());
-        let name = trial_name(&raw, &trials);
-        trials.push(StudyTrial {
-            trial: name,
-            subject,
-            spec: TrialSpec {
-                model: ik.model.clone().or_else(|| p.model.clone()),
-                markers: ik.markers.clone(),
-                grf: Some(grf),
-                external_loads: Some(loads.clone()),
-                ik_tasks: Some(ik.path.clone()),
-                start: window.map(|w| w.0),
-                end: window.map(|w| w.1),
-                ..TrialSpec::default()
-            },
-            source: format!("{} + {}", ik.path.display(), p.path.display()),
-        });
+        let trial = trial_of(ik, p, loads, grf, &trials);
+        trials.push(trial);
     }
-    for (s, u) in setups.iter().zip(&used) {
+    unused_setup_notes(&setups, &used, &mut notes);
+    Ok((trials, notes))
+}
+
+/// The ID and RRA set-ups on the output of the IK set-up `ik` (indices into `setups`), RRA
+/// first (its window is REA's job).
+fn partners_of(setups: &[Setup], ik: &Setup) -> Vec<usize> {
+    let mut partners: Vec<usize> = (0..setups.len())
+        .filter(|&j| {
+            let s = &setups[j];
+            s.tool != Tool::Ik
+                && matches!((&s.motion_in, &ik.motion_out), (Some(a), Some(b)) if same_file(a, b))
+        })
+        .collect();
+    partners.sort_by_key(|&j| if setups[j].tool == Tool::Rra { 0 } else { 1 });
+    partners
+}
+
+/// The trial of the IK set-up `ik` with its partner `p` (external loads `loads` on the
+/// reactions file `grf`), named apart from the trials already found.
+fn trial_of(
+    ik: &Setup,
+    p: &Setup,
+    loads: &Path,
+    grf: PathBuf,
+    trials: &[StudyTrial],
+) -> StudyTrial {
+    let window = p.window.or(ik.window);
+    let subject = ik
+        .path
+        .parent()
+        .and_then(|d| d.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let raw = ik
+        .markers
+        .as_ref()
+        .and_then(|m| m.file_stem())
+        .map_or(ik.name.clone(), |s| s.to_string_lossy().into_owned());
+    StudyTrial {
+        trial: trial_name(&raw, trials),
+        subject,
+        spec: TrialSpec {
+            model: ik.model.clone().or_else(|| p.model.clone()),
+            markers: ik.markers.clone(),
+            grf: Some(grf),
+            external_loads: Some(loads.to_path_buf()),
+            ik_tasks: Some(ik.path.clone()),
+            start: window.map(|w| w.0),
+            end: window.map(|w| w.1),
+            ..TrialSpec::default()
+        },
+        source: format!("{} + {}", ik.path.display(), p.path.display()),
+    }
+}
+
+/// A note for each set-up of `setups` not `used` by a trial: no IK set-up writes its input.
+fn unused_setup_notes(setups: &[Setup], used: &[bool], notes: &mut Vec<String>) {
+    for (s, u) in setups.iter().zip(used) {
         if !u {
             notes.push(format!(
                 "{}: a{} set-up on {}, which no IK set-up here writes: not a trial",
@@ -273,7 +297,6 @@ pub fn discover(dir: &Path) -> Result<(Vec<StudyTrial>, Vec<String>)> {
             ));
         }
     }
-    Ok((trials, notes))
 }
 
 fn csv_field(s: &str) -> String {

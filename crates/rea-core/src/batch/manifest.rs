@@ -288,8 +288,50 @@ pub fn from_csv(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
     let header_line = k + 1;
     let (header, used) = csv_record(&lines, k, path)?;
     k += used;
+    let columns = csv_columns(&header, header_line, path)?;
+    let mut trials = Vec::new();
+    while k < lines.len() {
+        if skip(lines[k]) {
+            k += 1;
+            continue;
+        }
+        let line = k + 1;
+        let (fields, used) = csv_record(&lines, k, path)?;
+        k += used;
+        if fields.len() != columns.len() {
+            return Err(Error::parse(
+                path,
+                line,
+                fields.last().map_or(1, |f| f.column),
+                format!(
+                    "{} fields (expected {}, one per column of the header: {})",
+                    fields.len(),
+                    columns.len(),
+                    columns.join(", ")
+                ),
+            ));
+        }
+        let (t, trial_column) = csv_trial(&columns, &fields, (path, line), &dir)?;
+        check_trial_name(&t.trial, path, line, trial_column)?;
+        trials.push(t);
+        check_unique(&trials, path, line, trial_column)?;
+    }
+    if trials.is_empty() {
+        return Err(Error::parse(
+            path,
+            header_line,
+            0,
+            "no trials (expected one row per trial after the header)",
+        ));
+    }
+    Ok(trials)
+}
+
+/// The column names of the CSV header `header` (on line `header_line`): each one of
+/// [`COLUMNS`], none twice, `trial` among them.
+fn csv_columns(header: &[Field], header_line: usize, path: &Path) -> Result<Vec<String>> {
     let mut columns = Vec::new();
-    for f in &header {
+    for f in header {
         if !COLUMNS.contains(&f.text.as_str()) {
             return Err(Error::parse(
                 path,
@@ -320,64 +362,41 @@ pub fn from_csv(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
             "no 'trial' column (expected the trial names: the output folders)",
         ));
     }
-    let mut trials = Vec::new();
-    while k < lines.len() {
-        if skip(lines[k]) {
-            k += 1;
+    Ok(columns)
+}
+
+/// The trial of one CSV row (`fields` under `columns`, at `line` of `path`; relative paths
+/// from `dir`) and the column of its `trial` field (for messages).
+fn csv_trial(
+    columns: &[String],
+    fields: &[Field],
+    (path, line): (&Path, usize),
+    dir: &Path,
+) -> Result<(StudyTrial, usize)> {
+    let mut t = StudyTrial {
+        trial: String::new(),
+        subject: String::new(),
+        spec: TrialSpec::default(),
+        source: format!("{}:{line}", path.display()),
+    };
+    let mut trial_column = 1;
+    for (c, f) in columns.iter().zip(fields) {
+        if c == "trial" {
+            trial_column = f.column;
+        }
+        if f.text.is_empty() {
             continue;
         }
-        let line = k + 1;
-        let (fields, used) = csv_record(&lines, k, path)?;
-        k += used;
-        if fields.len() != columns.len() {
-            return Err(Error::parse(
+        set_column(&mut t, c, &f.text, dir).map_err(|expected| {
+            Error::parse(
                 path,
                 line,
-                fields.last().map_or(1, |f| f.column),
-                format!(
-                    "{} fields (expected {}, one per column of the header: {})",
-                    fields.len(),
-                    columns.len(),
-                    columns.join(", ")
-                ),
-            ));
-        }
-        let mut t = StudyTrial {
-            trial: String::new(),
-            subject: String::new(),
-            spec: TrialSpec::default(),
-            source: format!("{}:{line}", path.display()),
-        };
-        let mut trial_column = 1;
-        for (c, f) in columns.iter().zip(&fields) {
-            if c == "trial" {
-                trial_column = f.column;
-            }
-            if f.text.is_empty() {
-                continue;
-            }
-            set_column(&mut t, c, &f.text, &dir).map_err(|expected| {
-                Error::parse(
-                    path,
-                    line,
-                    f.column,
-                    format!("column '{c}': '{}' (expected {expected})", f.text),
-                )
-            })?;
-        }
-        check_trial_name(&t.trial, path, line, trial_column)?;
-        trials.push(t);
-        check_unique(&trials, path, line, trial_column)?;
+                f.column,
+                format!("column '{c}': '{}' (expected {expected})", f.text),
+            )
+        })?;
     }
-    if trials.is_empty() {
-        return Err(Error::parse(
-            path,
-            header_line,
-            0,
-            "no trials (expected one row per trial after the header)",
-        ));
-    }
-    Ok(trials)
+    Ok((t, trial_column))
 }
 
 /// A TOML value of a manifest column.

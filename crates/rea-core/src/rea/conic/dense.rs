@@ -6,6 +6,15 @@
 
 use faer::Mat;
 
+/// Copies the leading `n x n` block of `from` into `to`.
+pub(super) fn copy_square(from: &Mat<f64>, to: &mut Mat<f64>, n: usize) {
+    for i in 0..n {
+        for k in 0..n {
+            to[(i, k)] = from[(i, k)];
+        }
+    }
+}
+
 /// Cholesky factor `L` (`A = L Lᵀ`) of the leading `n x n` block of `a`, in place in its
 /// lower triangle (the upper triangle is not read). Returns the smallest over the largest
 /// pivot (`L_jj²`), a cheap reciprocal condition estimate, or `None` when a pivot is not

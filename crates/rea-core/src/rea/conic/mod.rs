@@ -82,7 +82,7 @@ use serde::{Deserialize, Serialize};
 use super::frame::{EIG_TOL, RCOND_MIN};
 use super::support::tangent_basis;
 use crate::spatial::Vec3;
-use dense::{cholesky, solve_lower, solve_upper_t};
+use dense::{cholesky, copy_square, solve_lower, solve_upper_t};
 
 /// How a conic frame step ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -458,11 +458,37 @@ impl ConicStep {
     /// Solves one frame into `delta` (6 N_active + nq). The active contacts were set with
     /// [`Self::begin`] / [`Self::add_contact`]. rea's part is allocation-free.
     pub fn solve(&mut self, p: &ConicProblem<'_>, delta: &mut [f64]) -> ConicInfo {
-        let (nq, m, na) = (self.nq, self.m, self.na);
-        let nr = 6 * na;
-        let r = 6 + m;
+        let r = 6 + self.m;
         assert!(r <= 64, "at most 58 prescribed acceleration rows");
-        // H = [A_q; J], HS = H Σ_q, β₀ = [b; c].
+        self.gather_rows(p);
+        self.weight_rows(p);
+        let degenerate = self.equilibrated_gram();
+        let (rcond, rank) = self.factor_gram(degenerate);
+        self.reduced_qp(p);
+        self.free_step();
+        let violated = self.free_step_values(p);
+        let (status, iterations, fallback) = self.solve_constrained(p, violated);
+        self.recover_step(p, delta);
+        let (viol, pviol) = self.left_over_violations(p, delta);
+        if status != ConicStatus::Free {
+            self.record_activity(p, delta, status);
+        }
+        ConicInfo {
+            status,
+            iterations,
+            fallback,
+            rcond,
+            rank_deficient: !self.chol_ok,
+            rank,
+            violation: viol,
+            prescribed_violation: pviol,
+        }
+    }
+
+    /// `H = [A_q; J]` into `h` and `β₀ = [b; c]` into `beta0` (r = 6 + m rows).
+    fn gather_rows(&mut self, p: &ConicProblem<'_>) {
+        let (nq, m) = (self.nq, self.m);
+        let nr = 6 * self.na;
         for j in 0..nq {
             for i in 0..6 {
                 self.h[(i, j)] = p.a[(i, nr + j)];
@@ -479,6 +505,12 @@ impl ConicStep {
                 self.beta0[6 + i] = c[i];
             }
         }
+    }
+
+    /// `HS = H Σ_q` into `hs` (Σ_q diagonal or the full acceleration covariance).
+    fn weight_rows(&mut self, p: &ConicProblem<'_>) {
+        let nq = self.nq;
+        let r = 6 + self.m;
         match p.qdd_covariance {
             None => {
                 for j in 0..nq {
@@ -499,7 +531,13 @@ impl ConicStep {
                 }
             }
         }
-        // Equilibrated Gram matrix G~ = D H Σ Hᵀ D.
+    }
+
+    /// The equilibrated Gram matrix `G~ = D H Σ Hᵀ D` into `g`, `D` into `d`. True when a
+    /// diagonal entry is zero or not finite (then `D` is 1 there and no Cholesky is tried).
+    fn equilibrated_gram(&mut self) -> bool {
+        let nq = self.nq;
+        let r = 6 + self.m;
         for i in 0..r {
             for k in 0..=i {
                 let mut s = 0.0;
@@ -525,26 +563,25 @@ impl ConicStep {
                 self.g[(i, k)] *= self.d[i] * self.d[k];
             }
         }
+        degenerate
+    }
+
+    /// Factors `G~`: Cholesky in `g` when well conditioned (`chol_ok`), else a symmetric
+    /// eigendecomposition into `eig_u`, `eig_s`. Returns (reciprocal condition, rank).
+    fn factor_gram(&mut self, degenerate: bool) -> (f64, usize) {
+        let r = 6 + self.m;
         let mut rcond = 0.0;
         let mut rank = r;
         self.chol_ok = false;
         if !degenerate {
             // Keep a copy for the eigen path (the Cholesky overwrites g).
-            for i in 0..r {
-                for k in 0..r {
-                    self.eig_u[(i, k)] = self.g[(i, k)];
-                }
-            }
+            copy_square(&self.g, &mut self.eig_u, r);
             if let Some(rc) = cholesky(&mut self.g, r) {
                 rcond = rc;
                 self.chol_ok = rc >= RCOND_MIN;
             }
             if !self.chol_ok {
-                for i in 0..r {
-                    for k in 0..r {
-                        self.g[(i, k)] = self.eig_u[(i, k)];
-                    }
-                }
+                copy_square(&self.eig_u, &mut self.g, r);
             }
         }
         if !self.chol_ok {
@@ -570,8 +607,14 @@ impl ConicStep {
                 .count();
             rcond = if lmax > 0.0 { lmin / lmax } else { 0.0 };
         }
+        (rcond, rank)
+    }
 
-        // Reduced QP data: C = T B W_r (columns), g = σ_min T β₀, M = I + CᵀC, rhs = Cᵀ g.
+    /// The reduced QP's data: `C = T B W_r` (columns) into `c`, the scales `σ_j/σ_min` into
+    /// `scale`, `g = σ_min T β₀` into `gv`, `M = I + CᵀC` into `mm` and `rhs = Cᵀ g`.
+    fn reduced_qp(&mut self, p: &ConicProblem<'_>) {
+        let nr = 6 * self.na;
+        let r = 6 + self.m;
         let smin = p.reaction_variances[..nr]
             .iter()
             .fold(f64::INFINITY, |a, v| a.min(v.sqrt()));
@@ -619,28 +662,29 @@ impl ConicStep {
             }
             self.rhs[a] = s;
         }
-        // Free step: u = M⁻¹ rhs (M ⪰ I, so the Cholesky cannot fail on finite data).
-        let mut status = ConicStatus::Free;
-        let mut iterations = 0;
-        let mut fallback = false;
+    }
+
+    /// The free step `u = M⁻¹ rhs` into `u` (M ⪰ I, so the Cholesky cannot fail on finite
+    /// data; on non-finite data `u = 0`, no reaction change).
+    fn free_step(&mut self) {
+        let nr = 6 * self.na;
         if nr > 0 {
-            for a in 0..nr {
-                for b in 0..nr {
-                    self.mf[(a, b)] = self.mm[(a, b)];
-                }
-            }
+            copy_square(&self.mm, &mut self.mf, nr);
             self.u[..nr].copy_from_slice(&self.rhs[..nr]);
             if cholesky(&mut self.mf, nr).is_some() {
                 solve_lower(&self.mf, nr, &mut self.u);
                 solve_upper_t(&self.mf, nr, &mut self.u);
             } else {
-                // Only on non-finite input: no reaction change.
                 self.u[..nr].iter_mut().for_each(|v| *v = 0.0);
             }
         }
-        // Constraint values of the free step.
+    }
+
+    /// The constraint values of the free step into `reports` (values, violations, nothing
+    /// active). True if one is violated by more than the tolerance.
+    fn free_step_values(&mut self, p: &ConicProblem<'_>) -> bool {
         let mut violated = false;
-        for j in 0..na {
+        for j in 0..self.na {
             let (f, mo) = self.reaction(p, j);
             let v = self.kind_values(j, &f, &mo);
             let rep = &mut self.reports[j];
@@ -658,6 +702,21 @@ impl ConicStep {
                 }
             }
         }
+        violated
+    }
+
+    /// Runs the conic solver (dense, then Clarabel) on the reduced QP when the free step
+    /// `violated` an inequality (or always, per settings), leaving its solution in `u`.
+    /// Returns (status, iterations, whether the dense solver fell back to Clarabel).
+    fn solve_constrained(
+        &mut self,
+        p: &ConicProblem<'_>,
+        violated: bool,
+    ) -> (ConicStatus, u32, bool) {
+        let nr = 6 * self.na;
+        let mut status = ConicStatus::Free;
+        let mut iterations = 0;
+        let mut fallback = false;
         if nr > 0 && self.settings.any_inequality() && (violated || self.settings.always_solve) {
             let dense = match self.settings.solver {
                 ConicSolver::Dense => self.solve_dense(p),
@@ -674,7 +733,17 @@ impl ConicStep {
                 }
             }
         }
-        // δr = S u, then the accelerations in closed form.
+        (status, iterations, fallback)
+    }
+
+    /// `δr = S u` into `delta[..nr]` and `dr`, then the accelerations in closed form into
+    /// `delta[nr..]`: `δq̈ = Σ Hᵀ G⁺ β`, `β = β₀ − B δr`, plus one step of iterative
+    /// refinement on the residual `β − H δq̈` (brings the equations from ~1e-10 to round-off
+    /// when reactions of hundreds of newtons were moved).
+    fn recover_step(&mut self, p: &ConicProblem<'_>, delta: &mut [f64]) {
+        let nq = self.nq;
+        let nr = 6 * self.na;
+        let r = 6 + self.m;
         for j in 0..nr {
             self.dr[j] = self.scale[j] * self.u[j];
             delta[j] = self.dr[j];
@@ -688,9 +757,6 @@ impl ConicStep {
             }
             self.beta[i] = s;
         }
-        // δq̈ = Σ Hᵀ G⁺ β, plus one step of iterative refinement on the residual
-        // β − H δq̈ (brings the equations from ~1e-10 to round-off when reactions of
-        // hundreds of newtons were moved).
         delta[nr..nr + nq].iter_mut().for_each(|v| *v = 0.0);
         for pass in 0..2 {
             if pass == 1 {
@@ -718,7 +784,13 @@ impl ConicStep {
             self.beta = beta;
             self.tmp = y;
         }
-        // Left-over violations.
+    }
+
+    /// Largest violations left at `delta` of the whole-body equations and of the prescribed
+    /// accelerations.
+    fn left_over_violations(&self, p: &ConicProblem<'_>, delta: &[f64]) -> (f64, f64) {
+        let nq = self.nq;
+        let nr = 6 * self.na;
         let mut viol = 0.0f64;
         for i in 0..6 {
             let mut s = -p.b[i];
@@ -728,35 +800,28 @@ impl ConicStep {
             viol = viol.max(s.abs());
         }
         let mut pviol = 0.0f64;
-        for i in 0..m {
+        for i in 0..self.m {
             let mut s = -self.beta0[6 + i];
             for j in 0..nq {
                 s += self.h[(6 + i, j)] * delta[nr + j];
             }
             pviol = pviol.max(s.abs());
         }
-        // Activity at the returned step.
-        if status != ConicStatus::Free {
-            for j in 0..na {
-                let (f, mo) = self.final_reaction(p, j, delta);
-                let v = self.kind_values(j, &f, &mo);
-                let tol = 1e-6 * (1.0 + f.norm());
-                let rep = &mut self.reports[j];
-                for k in 0..4 {
-                    rep.value[k] = v[k];
-                    rep.active[k] = status != ConicStatus::Failed && v[k] <= tol;
-                }
+        (viol, pviol)
+    }
+
+    /// The constraint values and activity at the returned step into `reports` (after a
+    /// solver ran: `status` is not free).
+    fn record_activity(&mut self, p: &ConicProblem<'_>, delta: &[f64], status: ConicStatus) {
+        for j in 0..self.na {
+            let (f, mo) = self.final_reaction(p, j, delta);
+            let v = self.kind_values(j, &f, &mo);
+            let tol = 1e-6 * (1.0 + f.norm());
+            let rep = &mut self.reports[j];
+            for k in 0..4 {
+                rep.value[k] = v[k];
+                rep.active[k] = status != ConicStatus::Failed && v[k] <= tol;
             }
-        }
-        ConicInfo {
-            status,
-            iterations,
-            fallback,
-            rcond,
-            rank_deficient: !self.chol_ok,
-            rank,
-            violation: viol,
-            prescribed_violation: pviol,
         }
     }
 

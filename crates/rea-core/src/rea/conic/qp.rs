@@ -109,66 +109,24 @@ impl ConicStep {
         // Row index of the k-th row of contact j in Clarabel's order, and of its SOC rows.
         let per = |j: usize| nn[j] + if friction { 3 } else { 0 };
         let row_start = |j: usize| (0..j).map(per).sum::<usize>();
-        let nn_off = |j: usize| nn[..j].iter().sum::<usize>();
-        let soc_off = |j: usize| n_nonneg + 3 * j;
         let pos = self.cache.iter().position(|c| c.key == key);
-        let idx = match pos {
-            Some(i) => i,
-            None => {
-                // Build the sparsity pattern (explicit zeros kept) and a solver.
-                let mut colptr = vec![0usize];
-                let mut rowval = Vec::new();
-                for c in 0..nr {
-                    rowval.extend(0..=c);
-                    colptr.push(rowval.len());
-                }
-                let (p_col, p_row) = (colptr, rowval);
-                let mut colptr = vec![0usize];
-                let mut rowval = Vec::new();
-                for c in 0..nr {
-                    let j = c / 6;
-                    rowval.extend(nn_off(j)..nn_off(j) + nn[j]);
-                    if friction {
-                        rowval.extend(soc_off(j)..soc_off(j) + 3);
-                    }
-                    colptr.push(rowval.len());
-                }
-                let mut cones = Vec::new();
-                if n_nonneg > 0 {
-                    cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
-                }
-                if friction {
-                    for _ in 0..na {
-                        cones.push(SupportedConeT::SecondOrderConeT(3));
-                    }
-                }
-                let tol = self.settings.solver_tolerance;
-                let settings = DefaultSettingsBuilder::default()
-                    .verbose(false)
-                    .presolve_enable(false)
-                    .input_sparse_dropzeros(false)
-                    .tol_gap_abs(tol)
-                    .tol_gap_rel(tol)
-                    .tol_feas(tol)
-                    .max_iter(self.settings.max_iterations)
-                    .build()
-                    .ok()?;
-                // Fill real data before the setup so the equilibration sees real values.
-                let (p_nz, q, a_nz, b) = self.qp_data(p, &nn, &row_start, n_rows, friction);
-                let pm = CscMatrix::new(nr, nr, p_col, p_row, p_nz.clone());
-                let am = CscMatrix::new(n_rows, nr, colptr, rowval, a_nz.clone());
-                let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, settings).ok()?;
-                self.cache.push(CachedSolver {
-                    key,
-                    solver,
-                    p_nz,
-                    a_nz,
-                    q,
-                    b,
-                });
-                let i = self.cache.len() - 1;
-                return self.run_cached(i, nr);
-            }
+        let Some(idx) = pos else {
+            // Fill real data before the setup so the equilibration sees real values.
+            let data = self.qp_data_into(
+                p,
+                &nn,
+                &row_start,
+                n_rows,
+                friction,
+                Vec::new(),
+                Vec::new(),
+                Vec::new(),
+                Vec::new(),
+            );
+            let solver = self.new_clarabel(key, &nn, n_nonneg, n_rows, data)?;
+            self.cache.push(solver);
+            let i = self.cache.len() - 1;
+            return self.run_cached(i, nr);
         };
         let (p_nz, q, a_nz, b) = {
             let e = &mut self.cache[idx];
@@ -196,6 +154,73 @@ impl ConicStep {
         self.run_cached(idx, nr)
     }
 
+    /// A Clarabel solver set up for the set of active contacts `key` (`nn`: nonnegative rows
+    /// per contact) on the QP data `(P, q, A, b)` of [`Self::qp_data_into`]: the sparsity
+    /// pattern keeps explicit zeros so later frames only update values. `None` if Clarabel
+    /// refuses the settings or the data.
+    fn new_clarabel(
+        &self,
+        key: u64,
+        nn: &[usize; 64],
+        n_nonneg: usize,
+        n_rows: usize,
+        (p_nz, q, a_nz, b): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>),
+    ) -> Option<CachedSolver> {
+        let na = self.na;
+        let nr = 6 * na;
+        let friction = self.settings.friction;
+        let nn_off = |j: usize| nn[..j].iter().sum::<usize>();
+        let soc_off = |j: usize| n_nonneg + 3 * j;
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        for c in 0..nr {
+            rowval.extend(0..=c);
+            colptr.push(rowval.len());
+        }
+        let (p_col, p_row) = (colptr, rowval);
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        for c in 0..nr {
+            let j = c / 6;
+            rowval.extend(nn_off(j)..nn_off(j) + nn[j]);
+            if friction {
+                rowval.extend(soc_off(j)..soc_off(j) + 3);
+            }
+            colptr.push(rowval.len());
+        }
+        let mut cones = Vec::new();
+        if n_nonneg > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
+        }
+        if friction {
+            for _ in 0..na {
+                cones.push(SupportedConeT::SecondOrderConeT(3));
+            }
+        }
+        let tol = self.settings.solver_tolerance;
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .max_iter(self.settings.max_iterations)
+            .build()
+            .ok()?;
+        let pm = CscMatrix::new(nr, nr, p_col, p_row, p_nz.clone());
+        let am = CscMatrix::new(n_rows, nr, colptr, rowval, a_nz.clone());
+        let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, settings).ok()?;
+        Some(CachedSolver {
+            key,
+            solver,
+            p_nz,
+            a_nz,
+            q,
+            b,
+        })
+    }
+
     fn run_cached(&mut self, idx: usize, nr: usize) -> Option<(ConicStatus, u32)> {
         let e = &mut self.cache[idx];
         e.solver.solve();
@@ -210,27 +235,6 @@ impl ConicStep {
         }
         self.u[..nr].copy_from_slice(x);
         Some((st, e.solver.solution.iterations))
-    }
-
-    fn qp_data(
-        &self,
-        p: &ConicProblem<'_>,
-        nn: &[usize; 64],
-        row_start: &dyn Fn(usize) -> usize,
-        n_rows: usize,
-        friction: bool,
-    ) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-        self.qp_data_into(
-            p,
-            nn,
-            row_start,
-            n_rows,
-            friction,
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-            Vec::new(),
-        )
     }
 
     /// P (upper, column-major), q, A (pattern order), b of the reduced QP in Clarabel's form

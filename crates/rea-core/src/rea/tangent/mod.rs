@@ -30,7 +30,7 @@
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Cholesky, Matrix6, U6, Vector6};
 
 mod partials;
 
@@ -248,8 +248,7 @@ fn accel_tangent(
     sc: &mut Scratch,
     calibration: &[Option<(usize, f64)>; 4],
 ) -> bool {
-    let model = sim.model;
-    let nq = model.nq();
+    let nq = sim.model.nq();
     let np = sq.ncols();
     let na = ws.active.len();
     let n = 6 * na + nq;
@@ -257,6 +256,71 @@ fn accel_tangent(
     if ws.last_info.rank_revealing {
         return false;
     }
+    stage_partials(sim, ws, q, qd, sc);
+    // v = ∂(Aᵀy)/∂q S_q, u = ∂u/∂q S_q + ∂u/∂q̇ S_q̇
+    matmul_seq(sc.v.as_mut(), Accum::Replace, sc.ym.as_ref(), sq, 1.0);
+    matmul_seq(sc.r.as_mut(), Accum::Replace, sc.fq.as_ref(), sq, 1.0);
+    matmul_seq(sc.r.as_mut(), Accum::Add, sc.fqd.as_ref(), sqd, 1.0);
+    // G = A Σ Aᵀ of the (shifted) system the step solved, equilibrated.
+    let a = ws.a.as_ref().subcols(0, n);
+    let Some((chol, d)) = equilibrated_gram(a, &ws.var) else {
+        return false;
+    };
+    let aq = a.subcols(off, nq);
+    let (kp, kv) = (sim.settings.kp, sim.settings.kv);
+    // dx*_q = −kv S_q̇ − kp S_q; w = dx*_q + Σ_q v.
+    for j in 0..np {
+        for i in 0..nq {
+            let dx = -kv * sqd[(i, j)] - kp * sq[(i, j)];
+            out[(i, j)] = dx;
+            sc.w[(i, j)] = dx + sim.var_q[i] * sc.v[(i, j)];
+        }
+    }
+    // R = u − A_q w − A_c dx*_c
+    matmul_seq(sc.r.as_mut(), Accum::Add, aq, sc.w.as_ref(), -1.0);
+    subtract_calibration(sim, ws, a, calibration, sc.r.as_mut());
+    // dy = G⁻¹ R
+    for j in 0..np {
+        let rhs = Vector6::from_fn(|i, _| sc.r[(i, j)] * d[i]);
+        let z = chol.solve(&rhs);
+        for i in 0..6 {
+            sc.r[(i, j)] = z[i] * d[i];
+        }
+    }
+    // dq̈ = dx*_q + Σ_q (v + A_qᵀ dy)
+    matmul_seq(
+        sc.v.as_mut(),
+        Accum::Add,
+        aq.transpose(),
+        sc.r.as_ref(),
+        1.0,
+    );
+    for j in 0..np {
+        for i in 0..nq {
+            out[(i, j)] += sim.var_q[i] * sc.v[(i, j)];
+        }
+    }
+    true
+}
+
+/// `dst = alpha a b` (or `dst += alpha a b` with [`Accum::Add`]), sequential.
+fn matmul_seq(
+    dst: MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    matmul(dst, accum, a, b, alpha, Par::Seq);
+}
+
+/// The partial derivatives of the stage's whole-body equations into `sc`: `fq`, `fqd`
+/// (∂u/∂q, ∂u/∂q̇, rows root-shifted like the rows the step solved) and `ym` (∂(Aᵀy)/∂q with
+/// the step's multipliers `y`), at the accelerations the step returned (`xq`).
+fn stage_partials(sim: &Simulator<'_>, ws: &SimWorkspace, q: &[f64], qd: &[f64], sc: &mut Scratch) {
+    let model = sim.model;
+    let nq = model.nq();
+    let off = 6 * ws.active.len();
     for i in 0..nq {
         sc.xq[i] = ws.xstar[off + i] + ws.delta[off + i];
     }
@@ -285,39 +349,18 @@ fn accel_tangent(
         }
     }
     sc.partials.multiplier(model, &sc.data, &yt, sc.ym.as_mut());
-    // v = ∂(Aᵀy)/∂q S_q, u = ∂u/∂q S_q + ∂u/∂q̇ S_q̇
-    matmul(
-        sc.v.as_mut(),
-        Accum::Replace,
-        sc.ym.as_ref(),
-        sq,
-        1.0,
-        Par::Seq,
-    );
-    matmul(
-        sc.r.as_mut(),
-        Accum::Replace,
-        sc.fq.as_ref(),
-        sq,
-        1.0,
-        Par::Seq,
-    );
-    matmul(
-        sc.r.as_mut(),
-        Accum::Add,
-        sc.fqd.as_ref(),
-        sqd,
-        1.0,
-        Par::Seq,
-    );
-    // G = A Σ Aᵀ of the (shifted) system the step solved, equilibrated.
-    let a = ws.a.as_ref().subcols(0, n);
+}
+
+/// Cholesky factor of the equilibrated Gram matrix `D A Σ Aᵀ D` of the step's system `a`
+/// (6 x n, Σ = diag(`var`)) and the equilibration `D`; `None` if it is not positive definite.
+fn equilibrated_gram(a: MatRef<'_, f64>, var: &[f64]) -> Option<(Cholesky<f64, U6>, [f64; 6])> {
+    let n = a.ncols();
     let mut g = Matrix6::<f64>::zeros();
     for i in 0..6 {
         for k in 0..=i {
             let mut s = 0.0;
             for j in 0..n {
-                s += a[(i, j)] * ws.var[j] * a[(k, j)];
+                s += a[(i, j)] * var[j] * a[(k, j)];
             }
             g[(i, k)] = s;
             g[(k, i)] = s;
@@ -332,21 +375,20 @@ fn accel_tangent(
         }
     });
     let geq = Matrix6::from_fn(|i, k| g[(i, k)] * d[i] * d[k]);
-    let Some(chol) = geq.cholesky() else {
-        return false;
-    };
-    let aq = a.subcols(off, nq);
-    let (kp, kv) = (sim.settings.kp, sim.settings.kv);
-    // dx*_q = −kv S_q̇ − kp S_q; w = dx*_q + Σ_q v.
-    for j in 0..np {
-        for i in 0..nq {
-            let dx = -kv * sqd[(i, j)] - kp * sq[(i, j)];
-            out[(i, j)] = dx;
-            sc.w[(i, j)] = dx + sim.var_q[i] * sc.v[(i, j)];
-        }
-    }
-    // R = u − A_q w − A_c dx*_c
-    matmul(sc.r.as_mut(), Accum::Add, aq, sc.w.as_ref(), -1.0, Par::Seq);
+    Some((geq.cholesky()?, d))
+}
+
+/// `R −= A_c ∂x*_c/∂p` for the calibration columns: the measured reactions of every active
+/// contact change with the plate calibration (gain, tilt_x, tilt_z along the up and
+/// horizontal axes, torsion about up) in proportion to its vertical load.
+fn subtract_calibration(
+    sim: &Simulator<'_>,
+    ws: &SimWorkspace,
+    a: MatRef<'_, f64>,
+    calibration: &[Option<(usize, f64)>; 4],
+    mut r: MatMut<'_, f64>,
+) {
+    let na = ws.active.len();
     let [hx, hz] = sim.horizontal;
     for (k, cal) in calibration.iter().enumerate() {
         let Some((col, scale)) = *cal else { continue };
@@ -363,31 +405,8 @@ fn accel_tangent(
                 for i in 0..3 {
                     s += a[(rr, 6 * jc + row0 + i)] * v[i];
                 }
-                sc.r[(rr, col)] -= s;
+                r[(rr, col)] -= s;
             }
         }
     }
-    // dy = G⁻¹ R
-    for j in 0..np {
-        let rhs = Vector6::from_fn(|i, _| sc.r[(i, j)] * d[i]);
-        let z = chol.solve(&rhs);
-        for i in 0..6 {
-            sc.r[(i, j)] = z[i] * d[i];
-        }
-    }
-    // dq̈ = dx*_q + Σ_q (v + A_qᵀ dy)
-    matmul(
-        sc.v.as_mut(),
-        Accum::Add,
-        aq.transpose(),
-        sc.r.as_ref(),
-        1.0,
-        Par::Seq,
-    );
-    for j in 0..np {
-        for i in 0..nq {
-            out[(i, j)] += sim.var_q[i] * sc.v[(i, j)];
-        }
-    }
-    true
 }

@@ -17,6 +17,7 @@ use super::frame::{FrameStep, StepInfo};
 use super::motion::MeasuredMotion;
 use super::settings::{ReaSettings, ReactionMode};
 use super::support::support_polygon;
+use crate::contact::GroundReaction;
 use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::jacobian::{point_bias_acceleration, point_jacobian};
@@ -459,12 +460,37 @@ impl<'a> Simulator<'a> {
         qd: &[f64],
         qdd: &mut [f64],
     ) {
-        let model = self.model;
-        let nq = model.nq();
-        let s = self.settings;
         self.motion
             .eval(k, tau, &mut ws.qm, &mut ws.qdm, &mut ws.qddm);
-        // Desired reactions at this time (linear interpolation within the interval).
+        self.desired_reactions(ws, k, tau);
+        self.desired_solution(ws, q, qd);
+        let Some(b) = self.equations(ws, q, qd) else {
+            qdd.iter_mut().for_each(|v| *v = f64::NAN);
+            return;
+        };
+        if let (Some(setup), true) = (&self.conic, ws.conic.is_some()) {
+            self.feasible_step(setup, ws, q, qd, &b);
+        } else {
+            let n = 6 * ws.active.len() + self.model.nq();
+            let a = ws.a.as_ref().subcols(0, n);
+            ws.last_info = match &self.cov_q {
+                None => ws
+                    .step
+                    .solve_diagonal(a, &ws.var[..n], &b, &mut ws.delta[..n]),
+                Some(cq) => {
+                    let na = ws.active.len();
+                    ws.step
+                        .solve_blocks(a, &ws.cov_blocks[..na], cq, &b, &mut ws.delta[..n])
+                }
+            };
+        }
+        self.apply_step(ws, qdd);
+    }
+
+    /// The measured (desired) reactions at interval `k`, fraction `tau`, calibrated: into
+    /// `ws.react` (per contact), `ws.active`, `ws.points` and `ws.vertical_load` (per active
+    /// contact, in order).
+    fn desired_reactions(&self, ws: &mut SimWorkspace, k: usize, tau: f64) {
         ws.active.clear();
         let k1 = (k + 1).min(self.inputs.n_frames() - 1);
         for (c, ct) in self.inputs.contacts.iter().enumerate() {
@@ -473,32 +499,7 @@ impl<'a> Simulator<'a> {
             if !(on0 || on1) {
                 continue;
             }
-            // The wrench (force, moment about the origin) is linear in the measurements, so it
-            // is what gets interpolated: cubic Lagrange through frames k-1..k+2 (fewer at the
-            // trial ends), with zero wrench at frames not in contact. The point of application
-            // moves linearly between in-contact frames, and the free moment is what is left:
-            // M = N - p x F. O(h^4), so interpolated reactions do not bias the balance.
-            let nf = self.inputs.n_frames();
-            let t = &self.inputs.time;
-            let x = t[k] + tau * (t[k1] - t[k]);
-            let lo = k.saturating_sub(1);
-            let hi = (k + 2).min(nf - 1);
-            let mut force = Vec3::zeros();
-            let mut n_origin = Vec3::zeros();
-            for a in lo..=hi {
-                if !ct.on[a] {
-                    continue;
-                }
-                let mut l = 1.0;
-                for b in lo..=hi {
-                    if a != b {
-                        l *= (x - t[b]) / (t[a] - t[b]);
-                    }
-                }
-                let fa = Vec3::from(ct.force[a]);
-                force += fa * l;
-                n_origin += (Vec3::from(ct.point[a]).cross(&fa) + Vec3::from(ct.moment[a])) * l;
-            }
+            let (mut force, n_origin) = self.interpolated_wrench(ct, k, tau);
             // At a frame not in contact (the last flight frame before a touchdown, evaluated
             // at its own time) the interpolated wrench is exactly zero: the foot carries no
             // load there, so it takes no adjusted reaction either. Left active, the step gave
@@ -532,9 +533,48 @@ impl<'a> Simulator<'a> {
             ws.react[c] = (f, m, p, true);
             ws.active.push(c);
         }
+    }
+
+    /// The measured wrench of contact `ct` (force, moment about the world origin) at
+    /// interval `k`, fraction `tau`.
+    ///
+    /// The wrench is linear in the measurements, so it is what gets interpolated: cubic
+    /// Lagrange through frames k-1..k+2 (fewer at the trial ends), with zero wrench at frames
+    /// not in contact. The point of application moves linearly between in-contact frames,
+    /// and the free moment is what is left: M = N - p x F. O(h^4), so interpolated reactions
+    /// do not bias the balance.
+    fn interpolated_wrench(&self, ct: &GroundReaction, k: usize, tau: f64) -> (Vec3, Vec3) {
+        let nf = self.inputs.n_frames();
+        let k1 = (k + 1).min(nf - 1);
+        let t = &self.inputs.time;
+        let x = t[k] + tau * (t[k1] - t[k]);
+        let lo = k.saturating_sub(1);
+        let hi = (k + 2).min(nf - 1);
+        let mut force = Vec3::zeros();
+        let mut n_origin = Vec3::zeros();
+        for a in lo..=hi {
+            if !ct.on[a] {
+                continue;
+            }
+            let mut l = 1.0;
+            for b in lo..=hi {
+                if a != b {
+                    l *= (x - t[b]) / (t[a] - t[b]);
+                }
+            }
+            let fa = Vec3::from(ct.force[a]);
+            force += fa * l;
+            n_origin += (Vec3::from(ct.point[a]).cross(&fa) + Vec3::from(ct.moment[a])) * l;
+        }
+        (force, n_origin)
+    }
+
+    /// `x* = [F*, M*, q̈*]` into `ws.xstar` with q̈* from the PD law (eq. 13) and the prior
+    /// variances into `ws.var`.
+    fn desired_solution(&self, ws: &mut SimWorkspace, q: &[f64], qd: &[f64]) {
+        let s = self.settings;
+        let nq = self.model.nq();
         let na = ws.active.len();
-        let n = 6 * na + nq;
-        // x* = [F*, M*, q̈*] with q̈* from eq. 13.
         for (j, &c) in ws.active.iter().enumerate() {
             let (f, m, _, _) = ws.react[c];
             for i in 0..3 {
@@ -549,10 +589,18 @@ impl<'a> Simulator<'a> {
                 ws.qddm[i] + s.kv * (ws.qdm[i] - qd[i]) + s.kp * (ws.qm[i] - q[i]);
             ws.var[6 * na + i] = self.var_q[i];
         }
+    }
+
+    /// The whole-body equations `A x = f` at (q, qd) into `ws.a` (moment rows about the root
+    /// origin); returns `b = f − A x*`, `None` if they cannot be formed.
+    fn equations(&self, ws: &mut SimWorkspace, q: &[f64], qd: &[f64]) -> Option<[f64; 6]> {
+        let model = self.model;
+        let na = ws.active.len();
+        let n = 6 * na + model.nq();
         let mut f = [0.0; 6];
         let mut a = ws.a.as_mut().subcols_mut(0, n);
         // Shapes are consistent by construction; an error here cannot happen.
-        if whole_body_equations(
+        whole_body_equations(
             model,
             &mut ws.data,
             q,
@@ -561,11 +609,7 @@ impl<'a> Simulator<'a> {
             a.as_mut(),
             &mut f,
         )
-        .is_err()
-        {
-            qdd.iter_mut().for_each(|v| *v = f64::NAN);
-            return;
-        }
+        .ok()?;
         // Moment rows about the root origin r instead of the world origin: M_r = M_o − r × F,
         // a row operation that leaves the step's solution unchanged but keeps the equations
         // well conditioned far from the origin (measured: after 10 minutes of overground
@@ -594,72 +638,96 @@ impl<'a> Simulator<'a> {
             }
             b[r] = acc;
         }
-        if let (Some(setup), Some(step)) = (&self.conic, ws.conic.as_mut()) {
-            step.begin();
-            for (j, &c) in ws.active.iter().enumerate() {
-                let pose = segment_pose(model, &ws.data, self.inputs.contacts[c].segment);
-                step.add_contact(
-                    c,
-                    &ws.points[j],
-                    &setup.normals[c],
-                    setup.polygons[c].iter().map(|v| pose.apply_point(v)),
-                );
-            }
-            let m = setup.m;
-            if m > 0 {
-                // Appendix eq. 22: J (q̈* + δq̈) = â − J̇q̇, rows angular then linear.
-                forward_kinematics_velocity(model, &mut ws.data, q, qd);
-                let mut row = 0;
-                for pr in &setup.prescribed {
-                    let (seg, point) = (pr.segment, &pr.point);
-                    point_jacobian(model, &ws.data, seg, point, ws.jbuf.as_mut());
-                    let bias = point_bias_acceleration(model, &mut ws.data, seg, point, qd);
-                    for (off, target) in [(0, &pr.angular), (3, &pr.linear)] {
-                        if let Some(t) = target {
-                            for k in 0..3 {
-                                let mut c = t[k] - bias[off + k];
-                                for i in 0..nq {
-                                    let jv = ws.jbuf[(off + k, i)];
-                                    ws.jm[(row, i)] = jv;
-                                    c -= jv * ws.xstar[6 * na + i];
-                                }
-                                ws.pc[row] = c;
-                                row += 1;
-                            }
+        Some(b)
+    }
+
+    /// The feasible (conic) step of the frame into `ws.delta`, with its info in
+    /// `ws.last_info` and `ws.last_conic`.
+    fn feasible_step(
+        &self,
+        setup: &ConicSetup,
+        ws: &mut SimWorkspace,
+        q: &[f64],
+        qd: &[f64],
+        b: &[f64; 6],
+    ) {
+        let model = self.model;
+        let na = ws.active.len();
+        let n = 6 * na + model.nq();
+        let Some(step) = ws.conic.as_mut() else {
+            return;
+        };
+        step.begin();
+        for (j, &c) in ws.active.iter().enumerate() {
+            let pose = segment_pose(model, &ws.data, self.inputs.contacts[c].segment);
+            step.add_contact(
+                c,
+                &ws.points[j],
+                &setup.normals[c],
+                setup.polygons[c].iter().map(|v| pose.apply_point(v)),
+            );
+        }
+        let m = setup.m;
+        if m > 0 {
+            self.prescribed_rows(setup, ws, q, qd);
+        }
+        let Some(step) = ws.conic.as_mut() else {
+            return;
+        };
+        let info = step.solve(
+            &ConicProblem {
+                a: ws.a.as_ref().subcols(0, n),
+                b,
+                x_star: &ws.xstar[..n],
+                reaction_variances: &ws.var[..6 * na],
+                qdd_variances: &self.var_q,
+                qdd_covariance: self.cov_q.as_deref(),
+                prescribed: (m > 0).then(|| (ws.jm.as_ref(), ws.pc.as_slice())),
+            },
+            &mut ws.delta[..n],
+        );
+        ws.last_info = StepInfo {
+            rcond: info.rcond,
+            rank_revealing: info.rank_deficient,
+            rank: info.rank,
+            violation: info.violation,
+        };
+        ws.last_conic = Some(info);
+    }
+
+    /// The prescribed accelerations' rows (appendix eq. 22: `J (q̈* + δq̈) = â − J̇q̇`, rows
+    /// angular then linear) into `ws.jm` (J) and `ws.pc` (`â − J̇q̇ − J q̈*`).
+    fn prescribed_rows(&self, setup: &ConicSetup, ws: &mut SimWorkspace, q: &[f64], qd: &[f64]) {
+        let model = self.model;
+        let nq = model.nq();
+        let na = ws.active.len();
+        forward_kinematics_velocity(model, &mut ws.data, q, qd);
+        let mut row = 0;
+        for pr in &setup.prescribed {
+            let (seg, point) = (pr.segment, &pr.point);
+            point_jacobian(model, &ws.data, seg, point, ws.jbuf.as_mut());
+            let bias = point_bias_acceleration(model, &mut ws.data, seg, point, qd);
+            for (off, target) in [(0, &pr.angular), (3, &pr.linear)] {
+                if let Some(t) = target {
+                    for k in 0..3 {
+                        let mut c = t[k] - bias[off + k];
+                        for i in 0..nq {
+                            let jv = ws.jbuf[(off + k, i)];
+                            ws.jm[(row, i)] = jv;
+                            c -= jv * ws.xstar[6 * na + i];
                         }
+                        ws.pc[row] = c;
+                        row += 1;
                     }
                 }
             }
-            let info = step.solve(
-                &ConicProblem {
-                    a,
-                    b: &b,
-                    x_star: &ws.xstar[..n],
-                    reaction_variances: &ws.var[..6 * na],
-                    qdd_variances: &self.var_q,
-                    qdd_covariance: self.cov_q.as_deref(),
-                    prescribed: (m > 0).then(|| (ws.jm.as_ref(), ws.pc.as_slice())),
-                },
-                &mut ws.delta[..n],
-            );
-            ws.last_info = StepInfo {
-                rcond: info.rcond,
-                rank_revealing: info.rank_deficient,
-                rank: info.rank,
-                violation: info.violation,
-            };
-            ws.last_conic = Some(info);
-        } else {
-            ws.last_info = match &self.cov_q {
-                None => ws
-                    .step
-                    .solve_diagonal(a, &ws.var[..n], &b, &mut ws.delta[..n]),
-                Some(cq) => {
-                    ws.step
-                        .solve_blocks(a, &ws.cov_blocks[..na], cq, &b, &mut ws.delta[..n])
-                }
-            };
         }
+    }
+
+    /// `x* + δ`: the accelerations into `qdd`, the adjusted reactions into `ws.react`.
+    fn apply_step(&self, ws: &mut SimWorkspace, qdd: &mut [f64]) {
+        let nq = self.model.nq();
+        let na = ws.active.len();
         for i in 0..nq {
             qdd[i] = ws.xstar[6 * na + i] + ws.delta[6 * na + i];
         }

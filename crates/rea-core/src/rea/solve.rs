@@ -386,6 +386,38 @@ struct Slot {
     data: Data,
 }
 
+impl Slot {
+    /// Buffers for simulations of `inputs` by `sim`.
+    fn new(sim: &Simulator<'_>, model: &Model, inputs: &TrialInputs) -> Self {
+        let nq = model.nq();
+        Slot {
+            ws: sim.workspace(),
+            out: SimOutput::new(inputs.n_frames(), nq, inputs.contacts.len()),
+            q0: vec![0.0; nq],
+            qd0: vec![0.0; nq],
+            markers: vec![Vec3::zeros(); model.n_markers()],
+            data: Data::new(model),
+        }
+    }
+
+    /// Sets the initial state (`q0`, `qd0`) and the plate calibration of search point `x`
+    /// relative to `base`; returns the marker offset of `x`.
+    fn start(&mut self, layout: &Layout, base: &Base, x: &[f64]) -> [f64; 3] {
+        let mut offset = [0.0; 3];
+        layout.state(
+            x,
+            &mut self.q0,
+            &mut self.qd0,
+            &mut offset,
+            &base.q,
+            &base.qd,
+            &base.offset,
+        );
+        self.ws.calibration = layout.calibration(x);
+        offset
+    }
+}
+
 /// Runs REA on a trial: outer optimisation (per `settings.optimize`), final simulation,
 /// inverse dynamics before/after and the evidence. `observer` sees the optimiser's
 /// progress and may cancel (the best point so far is then used).
@@ -403,227 +435,40 @@ pub fn solve(
     let t_start = Instant::now();
     let sim = Simulator::new(model, inputs, motion, settings)?;
     let spec = CostSpec::new(model, inputs, settings)?;
-    let nq = model.nq();
-    let nf = inputs.n_frames();
-    let nc = inputs.contacts.len();
     let layout = Layout::new(
         model,
         settings,
         spec.use_markers,
         !inputs.contacts.is_empty(),
     );
-    let base = Base {
-        q: inputs.q[..nq].to_vec(),
-        qd: inputs.qd[..nq].to_vec(),
-        offset: settings.offset,
-    };
+    let base = Base::measured(model, inputs, settings);
     let prior = prior_terms(model, settings, &layout, &spec);
-    let new_slot = || Slot {
-        ws: sim.workspace(),
-        out: SimOutput::new(nf, nq, nc),
-        q0: vec![0.0; nq],
-        qd0: vec![0.0; nq],
-        markers: vec![Vec3::zeros(); model.n_markers()],
-        data: Data::new(model),
+    let search = SearchSetup {
+        model,
+        inputs,
+        motion,
+        settings,
+        layout: &layout,
+        base: &base,
+        prior: &prior,
     };
     let setup = t_start.elapsed().as_secs_f64();
 
     // Outer optimisation: horizon continuation over growing heads of the window, then the
     // whole window (see ReaSettings::continuation_seconds).
     let t_opt = Instant::now();
-    let x0 = vec![0.0; layout.n()];
-    let initial_cost = {
-        let problem = Problem::new(model, inputs, motion, settings, &layout, &base, &prior)?;
-        let mut r0 = vec![0.0; problem.n_res];
-        problem.evaluate(&x0, &mut r0);
-        optimize::sanitize_cost(sum_of_squares(&r0))
-    };
-    let (x_best, report) = if layout.n() == 0 {
-        (
-            x0.clone(),
-            OptimizerReport {
-                mode: settings.optimize,
-                status: Status::Converged,
-                n_variables: 0,
-                evaluations: 1,
-                iterations: 0,
-                initial_cost,
-                final_cost: initial_cost,
-                history: vec![],
-            },
-        )
-    } else {
-        let mut x = x0.clone();
-        let mut evaluations = 1;
-        let mut iterations = 0;
-        let mut history = Vec::new();
-        let mut last = None;
-        for n in horizons(&inputs.time, settings.continuation_seconds) {
-            let head;
-            let stage_inputs = if n == nf {
-                inputs
-            } else {
-                head = inputs.head(n);
-                &head
-            };
-            let problem = Problem::new(
-                model,
-                stage_inputs,
-                motion,
-                settings,
-                &layout,
-                &base,
-                &prior,
-            )?;
-            let opt = OptimizeSettings {
-                method: settings.method,
-                max_evaluations: settings.max_evaluations.saturating_sub(evaluations).max(1),
-                f_tol: settings.f_tol,
-                x_tol: settings.x_tol,
-                initial_step: InitialStep::Uniform(1.0),
-                bounds: Some((layout.lower.clone(), layout.upper.clone())),
-                // A light start and a fast release of the damping: each stage starts near
-                // its optimum (the measured state, then the last stage's solution) and the
-                // Jacobian is exact, so the gain ratio is close to 1 and Nielsen's default
-                // (1e-3, shrinking at most 3x per step) held the search at damped steps for
-                // many iterations. Measured (benches/BENCHMARKS.md, "Fewer iterations"):
-                // demo trial, 2 s window, `full`, 23 -> 12 iterations; subject01 0.4-1.6 s
-                // 14 -> 10; the same optima (final costs equal to 1e-12 relative).
-                lm_initial_damping: 1e-6,
-                lm_damping_decrease: 0.1,
-                ..OptimizeSettings::default()
-            };
-            let mut ls = Search(&problem);
-            let mut obs = |p: &Progress| {
-                let mut p = *p;
-                p.evaluations += evaluations;
-                observer.observe(&p)
-            };
-            let res = optimize::minimize_least_squares_problem(&mut ls, &x, &opt, &mut obs)?;
-            evaluations += res.evaluations;
-            iterations += res.iterations;
-            history.extend(res.history.iter().cloned().map(|mut p| {
-                p.evaluations += evaluations - res.evaluations;
-                p
-            }));
-            x = res.x.clone();
-            let stop = matches!(res.status, Status::Cancelled);
-            last = Some(res);
-            if stop {
-                break;
-            }
-        }
-        let res = last.expect("at least one stage");
-        let report = OptimizerReport {
-            mode: settings.optimize,
-            status: res.status,
-            n_variables: layout.n(),
-            evaluations,
-            iterations,
-            initial_cost,
-            final_cost: res.cost,
-            history,
-        };
-        // Never worse than the start (a cancelled continuation may end on a head).
-        if res.cost <= initial_cost && x.len() == layout.n() {
-            let final_cost = {
-                let problem =
-                    Problem::new(model, inputs, motion, settings, &layout, &base, &prior)?;
-                let mut r = vec![0.0; problem.n_res];
-                problem.evaluate(&x, &mut r);
-                optimize::sanitize_cost(sum_of_squares(&r))
-            };
-            if final_cost <= initial_cost {
-                (
-                    x,
-                    OptimizerReport {
-                        final_cost,
-                        ..report
-                    },
-                )
-            } else {
-                (
-                    x0.clone(),
-                    OptimizerReport {
-                        final_cost: initial_cost,
-                        ..report
-                    },
-                )
-            }
-        } else {
-            (
-                x0.clone(),
-                OptimizerReport {
-                    final_cost: initial_cost,
-                    ..report
-                },
-            )
-        }
-    };
+    let (x_best, report) = search.optimize(observer)?;
     let optimize_time = t_opt.elapsed().as_secs_f64();
 
     // Final simulation and evidence.
     let t_fin = Instant::now();
-    let mut slot = new_slot();
-    let mut offset = [0.0; 3];
-    layout.state(
-        &x_best,
-        &mut slot.q0,
-        &mut slot.qd0,
-        &mut offset,
-        &base.q,
-        &base.qd,
-        &base.offset,
-    );
-    let calibration = layout.calibration(&x_best);
-    slot.ws.calibration = calibration;
+    let mut slot = Slot::new(&sim, model, inputs);
+    let offset = slot.start(&layout, &base, &x_best);
+    let calibration = slot.ws.calibration;
     sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
     let out = slot.out;
     let mut data = Data::new(model);
-    let root_seg = root_segment(model);
-    let mut moments = vec![0.0; nf * nq];
-    let mut moments_before = vec![0.0; nf * nq];
-    let mut residual_before = vec![[0.0; 6]; nf];
-    let mut residual_after = vec![[0.0; 6]; nf];
-    let mut wrenches: Vec<ExternalWrench> = Vec::with_capacity(nc);
-    for k in 0..nf {
-        let rows = k * nq..(k + 1) * nq;
-        // Standard inverse dynamics on the measured inputs.
-        wrenches.clear();
-        wrenches.extend(
-            inputs
-                .contacts
-                .iter()
-                .filter(|ct| ct.on[k])
-                .map(|ct| wrench(ct.segment, ct.point[k], ct.force[k], ct.moment[k])),
-        );
-        let motion = [&inputs.q, &inputs.qd, &inputs.qdd].map(|v| &v[rows.clone()]);
-        residual_before[k] = frame_moments(
-            model,
-            &mut data,
-            motion,
-            &wrenches,
-            root_seg,
-            &mut moments_before[rows.clone()],
-        );
-        // REA motion with the adjusted reactions.
-        wrenches.clear();
-        wrenches.extend(
-            (0..nc)
-                .map(|c| (k * nc + c, inputs.contacts[c].segment))
-                .filter(|&(i, _)| out.active[i])
-                .map(|(i, seg)| wrench(seg, out.point[i], out.force[i], out.moment[i])),
-        );
-        let motion = [&out.q, &out.qd, &out.qdd].map(|v| &v[rows.clone()]);
-        residual_after[k] = frame_moments(
-            model,
-            &mut data,
-            motion,
-            &wrenches,
-            root_seg,
-            &mut moments[rows.clone()],
-        );
-    }
+    let id = InverseDynamics::before_and_after(model, &mut data, inputs, &out);
     let (marker_errors, marker_errors_before) =
         if inputs.markers.is_empty() || model.n_markers() == 0 {
             (Vec::new(), Vec::new())
@@ -635,23 +480,10 @@ pub fn solve(
         };
     let (rms_change, root_change_net_of_offset) =
         kinematic_change(model, &mut data, &inputs.q, &out.q, &offset);
-    let contacts = inputs
-        .contacts
-        .iter()
-        .enumerate()
-        .map(|(c, ct)| GroundReaction {
-            name: ct.name.clone(),
-            segment: model.segments()[ct.segment.0].name.clone(),
-            time: inputs.time.clone(),
-            on: (0..nf).map(|k| out.active[k * nc + c]).collect(),
-            force: (0..nf).map(|k| out.force[k * nc + c]).collect(),
-            moment: (0..nf).map(|k| out.moment[k * nc + c]).collect(),
-            point: (0..nf).map(|k| out.point[k * nc + c]).collect(),
-        })
-        .collect();
+    let contacts = adjusted_reactions(model, inputs, &out);
     let finalize = t_fin.elapsed().as_secs_f64();
     let segment = SegmentInfo {
-        frames: [0, nf.saturating_sub(1)],
+        frames: [0, inputs.n_frames().saturating_sub(1)],
         offset,
         status: report.status,
         evaluations: report.evaluations,
@@ -664,10 +496,10 @@ pub fn solve(
         qd: out.qd,
         qdd: out.qdd,
         contacts,
-        moments,
-        moments_before,
-        residual_before,
-        residual_after,
+        moments: id.moments,
+        moments_before: id.moments_before,
+        residual_before: id.residual_before,
+        residual_after: id.residual_after,
         marker_errors,
         marker_errors_before,
         rms_change,
@@ -694,11 +526,281 @@ pub fn solve(
     })
 }
 
+/// What every search problem of one [`solve`] shares: the trial, the search variables'
+/// layout, the measured start and the prior.
+struct SearchSetup<'a> {
+    model: &'a Model,
+    inputs: &'a TrialInputs,
+    motion: &'a dyn MeasuredMotion,
+    settings: &'a ReaSettings,
+    layout: &'a Layout,
+    base: &'a Base,
+    prior: &'a [(usize, f64)],
+}
+
+impl SearchSetup<'_> {
+    /// The search problem on `inputs` (the whole trial or a head of it).
+    fn problem<'s>(&'s self, inputs: &'s TrialInputs) -> Result<Problem<'s>> {
+        Problem::new(
+            self.model,
+            inputs,
+            self.motion,
+            self.settings,
+            self.layout,
+            self.base,
+            self.prior,
+        )
+    }
+
+    /// The cost (eq. 20, sanitised: a diverged simulation is a very large cost) of the whole
+    /// window at search point `x`.
+    fn cost(&self, x: &[f64]) -> Result<f64> {
+        let problem = self.problem(self.inputs)?;
+        let mut r = vec![0.0; problem.n_res];
+        problem.evaluate(x, &mut r);
+        Ok(optimize::sanitize_cost(sum_of_squares(&r)))
+    }
+
+    /// The outer optimisation from the measured start (all zeros): the best search point and
+    /// the report. Never worse than the start.
+    fn optimize(&self, observer: &mut dyn Observer) -> Result<(Vec<f64>, OptimizerReport)> {
+        let x0 = vec![0.0; self.layout.n()];
+        let initial_cost = self.cost(&x0)?;
+        if self.layout.n() == 0 {
+            let report = OptimizerReport {
+                mode: self.settings.optimize,
+                status: Status::Converged,
+                n_variables: 0,
+                evaluations: 1,
+                iterations: 0,
+                initial_cost,
+                final_cost: initial_cost,
+                history: vec![],
+            };
+            return Ok((x0, report));
+        }
+        let (x, report) = self.continuation(&x0, initial_cost, observer)?;
+        self.never_worse(x, x0, report)
+    }
+
+    /// Minimises over growing heads of the window, then the whole window, each stage starting
+    /// from the last one's solution (see [`ReaSettings::continuation_seconds`]); counts and
+    /// history are those of all stages together, the final cost that of the last stage run.
+    fn continuation(
+        &self,
+        x0: &[f64],
+        initial_cost: f64,
+        observer: &mut dyn Observer,
+    ) -> Result<(Vec<f64>, OptimizerReport)> {
+        let inputs = self.inputs;
+        let nf = inputs.n_frames();
+        let mut x = x0.to_vec();
+        let mut evaluations = 1;
+        let mut iterations = 0;
+        let mut history = Vec::new();
+        let mut last = None;
+        for n in horizons(&inputs.time, self.settings.continuation_seconds) {
+            let head;
+            let stage_inputs = if n == nf {
+                inputs
+            } else {
+                head = inputs.head(n);
+                &head
+            };
+            let problem = self.problem(stage_inputs)?;
+            let opt = self.stage_settings(evaluations);
+            let mut ls = Search(&problem);
+            let mut obs = |p: &Progress| {
+                let mut p = *p;
+                p.evaluations += evaluations;
+                observer.observe(&p)
+            };
+            let res = optimize::minimize_least_squares_problem(&mut ls, &x, &opt, &mut obs)?;
+            evaluations += res.evaluations;
+            iterations += res.iterations;
+            history.extend(res.history.iter().cloned().map(|mut p| {
+                p.evaluations += evaluations - res.evaluations;
+                p
+            }));
+            x = res.x.clone();
+            let stop = matches!(res.status, Status::Cancelled);
+            last = Some(res);
+            if stop {
+                break;
+            }
+        }
+        let res = last.expect("at least one stage");
+        let report = OptimizerReport {
+            mode: self.settings.optimize,
+            status: res.status,
+            n_variables: self.layout.n(),
+            evaluations,
+            iterations,
+            initial_cost,
+            final_cost: res.cost,
+            history,
+        };
+        Ok((x, report))
+    }
+
+    /// The optimiser's settings for a continuation stage after `evaluations` evaluations.
+    fn stage_settings(&self, evaluations: usize) -> OptimizeSettings {
+        let settings = self.settings;
+        OptimizeSettings {
+            method: settings.method,
+            max_evaluations: settings.max_evaluations.saturating_sub(evaluations).max(1),
+            f_tol: settings.f_tol,
+            x_tol: settings.x_tol,
+            initial_step: InitialStep::Uniform(1.0),
+            bounds: Some((self.layout.lower.clone(), self.layout.upper.clone())),
+            // A light start and a fast release of the damping: each stage starts near
+            // its optimum (the measured state, then the last stage's solution) and the
+            // Jacobian is exact, so the gain ratio is close to 1 and Nielsen's default
+            // (1e-3, shrinking at most 3x per step) held the search at damped steps for
+            // many iterations. Measured (benches/BENCHMARKS.md, "Fewer iterations"):
+            // demo trial, 2 s window, `full`, 23 -> 12 iterations; subject01 0.4-1.6 s
+            // 14 -> 10; the same optima (final costs equal to 1e-12 relative).
+            lm_initial_damping: 1e-6,
+            lm_damping_decrease: 0.1,
+            ..OptimizeSettings::default()
+        }
+    }
+
+    /// The search's result `x` with its whole-window cost, or the start `x0` if that is not
+    /// better (a cancelled continuation may end on a head).
+    fn never_worse(
+        &self,
+        x: Vec<f64>,
+        x0: Vec<f64>,
+        report: OptimizerReport,
+    ) -> Result<(Vec<f64>, OptimizerReport)> {
+        let initial_cost = report.initial_cost;
+        if report.final_cost <= initial_cost && x.len() == self.layout.n() {
+            let final_cost = self.cost(&x)?;
+            if final_cost <= initial_cost {
+                return Ok((
+                    x,
+                    OptimizerReport {
+                        final_cost,
+                        ..report
+                    },
+                ));
+            }
+        }
+        Ok((
+            x0,
+            OptimizerReport {
+                final_cost: initial_cost,
+                ..report
+            },
+        ))
+    }
+}
+
+/// Generalized forces and residuals (see [`ReaResult`]) of standard inverse dynamics on the
+/// measured inputs and of the REA motion with the adjusted reactions.
+struct InverseDynamics {
+    moments: Vec<f64>,
+    moments_before: Vec<f64>,
+    residual_before: Vec<[f64; 6]>,
+    residual_after: Vec<[f64; 6]>,
+}
+
+impl InverseDynamics {
+    /// Both, frame by frame: the measured reactions of `inputs` on its motion, the adjusted
+    /// reactions of the final simulation `out` on its motion.
+    fn before_and_after(
+        model: &Model,
+        data: &mut Data,
+        inputs: &TrialInputs,
+        out: &SimOutput,
+    ) -> Self {
+        let nq = model.nq();
+        let nf = inputs.n_frames();
+        let nc = inputs.contacts.len();
+        let root_seg = root_segment(model);
+        let mut id = Self {
+            moments: vec![0.0; nf * nq],
+            moments_before: vec![0.0; nf * nq],
+            residual_before: vec![[0.0; 6]; nf],
+            residual_after: vec![[0.0; 6]; nf],
+        };
+        let mut wrenches: Vec<ExternalWrench> = Vec::with_capacity(nc);
+        for k in 0..nf {
+            let rows = k * nq..(k + 1) * nq;
+            // Standard inverse dynamics on the measured inputs.
+            let measured = inputs
+                .contacts
+                .iter()
+                .filter(|ct| ct.on[k])
+                .map(|ct| wrench(ct.segment, ct.point[k], ct.force[k], ct.moment[k]));
+            id.residual_before[k] = frame_moments(
+                model,
+                data,
+                (&mut wrenches, measured),
+                [&inputs.q, &inputs.qd, &inputs.qdd].map(|v| &v[rows.clone()]),
+                root_seg,
+                &mut id.moments_before[rows.clone()],
+            );
+            // REA motion with the adjusted reactions.
+            let adjusted = (0..nc)
+                .map(|c| (k * nc + c, inputs.contacts[c].segment))
+                .filter(|&(i, _)| out.active[i])
+                .map(|(i, seg)| wrench(seg, out.point[i], out.force[i], out.moment[i]));
+            id.residual_after[k] = frame_moments(
+                model,
+                data,
+                (&mut wrenches, adjusted),
+                [&out.q, &out.qd, &out.qdd].map(|v| &v[rows.clone()]),
+                root_seg,
+                &mut id.moments[rows],
+            );
+        }
+        id
+    }
+}
+
+/// The adjusted reactions of the final simulation `out`, one time series per contact.
+fn adjusted_reactions(
+    model: &Model,
+    inputs: &TrialInputs,
+    out: &SimOutput,
+) -> Vec<GroundReaction<String>> {
+    let nf = inputs.n_frames();
+    let nc = inputs.contacts.len();
+    inputs
+        .contacts
+        .iter()
+        .enumerate()
+        .map(|(c, ct)| GroundReaction {
+            name: ct.name.clone(),
+            segment: model.segments()[ct.segment.0].name.clone(),
+            time: inputs.time.clone(),
+            on: (0..nf).map(|k| out.active[k * nc + c]).collect(),
+            force: (0..nf).map(|k| out.force[k * nc + c]).collect(),
+            moment: (0..nf).map(|k| out.moment[k * nc + c]).collect(),
+            point: (0..nf).map(|k| out.point[k * nc + c]).collect(),
+        })
+        .collect()
+}
+
 /// The measured start the search variables are relative to.
 struct Base {
     q: Vec<f64>,
     qd: Vec<f64>,
     offset: [f64; 3],
+}
+
+impl Base {
+    /// The first frame's measured coordinates and speeds and the settings' offset.
+    fn measured(model: &Model, inputs: &TrialInputs, settings: &ReaSettings) -> Self {
+        let nq = model.nq();
+        Self {
+            q: inputs.q[..nq].to_vec(),
+            qd: inputs.qd[..nq].to_vec(),
+            offset: settings.offset,
+        }
+    }
 }
 
 /// One search problem: the simulations and the cost of (a head of) the window, plus the
@@ -779,24 +881,8 @@ impl<'a> Problem<'a> {
             }
             t
         });
-        let mut slot = self
-            .pool
-            .lock()
-            .map(|mut p| p.pop())
-            .ok()
-            .flatten()
-            .unwrap_or_else(|| self.slot());
-        let mut offset = [0.0; 3];
-        layout.state(
-            x,
-            &mut slot.q0,
-            &mut slot.qd0,
-            &mut offset,
-            &self.base.q,
-            &self.base.qd,
-            &self.base.offset,
-        );
-        slot.ws.calibration = layout.calibration(x);
+        let mut slot = self.take_slot();
+        slot.start(layout, self.base, x);
         self.sim.simulate_with(
             &mut slot.ws,
             &slot.q0,
@@ -808,9 +894,7 @@ impl<'a> Problem<'a> {
         if ok {
             self.cost_jacobian(&mut slot, tangent, jac);
         }
-        if let Ok(mut p) = self.pool.lock() {
-            p.push(slot);
-        }
+        self.return_slot(slot);
         ok
     }
 
@@ -892,38 +976,27 @@ impl<'a> Problem<'a> {
         }
     }
 
-    fn slot(&self) -> Slot {
-        let nq = self.model.nq();
-        Slot {
-            ws: self.sim.workspace(),
-            out: SimOutput::new(self.inputs.n_frames(), nq, self.inputs.contacts.len()),
-            q0: vec![0.0; nq],
-            qd0: vec![0.0; nq],
-            markers: vec![Vec3::zeros(); self.model.n_markers()],
-            data: Data::new(self.model),
+    /// A slot from the pool (a new one if it is empty).
+    fn take_slot(&self) -> Slot {
+        self.pool
+            .lock()
+            .map(|mut p| p.pop())
+            .ok()
+            .flatten()
+            .unwrap_or_else(|| Slot::new(&self.sim, self.model, self.inputs))
+    }
+
+    /// Puts `slot` back into the pool.
+    fn return_slot(&self, slot: Slot) {
+        if let Ok(mut p) = self.pool.lock() {
+            p.push(slot);
         }
     }
 
     /// The residual vector at search point `x`: NaN everywhere if the simulation diverged.
     fn evaluate(&self, x: &[f64], r: &mut [f64]) {
-        let mut slot = self
-            .pool
-            .lock()
-            .map(|mut p| p.pop())
-            .ok()
-            .flatten()
-            .unwrap_or_else(|| self.slot());
-        let mut offset = [0.0; 3];
-        self.layout.state(
-            x,
-            &mut slot.q0,
-            &mut slot.qd0,
-            &mut offset,
-            &self.base.q,
-            &self.base.qd,
-            &self.base.offset,
-        );
-        slot.ws.calibration = self.layout.calibration(x);
+        let mut slot = self.take_slot();
+        let offset = slot.start(self.layout, self.base, x);
         self.sim
             .simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
         if slot.out.diverged_at.is_some() {
@@ -945,9 +1018,7 @@ impl<'a> Problem<'a> {
                 r[self.n_spec + i] = f * x[j];
             }
         }
-        if let Ok(mut p) = self.pool.lock() {
-            p.push(slot);
-        }
+        self.return_slot(slot);
     }
 }
 
@@ -985,12 +1056,7 @@ pub fn search_point(
         spec.use_markers,
         !inputs.contacts.is_empty(),
     );
-    let nq = model.nq();
-    let base = Base {
-        q: inputs.q[..nq].to_vec(),
-        qd: inputs.qd[..nq].to_vec(),
-        offset: settings.offset,
-    };
+    let base = Base::measured(model, inputs, settings);
     let prior = prior_terms(model, settings, &layout, &spec);
     let n = layout.n();
     let x = match x {
@@ -1233,18 +1299,24 @@ fn wrench(
     }
 }
 
-/// Inverse dynamics of one frame of `motion` (q, q̇, q̈; nq each) under `wrenches`: the
-/// generalized forces into `moments` (nq) and the residual (the ground wrench through the
-/// root joints, about the root segment origin) returned. Shared by the standard inverse
-/// dynamics on the measured inputs and the check of the REA motion.
+/// Inverse dynamics of one frame of `motion` (q, q̇, q̈; nq each) under `reactions`
+/// (collected into the buffer `wrenches`): the generalized forces into `moments` (nq) and
+/// the residual (the ground wrench through the root joints, about the root segment origin)
+/// returned. Shared by the standard inverse dynamics on the measured inputs and the check
+/// of the REA motion.
 fn frame_moments(
     model: &Model,
     data: &mut Data,
+    (wrenches, reactions): (
+        &mut Vec<ExternalWrench>,
+        impl Iterator<Item = ExternalWrench>,
+    ),
     motion: [&[f64]; 3],
-    wrenches: &[ExternalWrench],
     root: SegmentId,
     moments: &mut [f64],
 ) -> [f64; 6] {
+    wrenches.clear();
+    wrenches.extend(reactions);
     let [q, qd, qdd] = motion;
     moments.copy_from_slice(rnea(model, data, q, qd, qdd, wrenches));
     residual_about_root(model, data, root)

@@ -450,6 +450,41 @@ fn solve_frame(
     (c, it)
 }
 
+/// Checks the shapes of an IK trial's `markers` (n_frames x n_markers x 3) and `weights`
+/// (one per model marker) and that every weight is finite and >= 0.
+fn check_trial(model: &Model, markers: &[f64], n_frames: usize, weights: &[f64]) -> Result<()> {
+    let nm = model.n_markers();
+    if markers.len() != n_frames * nm * 3 {
+        return Err(Error::shape(
+            "IK markers",
+            format!(
+                "{n_frames} frames x {nm} markers x 3 = {}",
+                n_frames * nm * 3
+            ),
+            markers.len(),
+        ));
+    }
+    if weights.len() != nm {
+        return Err(Error::shape(
+            "IK marker weights",
+            format!("{nm} (one per model marker)"),
+            weights.len(),
+        ));
+    }
+    if let Some((m, w)) = weights
+        .iter()
+        .enumerate()
+        .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+    {
+        return Err(Error::invalid(
+            format!("IK weight of marker '{}'", model.markers()[m].name),
+            "a finite number >= 0",
+            w,
+        ));
+    }
+    Ok(())
+}
+
 /// IK over a trial. `markers` is (n_frames x n_markers x 3) in the model's marker order
 /// (metres, NaN = missing), `weights` one per model marker (0 = not tracked). `q0`
 /// optionally replaces the first frame's global search.
@@ -484,36 +519,9 @@ pub fn inverse_kinematics_observed(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<IkResult> {
     settings.validate()?;
+    check_trial(model, markers, n_frames, weights)?;
     let nq = model.nq();
     let nm = model.n_markers();
-    if markers.len() != n_frames * nm * 3 {
-        return Err(Error::shape(
-            "IK markers",
-            format!(
-                "{n_frames} frames x {nm} markers x 3 = {}",
-                n_frames * nm * 3
-            ),
-            markers.len(),
-        ));
-    }
-    if weights.len() != nm {
-        return Err(Error::shape(
-            "IK marker weights",
-            format!("{nm} (one per model marker)"),
-            weights.len(),
-        ));
-    }
-    if let Some((m, w)) = weights
-        .iter()
-        .enumerate()
-        .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
-    {
-        return Err(Error::invalid(
-            format!("IK weight of marker '{}'", model.markers()[m].name),
-            "a finite number >= 0",
-            w,
-        ));
-    }
     let tasks = resolve_tasks(model, &settings.coordinate_tasks)?;
     // The tasks with OpenSim's weighting of the frame (see `opensim_task_weights`).
     let mut frame_tasks = tasks.clone();

@@ -433,19 +433,6 @@ impl CubicSpline {
     pub fn not_a_knot(t: &[f64], y: &[f64]) -> Result<Self> {
         MultiSpline::cubic_not_a_knot(t, y, 1).map(Self)
     }
-
-    /// `(y, y', y'')` at `t`.
-    #[inline]
-    pub fn eval(&self, t: f64) -> (f64, f64, f64) {
-        let mut o = [0.0; 3];
-        self.0.eval_channel_into(0, t, &mut o);
-        (o[0], o[1], o[2])
-    }
-
-    /// The knots.
-    pub fn t(&self) -> &[f64] {
-        self.0.t()
-    }
 }
 
 /// An interpolating quintic (C4) not-a-knot spline of one channel.
@@ -460,20 +447,31 @@ impl QuinticSpline {
     pub fn new(t: &[f64], y: &[f64]) -> Result<Self> {
         MultiSpline::quintic(t, y, 1).map(Self)
     }
-
-    /// `(y, y', y'')` at `t`.
-    #[inline]
-    pub fn eval(&self, t: f64) -> (f64, f64, f64) {
-        let mut o = [0.0; 3];
-        self.0.eval_channel_into(0, t, &mut o);
-        (o[0], o[1], o[2])
-    }
-
-    /// The knots.
-    pub fn t(&self) -> &[f64] {
-        self.0.t()
-    }
 }
+
+/// `eval` and `t` of a one-channel spline wrapping a [`MultiSpline`] (the same for
+/// [`CubicSpline`] and [`QuinticSpline`]).
+macro_rules! one_channel_spline {
+    ($name:ident) => {
+        impl $name {
+            /// `(y, y', y'')` at `t`.
+            #[inline]
+            pub fn eval(&self, t: f64) -> (f64, f64, f64) {
+                let mut o = [0.0; 3];
+                self.0.eval_channel_into(0, t, &mut o);
+                (o[0], o[1], o[2])
+            }
+
+            /// The knots.
+            pub fn t(&self) -> &[f64] {
+                self.0.t()
+            }
+        }
+    };
+}
+
+one_channel_spline!(CubicSpline);
+one_channel_spline!(QuinticSpline);
 
 #[cfg(test)]
 mod tests {

@@ -73,7 +73,6 @@ where
 {
     let n = setup.n;
     let m = problem.n_residuals();
-    let sqrt_eps = f64::EPSILON.sqrt();
 
     let mut x = setup.x0.clone();
     let mut r = vec![0.0; m];
@@ -86,9 +85,7 @@ where
     }
 
     let mut jac = vec![0.0; m * n]; // column-major: jac[j * m + i] = dr_i/dx_j
-    let mut points: Vec<Vec<f64>> = vec![vec![0.0; n]; n];
-    let mut outs: Vec<Vec<f64>> = vec![vec![0.0; m]; n];
-    let mut steps = vec![0.0; n];
+    let mut fd = Differences::new(n, m);
     let mut x_new = vec![0.0; n];
     let mut r_new = vec![0.0; m];
     let mut jh = vec![0.0; m];
@@ -116,80 +113,14 @@ where
             let _ = tracker.report(iteration, last_step);
             return (Status::MaxEvaluations, iteration);
         }
-        for j in (0..n).filter(|_| !provided) {
-            let mut h = sqrt_eps * x[j].abs().max(setup.scale[j]);
-            if x[j] + h > setup.upper[j] {
-                h = -h;
-                if x[j] + h < setup.lower[j] {
-                    // Box narrower than the step: use the wider side (0 for a fixed variable).
-                    let (up, down) = (setup.upper[j] - x[j], x[j] - setup.lower[j]);
-                    h = if up >= down { up } else { -down };
-                }
-            }
-            steps[j] = h;
-            points[j].copy_from_slice(&x);
-            points[j][j] = x[j] + h;
-        }
         if !provided {
-            problem.residuals_batch(&points, &mut outs);
-            for j in 0..n {
-                let s = sum_sq(&outs[j]);
-                tracker.record(&points[j], s);
-            }
-        }
-        for j in (0..n).filter(|_| !provided) {
-            if steps[j] != 0.0 && !all_finite(&outs[j]) && tracker.remaining() > 0 {
-                // Retry the other side once.
-                let h = -steps[j];
-                if x[j] + h >= setup.lower[j] && x[j] + h <= setup.upper[j] {
-                    steps[j] = h;
-                    points[j][j] = x[j] + h;
-                    problem.residuals(&points[j], &mut outs[j]);
-                    let s = sum_sq(&outs[j]);
-                    tracker.record(&points[j], s);
-                }
-            }
-            let col = &mut jac[j * m..(j + 1) * m];
-            if steps[j] != 0.0 && all_finite(&outs[j]) {
-                for i in 0..m {
-                    col[i] = (outs[j][i] - r[i]) / steps[j];
-                }
-            } else {
-                col.fill(0.0);
-            }
+            fd.jacobian(problem, setup, tracker, &x, &r, &mut jac);
         }
         iteration += 1;
 
         // ---- normal equations ----
-        // JᵀJ and Jᵀr with faer's matrix product (SIMD; the scalar loops took 14 % of a
-        // subject01 `full` run with m = 7300 residuals).
-        let jm = MatRef::from_column_major_slice(&jac, m, n);
-        let rm = MatRef::from_column_major_slice(&r, m, 1);
-        let jtj = jm.transpose() * jm;
-        let jtr = jm.transpose() * rm;
-        let g: Vec<f64> = (0..n).map(|j| jtr[(j, 0)]).collect();
-        let mut a = vec![0.0; n * n];
-        for j in 0..n {
-            for k in 0..=j {
-                let v = 0.5 * (jtj[(j, k)] + jtj[(k, j)]);
-                a[j * n + k] = v;
-                a[k * n + j] = v;
-            }
-        }
-        // Free variables: not held at a bound by a descent direction pointing outwards.
-        let free: Vec<usize> = (0..n)
-            .filter(|&j| {
-                let at_lo = x[j] <= setup.lower[j];
-                let at_hi = x[j] >= setup.upper[j];
-                let held = match (at_lo, at_hi) {
-                    (true, true) => true,
-                    (true, false) => g[j] > 0.0,
-                    (false, true) => g[j] < 0.0,
-                    (false, false) => false,
-                };
-                !held
-            })
-            .collect();
+        let (a, g) = normal_equations(&jac, &r, n);
+        let free = free_variables(setup, &x, &g);
         let gnorm = free
             .iter()
             .map(|&j| (2.0 * g[j] * setup.scale[j]).abs())
@@ -208,23 +139,7 @@ where
 
         // ---- inner loop: find an acceptable damping ----
         loop {
-            let nf = free.len();
-            let mut mat = Mat::from_fn(nf, nf, |p, q| a[free[p] * n + free[q]]);
-            for (p, &j) in free.iter().enumerate() {
-                mat[(p, p)] += lambda * a[j * n + j].max(floor);
-            }
-            let rhs: Vec<f64> = free.iter().map(|&j| -g[j]).collect();
-            let step_ok = match solve_spd(&mat, &rhs) {
-                Some(h) => {
-                    x_new.copy_from_slice(&x);
-                    for (p, &j) in free.iter().enumerate() {
-                        x_new[j] = x[j] + h[p];
-                    }
-                    setup.clamp(&mut x_new);
-                    true
-                }
-                None => false,
-            };
+            let step_ok = damped_step(setup, (&a, &g), &free, lambda, floor, &x, &mut x_new);
             if step_ok {
                 let step = (0..n)
                     .map(|j| (x_new[j] - x[j]).abs() / setup.scale[j])
@@ -239,17 +154,7 @@ where
                 problem.residuals(&x_new, &mut r_new);
                 let f_new = sum_sq(&r_new);
                 tracker.record(&x_new, f_new);
-                // Predicted cost of the linear model at the projected step.
-                jh.copy_from_slice(&r);
-                for j in 0..n {
-                    let d = x_new[j] - x[j];
-                    if d != 0.0 {
-                        for (v, c) in jh.iter_mut().zip(&jac[j * m..(j + 1) * m]) {
-                            *v += c * d;
-                        }
-                    }
-                }
-                let predicted = f - jh.iter().map(|v| v * v).sum::<f64>();
+                let predicted = predicted_decrease(&r, &jac, &x, &x_new, f, &mut jh);
                 let actual = f - f_new;
                 if f_new.is_finite() && actual > 0.0 {
                     let rho = if predicted > 0.0 {
@@ -278,6 +183,185 @@ where
             }
         }
     }
+}
+
+/// Buffers of the finite-difference Jacobian: one point and residual vector per variable
+/// and the steps taken.
+struct Differences {
+    points: Vec<Vec<f64>>,
+    outs: Vec<Vec<f64>>,
+    steps: Vec<f64>,
+}
+
+impl Differences {
+    fn new(n: usize, m: usize) -> Self {
+        Self {
+            points: vec![vec![0.0; n]; n],
+            outs: vec![vec![0.0; m]; n],
+            steps: vec![0.0; n],
+        }
+    }
+
+    /// One-sided differences of the residuals `r` at `x` into `jac` (column-major m x n):
+    /// steps `sqrt(eps) max(|x_j|, scale_j)` inside the box (the other side, or the wider
+    /// one, at a bound), evaluated in one batch; a column whose residuals are not finite is
+    /// retried once on the other side, else zero.
+    fn jacobian<P, O>(
+        &mut self,
+        problem: &mut P,
+        setup: &Setup,
+        tracker: &mut Tracker<'_, O>,
+        x: &[f64],
+        r: &[f64],
+        jac: &mut [f64],
+    ) where
+        P: LeastSquaresProblem + ?Sized,
+        O: Observer + ?Sized,
+    {
+        let n = setup.n;
+        let m = r.len();
+        let sqrt_eps = f64::EPSILON.sqrt();
+        let Self {
+            points,
+            outs,
+            steps,
+        } = self;
+        for j in 0..n {
+            let mut h = sqrt_eps * x[j].abs().max(setup.scale[j]);
+            if x[j] + h > setup.upper[j] {
+                h = -h;
+                if x[j] + h < setup.lower[j] {
+                    // Box narrower than the step: use the wider side (0 for a fixed variable).
+                    let (up, down) = (setup.upper[j] - x[j], x[j] - setup.lower[j]);
+                    h = if up >= down { up } else { -down };
+                }
+            }
+            steps[j] = h;
+            points[j].copy_from_slice(x);
+            points[j][j] = x[j] + h;
+        }
+        problem.residuals_batch(points, outs);
+        for j in 0..n {
+            let s = sum_sq(&outs[j]);
+            tracker.record(&points[j], s);
+        }
+        for j in 0..n {
+            if steps[j] != 0.0 && !all_finite(&outs[j]) && tracker.remaining() > 0 {
+                // Retry the other side once.
+                let h = -steps[j];
+                if x[j] + h >= setup.lower[j] && x[j] + h <= setup.upper[j] {
+                    steps[j] = h;
+                    points[j][j] = x[j] + h;
+                    problem.residuals(&points[j], &mut outs[j]);
+                    let s = sum_sq(&outs[j]);
+                    tracker.record(&points[j], s);
+                }
+            }
+            let col = &mut jac[j * m..(j + 1) * m];
+            if steps[j] != 0.0 && all_finite(&outs[j]) {
+                for i in 0..m {
+                    col[i] = (outs[j][i] - r[i]) / steps[j];
+                }
+            } else {
+                col.fill(0.0);
+            }
+        }
+    }
+}
+
+/// The normal equations of the Jacobian `jac` (column-major m x n) at residuals `r`:
+/// `JᵀJ` (row-major n x n, symmetrised) and `g = Jᵀr`.
+fn normal_equations(jac: &[f64], r: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let m = r.len();
+    // JᵀJ and Jᵀr with faer's matrix product (SIMD; the scalar loops took 14 % of a
+    // subject01 `full` run with m = 7300 residuals).
+    let jm = MatRef::from_column_major_slice(jac, m, n);
+    let rm = MatRef::from_column_major_slice(r, m, 1);
+    let jtj = jm.transpose() * jm;
+    let jtr = jm.transpose() * rm;
+    let g: Vec<f64> = (0..n).map(|j| jtr[(j, 0)]).collect();
+    let mut a = vec![0.0; n * n];
+    for j in 0..n {
+        for k in 0..=j {
+            let v = 0.5 * (jtj[(j, k)] + jtj[(k, j)]);
+            a[j * n + k] = v;
+            a[k * n + j] = v;
+        }
+    }
+    (a, g)
+}
+
+/// The free variables at `x` with gradient `g`: those not held at a bound by a descent
+/// direction pointing outwards.
+fn free_variables(setup: &Setup, x: &[f64], g: &[f64]) -> Vec<usize> {
+    (0..setup.n)
+        .filter(|&j| {
+            let at_lo = x[j] <= setup.lower[j];
+            let at_hi = x[j] >= setup.upper[j];
+            let held = match (at_lo, at_hi) {
+                (true, true) => true,
+                (true, false) => g[j] > 0.0,
+                (false, true) => g[j] < 0.0,
+                (false, false) => false,
+            };
+            !held
+        })
+        .collect()
+}
+
+/// The damped Gauss-Newton step on the `free` variables, `(JᵀJ + λ diag(max(JᵀJ_jj,
+/// floor))) h = −g`, from `x` into `x_new` (clamped to the box; the held variables keep
+/// their values). False if the damped matrix is not positive definite.
+fn damped_step(
+    setup: &Setup,
+    (a, g): (&[f64], &[f64]),
+    free: &[usize],
+    lambda: f64,
+    floor: f64,
+    x: &[f64],
+    x_new: &mut [f64],
+) -> bool {
+    let n = setup.n;
+    let nf = free.len();
+    let mut mat = Mat::from_fn(nf, nf, |p, q| a[free[p] * n + free[q]]);
+    for (p, &j) in free.iter().enumerate() {
+        mat[(p, p)] += lambda * a[j * n + j].max(floor);
+    }
+    let rhs: Vec<f64> = free.iter().map(|&j| -g[j]).collect();
+    match solve_spd(&mat, &rhs) {
+        Some(h) => {
+            x_new.copy_from_slice(x);
+            for (p, &j) in free.iter().enumerate() {
+                x_new[j] = x[j] + h[p];
+            }
+            setup.clamp(x_new);
+            true
+        }
+        None => false,
+    }
+}
+
+/// The decrease of the cost `f` the linear model `r + J (x_new − x)` predicts at the
+/// projected step (`jh`: work, m).
+fn predicted_decrease(
+    r: &[f64],
+    jac: &[f64],
+    x: &[f64],
+    x_new: &[f64],
+    f: f64,
+    jh: &mut [f64],
+) -> f64 {
+    let m = r.len();
+    jh.copy_from_slice(r);
+    for j in 0..x.len() {
+        let d = x_new[j] - x[j];
+        if d != 0.0 {
+            for (v, c) in jh.iter_mut().zip(&jac[j * m..(j + 1) * m]) {
+                *v += c * d;
+            }
+        }
+    }
+    f - jh.iter().map(|v| v * v).sum::<f64>()
 }
 
 #[cfg(test)]

@@ -434,15 +434,7 @@ pub fn solve(
 ) -> Result<ReaResult> {
     let t_start = Instant::now();
     let sim = Simulator::new(model, inputs, motion, settings)?;
-    let spec = CostSpec::new(model, inputs, settings)?;
-    let layout = Layout::new(
-        model,
-        settings,
-        spec.use_markers,
-        !inputs.contacts.is_empty(),
-    );
-    let base = Base::measured(model, inputs, settings);
-    let prior = prior_terms(model, settings, &layout, &spec);
+    let (layout, base, prior) = search_variables(model, inputs, settings)?;
     let search = SearchSetup {
         model,
         inputs,
@@ -526,8 +518,31 @@ pub fn solve(
     })
 }
 
+/// The initial-state prior as (search variable, factor), see [`prior_terms`].
+type Prior = Vec<(usize, f64)>;
+
+/// The search variables of a trial: their layout, the measured start they are relative to
+/// and the initial-state prior.
+fn search_variables(
+    model: &Model,
+    inputs: &TrialInputs,
+    settings: &ReaSettings,
+) -> Result<(Layout, Base, Prior)> {
+    let spec = CostSpec::new(model, inputs, settings)?;
+    let layout = Layout::new(
+        model,
+        settings,
+        spec.use_markers,
+        !inputs.contacts.is_empty(),
+    );
+    let base = Base::measured(model, inputs, settings);
+    let prior = prior_terms(model, settings, &layout, &spec);
+    Ok((layout, base, prior))
+}
+
 /// What every search problem of one [`solve`] shares: the trial, the search variables'
 /// layout, the measured start and the prior.
+#[derive(Clone, Copy)]
 struct SearchSetup<'a> {
     model: &'a Model,
     inputs: &'a TrialInputs,
@@ -541,15 +556,7 @@ struct SearchSetup<'a> {
 impl SearchSetup<'_> {
     /// The search problem on `inputs` (the whole trial or a head of it).
     fn problem<'s>(&'s self, inputs: &'s TrialInputs) -> Result<Problem<'s>> {
-        Problem::new(
-            self.model,
-            inputs,
-            self.motion,
-            self.settings,
-            self.layout,
-            self.base,
-            self.prior,
-        )
+        Problem::new(self, inputs)
     }
 
     /// The cost (eq. 20, sanitised: a diverged simulation is a very large cost) of the whole
@@ -821,15 +828,17 @@ struct Problem<'a> {
 }
 
 impl<'a> Problem<'a> {
-    fn new(
-        model: &'a Model,
-        inputs: &'a TrialInputs,
-        motion: &'a dyn MeasuredMotion,
-        settings: &'a ReaSettings,
-        layout: &'a Layout,
-        base: &'a Base,
-        prior: &'a [(usize, f64)],
-    ) -> Result<Self> {
+    /// The problem of `search` on `inputs` (the whole trial or a head of it).
+    fn new(search: &SearchSetup<'a>, inputs: &'a TrialInputs) -> Result<Self> {
+        let SearchSetup {
+            model,
+            motion,
+            settings,
+            layout,
+            base,
+            prior,
+            ..
+        } = *search;
         let sim = Simulator::new(model, inputs, motion, settings)?;
         let spec = CostSpec::new(model, inputs, settings)?;
         let n_spec = spec.n_residuals(model);
@@ -1049,15 +1058,7 @@ pub fn search_point(
     x: Option<&[f64]>,
     jacobian: bool,
 ) -> Result<SearchPoint> {
-    let spec = CostSpec::new(model, inputs, settings)?;
-    let layout = Layout::new(
-        model,
-        settings,
-        spec.use_markers,
-        !inputs.contacts.is_empty(),
-    );
-    let base = Base::measured(model, inputs, settings);
-    let prior = prior_terms(model, settings, &layout, &spec);
+    let (layout, base, prior) = search_variables(model, inputs, settings)?;
     let n = layout.n();
     let x = match x {
         Some(x) if x.len() != n => {
@@ -1073,15 +1074,16 @@ pub fn search_point(
     let mut tangent_settings = settings.clone();
     tangent_settings.jacobian = JacobianKind::Tangent;
     tangent_settings.method = optimize::Method::LevenbergMarquardt;
-    let problem = Problem::new(
+    let search = SearchSetup {
         model,
         inputs,
         motion,
-        &tangent_settings,
-        &layout,
-        &base,
-        &prior,
-    )?;
+        settings: &tangent_settings,
+        layout: &layout,
+        base: &base,
+        prior: &prior,
+    };
+    let problem = Problem::new(&search, inputs)?;
     let mut residuals = vec![0.0; problem.n_res];
     problem.evaluate(&x, &mut residuals);
     let jacobian = jacobian.then(|| {

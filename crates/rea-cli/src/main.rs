@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use rea_core::Error;
+use rea_core::batch::trial::TrialSpec;
 use rea_core::model::Model;
 
 mod adjust_cmd;
@@ -63,31 +64,8 @@ enum Command {
         /// OpenSim MarkerSet XML for a URDF model.
         #[arg(long)]
         marker_set: Option<PathBuf>,
-        /// Marker trajectories (.trc). Optional with --kinematics.
-        #[arg(long)]
-        markers: Option<PathBuf>,
-        /// Coordinates computed elsewhere (e.g. OpenSim's IK .mot), mapped by name: rea's IK
-        /// is skipped and these are filtered and used as the measured motion (as RRA's
-        /// desired kinematics). With --markers REA still tracks the markers, without it the
-        /// coordinates.
-        #[arg(long)]
-        kinematics: Option<PathBuf>,
-        /// Ground reactions (OpenSim .mot). Without --external-loads, its force plates
-        /// (`ground_force_v*`, `1_ground_force_v*`, ... columns) are assigned to the feet
-        /// automatically from the kinematics.
-        #[arg(long)]
-        grf: Option<PathBuf>,
-        /// OpenSim ExternalLoads XML mapping GRF columns to bodies.
-        #[arg(long)]
-        external_loads: Option<PathBuf>,
-        /// A C3D trial: its points are the markers and its force plates the reactions,
-        /// assigned to the feet automatically (with --grf, the GRF file's reactions are
-        /// used instead of the plates).
-        #[arg(long)]
-        c3d: Option<PathBuf>,
-        /// The C3D lab is z-up: turn it into OpenSim's y-up axes (x kept, y = z, z = -y).
-        #[arg(long)]
-        z_up_to_y_up: bool,
+        #[command(flatten)]
+        files: run_cmd::TrialFileArgs,
         /// OpenSim IK task set (or InverseKinematicsTool set-up) giving marker weights.
         #[arg(long)]
         ik_tasks: Option<PathBuf>,
@@ -517,12 +495,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Command::Run {
             model,
             marker_set,
-            markers,
-            kinematics,
-            grf,
-            external_loads,
-            c3d,
-            z_up_to_y_up,
+            files,
             ik_tasks,
             config,
             optimize,
@@ -538,20 +511,18 @@ fn run(cli: Cli) -> Result<(), Failure> {
             scale_setup,
         } => {
             let args = run_cmd::RunArgs {
-                markers,
-                kinematics,
-                grf,
-                external_loads,
-                c3d,
-                z_up_to_y_up,
-                ik_tasks,
-                config,
-                optimize: optimize.map(Into::into),
-                reactions: reactions.map(Into::into),
-                start,
-                end,
-                cycle,
-                adjust_model,
+                spec: TrialSpec {
+                    files: files.into(),
+                    ik_tasks,
+                    config,
+                    optimize: optimize.map(Into::into),
+                    reactions: reactions.map(Into::into),
+                    start,
+                    end,
+                    cycle,
+                    adjust_model,
+                    ..TrialSpec::default()
+                },
                 out,
                 force,
                 quiet: quiet || json,

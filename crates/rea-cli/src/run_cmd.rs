@@ -6,34 +6,69 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use rea_core::batch::result_set::Target;
-use rea_core::batch::trial::{LogEvent, RunOutcome, TrialSpec, run_staged, run_to_folder};
+use rea_core::batch::trial::{
+    LogEvent, RunOutcome, TrialSpec, input_paths, run_staged, run_to_folder,
+};
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
 use rea_core::io::storage::Table;
 use rea_core::io::trc::Markers;
 use rea_core::model::Model;
 use rea_core::optimize::{Observer, Progress};
 use rea_core::pipeline::PipelineSettings;
-use rea_core::rea::{OptimizeMode, ReactionMode};
+use rea_core::pipeline::load::TrialFiles;
+use rea_core::rea::OptimizeMode;
 
 use crate::Failure;
 
+/// The lab-file flags of `rea run` (`--markers` ... `--z-up-to-y-up`), parsed into
+/// rea-core's [`TrialFiles`].
+#[derive(clap::Args, Debug)]
+pub(crate) struct TrialFileArgs {
+    /// Marker trajectories (.trc). Optional with --kinematics.
+    #[arg(long)]
+    pub markers: Option<PathBuf>,
+    /// Coordinates computed elsewhere (e.g. OpenSim's IK .mot), mapped by name: rea's IK
+    /// is skipped and these are filtered and used as the measured motion (as RRA's
+    /// desired kinematics). With --markers REA still tracks the markers, without it the
+    /// coordinates.
+    #[arg(long)]
+    pub kinematics: Option<PathBuf>,
+    /// Ground reactions (OpenSim .mot). Without --external-loads, its force plates
+    /// (`ground_force_v*`, `1_ground_force_v*`, ... columns) are assigned to the feet
+    /// automatically from the kinematics.
+    #[arg(long)]
+    pub grf: Option<PathBuf>,
+    /// OpenSim ExternalLoads XML mapping GRF columns to bodies.
+    #[arg(long)]
+    pub external_loads: Option<PathBuf>,
+    /// A C3D trial: its points are the markers and its force plates the reactions,
+    /// assigned to the feet automatically (with --grf, the GRF file's reactions are
+    /// used instead of the plates).
+    #[arg(long)]
+    pub c3d: Option<PathBuf>,
+    /// The C3D lab is z-up: turn it into OpenSim's y-up axes (x kept, y = z, z = -y).
+    #[arg(long)]
+    pub z_up_to_y_up: bool,
+}
+
+impl From<TrialFileArgs> for TrialFiles {
+    fn from(a: TrialFileArgs) -> Self {
+        TrialFiles {
+            markers: a.markers,
+            kinematics: a.kinematics,
+            grf: a.grf,
+            external_loads: a.external_loads,
+            c3d: a.c3d,
+            z_up_to_y_up: a.z_up_to_y_up,
+        }
+    }
+}
+
 /// Arguments of `rea run` after parsing.
 pub(crate) struct RunArgs {
-    pub markers: Option<PathBuf>,
-    pub kinematics: Option<PathBuf>,
-    pub grf: Option<PathBuf>,
-    pub external_loads: Option<PathBuf>,
-    pub c3d: Option<PathBuf>,
-    pub z_up_to_y_up: bool,
-    pub ik_tasks: Option<PathBuf>,
-    pub config: Option<PathBuf>,
-    pub optimize: Option<OptimizeMode>,
-    pub reactions: Option<ReactionMode>,
-    pub start: Option<f64>,
-    pub end: Option<f64>,
-    pub cycle: bool,
-    /// `--adjust-model` (issue 16).
-    pub adjust_model: Option<String>,
+    /// The trial as rea-core's run path takes it (the model is loaded by the caller, so
+    /// `spec.model`, `marker_set` and `scale_setup` stay `None`).
+    pub spec: TrialSpec,
     pub out: PathBuf,
     /// Replace an `--out` holding files rea did not write (kept aside, see
     /// [`crate::result_set`]).
@@ -44,31 +79,6 @@ pub(crate) struct RunArgs {
 /// The settings of a `--config` TOML file (the defaults without one).
 pub(crate) fn read_config(config: Option<&Path>) -> Result<PipelineSettings, Failure> {
     Ok(rea_core::batch::trial::read_config(config)?)
-}
-
-impl RunArgs {
-    /// The trial as rea-core's run path takes it (the model is loaded by the caller).
-    fn spec(&self) -> TrialSpec {
-        TrialSpec {
-            model: None,
-            marker_set: None,
-            scale_setup: None,
-            markers: self.markers.clone(),
-            kinematics: self.kinematics.clone(),
-            grf: self.grf.clone(),
-            external_loads: self.external_loads.clone(),
-            c3d: self.c3d.clone(),
-            z_up_to_y_up: self.z_up_to_y_up,
-            ik_tasks: self.ik_tasks.clone(),
-            config: self.config.clone(),
-            optimize: self.optimize,
-            reactions: self.reactions,
-            start: self.start,
-            end: self.end,
-            cycle: self.cycle,
-            adjust_model: self.adjust_model.clone(),
-        }
-    }
 }
 
 /// Progress on a terminal: IK frames, REA segments, optimiser iterations (one line,
@@ -110,7 +120,7 @@ pub(crate) fn run(
     let outcome = run_to_folder(
         model,
         model_path,
-        &args.spec(),
+        &args.spec,
         &args.out,
         args.force,
         &mut observer,
@@ -128,20 +138,8 @@ pub(crate) fn run_scaled(
     marker_set: Option<&Path>,
     args: &RunArgs,
 ) -> Result<serde_json::Value, Failure> {
-    let spec = args.spec();
-    let mut inputs: Vec<&Path> = [
-        generic,
-        spec.markers.as_deref(),
-        spec.kinematics.as_deref(),
-        spec.grf.as_deref(),
-        spec.external_loads.as_deref(),
-        spec.c3d.as_deref(),
-        spec.ik_tasks.as_deref(),
-        spec.config.as_deref(),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let spec = &args.spec;
+    let mut inputs = input_paths(spec, generic);
     inputs.push(setup);
     let staging = Target::prepare(&args.out, args.force, &inputs)?.stage()?;
     let scaled = staging.write(|dir| crate::scale_cmd::scale_for_run(setup, generic, dir))?;
@@ -151,7 +149,7 @@ pub(crate) fn run_scaled(
     let outcome = run_staged(
         &model,
         Some(&scaled),
-        &spec,
+        spec,
         staging,
         &mut observer,
         &mut |e| log(e, args.quiet, show),
@@ -308,34 +306,26 @@ pub(crate) fn demo(
         );
     }
     let args = RunArgs {
-        markers: Some(input.join("demo_walk.trc")),
-        kinematics: None,
-        grf: Some(input.join("demo_walk_grf.mot")),
-        external_loads: Some(input.join("demo_walk_grf.xml")),
-        c3d: None,
-        z_up_to_y_up: false,
-        ik_tasks: None,
-        config: None,
-        optimize: Some(optimize),
-        reactions: None,
-        start: None,
-        end: None,
-        cycle: true,
-        adjust_model: None,
+        spec: TrialSpec {
+            files: TrialFiles {
+                markers: Some(input.join("demo_walk.trc")),
+                grf: Some(input.join("demo_walk_grf.mot")),
+                external_loads: Some(input.join("demo_walk_grf.xml")),
+                ..TrialFiles::default()
+            },
+            optimize: Some(optimize),
+            cycle: true,
+            ..TrialSpec::default()
+        },
         out: out.to_path_buf(),
         force,
         quiet,
     };
     let show = !quiet && std::io::stderr().is_terminal();
     let mut observer = Terminal { show };
-    let outcome = run_staged(
-        &model,
-        None,
-        &args.spec(),
-        staging,
-        &mut observer,
-        &mut |e| log(e, quiet, show),
-    )?;
+    let outcome = run_staged(&model, None, &args.spec, staging, &mut observer, &mut |e| {
+        log(e, quiet, show)
+    })?;
     finish(outcome, &args)
 }
 

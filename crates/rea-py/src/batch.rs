@@ -64,8 +64,8 @@ fn trial_json(t: &StudyTrial) -> serde_json::Value {
     serde_json::json!({
         "trial": t.trial, "subject": t.subject, "source": t.source,
         "model": path_text(&s.model), "marker_set": path_text(&s.marker_set),
-        "markers": path_text(&s.markers), "c3d": path_text(&s.c3d), "grf": path_text(&s.grf),
-        "external_loads": path_text(&s.external_loads), "ik_tasks": path_text(&s.ik_tasks),
+        "markers": path_text(&s.files.markers), "c3d": path_text(&s.files.c3d),
+        "grf": path_text(&s.files.grf), "external_loads": path_text(&s.files.external_loads), "ik_tasks": path_text(&s.ik_tasks),
         "start": s.start, "end": s.end, "cycle": s.cycle,
         "optimize": s.optimize.map(|o| format!("{o:?}").to_lowercase()),
         "config": path_text(&s.config), "scale_setup": path_text(&s.scale_setup),
@@ -78,10 +78,13 @@ fn trial_from_json(v: &serde_json::Value) -> StudyTrial {
         model: path("model"),
         marker_set: path("marker_set"),
         scale_setup: path("scale_setup"),
-        markers: path("markers"),
-        c3d: path("c3d"),
-        grf: path("grf"),
-        external_loads: path("external_loads"),
+        files: rea_core::pipeline::load::TrialFiles {
+            markers: path("markers"),
+            c3d: path("c3d"),
+            grf: path("grf"),
+            external_loads: path("external_loads"),
+            ..Default::default()
+        },
         ik_tasks: path("ik_tasks"),
         config: path("config"),
         start: v["start"].as_f64(),

@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use super::manifest::{COLUMNS, StudyTrial};
 use super::trial::TrialSpec;
 use crate::error::{Error, Result};
+use crate::pipeline::load::TrialFiles;
 
 /// The kind of an OpenSim set-up file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -247,9 +248,12 @@ pub fn discover(dir: &Path) -> Result<(Vec<StudyTrial>, Vec<String>)> {
             subject,
             spec: TrialSpec {
                 model: ik.model.clone().or_else(|| p.model.clone()),
-                markers: ik.markers.clone(),
-                grf: Some(grf),
-                external_loads: Some(loads.clone()),
+                files: TrialFiles {
+                    markers: ik.markers.clone(),
+                    grf: Some(grf),
+                    external_loads: Some(loads.clone()),
+                    ..TrialFiles::default()
+                },
                 ik_tasks: Some(ik.path.clone()),
                 start: window.map(|w| w.0),
                 end: window.map(|w| w.1),
@@ -321,10 +325,10 @@ pub fn to_csv(trials: &[StudyTrial], notes: &[String], base: Option<&Path>) -> S
             t.subject.clone(),
             path(&sp.model),
             path(&sp.marker_set),
-            path(&sp.markers),
-            path(&sp.c3d),
-            path(&sp.grf),
-            path(&sp.external_loads),
+            path(&sp.files.markers),
+            path(&sp.files.c3d),
+            path(&sp.files.grf),
+            path(&sp.files.external_loads),
             path(&sp.ik_tasks),
             number(sp.start),
             number(sp.end),

@@ -28,12 +28,8 @@ pub struct TrialSpec {
     pub marker_set: Option<PathBuf>,
     /// OpenSim ScaleTool set-up: the model is scaled first (`rea run --scale-setup`).
     pub scale_setup: Option<PathBuf>,
-    pub markers: Option<PathBuf>,
-    pub kinematics: Option<PathBuf>,
-    pub grf: Option<PathBuf>,
-    pub external_loads: Option<PathBuf>,
-    pub c3d: Option<PathBuf>,
-    pub z_up_to_y_up: bool,
+    /// The trial's lab files (markers, kinematics, reactions, C3D).
+    pub files: TrialFiles,
     pub ik_tasks: Option<PathBuf>,
     /// Settings file (TOML, the fields of [`PipelineSettings`]).
     pub config: Option<PathBuf>,
@@ -54,11 +50,11 @@ impl TrialSpec {
     pub fn input_roles(&self, model_path: Option<&Path>) -> Vec<(&'static str, Option<PathBuf>)> {
         vec![
             ("model", model_path.map(Path::to_path_buf)),
-            ("markers", self.markers.clone()),
-            ("kinematics", self.kinematics.clone()),
-            ("c3d", self.c3d.clone()),
-            ("grf", self.grf.clone()),
-            ("external_loads", self.external_loads.clone()),
+            ("markers", self.files.markers.clone()),
+            ("kinematics", self.files.kinematics.clone()),
+            ("c3d", self.files.c3d.clone()),
+            ("grf", self.files.grf.clone()),
+            ("external_loads", self.files.external_loads.clone()),
             ("ik_tasks", self.ik_tasks.clone()),
             ("config", self.config.clone()),
         ]
@@ -258,14 +254,15 @@ pub struct RunOutcome {
 }
 
 /// The input files of `spec` that must not lie inside the output folder.
-fn input_paths<'a>(spec: &'a TrialSpec, model_path: Option<&'a Path>) -> Vec<&'a Path> {
+pub fn input_paths<'a>(spec: &'a TrialSpec, model_path: Option<&'a Path>) -> Vec<&'a Path> {
+    let f = &spec.files;
     [
         model_path,
-        spec.markers.as_deref(),
-        spec.kinematics.as_deref(),
-        spec.grf.as_deref(),
-        spec.external_loads.as_deref(),
-        spec.c3d.as_deref(),
+        f.markers.as_deref(),
+        f.kinematics.as_deref(),
+        f.grf.as_deref(),
+        f.external_loads.as_deref(),
+        f.c3d.as_deref(),
         spec.ik_tasks.as_deref(),
         spec.config.as_deref(),
     ]
@@ -301,15 +298,7 @@ pub fn run_staged(
     log: &mut Log<'_>,
 ) -> Result<RunOutcome> {
     let mut settings = spec.settings()?;
-    let files = TrialFiles {
-        markers: spec.markers.clone(),
-        kinematics: spec.kinematics.clone(),
-        grf: spec.grf.clone(),
-        external_loads: spec.external_loads.clone(),
-        c3d: spec.c3d.clone(),
-        z_up_to_y_up: spec.z_up_to_y_up,
-    };
-    let (trial, loads, notes) = read_trial(model, &files)?;
+    let (trial, loads, notes) = read_trial(model, &spec.files)?;
     for n in notes {
         log(LogEvent::InputNote(n));
     }

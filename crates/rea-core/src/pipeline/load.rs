@@ -491,7 +491,7 @@ pub fn read_c3d_trial(path: &Path, plates: &ForcePlateSettings, y_up: bool) -> R
 }
 
 /// The files of one trial, as `rea run` and `rea.run` take them.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct TrialFiles {
     /// Markers (`.trc`).
     pub markers: Option<PathBuf>,

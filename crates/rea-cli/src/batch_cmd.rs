@@ -15,17 +15,43 @@ use crate::Failure;
 /// Exit code of a batch in which at least one trial failed (the study table says which).
 pub(crate) const TRIALS_FAILED: u8 = 5;
 
-/// Arguments of `rea batch` after parsing.
+// The arguments of `rea batch` (a `//` comment: a doc comment here would replace the
+// command's help text).
+#[derive(clap::Args, Debug)]
 pub(crate) struct BatchArgs {
+    /// The study manifest (.csv, or .toml).
     pub study: Option<PathBuf>,
+    /// Output folder: DIR/<trial>/ per trial (as `rea run --out`), DIR/study.csv.
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Trials run at once, each single-threaded inside (default: the number of cores).
+    #[arg(long)]
     pub jobs: Option<usize>,
+    /// Rerun trials whose results are up to date, and replace trial folders holding
+    /// files rea did not write (kept as DIR/<trial>.replaced-UNIXTIME).
+    #[arg(long)]
     pub force: bool,
+    /// Only the K-th of N slices of the trials (trial i, 0-based, when i % N == K-1),
+    /// e.g. a SLURM array task: --shard $((SLURM_ARRAY_TASK_ID+1))/$SLURM_ARRAY_TASK_COUNT;
+    /// its table is DIR/study-shard-K-of-N.csv.
+    #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    /// Rebuild DIR/study.csv from the finished trials of DIR (every shard's), without
+    /// running anything.
+    #[arg(long, value_name = "DIR")]
     pub summarize: Option<PathBuf>,
+    /// Write a manifest of the trials that the OpenSim IK/ID/RRA set-ups under DIR
+    /// describe (model, markers, reactions, window), for review: to --out FILE, or on
+    /// stdout.
+    #[arg(long, value_name = "DIR")]
     pub discover: Option<PathBuf>,
-    /// `--scale-setup`: for the trials whose manifest row names none.
+    /// OpenSim ScaleTool set-up for every trial whose manifest row has no scale_setup:
+    /// each such trial is run on its model scaled by it (as `rea run --scale-setup`;
+    /// the row's model, if any, overrides the set-up's model_file).
+    #[arg(long, value_name = "SETUP")]
     pub scale_setup: Option<PathBuf>,
+    /// No progress on stderr.
+    #[arg(long)]
     pub quiet: bool,
 }
 

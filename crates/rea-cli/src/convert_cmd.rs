@@ -24,15 +24,35 @@ use rea_core::pipeline::load::z_up_to_y_up;
 
 use crate::Failure;
 
-/// Arguments of `rea convert` after parsing.
+// The arguments of `rea convert` (a `//` comment: a doc comment here would replace the
+// command's help text).
+#[derive(clap::Args, Debug)]
 pub(crate) struct ConvertArgs {
+    /// The C3D file.
     pub input: PathBuf,
+    /// Write the points here as TRC.
+    #[arg(long)]
     pub markers: Option<PathBuf>,
+    /// Write the force plates here as an OpenSim GRF .mot (columns `{k}_ground_force_vx`,
+    /// `{k}_ground_force_px`, `{k}_ground_torque_x`, ... for plate k = 1, 2, ...).
+    #[arg(long)]
     pub grf: Option<PathBuf>,
+    /// Write an OpenSim ExternalLoads XML reading the GRF columns here (needs --grf).
+    #[arg(long)]
     pub external_loads: Option<PathBuf>,
+    /// The body a plate pushes, PLATE=BODY (e.g. `--assign 1=calcn_r --assign 2=calcn_l`);
+    /// unassigned plates get the placeholder body `plate{k}`.
+    #[arg(long, value_name = "PLATE=BODY")]
     pub assign: Vec<String>,
+    /// Smallest normal force for a centre of pressure, N (below it the plate is unloaded
+    /// and its GRF columns are zero).
+    #[arg(long, default_value_t = 10.0)]
     pub cop_min_force: f64,
+    /// TRC units: mm, cm or m.
+    #[arg(long, default_value = "mm")]
     pub trc_units: String,
+    /// Turn a z-up lab into OpenSim's y-up axes (x kept, y = z, z = -y).
+    #[arg(long)]
     pub z_up_to_y_up: bool,
 }
 

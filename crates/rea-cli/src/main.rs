@@ -151,42 +151,7 @@ enum Command {
     #[command(
         after_help = "Exit codes: 0 every trial ok or skipped, 2 bad manifest or arguments, 4 no trial failed but a result does not track the measurement (fidelity verdict \"fail\" in study.csv), 5 at least one trial failed (study.csv's status and error say which; the other trials' results are complete)."
     )]
-    Batch {
-        /// The study manifest (.csv, or .toml).
-        study: Option<PathBuf>,
-        /// Output folder: DIR/<trial>/ per trial (as `rea run --out`), DIR/study.csv.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Trials run at once, each single-threaded inside (default: the number of cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Rerun trials whose results are up to date, and replace trial folders holding
-        /// files rea did not write (kept as DIR/<trial>.replaced-UNIXTIME).
-        #[arg(long)]
-        force: bool,
-        /// Only the K-th of N slices of the trials (trial i, 0-based, when i % N == K-1),
-        /// e.g. a SLURM array task: --shard $((SLURM_ARRAY_TASK_ID+1))/$SLURM_ARRAY_TASK_COUNT;
-        /// its table is DIR/study-shard-K-of-N.csv.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
-        /// Rebuild DIR/study.csv from the finished trials of DIR (every shard's), without
-        /// running anything.
-        #[arg(long, value_name = "DIR")]
-        summarize: Option<PathBuf>,
-        /// Write a manifest of the trials that the OpenSim IK/ID/RRA set-ups under DIR
-        /// describe (model, markers, reactions, window), for review: to --out FILE, or on
-        /// stdout.
-        #[arg(long, value_name = "DIR")]
-        discover: Option<PathBuf>,
-        /// OpenSim ScaleTool set-up for every trial whose manifest row has no scale_setup:
-        /// each such trial is run on its model scaled by it (as `rea run --scale-setup`;
-        /// the row's model, if any, overrides the set-up's model_file).
-        #[arg(long, value_name = "SETUP")]
-        scale_setup: Option<PathBuf>,
-        /// No progress on stderr.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Batch(batch_cmd::BatchArgs),
     /// Benchmarks: `rea bench paper` reproduces the paper's synthetic evaluation.
     Bench {
         #[command(subcommand)]
@@ -194,34 +159,7 @@ enum Command {
     },
     /// A C3D trial to OpenSim files: markers (.trc), force plates as GRF (.mot) and the
     /// ExternalLoads (.xml) that read them.
-    Convert {
-        /// The C3D file.
-        input: PathBuf,
-        /// Write the points here as TRC.
-        #[arg(long)]
-        markers: Option<PathBuf>,
-        /// Write the force plates here as an OpenSim GRF .mot (columns `{k}_ground_force_vx`,
-        /// `{k}_ground_force_px`, `{k}_ground_torque_x`, ... for plate k = 1, 2, ...).
-        #[arg(long)]
-        grf: Option<PathBuf>,
-        /// Write an OpenSim ExternalLoads XML reading the GRF columns here (needs --grf).
-        #[arg(long)]
-        external_loads: Option<PathBuf>,
-        /// The body a plate pushes, PLATE=BODY (e.g. `--assign 1=calcn_r --assign 2=calcn_l`);
-        /// unassigned plates get the placeholder body `plate{k}`.
-        #[arg(long, value_name = "PLATE=BODY")]
-        assign: Vec<String>,
-        /// Smallest normal force for a centre of pressure, N (below it the plate is unloaded
-        /// and its GRF columns are zero).
-        #[arg(long, default_value_t = 10.0)]
-        cop_min_force: f64,
-        /// TRC units: mm, cm or m.
-        #[arg(long, default_value = "mm")]
-        trc_units: String,
-        /// Turn a z-up lab into OpenSim's y-up axes (x kept, y = z, z = -y).
-        #[arg(long)]
-        z_up_to_y_up: bool,
-    },
+    Convert(convert_cmd::ConvertArgs),
     /// Generate the built-in synthetic walking trial (noise included), write it as TRC + GRF
     /// .mot + ExternalLoads, and run the whole pipeline on those files.
     Demo {
@@ -473,25 +411,7 @@ pub(crate) fn load_model(
 
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
-        Command::Convert {
-            input,
-            markers,
-            grf,
-            external_loads,
-            assign,
-            cop_min_force,
-            trc_units,
-            z_up_to_y_up,
-        } => convert_cmd::convert(&convert_cmd::ConvertArgs {
-            input,
-            markers,
-            grf,
-            external_loads,
-            assign,
-            cop_min_force,
-            trc_units,
-            z_up_to_y_up,
-        }),
+        Command::Convert(a) => convert_cmd::convert(&a),
         Command::Run {
             model,
             marker_set,
@@ -660,27 +580,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
             verdict::check(&s, &out)
         }
-        Command::Batch {
-            study,
-            out,
-            jobs,
-            force,
-            shard,
-            summarize,
-            discover,
-            scale_setup,
-            quiet,
-        } => batch_cmd::batch(&batch_cmd::BatchArgs {
-            study,
-            out,
-            jobs,
-            force,
-            shard,
-            summarize,
-            discover,
-            scale_setup,
-            quiet,
-        }),
+        Command::Batch(a) => batch_cmd::batch(&a),
         Command::Scale(a) => scale_cmd::run(&a),
         Command::Model { command } => match command {
             ModelCommand::Info {

@@ -421,32 +421,48 @@ fn findings(rows: &[Row], modes: &[String]) -> Vec<String> {
 
 const CSV_HEADER: &str = "kind,mode,rate_hz,window_s,trials,frames,segments,ik_s,filter_s,rea_s,cpu_s,rea_us_per_frame,simulations,iterations,us_per_simulation_frame,status,load_before,load_after";
 
+/// The cells of `r` in the CSV (`markdown` false: every field, CSV_HEADER's columns) or in
+/// the Markdown table (the kind left out, IK + filter summed, the loads in one cell), with
+/// each table's decimals.
+fn cells(r: &Row, markdown: bool) -> Vec<String> {
+    let digits = |x: f64, csv: usize, md: usize| format!("{x:.*}", if markdown { md } else { csv });
+    let mut c = Vec::with_capacity(18);
+    if !markdown {
+        c.push(r.kind.clone());
+    }
+    c.push(r.mode.clone());
+    c.push(r.rate_hz.to_string());
+    c.push(r.window_s.to_string());
+    c.push(r.trials.to_string());
+    c.push(r.frames.to_string());
+    c.push(r.segments.to_string());
+    if markdown {
+        c.push(digits(r.ik_s + r.filter_s, 4, 2));
+    } else {
+        c.push(digits(r.ik_s, 4, 2));
+        c.push(digits(r.filter_s, 4, 2));
+    }
+    c.push(digits(r.rea_s, 4, 3));
+    c.push(digits(r.cpu_s, 4, 2));
+    c.push(digits(r.rea_us_per_frame, 2, 0));
+    c.push(r.simulations.to_string());
+    c.push(r.iterations.to_string());
+    c.push(digits(r.us_per_simulation_frame, 3, 1));
+    c.push(r.status.clone());
+    if markdown {
+        c.push(format!("{} / {}", r.load_before, r.load_after));
+    } else {
+        c.push(r.load_before.clone());
+        c.push(r.load_after.clone());
+    }
+    c
+}
+
 fn csv(rows: &[Row]) -> String {
     let mut s = String::from(CSV_HEADER);
     s.push('\n');
     for r in rows {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.2},{},{},{:.3},{},{},{}",
-            r.kind,
-            r.mode,
-            r.rate_hz,
-            r.window_s,
-            r.trials,
-            r.frames,
-            r.segments,
-            r.ik_s,
-            r.filter_s,
-            r.rea_s,
-            r.cpu_s,
-            r.rea_us_per_frame,
-            r.simulations,
-            r.iterations,
-            r.us_per_simulation_frame,
-            r.status,
-            r.load_before,
-            r.load_after
-        );
+        let _ = writeln!(s, "{}", cells(r, false).join(","));
     }
     s
 }
@@ -456,26 +472,7 @@ fn table(rows: &[Row]) -> String {
         "| mode | rate Hz | window s | trials | frames | segments | IK + filter s | REA s | CPU s (all) | REA µs/frame | simulations | iterations | µs per simulated frame | status | load before/after |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.3} | {:.2} | {:.0} | {} | {} | {:.1} | {} | {} / {} |",
-            r.mode,
-            r.rate_hz,
-            r.window_s,
-            r.trials,
-            r.frames,
-            r.segments,
-            r.ik_s + r.filter_s,
-            r.rea_s,
-            r.cpu_s,
-            r.rea_us_per_frame,
-            r.simulations,
-            r.iterations,
-            r.us_per_simulation_frame,
-            r.status,
-            r.load_before,
-            r.load_after
-        );
+        let _ = writeln!(s, "| {} |", cells(r, true).join(" | "));
     }
     s
 }
@@ -615,7 +612,46 @@ fn write_files(record: &Record, out: &Path, quiet: bool, json: bool) -> Result<(
 
 #[cfg(test)]
 mod tests {
-    use super::fit_exponent;
+    use super::{Row, csv, fit_exponent, table};
+
+    /// One row in both tables, each cell with its table's decimals (the strings the two
+    /// tables' former separate `format!`s gave for this row).
+    #[test]
+    fn a_row_in_the_csv_and_the_markdown_table() {
+        let r = Row {
+            kind: "frames".into(),
+            mode: "pelvis".into(),
+            rate_hz: 120.0,
+            window_s: 1.5,
+            trials: 1,
+            frames: 180,
+            segments: 1,
+            ik_s: 0.125,
+            filter_s: 0.0625,
+            rea_s: 0.75,
+            cpu_s: 1.5,
+            rea_us_per_frame: 5487.25,
+            simulations: 21,
+            iterations: 9,
+            us_per_simulation_frame: 261.125,
+            status: "Converged".into(),
+            load_before: "0.50".into(),
+            load_after: "0.70".into(),
+        };
+        let rows = [r];
+        assert_eq!(
+            csv(&rows).lines().nth(1),
+            Some(
+                "frames,pelvis,120,1.5,1,180,1,0.1250,0.0625,0.7500,1.5000,5487.25,21,9,261.125,Converged,0.50,0.70"
+            )
+        );
+        assert_eq!(
+            table(&rows).lines().nth(2),
+            Some(
+                "| pelvis | 120 | 1.5 | 1 | 180 | 1 | 0.19 | 0.750 | 1.50 | 5487 | 21 | 9 | 261.1 | Converged | 0.50 / 0.70 |"
+            )
+        );
+    }
 
     #[test]
     fn exponent_of_power_laws() {

@@ -502,7 +502,7 @@ fn check_vec(what: &str, v: &Vec3) -> Result<()> {
 }
 
 /// Description of a segment for the builder.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SegmentSpec {
     pub name: String,
     pub mass: f64,
@@ -511,7 +511,7 @@ pub struct SegmentSpec {
 }
 
 /// Description of a joint for the builder.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct JointSpec {
     pub name: String,
     pub kind: JointKind,
@@ -523,7 +523,7 @@ pub struct JointSpec {
 }
 
 /// Description of a coordinate for the builder.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CoordinateSpec {
     pub name: String,
     pub kind: CoordinateKind,
@@ -551,8 +551,9 @@ impl CoordinateSpec {
     }
 }
 
-/// Builds and validates a [`Model`].
-#[derive(Clone, Debug, Default)]
+/// Builds and validates a [`Model`]. Serde: a model's description travels as its builder
+/// (`rea.Model`'s pickle), validated again by [`ModelBuilder::build`] when it arrives.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct ModelBuilder {
     name: String,
     segments: Vec<SegmentSpec>,

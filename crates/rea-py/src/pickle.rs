@@ -1,9 +1,9 @@
 //! Pickling `rea.Model` (issue 17): so that a model travels to a worker process
 //! (`ProcessPoolExecutor`, `multiprocessing`, Dask) and through `copy.deepcopy`.
 //!
-//! Representation: the model's *description* (what `Model::to_builder` holds: segments,
-//! joints with their transform axes and functions, coordinates, markers, coupled
-//! coordinates, gravity; plus the .osim import's warnings and couplers), serialised with
+//! Representation: the model's *description* (its `Model::to_builder`: segments, joints
+//! with their transform axes and functions, coordinates, markers, coupled coordinates,
+//! gravity; plus the .osim import's warnings and couplers), serialised with
 //! serde as CBOR (RFC 8949; the `ciborium` crate, already in the build for criterion).
 //! Unpickling builds the model again through `ModelBuilder::build`, so a blob is validated
 //! like any model input (a damaged one is an error, never an invalid model), and the
@@ -24,11 +24,7 @@ use pyo3::types::PyBytes;
 use rea_core::Error;
 use rea_core::function::Function;
 use rea_core::io::osim::Coupler;
-use rea_core::model::{
-    Coordinate, CoordinateId, CoordinateSpec, CoupledCoordinate, Joint, JointSpec, Marker, Model,
-    ModelBuilder, Segment, SegmentSpec,
-};
-use rea_core::spatial::Vec3;
+use rea_core::model::{CoordinateId, Model, ModelBuilder};
 use serde::{Deserialize, Serialize};
 
 /// The format name at the start of a pickled model.
@@ -61,16 +57,10 @@ struct CouplerState {
     function: Function,
 }
 
-/// A model's description (see the module doc).
+/// A model's description (see the module doc): its builder.
 #[derive(Serialize, Deserialize)]
 struct ModelState {
-    name: String,
-    gravity: Vec3,
-    segments: Vec<Segment>,
-    joints: Vec<Joint>,
-    coordinates: Vec<Coordinate>,
-    markers: Vec<Marker>,
-    coupled: Vec<CoupledCoordinate>,
+    builder: ModelBuilder,
     import_warnings: Vec<String>,
     couplers: Vec<CouplerState>,
 }
@@ -85,13 +75,7 @@ pub fn model_to_blob(
         format: MODEL_FORMAT.into(),
         rea_version: VERSION.into(),
         model: ModelState {
-            name: model.name().to_string(),
-            gravity: model.gravity(),
-            segments: model.segments().to_vec(),
-            joints: model.joints().to_vec(),
-            coordinates: model.coordinates().to_vec(),
-            markers: model.markers().to_vec(),
-            coupled: model.coupled().to_vec(),
+            builder: model.to_builder(),
             import_warnings: import_warnings.to_vec(),
             couplers: couplers
                 .iter()
@@ -141,44 +125,7 @@ pub fn model_from_blob(bytes: &[u8]) -> Result<(Model, Vec<String>, Vec<Coupler>
     check_header(MODEL_FORMAT, &header.format, &header.rea_version)?;
     let blob: ModelBlob = ciborium::from_reader(bytes).map_err(damaged)?;
     let s = blob.model;
-    let mut b = ModelBuilder::new(&s.name);
-    b.gravity(s.gravity);
-    for g in &s.segments {
-        b.add_segment(SegmentSpec {
-            name: g.name.clone(),
-            mass: g.mass,
-            com: g.com,
-            inertia: g.inertia,
-        });
-    }
-    for c in &s.coordinates {
-        b.add_coordinate(CoordinateSpec {
-            name: c.name.clone(),
-            kind: c.kind,
-            default: c.default,
-            range: c.range,
-            locked: c.locked,
-            clamped: c.clamped,
-        });
-    }
-    for j in &s.joints {
-        b.add_joint(JointSpec {
-            name: j.name.clone(),
-            kind: j.kind,
-            parent: j.parent,
-            child: j.child,
-            parent_from_joint: j.parent_from_joint,
-            child_from_joint: j.child_from_joint,
-            axes: j.axes.clone(),
-        });
-    }
-    for m in &s.markers {
-        b.add_marker(&m.name, m.segment, m.location, m.weight);
-    }
-    for c in &s.coupled {
-        b.add_coupled_coordinate(c.clone());
-    }
-    let model = b.build()?;
+    let model = s.builder.build()?;
     let nq = model.nq();
     let couplers = s
         .couplers

@@ -35,7 +35,7 @@ import numpy as np
 
 from . import _rea
 from ._rea import Model, ReaError, UnknownNameError
-from ._pickle import _SavedRun, _Versioned
+from ._pickle import _SavedRun, _Versioned, _write_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -415,34 +415,40 @@ class ReaResult(_Versioned):
     KINDS = ("kinematics", "speeds", "accelerations", "moments", "moments_before",
              "residuals", "residuals_before", "residuals_after", "reactions", "marker_errors")
 
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    moments: np.ndarray
+    moments_before: np.ndarray
+    residual_before: np.ndarray
+    residual_after: np.ndarray
+    marker_errors: np.ndarray
+    marker_errors_before: np.ndarray
+    rms_change: np.ndarray
+    offset: np.ndarray
+    optimizer: Dict[str, Any]
+    timings: Dict[str, float]
+    max_violation: float
+    rank_revealing_frames: int
+    diverged_at: Optional[int]
+    reactions: str
+    conic_frames: int
+    conic_fallbacks: int
+    conic_failures: int
+    max_prescribed_violation: float
+
     def __init__(self, d: Dict[str, Any]):
-        self.time: np.ndarray = d["time"]
+        _take(self, d, ("time", "q", "qd", "qdd", "moments", "moments_before", "residual_before",
+                        "residual_after", "marker_errors", "marker_errors_before", "rms_change",
+                        "offset", "optimizer", "timings", "max_violation", "rank_revealing_frames",
+                        "diverged_at", "reactions", "conic_frames", "conic_fallbacks",
+                        "conic_failures", "max_prescribed_violation"))
         self.coordinate_names: List[str] = list(d["coordinate_names"])
         self.marker_names: List[str] = list(d["marker_names"])
-        self.q: np.ndarray = d["q"]
-        self.qd: np.ndarray = d["qd"]
-        self.qdd: np.ndarray = d["qdd"]
-        self.moments: np.ndarray = d["moments"]
-        self.moments_before: np.ndarray = d["moments_before"]
-        self.residual_before: np.ndarray = d["residual_before"]
-        self.residual_after: np.ndarray = d["residual_after"]
-        self.marker_errors: np.ndarray = d["marker_errors"]
-        self.marker_errors_before: np.ndarray = d["marker_errors_before"]
-        self.rms_change: np.ndarray = d["rms_change"]
-        self.offset: np.ndarray = d["offset"]
         self.contacts: List[GroundReaction] = list(d["contacts"])
-        self.optimizer: Dict[str, Any] = d["optimizer"]
-        self.timings: Dict[str, float] = d["timings"]
-        self.max_violation: float = d["max_violation"]
-        self.rank_revealing_frames: int = d["rank_revealing_frames"]
-        self.diverged_at: Optional[int] = d["diverged_at"]
-        self.reactions: str = d["reactions"]
         self._summary: Dict[str, Any] = d["summary"]
         self.constraint_stats: List[Dict[str, Any]] = copy.deepcopy(self._summary["reactions"]["contacts"])
-        self.conic_frames: int = d["conic_frames"]
-        self.conic_fallbacks: int = d["conic_fallbacks"]
-        self.conic_failures: int = d["conic_failures"]
-        self.max_prescribed_violation: float = d["max_prescribed_violation"]
         self._rotational = np.asarray(d["rotational"], dtype=bool)
         self.fidelity: Dict[str, Any] = d.get("fidelity") or {}
         self.labels: Dict[str, List[str]] = {k: list(v) for k, v in d["labels"].items()}
@@ -702,19 +708,8 @@ class ReaResult(_Versioned):
 
 
 def _write_text_atomic(path: str, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    import tempfile
-
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    """Writes ``text`` (UTF-8) to ``path`` atomically (:func:`rea._pickle._write_atomic`)."""
+    _write_atomic(path, text.encode("utf-8"))
 
 
 def _default_coordinates(names: Sequence[str], coordinates: Optional[Sequence[str]]) -> List[str]:
@@ -725,6 +720,15 @@ def _default_coordinates(names: Sequence[str], coordinates: Optional[Sequence[st
         coordinates = [coordinates]
     _check_names(coordinates, names, "coordinate")
     return list(coordinates)
+
+
+def _take(obj: Any, d: Dict[str, Any], keys: Sequence[str], optional: Sequence[str] = ()) -> None:
+    """Sets ``obj.<k>`` to ``d[k]`` for each of ``keys`` and to ``d.get(k)`` for each of
+    ``optional`` (the attributes a result class declares, from the dict Rust gives)."""
+    for k in keys:
+        setattr(obj, k, d[k])
+    for k in optional:
+        setattr(obj, k, d.get(k))
 
 
 class IkResult(_Versioned):
@@ -748,22 +752,25 @@ class IkResult(_Versioned):
         The filtered coordinates and their derivatives (from :func:`run`).
     """
 
+    q: np.ndarray
+    rms: np.ndarray
+    marker_errors: np.ndarray
+    max_error: np.ndarray
+    max_marker: np.ndarray
+    iterations: np.ndarray
+    n_used: np.ndarray
+    time: Optional[np.ndarray]
+    file_time: Optional[np.ndarray]
+    q_filtered: Optional[np.ndarray]
+    qd_filtered: Optional[np.ndarray]
+    qdd_filtered: Optional[np.ndarray]
+
     def __init__(self, d: Dict[str, Any], coordinate_names: Sequence[str],
                  rotational: Optional[Sequence[bool]] = None, marker_names: Sequence[str] = ()):
         self.coordinate_names = list(coordinate_names)
         self.marker_names = list(marker_names)
-        self.q: np.ndarray = d["q"]
-        self.rms: np.ndarray = d["rms"]
-        self.marker_errors: np.ndarray = d["marker_errors"]
-        self.max_error: np.ndarray = d["max_error"]
-        self.max_marker: np.ndarray = d["max_marker"]
-        self.iterations: np.ndarray = d["iterations"]
-        self.n_used: np.ndarray = d["n_used"]
-        self.time: Optional[np.ndarray] = d.get("time")
-        self.file_time: Optional[np.ndarray] = d.get("file_time")
-        self.q_filtered: Optional[np.ndarray] = d.get("q_filtered")
-        self.qd_filtered: Optional[np.ndarray] = d.get("qd_filtered")
-        self.qdd_filtered: Optional[np.ndarray] = d.get("qdd_filtered")
+        _take(self, d, ("q", "rms", "marker_errors", "max_error", "max_marker", "iterations", "n_used"),
+              optional=("time", "file_time", "q_filtered", "qd_filtered", "qdd_filtered"))
         self._rotational = np.asarray(
             rotational if rotational is not None else [True] * len(self.coordinate_names), dtype=bool)
         # The coordinates followed by the model's coupled coordinates (Rust's

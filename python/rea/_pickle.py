@@ -76,10 +76,13 @@ def _read_tree(root: str) -> Dict[str, bytes]:
 
 
 def _write_atomic(path: str, data: bytes) -> None:
-    tmp = os.path.join(os.path.dirname(path) or ".", f".{os.path.basename(path)}.tmp-{os.getpid()}")
+    """Writes ``data`` to ``path`` through a temporary file in the same folder and a rename
+    (a reader sees the old file or the new one, never a part)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
     try:
-        with open(tmp, "wb") as f:
-            f.write(data)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -210,8 +210,10 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
         },
     )
     .unwrap();
+    let n_plates = contacts.contacts.len();
+    // Not --quiet: the stderr line counting the trial's reactions is checked below.
     let run = |out: &Path, extra: &[&str]| {
-        let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
+        let mut args = vec!["run", "--out", out.to_str().unwrap()];
         args.extend_from_slice(extra);
         let o = rea(&args);
         // These whole-trial runs test the plate assignment and the standard inverse
@@ -230,9 +232,19 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
             "{}",
             s["fidelity"]
         );
-        s
+        (s, String::from_utf8_lossy(&o.stderr).into_owned())
     };
-    let reference = run(
+    let reaction_count = |log: &str| -> usize {
+        let line = log.lines().find(|l| l.contains(" reactions; ")).unwrap();
+        let n = line
+            .split(" reactions; ")
+            .next()
+            .unwrap()
+            .rsplit(' ')
+            .next();
+        n.unwrap().parse().unwrap()
+    };
+    let (reference, _) = run(
         &d.join("ref"),
         &[
             "--markers",
@@ -243,10 +255,12 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
             input.join("demo_walk_grf.xml").to_str().unwrap(),
         ],
     );
-    let s = run(
+    let (s, log) = run(
         &d.join("c3d"),
         &["--c3d", c3d.to_str().unwrap(), "--z-up-to-y-up"],
     );
+    // The C3D's plates are the trial's reactions (was "0 reactions").
+    assert_eq!(reaction_count(&log), n_plates, "{log}");
     assert!(max_residual_after(&s) < 1e-6);
     // Every stance went to the foot the ExternalLoads name for that plate's reaction.
     let a = s["plate_assignments"].as_array().unwrap();
@@ -274,7 +288,7 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
         assert!((x - y).abs() < 0.05 * y.max(1.0), "{c}: {x} vs {y}");
     }
     // The GRF file alone: its plates are assigned too.
-    let s = run(
+    let (s, log) = run(
         &d.join("grf-only"),
         &[
             "--markers",
@@ -283,6 +297,7 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
             input.join("demo_walk_grf.mot").to_str().unwrap(),
         ],
     );
+    assert_eq!(reaction_count(&log), n_plates, "{log}");
     assert!(max_residual_after(&s) < 1e-6);
     for c in ["FX", "FY", "FZ"] {
         let (x, y) = (

@@ -224,7 +224,8 @@ pub fn scale_for_run(
 pub enum LogEvent {
     /// A note on the inputs (e.g. model coordinates the kinematics file lacks).
     InputNote(String),
-    /// The trial is read: frames, markers, reactions and what the search varies.
+    /// The trial is read: frames, markers, reactions (those an ExternalLoads names plus the
+    /// force plates to assign to the feet) and what the search varies.
     Loaded {
         frames: usize,
         markers: usize,
@@ -309,7 +310,9 @@ pub fn run_staged(
     log(LogEvent::Loaded {
         frames: trial.time.len(),
         markers: trial.marker_names.len(),
-        reactions: trial.reactions.len(),
+        // A C3D's plates (and a GRF file's given alone) are reactions too, assigned to
+        // the feet later in the pipeline.
+        reactions: trial.reactions.len() + trial.plates.len(),
         optimize: settings.rea.optimize,
     });
     // With an applied model adjustment, also the verdict without it (issue 16).

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{DemoInputs, rea, stderr, temp_dir};
+use common::{DemoInputs, demo_named, rea, rea_run, stderr, temp_dir};
 use std::path::{Path, PathBuf};
 
 const TRUE_MASS: f64 = 72.0;
@@ -50,49 +50,31 @@ fn heavy_model(d: &Path) -> Heavy {
 }
 
 fn demo_with_seed(d: &Path, name: &str, seed: &str) -> DemoInputs {
-    let demo = d.join(name);
-    let o = rea(&[
-        "demo",
-        "--out",
-        demo.to_str().unwrap(),
-        "--seed",
-        seed,
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let input = demo.join("input");
-    DemoInputs {
-        trc: input.join("demo_walk.trc"),
-        grf: input.join("demo_walk_grf.mot"),
-        xml: input.join("demo_walk_grf.xml"),
-        osim: input.join("demo_model.osim"),
-        dir: demo,
-    }
+    demo_named(d, name, &["--seed", seed])
+}
+
+/// `--model URDF --marker-set MARKERS --ik-tasks TASKS` of `h` with `urdf` and `markers`
+/// in place of its own when given (an adjusted model), and the demo's lab files.
+fn heavy_flags<'a>(
+    h: &'a Heavy,
+    model: Option<(&'a Path, &'a Path)>,
+    inp: &'a DemoInputs,
+) -> Vec<(&'static str, &'a Path)> {
+    let (urdf, markers) = model.unwrap_or((&h.urdf, &h.markers));
+    let mut f = vec![
+        ("--model", urdf),
+        ("--marker-set", markers),
+        ("--ik-tasks", h.tasks.as_path()),
+    ];
+    f.extend(inp.lab_flags());
+    f
 }
 
 /// `rea run --adjust-model MODE` with the heavy model; `code` is the expected exit code.
 fn run_heavy(h: &Heavy, inp: &DemoInputs, out: &Path, mode: &str, code: i32) -> serde_json::Value {
-    let o = rea(&[
-        "run",
-        "--model",
-        h.urdf.to_str().unwrap(),
-        "--marker-set",
-        h.markers.to_str().unwrap(),
-        "--ik-tasks",
-        h.tasks.to_str().unwrap(),
-        "--markers",
-        inp.trc.to_str().unwrap(),
-        "--grf",
-        inp.grf.to_str().unwrap(),
-        "--external-loads",
-        inp.xml.to_str().unwrap(),
-        "--cycle",
-        "--quiet",
-        "--adjust-model",
-        mode,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let mut flags = heavy_flags(h, None, inp);
+    flags.push(("--out", out));
+    let o = rea_run(&flags, &["--cycle", "--quiet", "--adjust-model", mode]);
     assert_eq!(
         o.status.code(),
         Some(code),
@@ -247,25 +229,9 @@ fn segments_mode_on_a_urdf_writes_the_adjusted_urdf_and_the_unadjusted_verdict()
     assert!(html.contains("Fidelity verdict without the adjustment"));
     // The adjusted URDF runs: its adjustment starts where the first one ended.
     let again = d.join("again");
-    let o = rea(&[
-        "run",
-        "--model",
-        urdf.to_str().unwrap(),
-        "--marker-set",
-        ms.to_str().unwrap(),
-        "--ik-tasks",
-        h.tasks.to_str().unwrap(),
-        "--markers",
-        inp.trc.to_str().unwrap(),
-        "--grf",
-        inp.grf.to_str().unwrap(),
-        "--external-loads",
-        inp.xml.to_str().unwrap(),
-        "--cycle",
-        "--quiet",
-        "--out",
-        again.to_str().unwrap(),
-    ]);
+    let mut flags = heavy_flags(&h, Some((&urdf, &ms)), &inp);
+    flags.push(("--out", &again));
+    let o = rea_run(&flags, &["--cycle", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let before =
         f(&json(&again.join("summary.json"))["model_adjustment"]["total_mass_kg"]["before"]);

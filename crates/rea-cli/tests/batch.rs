@@ -10,7 +10,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{assert_complete_set, rea, stderr, temp_dir};
+use common::{assert_complete_set, rea, shared_dir, stderr, temp_dir};
 
 /// The good trials: (name, subject, demo seed, start, end, optimize).
 const GOOD: [(&str, &str, u64, &str, &str, &str); 6] = [
@@ -415,14 +415,9 @@ fn manifest_errors_name_the_file_line_and_column() {
 /// when absent): one trial, IK set-up + RRA set-up, RRA's window; the manifest runs.
 #[test]
 fn discover_builds_a_manifest_from_opensim_setups() {
-    let data = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if !data.is_dir() {
-        eprintln!("SKIPPED: shared data {} not found", data.display());
+    let Some(data) = shared_dir() else {
         return;
-    }
+    };
     let d = temp_dir("batch-discover");
     let manifest = d.join("study.csv");
     let o = rea(&[
@@ -534,14 +529,9 @@ fn an_interrupted_batch_leaves_finished_trials_complete_and_resumes() {
 /// trial's result set, recorded as the run's model input, and a rerun skips the trial.
 #[test]
 fn a_trial_with_a_scale_setup_is_scaled_run_and_resumed() {
-    let data = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if !data.is_dir() {
-        eprintln!("SKIPPED: shared data {} not found", data.display());
+    let Some(data) = shared_dir() else {
         return;
-    }
+    };
     let d = temp_dir("batch-scale");
     let f = |n: &str| data.join(n).display().to_string();
     std::fs::write(

@@ -7,7 +7,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{rea, stderr, temp_dir};
+use common::{rea, shared_dir, stderr, temp_dir};
 
 /// The sum of the `<mass>` values of an `.osim` text (its bodies' masses).
 fn total_mass(osim: &Path) -> f64 {
@@ -27,14 +27,9 @@ fn total_mass(osim: &Path) -> f64 {
 
 #[test]
 fn the_flag_scales_the_trials_without_a_scale_setup() {
-    let data = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/opensim-gait2354-subject01"
-    ));
-    if !data.is_dir() {
-        eprintln!("SKIPPED: shared data {} not found", data.display());
+    let Some(data) = shared_dir() else {
         return;
-    }
+    };
     let d = temp_dir("batch-scale-flag");
     let f = |n: &str| data.join(n).display().to_string();
     // A second set-up: subject01's with 80 kg and its files by absolute path.

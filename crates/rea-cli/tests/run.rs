@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{rea, temp_dir};
+use common::{demo, rea, rea_run, run_args, shared_dataset, temp_dir};
 use std::path::Path;
 
 fn summary(out: &Path) -> serde_json::Value {
@@ -22,35 +22,22 @@ fn max_residual_after(s: &serde_json::Value) -> f64 {
 #[test]
 fn run_from_given_kinematics_with_and_without_markers() {
     let d = temp_dir("kin");
-    let demo = d.join("demo");
-    let o = rea(&["demo", "--out", demo.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let input = demo.join("input");
-    let (trc, grf, xml) = (
-        input.join("demo_walk.trc"),
-        input.join("demo_walk_grf.mot"),
-        input.join("demo_walk_grf.xml"),
-    );
+    let inp = demo(&d);
+    let (trc, grf, xml) = (&inp.trc, &inp.grf, &inp.xml);
     // The demo's IK result (degrees, OpenSim layout) as the given kinematics.
-    let ik = demo.join("standard/ik.mot");
+    let ik = inp.dir.join("standard/ik.mot");
     for (tag, with_markers) in [("kin-only", false), ("kin-markers", true)] {
         let out = d.join(tag);
-        let mut args = vec![
-            "run",
-            "--kinematics",
-            ik.to_str().unwrap(),
-            "--grf",
-            grf.to_str().unwrap(),
-            "--external-loads",
-            xml.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
+        let mut flags = vec![
+            ("--kinematics", ik.as_path()),
+            ("--grf", grf),
+            ("--external-loads", xml),
+            ("--out", &out),
         ];
         if with_markers {
-            args.extend(["--markers", trc.to_str().unwrap()]);
+            flags.push(("--markers", trc));
         }
-        let o = rea(&args);
+        let o = rea_run(&flags, &["--quiet"]);
         assert!(
             o.status.success(),
             "{tag}: {}",
@@ -73,21 +60,7 @@ fn run_from_given_kinematics_with_and_without_markers() {
     // The feasible (conic) frame step from the command line: residual-free, with its
     // per-contact statistics in the summary.
     let out = d.join("feasible");
-    let o = rea(&[
-        "run",
-        "--markers",
-        trc.to_str().unwrap(),
-        "--grf",
-        grf.to_str().unwrap(),
-        "--external-loads",
-        xml.to_str().unwrap(),
-        "--cycle",
-        "--reactions",
-        "feasible",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = rea(&run_args(trc, grf, xml, &out, &["--reactions", "feasible"]));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = summary(&out);
     assert!(max_residual_after(&s) < 1e-6);
@@ -98,15 +71,10 @@ fn run_from_given_kinematics_with_and_without_markers() {
     );
     // No motion at all: exit 2, nothing written.
     let out = d.join("none");
-    let o = rea(&[
-        "run",
-        "--grf",
-        grf.to_str().unwrap(),
-        "--external-loads",
-        xml.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = rea_run(
+        &[("--grf", grf), ("--external-loads", xml), ("--out", &out)],
+        &[],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("the motion"));
     assert!(!out.exists());
@@ -125,10 +93,7 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
     use rea_core::io::storage::Table;
     use rea_core::io::trc::Markers;
     let d = temp_dir("c3d");
-    let demo = d.join("demo");
-    let o = rea(&["demo", "--out", demo.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let input = demo.join("input");
+    let input = demo(&d).dir.join("input");
     // The demo trial as a z-up C3D: its markers, and one type-2 plate per foot whose
     // channels carry that foot's reaction (plate axes = lab axes, sensor origin at the
     // surface centre, moments in N mm about it).
@@ -340,10 +305,7 @@ fn storage(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn exported_builtin_model_gives_the_builtin_result() {
     let d = temp_dir("export");
-    let demo = d.join("demo");
-    let o = rea(&["demo", "--out", demo.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let input = demo.join("input");
+    let input = demo(&d).dir.join("input");
     let (urdf, set, tasks) = (d.join("m.urdf"), d.join("s.xml"), d.join("t.xml"));
     let o = rea(&[
         "model",
@@ -434,27 +396,18 @@ fn exported_builtin_model_gives_the_builtin_result() {
 #[test]
 fn regression_kinematics_only_warnings_and_misspelt_coordinate() {
     let d = temp_dir("kin-names");
-    let demo = d.join("demo");
-    let o = rea(&["demo", "--out", demo.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let input = demo.join("input");
-    let (grf, xml) = (
-        input.join("demo_walk_grf.mot"),
-        input.join("demo_walk_grf.xml"),
-    );
-    let ik = demo.join("standard/ik.mot");
+    let inp = demo(&d);
+    let ik = inp.dir.join("standard/ik.mot");
     let run = |kin: &Path, out: &Path| {
-        rea(&[
-            "run",
-            "--kinematics",
-            kin.to_str().unwrap(),
-            "--grf",
-            grf.to_str().unwrap(),
-            "--external-loads",
-            xml.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
+        rea_run(
+            &[
+                ("--kinematics", kin),
+                ("--grf", &inp.grf),
+                ("--external-loads", &inp.xml),
+                ("--out", out),
+            ],
+            &[],
+        )
     };
     let out = d.join("ok");
     let o = run(&ik, &out);
@@ -490,11 +443,9 @@ fn regression_kinematics_only_warnings_and_misspelt_coordinate() {
 /// refused first, as too short (issue 13).
 #[test]
 fn c3d_samples_convert_and_refuse_to_run_without_matching_markers() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/c3d-samples");
-    if !dir.is_dir() {
-        eprintln!("SKIPPED: shared data set {} not found", dir.display());
+    let Some(dir) = shared_dataset("c3d-samples") else {
         return;
-    }
+    };
     let d = temp_dir("c3d-samples");
     for (name, first_label) in [("BTS", "r_should"), ("Qualisys", "L_IAS"), ("FP_Type3", "")] {
         let c3d = dir.join(format!("{name}.c3d"));

@@ -1,10 +1,16 @@
-//! Helpers shared by the result-set and bad-input tests (`atomic_out.rs`, `bad_inputs.rs`):
-//! the demo's lab files as inputs, and the checks that an output folder is one complete
-//! result set with no temporary file beside it.
+//! Helpers shared by the CLI's tests: the binary, the demo's lab files as inputs, `rea run`
+//! argument lists, the shared data sets (skipped with a visible reason when absent), and the
+//! checks that an output folder is one complete result set with no temporary file beside it.
 #![allow(dead_code, clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+// The shared data sets, as the rea-core tests find them (`shared_dir`, `shared_dataset`).
+#[path = "../../../../tests/rust/common/shared.rs"]
+mod shared;
+#[allow(unused_imports, reason = "not every test binary reads shared data")]
+pub use shared::{shared_dataset, shared_dir};
 
 /// A fresh folder under the system temp dir.
 pub fn temp_dir(tag: &str) -> PathBuf {
@@ -30,7 +36,7 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// The demo's lab files (`rea demo --out dir/demo`).
+/// The demo's lab files.
 pub struct DemoInputs {
     pub dir: PathBuf,
     pub trc: PathBuf,
@@ -39,9 +45,28 @@ pub struct DemoInputs {
     pub osim: PathBuf,
 }
 
+impl DemoInputs {
+    /// `--markers TRC --grf GRF --external-loads XML`, for [`rea_run`].
+    pub fn lab_flags(&self) -> [(&'static str, &Path); 3] {
+        [
+            ("--markers", &self.trc),
+            ("--grf", &self.grf),
+            ("--external-loads", &self.xml),
+        ]
+    }
+}
+
+/// The demo's lab files (`rea demo --out dir/demo`).
 pub fn demo(dir: &Path) -> DemoInputs {
-    let demo = dir.join("demo");
-    let o = rea(&["demo", "--out", demo.to_str().unwrap(), "--quiet"]);
+    demo_named(dir, "demo", &[])
+}
+
+/// The lab files of `rea demo --out dir/NAME EXTRA`.
+pub fn demo_named(dir: &Path, name: &str, extra: &[&str]) -> DemoInputs {
+    let demo = dir.join(name);
+    let mut args = vec!["demo", "--out", demo.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = rea(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let input = demo.join("input");
     DemoInputs {
@@ -53,26 +78,37 @@ pub fn demo(dir: &Path) -> DemoInputs {
     }
 }
 
-/// `rea run` arguments on the given markers/GRF/ExternalLoads into `out`, over one cycle,
-/// plus `extra`.
-pub fn run_args(trc: &Path, grf: &Path, xml: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+/// `run FLAG PATH ... EXTRA...`: the arguments of `rea run` with `flags` (each a flag and
+/// its path) and then `extra`.
+pub fn run_argv(flags: &[(&str, &Path)], extra: &[&str]) -> Vec<String> {
     let mut a = vec!["run".to_string()];
-    for (flag, path) in [
-        ("--markers", trc),
-        ("--grf", grf),
-        ("--external-loads", xml),
-        ("--out", out),
-    ] {
+    for (flag, path) in flags {
         a.push(flag.to_string());
         a.push(path.display().to_string());
     }
-    a.extend(
-        ["--cycle", "--quiet"]
-            .iter()
-            .chain(extra)
-            .map(|s| s.to_string()),
-    );
+    a.extend(extra.iter().map(|s| s.to_string()));
     a
+}
+
+/// Runs `rea run` with `flags` and `extra` ([`run_argv`]) to the end.
+pub fn rea_run(flags: &[(&str, &Path)], extra: &[&str]) -> Output {
+    rea(&run_argv(flags, extra))
+}
+
+/// `rea run` arguments on the given markers/GRF/ExternalLoads into `out`, over one cycle,
+/// plus `extra`.
+pub fn run_args(trc: &Path, grf: &Path, xml: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut e = vec!["--cycle", "--quiet"];
+    e.extend_from_slice(extra);
+    run_argv(
+        &[
+            ("--markers", trc),
+            ("--grf", grf),
+            ("--external-loads", xml),
+            ("--out", out),
+        ],
+        &e,
+    )
 }
 
 /// A fresh folder `tag` with the demo's inputs and a first result set in `out` made from

@@ -5,21 +5,35 @@
 
 use rea_core::builtin::full_body;
 use rea_core::ik::{IkSettings, inverse_kinematics};
-use rea_core::synth::{SynthSettings, synthesize};
+use rea_core::model::Model;
+use rea_core::synth::{SynthSettings, SyntheticTrial, synthesize};
+
+/// The built-in body (1.75 m, 72 kg) and its synthetic walk of `duration` s, with marker
+/// noise (SD m, seed) when given.
+fn walk(duration: f64, noise: Option<(f64, u64)>) -> (Model, SyntheticTrial) {
+    let model = full_body(1.75, 72.0).expect("model");
+    let mut s = SynthSettings {
+        duration,
+        ..Default::default()
+    };
+    if let Some((sd, seed)) = noise {
+        s.noise_sd = sd;
+        s.seed = seed;
+    }
+    let trial = synthesize(&model, &s).expect("synth");
+    (model, trial)
+}
+
+/// The model's marker weights, in marker order.
+fn weights(model: &Model) -> Vec<f64> {
+    model.markers().iter().map(|m| m.weight).collect()
+}
 
 #[test]
 fn noise_free_markers_give_back_the_coordinates() {
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.5,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
+    let (model, trial) = walk(0.5, None);
     let nq = model.nq();
-    let w: Vec<f64> = model.markers().iter().map(|m| m.weight).collect();
+    let w = weights(&model);
     let res = inverse_kinematics(
         &model,
         &trial.markers,
@@ -50,15 +64,7 @@ fn noise_free_markers_give_back_the_coordinates() {
 
 #[test]
 fn missing_markers_drop_out_of_their_frame() {
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.3,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
+    let (model, trial) = walk(0.3, None);
     let nm = model.n_markers();
     let mut markers = trial.markers.clone();
     // Knock out a third of the torso/arm markers and one pelvis marker in every other frame.
@@ -69,7 +75,7 @@ fn missing_markers_drop_out_of_their_frame() {
             }
         }
     }
-    let w: Vec<f64> = model.markers().iter().map(|m| m.weight).collect();
+    let w = weights(&model);
     let res = inverse_kinematics(
         &model,
         &markers,
@@ -92,15 +98,7 @@ fn missing_markers_drop_out_of_their_frame() {
 
 #[test]
 fn locked_coordinates_stay_and_clamped_stay_in_range() {
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.2,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
+    let (model, trial) = walk(0.2, None);
     let ie = model.coordinate_id("elbow_flex_r").expect("c");
     let ik = model.coordinate_id("knee_angle_r").expect("c");
     let mut builder = model.to_builder();
@@ -130,19 +128,9 @@ fn locked_coordinates_stay_and_clamped_stay_in_range() {
 
 #[test]
 fn noisy_markers_fit_to_the_noise_level() {
-    let model = full_body(1.75, 72.0).expect("model");
     let sd = 0.005;
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.3,
-            noise_sd: sd,
-            seed: 11,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
-    let w: Vec<f64> = model.markers().iter().map(|m| m.weight).collect();
+    let (model, trial) = walk(0.3, Some((sd, 11)));
+    let w = weights(&model);
     let res = inverse_kinematics(
         &model,
         &trial.markers,
@@ -184,19 +172,9 @@ fn coordinate_tasks_pull_toward_their_targets_at_a_stationary_point_of_the_whole
     use rea_core::ik::CoordinateTask;
     use rea_core::kinematics::{forward_kinematics, marker_positions};
     use rea_core::spatial::Vec3;
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.05,
-            noise_sd: 0.01,
-            seed: 4,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
+    let (model, trial) = walk(0.05, Some((0.01, 4)));
     let (nq, nm) = (model.nq(), model.n_markers());
-    let w: Vec<f64> = model.markers().iter().map(|m| m.weight).collect();
+    let w = weights(&model);
     let one = &trial.markers[..nm * 3];
     let knee = model.coordinate_id("knee_angle_r").expect("knee").0;
     let hip = model.coordinate_id("hip_flexion_l").expect("hip").0;
@@ -268,18 +246,10 @@ fn coordinate_tasks_pull_toward_their_targets_at_a_stationary_point_of_the_whole
 /// optimum; the clamped solve must reach it.
 #[test]
 fn regression_ik_stalled_at_a_clamped_bound() {
-    let model = full_body(1.75, 72.0).expect("model");
-    let trial = synthesize(
-        &model,
-        &SynthSettings {
-            duration: 0.05,
-            ..Default::default()
-        },
-    )
-    .expect("synth");
+    let (model, trial) = walk(0.05, None);
     let nm = model.n_markers();
     let markers = &trial.markers[..nm * 3];
-    let w: Vec<f64> = model.markers().iter().map(|m| m.weight).collect();
+    let w = weights(&model);
     let mut checked = 0;
     for name in ["knee_angle_r", "hip_flexion_l", "ankle_angle_r"] {
         let id = model.coordinate_id(name).expect("c");

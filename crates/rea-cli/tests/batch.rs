@@ -12,6 +12,18 @@ use std::path::Path;
 
 use common::{assert_complete_set, rea, shared_dir, stderr, temp_dir};
 
+/// Runs `rea batch STUDY --out OUT EXTRA...` to the end.
+fn rea_batch(study: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "batch",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    rea(&args)
+}
+
 /// The good trials: (name, subject, demo seed, start, end, optimize).
 const GOOD: [(&str, &str, u64, &str, &str, &str); 6] = [
     ("s1_a", "s1", 1, "0.1", "0.6", "pelvis"),
@@ -220,14 +232,7 @@ fn a_study_runs_in_parallel_and_in_shards_like_lone_runs_and_resumes() {
     make_study(&d);
     let study = d.join("study.csv");
     let out = d.join("out");
-    let o = rea(&[
-        "batch",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--jobs",
-        "2",
-    ]);
+    let o = rea_batch(&study, &out, &["--jobs", "2"]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(5), "{err}");
     assert!(err.contains("2 of 8 trials failed"), "{err}");
@@ -284,14 +289,7 @@ fn a_study_runs_in_parallel_and_in_shards_like_lone_runs_and_resumes() {
         .iter()
         .map(|g| std::fs::read_to_string(out.join(g.0).join("manifest.json")).unwrap())
         .collect();
-    let o = rea(&[
-        "batch",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--jobs",
-        "2",
-    ]);
+    let o = rea_batch(&study, &out, &["--jobs", "2"]);
     assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("8/8 done (2 failed, 6 skipped)"),
@@ -311,17 +309,7 @@ fn a_study_runs_in_parallel_and_in_shards_like_lone_runs_and_resumes() {
     // Two shards into another folder, then --summarize: the same table.
     let sharded = d.join("sharded");
     for k in ["1/2", "2/2"] {
-        let o = rea(&[
-            "batch",
-            study.to_str().unwrap(),
-            "--out",
-            sharded.to_str().unwrap(),
-            "--jobs",
-            "1",
-            "--shard",
-            k,
-            "--quiet",
-        ]);
+        let o = rea_batch(&study, &sharded, &["--jobs", "1", "--shard", k, "--quiet"]);
         assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
     }
     assert!(sharded.join("study-shard-1-of-2.csv").exists());
@@ -371,12 +359,7 @@ fn manifest_errors_name_the_file_line_and_column() {
     for (text, at, what) in cases {
         let m = d.join("study.csv");
         std::fs::write(&m, text).unwrap();
-        let o = rea(&[
-            "batch",
-            m.to_str().unwrap(),
-            "--out",
-            d.join("out").to_str().unwrap(),
-        ]);
+        let o = rea_batch(&m, &d.join("out"), &[]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{text}: {err}");
         // The unknown-column case points at the header (line 1).
@@ -394,12 +377,7 @@ fn manifest_errors_name_the_file_line_and_column() {
         "[defaults]\noptimize = \"none\"\n\n[[trial]]\ntrial = \"a\"\nstart = \"soon\"\n",
     )
     .unwrap();
-    let o = rea(&[
-        "batch",
-        m.to_str().unwrap(),
-        "--out",
-        d.join("out").to_str().unwrap(),
-    ]);
+    let o = rea_batch(&m, &d.join("out"), &[]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -445,13 +423,7 @@ fn discover_builds_a_manifest_from_opensim_setups() {
     // The ID set-up on the same IK output is used, not reported as a stray.
     assert!(!text.contains("no IK set-up here writes"), "{text}");
     let out = d.join("out");
-    let o = rea(&[
-        "batch",
-        manifest.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = rea_batch(&manifest, &out, &["--quiet"]);
     assert!(matches!(o.status.code(), Some(0 | 4)), "{}", stderr(&o));
     let rows = read_table(&out.join("study.csv"));
     assert_eq!(rows[0]["status"], "ok", "{:?}", rows[0]);
@@ -510,14 +482,7 @@ fn an_interrupted_batch_leaves_finished_trials_complete_and_resumes() {
     for f in common::files_under(&d) {
         assert!(!f.contains(".rea-tmp-"), "temporary file {f}");
     }
-    let o = rea(&[
-        "batch",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--jobs",
-        "2",
-    ]);
+    let o = rea_batch(&study, &out, &["--jobs", "2"]);
     assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
     let rows = read_table(&out.join("study.csv"));
     assert_eq!(rows[0]["status"], "skipped");
@@ -548,14 +513,7 @@ fn a_trial_with_a_scale_setup_is_scaled_run_and_resumed() {
     .unwrap();
     let out = d.join("out");
     let study = d.join("study.csv");
-    let args = [
-        "batch",
-        study.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
-    let o = rea(&args);
+    let o = rea_batch(&study, &out, &["--quiet"]);
     assert!(matches!(o.status.code(), Some(0 | 4)), "{}", stderr(&o));
     let m = assert_complete_set(&out.join("w1"));
     let scaled = out.join(".rea-batch/scaled/w1/scaled_model.osim");
@@ -567,7 +525,7 @@ fn a_trial_with_a_scale_setup_is_scaled_run_and_resumed() {
         .find(|i| i["role"] == "model")
         .unwrap();
     assert_eq!(model["path"], scaled.display().to_string());
-    let o = rea(&args);
+    let o = rea_batch(&study, &out, &["--quiet"]);
     assert!(matches!(o.status.code(), Some(0 | 4)), "{}", stderr(&o));
     assert_eq!(read_table(&out.join("study.csv"))[0]["status"], "skipped");
 }

@@ -35,6 +35,8 @@ pub mod scale_setup;
 pub mod storage;
 pub mod trc;
 
+#[cfg(test)]
+pub(crate) mod test_support;
 pub(crate) mod text;
 mod xml;
 

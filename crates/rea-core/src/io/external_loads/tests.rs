@@ -5,6 +5,7 @@ use std::path::Path;
 use proptest::prelude::*;
 
 use super::*;
+use crate::io::test_support::{char_prefix, mutated};
 
 const GOOD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <OpenSimDocument Version="20302">
@@ -247,17 +248,11 @@ proptest! {
     #[test]
     fn never_panics_on_mutated_file(edits in prop::collection::vec((0usize..2000, any::<char>()), 1..8),
                                     cut in 0usize..2000) {
-        let mut chars: Vec<char> = GOOD.chars().collect();
-        for (pos, c) in edits {
-            let n = chars.len();
-            if n > 0 { chars[pos % n] = c; }
-        }
-        let s: String = chars.into_iter().collect();
+        let s = mutated(GOOD, &edits);
         if let Ok(l) = parse(&s) {
             let _ = contacts_from_table(&l, &grf_table());
             prop_assert_eq!(parse(&l.to_xml_string().unwrap()).unwrap(), l);
         }
-        let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
-        let _ = parse(&s[..cut_at]);
+        let _ = parse(char_prefix(&s, cut));
     }
 }

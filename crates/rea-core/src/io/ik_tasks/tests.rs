@@ -5,6 +5,7 @@ use std::path::Path;
 use proptest::prelude::*;
 
 use super::*;
+use crate::io::test_support::{char_prefix, mutated};
 
 const SETUP: &str = r#"<?xml version="1.0" encoding="UTF-8" ?>
 <OpenSimDocument Version="30000">
@@ -212,15 +213,9 @@ proptest! {
     #[test]
     fn never_panics_on_mutated_file(edits in prop::collection::vec((0usize..1500, any::<char>()), 1..8),
                                     cut in 0usize..1500) {
-        let mut chars: Vec<char> = SETUP.chars().collect();
-        for (pos, c) in edits {
-            let n = chars.len();
-            if n > 0 { chars[pos % n] = c; }
-        }
-        let s: String = chars.into_iter().collect();
+        let s = mutated(SETUP, &edits);
         let _ = setup(&s);
-        let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
-        let _ = setup(&s[..cut_at]);
-        let _ = IkTaskSet::from_str(&s[..cut_at], Path::new("x"));
+        let _ = setup(char_prefix(&s, cut));
+        let _ = IkTaskSet::from_str(char_prefix(&s, cut), Path::new("x"));
     }
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use proptest::prelude::*;
 
 use super::*;
+use crate::io::test_support::{char_prefix, mutated};
 
 /// OpenSim 3 layout (as gait2354_Scale_MarkerSet.xml).
 const V3: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
@@ -201,17 +202,11 @@ proptest! {
     fn never_panics_on_mutated_file(edits in prop::collection::vec((0usize..900, any::<char>()), 1..8),
                                     cut in 0usize..900, v4 in any::<bool>()) {
         let base = if v4 { V4 } else { V3 };
-        let mut chars: Vec<char> = base.chars().collect();
-        for (pos, c) in edits {
-            let n = chars.len();
-            if n > 0 { chars[pos % n] = c; }
-        }
-        let s: String = chars.into_iter().collect();
+        let s = mutated(base, &edits);
         if let Ok(m) = parse(&s) {
             prop_assert_eq!(parse(&to_xml_string(&m).unwrap()).unwrap(), m);
         }
-        let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
-        let _ = parse(&s[..cut_at]);
+        let _ = parse(char_prefix(&s, cut));
     }
 
     #[test]

@@ -5,6 +5,7 @@ use std::path::Path;
 use proptest::prelude::*;
 
 use super::*;
+use crate::io::test_support::{assert_parse_error, char_prefix, mutated};
 
 const GOOD: &str = "Coordinates\nversion=1\nnRows=3\nnColumns=3\ninDegrees=yes\n\
 Units are S.I. units (second, meters, Newtons, ...)\nDataType=double\nendheader\n\
@@ -20,22 +21,7 @@ fn parse(text: &str) -> Result<Table> {
 /// Asserts `text` fails with a Parse error at `line` (and `column` unless None) whose
 /// message contains `needle`.
 fn assert_parse_err(text: &str, line: usize, column: Option<usize>, needle: &str) {
-    match parse(text) {
-        Err(Error::Parse {
-            path,
-            line: l,
-            column: c,
-            msg,
-        }) => {
-            assert_eq!(path, Path::new("t.sto"));
-            assert_eq!(l, line, "line in '{msg}'");
-            if let Some(col) = column {
-                assert_eq!(c, col, "column in '{msg}'");
-            }
-            assert!(msg.contains(needle), "'{msg}' should contain '{needle}'");
-        }
-        other => panic!("expected a parse error, got {other:?}"),
-    }
+    assert_parse_error(parse(text), "t.sto", line, column, needle);
 }
 
 #[test]
@@ -321,19 +307,13 @@ proptest! {
     #[test]
     fn never_panics_on_mutated_file(edits in prop::collection::vec((0usize..400, any::<char>()), 1..8),
                                     cut in 0usize..400) {
-        let mut chars: Vec<char> = GOOD.chars().collect();
-        for (pos, c) in edits {
-            let n = chars.len();
-            if n > 0 { chars[pos % n] = c; }
-        }
-        let s: String = chars.into_iter().collect();
+        let s = mutated(GOOD, &edits);
         if let Ok(t) = parse(&s) {
             // Whatever the reader accepts, the writer writes and the reader reads back.
             let back = parse(&t.to_sto_string().unwrap()).unwrap();
             prop_assert!(same_table(&back, &t), "{:?}\n{:?}", back, t);
         }
-        let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
-        let _ = parse(&s[..cut_at]);
+        let _ = parse(char_prefix(&s, cut));
     }
 
     #[test]

@@ -6,6 +6,7 @@ use proptest::prelude::*;
 
 use super::write::to_file_units;
 use super::*;
+use crate::io::test_support::{assert_parse_error, char_prefix, mutated};
 
 /// Three markers, three frames; frame 2 misses marker B (empty fields) and the row of
 /// frame 3 stops before marker C (trailing missing), as Motion Analysis writes them.
@@ -24,22 +25,7 @@ fn parse(text: &str) -> Result<Markers> {
 }
 
 fn assert_parse_err(text: &str, line: usize, column: Option<usize>, needle: &str) {
-    match parse(text) {
-        Err(Error::Parse {
-            path,
-            line: l,
-            column: c,
-            msg,
-        }) => {
-            assert_eq!(path, Path::new("m.trc"));
-            assert_eq!(l, line, "line in '{msg}'");
-            if let Some(col) = column {
-                assert_eq!(c, col, "column in '{msg}'");
-            }
-            assert!(msg.contains(needle), "'{msg}' should contain '{needle}'");
-        }
-        other => panic!("expected a parse error, got {other:?}"),
-    }
+    assert_parse_error(parse(text), "m.trc", line, column, needle);
 }
 
 fn same(a: &[f64], b: &[f64]) -> bool {
@@ -279,12 +265,7 @@ proptest! {
     #[test]
     fn never_panics_on_mutated_file(edits in prop::collection::vec((0usize..600, any::<char>()), 1..8),
                                     cut in 0usize..600) {
-        let mut chars: Vec<char> = GOOD.chars().collect();
-        for (pos, c) in edits {
-            let n = chars.len();
-            if n > 0 { chars[pos % n] = c; }
-        }
-        let s: String = chars.into_iter().collect();
+        let s = mutated(GOOD, &edits);
         if let Ok(m) = parse(&s) {
             // Whatever the reader accepts, the writer writes and the reader reads back.
             let back = parse(&m.to_trc_string().unwrap()).unwrap();
@@ -294,8 +275,7 @@ proptest! {
             a.positions.clear();
             prop_assert_eq!(b, a);
         }
-        let cut_at = s.char_indices().nth(cut).map_or(s.len(), |(i, _)| i);
-        let _ = parse(&s[..cut_at]);
+        let _ = parse(char_prefix(&s, cut));
     }
 
     #[test]

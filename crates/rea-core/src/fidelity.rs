@@ -583,6 +583,33 @@ fn coordinate_checks(
     }
 }
 
+/// The component nearest its bound over per-segment values: `(|v_k| / bound_k, k, v_k)`,
+/// over the components with a bound > 0 (`None` when none has one).
+fn nearest_bound<const N: usize>(
+    values: &[[f64; N]],
+    bounds: &[f64; N],
+) -> Option<(f64, usize, f64)> {
+    let mut worst: Option<(f64, usize, f64)> = None;
+    for v in values {
+        for k in 0..N {
+            if bounds[k] > 0.0 {
+                let r = v[k].abs() / bounds[k];
+                if worst.is_none_or(|w| r > w.0) {
+                    worst = Some((r, k, v[k]));
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// A check flagged when a searched component is at its bound (`ratio` of its value to the
+/// bound): the search clamps at the bound, so 0.1 % below it counts as at it.
+fn bound_check(name: &'static str, ratio: f64, severity: Severity) -> Check {
+    let at = 1.0 - 1e-3;
+    flag_check(name, ratio, at, Unit::Ratio, ratio >= at, severity)
+}
+
 /// `offset_at_bound`: the estimated offset component nearest its bound, over the solved
 /// segments (`None` when no component has a bound).
 fn offset_check(result: &ReaResult, settings: &ReaSettings) -> Option<Check> {
@@ -591,38 +618,13 @@ fn offset_check(result: &ReaResult, settings: &ReaSettings) -> Option<Check> {
     } else {
         result.segments.iter().map(|s| s.offset).collect()
     };
-    let mut worst: Option<(f64, usize)> = None;
-    for o in &offsets {
-        for k in 0..3 {
-            let b = settings.offset_bound[k];
-            if b > 0.0 {
-                let r = o[k].abs() / b;
-                if worst.is_none_or(|w| r > w.0) {
-                    worst = Some((r, k));
-                }
-            }
-        }
-    }
-    let (ratio, k) = worst?;
-    // The search clamps at the bound; 0.1 % below it counts as at it.
-    let at = 1.0 - 1e-3;
-    let mut c = flag_check(
-        "offset_at_bound",
-        ratio,
-        at,
-        Unit::Ratio,
-        ratio >= at,
-        settings.fidelity.offset_at_bound,
-    );
+    let (ratio, k, value) = nearest_bound(&offsets, &settings.offset_bound)?;
+    let mut c = bound_check("offset_at_bound", ratio, settings.fidelity.offset_at_bound);
     let ax = ["x", "y", "z"][k];
     c.coordinate = Some(format!("offset_{ax}"));
     c.detail = Some(format!(
         "offset {ax} {:.1} mm, bound {:.1} mm",
-        offsets
-            .iter()
-            .map(|o| o[k])
-            .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m })
-            * 1e3,
+        value * 1e3,
         settings.offset_bound[k] * 1e3
     ));
     Some(c)
@@ -641,27 +643,10 @@ fn calibration_check(result: &ReaResult, settings: &ReaSettings) -> Option<Check
             .map(|s| s.plate_calibration.as_array())
             .collect()
     };
-    let mut worst: Option<(f64, usize, f64)> = None;
-    for c in &calibrations {
-        for k in 0..4 {
-            let b = settings.calibration_bound[k];
-            if b > 0.0 {
-                let r = c[k].abs() / b;
-                if worst.is_none_or(|w| r > w.0) {
-                    worst = Some((r, k, c[k]));
-                }
-            }
-        }
-    }
-    let (ratio, k, value) = worst?;
-    // The search clamps at the bound; 0.1 % below it counts as at it (as the offset's).
-    let at = 1.0 - 1e-3;
-    let mut c = flag_check(
+    let (ratio, k, value) = nearest_bound(&calibrations, &settings.calibration_bound)?;
+    let mut c = bound_check(
         "calibration_at_bound",
         ratio,
-        at,
-        Unit::Ratio,
-        ratio >= at,
         settings.fidelity.calibration_at_bound,
     );
     c.coordinate = Some(format!("calibration_{}", NAMES[k]));

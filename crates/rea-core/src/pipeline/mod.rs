@@ -483,25 +483,14 @@ pub fn run(
 
     // 5. Window.
     let (a, b) = analysed_window(settings, trial, &time, &contacts)?;
-    let no_contact =
-        no_contact::no_contact_runs(model, &contacts, &time, (&q_filtered, &qd_filtered), (a, b));
-    if !no_contact.flight.is_empty() {
-        warnings.push(no_contact::flight_warning(
-            &no_contact.flight,
-            &time,
-            (a, b),
-        ));
-    }
-    if !no_contact.supported.is_empty() {
-        warnings.push(no_contact::supported_warning(
-            &no_contact.supported,
-            &time,
-            (a, b),
-        ));
-    }
-    let flight: Vec<[usize; 2]> = no_contact.flight.iter().map(|r| r.frames).collect();
-    let supported_without_reaction: Vec<[usize; 2]> =
-        no_contact.supported.iter().map(|r| r.frames).collect();
+    let (flight, supported_without_reaction) = no_contact::window_runs(
+        model,
+        &contacts,
+        &time,
+        (&q_filtered, &qd_filtered),
+        (a, b),
+        &mut warnings,
+    );
 
     // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
     // with flight (running) is filtered again at the cutoff the data call for. The plates

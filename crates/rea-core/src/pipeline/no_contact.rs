@@ -97,6 +97,27 @@ pub fn no_contact_runs(
 /// BMClab's).
 pub const EDGE_SECONDS: f64 = 0.1;
 
+/// [`no_contact_runs`] of the window `a..=b` as the pipeline keeps them: the flight runs and
+/// the supported ones as `[first, last]` frames, each kind with its warning in `warnings`.
+pub fn window_runs(
+    model: &Model,
+    contacts: &[GroundReaction],
+    time: &[f64],
+    motion: (&[f64], &[f64]),
+    window: (usize, usize),
+    warnings: &mut Vec<String>,
+) -> (Vec<[usize; 2]>, Vec<[usize; 2]>) {
+    let runs = no_contact_runs(model, contacts, time, motion, window);
+    if !runs.flight.is_empty() {
+        warnings.push(flight_warning(&runs.flight, time, window));
+    }
+    if !runs.supported.is_empty() {
+        warnings.push(supported_warning(&runs.supported, time, window));
+    }
+    let frames = |r: &[NoContactRun]| r.iter().map(|r| r.frames).collect();
+    (frames(&runs.flight), frames(&runs.supported))
+}
+
 /// Runs of frames `a..=b` where no contact is on, as inclusive `[first, last]`.
 fn runs_without_contact(contacts: &[GroundReaction], a: usize, b: usize) -> Vec<[usize; 2]> {
     let mut out: Vec<[usize; 2]> = Vec::new();

@@ -299,18 +299,24 @@ fn regression_flight_frames_are_reported_and_ballistic_on_a_synthetic_run() {
     assert!(after < 1e-6, "{after}");
 }
 
-#[test]
-fn a_window_with_a_contact_on_every_frame_has_no_flight() {
-    let model = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).unwrap();
-    let (trial, _) = running_truth(&model, 1.05);
-    // 0.36-0.58 s: inside the second stance (0.35-0.60 s).
-    let settings = PipelineSettings {
+/// The pipeline's defaults on the window 0.37-0.57 s, inside the synthetic run's second
+/// stance (0.35-0.60 s).
+fn inside_the_second_stance() -> PipelineSettings {
+    PipelineSettings {
         window: Window::Range {
             start: 0.37,
             end: 0.57,
         },
         ..Default::default()
-    };
+    }
+}
+
+#[test]
+fn a_window_with_a_contact_on_every_frame_has_no_flight() {
+    let model = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).unwrap();
+    let (trial, _) = running_truth(&model, 1.05);
+    // 0.36-0.58 s: inside the second stance (0.35-0.60 s).
+    let settings = inside_the_second_stance();
     let res = run(&model, &trial, None, &settings, &mut no_observer()).unwrap();
     assert!(res.flight.is_empty(), "{:?}", res.flight);
     assert!(
@@ -338,13 +344,7 @@ fn regression_a_stance_without_its_reaction_is_support_not_flight() {
             }
         }
     }
-    let settings = PipelineSettings {
-        window: Window::Range {
-            start: 0.37,
-            end: 0.57,
-        },
-        ..Default::default()
-    };
+    let settings = inside_the_second_stance();
     let res = run(&model, &trial, None, &settings, &mut no_observer()).unwrap();
     eprintln!(
         "flight {:?}, supported {:?}; warnings {:?}",

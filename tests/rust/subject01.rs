@@ -30,6 +30,14 @@ mod shared;
 use shared::shared_dir;
 
 fn trial_on_opensim_ik(d: &Path) -> (Model, LabTrial) {
+    let (model, lab, _) = trial_with_markers(d);
+    let ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
+    assert!(ik.missing.is_empty(), "IK lacks {:?}", ik.missing);
+    (model, with_coordinates(lab, &ik))
+}
+
+/// The model, the marker trial with its reactions, and the lab's IK set-up file.
+fn trial_with_markers(d: &Path) -> (Model, LabTrial, std::path::PathBuf) {
     let model = read_osim(&d.join("subject01_simbody.osim"))
         .expect("osim")
         .model;
@@ -41,9 +49,7 @@ fn trial_on_opensim_ik(d: &Path) -> (Model, LabTrial) {
         &loads,
     )
     .expect("trial");
-    let ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
-    assert!(ik.missing.is_empty(), "IK lacks {:?}", ik.missing);
-    (model, with_coordinates(lab, &ik))
+    (model, lab, d.join("subject01_Setup_IK.xml"))
 }
 
 fn settings(window: (f64, f64)) -> PipelineSettings {
@@ -116,18 +122,7 @@ fn full_search_keeps_every_initial_joint_angle_near_its_measurement() {
     // and 6.4 deg (0.5-2.0 s) at the first frame. Checked here: every joint angle (the pelvis
     // is the whole-body drift, the open part of the issue) within 10 deg at the first frame.
     let Some(d) = shared_dir() else { return };
-    let model = read_osim(&d.join("subject01_simbody.osim"))
-        .expect("osim")
-        .model;
-    let loads = ExternalLoads::read(&d.join("subject01_walk1_grf.xml")).expect("loads");
-    let setup = d.join("subject01_Setup_IK.xml");
-    let lab = read_lab_trial(
-        &model,
-        &d.join("subject01_walk1.trc"),
-        &d.join("subject01_walk1_grf.mot"),
-        &loads,
-    )
-    .expect("trial");
+    let (model, lab, setup) = trial_with_markers(&d);
     let w = ik_task_weights(&model, &setup).expect("weights");
     let roots = model.root_coordinates();
     let nq = model.nq();
@@ -167,18 +162,7 @@ fn issue_12_windows_track_opensims_ik_in_both_modes() {
     // origin 1.6 / 1.5 / 2.1 mm and 2.3 / 2.5 / 2.3 mm (`full` within 0.15 mm). With the
     // torsion bound at 2 cm (before) the lateral change at 0.5-2.0 s was 3.01 / 3.06 mm.
     let Some(d) = shared_dir() else { return };
-    let model = read_osim(&d.join("subject01_simbody.osim"))
-        .expect("osim")
-        .model;
-    let loads = ExternalLoads::read(&d.join("subject01_walk1_grf.xml")).expect("loads");
-    let setup = d.join("subject01_Setup_IK.xml");
-    let lab = read_lab_trial(
-        &model,
-        &d.join("subject01_walk1.trc"),
-        &d.join("subject01_walk1_grf.mot"),
-        &loads,
-    )
-    .expect("trial");
+    let (model, lab, setup) = trial_with_markers(&d);
     let osim_ik = read_coordinates(&model, &d.join("subject01_walk1_ik.mot")).expect("ik");
     let w = ik_task_weights(&model, &setup).expect("weights");
     let nq = model.nq();

@@ -21,6 +21,11 @@ import pytest
 
 osim = pytest.importorskip("opensim", reason="the opensim package is not importable")
 
+import scale_oracle  # noqa: E402  (imports opensim)
+
+# A .mot as written (degrees for rotations, the coupled coordinates as OpenSim writes them).
+read_mot = scale_oracle.read_table
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
 DATA = os.path.abspath(os.path.join(ROOT, "..", "shared", "data", "bmclab-rajagopal2015-run"))
@@ -31,17 +36,6 @@ def shared(name):
     if not os.path.isfile(p):
         pytest.skip(f"shared data {p} not found (clone ../shared beside the repository)")
     return p
-
-
-def read_mot(path):
-    """(labels, rows) of a .mot as written (degrees for rotations, the coupled coordinates as
-    OpenSim writes them)."""
-    with open(path) as f:
-        lines = f.read().splitlines()
-    end = [k for k, line in enumerate(lines) if line.strip().lower() == "endheader"][0]
-    labels = [x.strip() for x in lines[end + 1].split("\t")]
-    rows = np.array([[float(x) for x in line.split()] for line in lines[end + 2:] if line.strip()])
-    return labels, rows
 
 
 def test_opensim_ik_converged_agrees_with_rea(tmp_path, monkeypatch):

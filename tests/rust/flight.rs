@@ -377,6 +377,90 @@ fn regression_a_stance_without_its_reaction_is_support_not_flight() {
     );
 }
 
+#[test]
+fn regression_a_flight_that_lands_off_the_plates_is_split_and_left_out_of_the_whole_trial() {
+    // Session 8 saw BMClab's trial end in a flight that lands beside the plates: the one run
+    // of frames without a reaction (flight, then a stance on the floor) was judged by its mean
+    // vertical acceleration as a whole and called flight, and REA's body, ballistic through the
+    // landing, failed the fidelity checks over the whole trial (pelvis_rotation 5.5 deg at the
+    // last frame). Here the synthetic run loses its reaction from the third touchdown (0.70 s)
+    // to the trial's end (0.85 s): flight 0.60-0.70 s, then 0.15 s of stance off the plates.
+    // As one run its mean vertical acceleration is -0.8 m/s² (support): the flight was lost.
+    let model = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).unwrap();
+    let (mut trial, _) = running_truth(&model, 0.85);
+    for r in &mut trial.reactions {
+        for (k, t) in r.time.clone().iter().enumerate() {
+            if *t >= 0.70 - 1e-9 {
+                r.force[k] = [0.0; 3];
+            }
+        }
+    }
+    // An explicit window keeps the frames off the plates, split from the flight before them.
+    let settings = PipelineSettings {
+        window: Window::Range {
+            start: 0.40,
+            end: 0.85,
+        },
+        ..Default::default()
+    };
+    let res = run(&model, &trial, None, &settings, &mut no_observer()).unwrap();
+    let a = res.window[0];
+    let t = |k: usize| res.rea.time[k - a];
+    let span = |r: &[[usize; 2]]| r.iter().map(|f| (t(f[0]), t(f[1]))).collect::<Vec<_>>();
+    let (flight, supported) = (span(&res.flight), span(&res.supported_without_reaction));
+    eprintln!("flight {flight:?}, supported {supported:?}");
+    // The split lies where the filtered centre-of-mass acceleration crosses -g/2, within
+    // 0.03 s of the touchdown (the coordinate filter smears the jump; measured below).
+    assert_eq!(flight.len(), 1, "{flight:?}");
+    assert_eq!(supported.len(), 1, "{supported:?}");
+    let (f0, f1) = flight[0];
+    let (s0, s1) = supported[0];
+    assert!((f0 - 0.60).abs() <= 2.0 / RATE + 1e-9, "{flight:?}");
+    assert!(
+        (f1 - 0.70).abs() <= 0.03 && (s0 - 0.70).abs() <= 0.03,
+        "{flight:?} {supported:?}"
+    );
+    assert!(0.85 - s1 < 1.0 / RATE, "{supported:?}"); // the last frame at or before 0.85 s
+    assert!(
+        res.warnings.iter().any(|w| w.contains("(flight)"))
+            && res.warnings.iter().any(|w| w.contains("not flight")),
+        "{:?}",
+        res.warnings
+    );
+
+    // The whole trial (the default window) ends before the unmeasured stance, says so, and
+    // tracks the measurement.
+    let whole = run(
+        &model,
+        &trial,
+        None,
+        &PipelineSettings::default(),
+        &mut no_observer(),
+    )
+    .unwrap();
+    let end = *whole.rea.time.last().unwrap();
+    eprintln!(
+        "whole trial: window {:.3}-{end:.3} s, verdict {:?}",
+        whole.rea.time[0], whole.fidelity.verdict
+    );
+    assert!((end - s0).abs() <= 1.0 / RATE + 1e-9, "{end} vs {s0}");
+    assert!(whole.supported_without_reaction.is_empty());
+    assert!(
+        whole
+            .warnings
+            .iter()
+            .any(|w| w.contains("the analysed window is") && w.contains("not the whole trial")),
+        "{:?}",
+        whole.warnings
+    );
+    assert_ne!(
+        whole.fidelity.verdict,
+        rea_core::rea::settings::Verdict::Fail,
+        "{:?}",
+        whole.fidelity.checks
+    );
+}
+
 /// The running trial of `../shared/data/bmclab-rajagopal2015-run` (README: flight
 /// 0.297-0.403 s and 0.663-~0.755 s by a 20 N threshold on the 300 Hz GRF), 0.05-0.75 s,
 /// rea's IK with the lab's IK task set, `--optimize pelvis` (the default): the flight
@@ -519,6 +603,38 @@ fn bmclab_running_trial_flight_and_fidelity() {
     let (fixed_rms, _) = worst_angle_change(&model, &fixed, &fixed.ik.q);
     eprintln!("with 6 Hz: worst angle change vs IK RMS {fixed_rms:?} deg");
     assert!(fixed_rms.0 > 1.2, "{fixed_rms:?}");
+
+    // The whole trial (the default window): its last flight lands beside the plates
+    // (README: ~0.755 s); the frames from the landing are support without a reaction, split
+    // from the flight and left out of the analysed window, which then tracks the measurement
+    // (session 8: one run called flight, verdict fail, pelvis_rotation 5.5 deg at 0.813 s).
+    settings.filter.coordinate_cutoff = rea_core::signal::CutoffRule::Auto;
+    settings.window = Window::All;
+    let whole = run_with(&settings);
+    let end = *whole.rea.time.last().unwrap();
+    let last_flight = whole
+        .flight
+        .last()
+        .map(|f| whole.rea.time[f[1] - whole.window[0]]);
+    eprintln!(
+        "whole trial: window {:.3}-{end:.3} s, last flight ends {last_flight:?}, verdict {:?}",
+        whole.rea.time[0], whole.fidelity.verdict
+    );
+    // Measured: window 0.000-0.767 s, verdict warn (marker_rms, pelvis_origin_y as above).
+    assert!((0.75..0.78).contains(&end), "{end}");
+    assert!(whole.supported_without_reaction.is_empty());
+    assert!(
+        whole
+            .warnings
+            .iter()
+            .any(|w| w.contains("not the whole trial"))
+    );
+    assert_ne!(
+        whole.fidelity.verdict,
+        rea_core::rea::settings::Verdict::Fail,
+        "{:?}",
+        whole.fidelity.checks
+    );
 }
 
 /// The free angle with the largest RMS and the one with the largest max change of REA's

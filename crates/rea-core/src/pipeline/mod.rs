@@ -483,6 +483,17 @@ pub fn run(
 
     // 5. Window.
     let (a, b) = analysed_window(settings, trial, &time, &contacts)?;
+    let (a, b) = match settings.window {
+        Window::All => no_contact::trim_unsupported_ends(
+            model,
+            &contacts,
+            &time,
+            (&q_filtered, &qd_filtered),
+            (a, b),
+            &mut warnings,
+        ),
+        _ => (a, b),
+    };
     let (flight, supported_without_reaction) = no_contact::window_runs(
         model,
         &contacts,

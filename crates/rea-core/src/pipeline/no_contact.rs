@@ -16,11 +16,19 @@
 //! -0.94 g and -0.96 g, a stance without its reaction +1.0 g, tests/rust/flight.rs; BMClab's
 //! running trial -1.09 g and -0.77 g).
 //!
+//! A run can hold both: a flight that ends on the floor beside the plates (BMClab's trial,
+//! ~0.755 s). Each run is first cut where the motion changes (`split_by_fall`: the frames'
+//! own vertical accelerations against `-g / 2`, parts shorter than [`MIN_PART_SECONDS`]
+//! joined to a neighbour), and each part is then judged as above. With the default window
+//! (the whole trial), parts of support without a reaction at the trial's two ends are left
+//! out of the analysed window ([`trim_unsupported_ends`]).
+//!
 //! A run shorter than [`EDGE_SECONDS`] that touches the first or last frame of the trial
 //! cannot be judged so: there is no frame before (or after) it and the filter's end effects
 //! dominate the velocity change over so short a span (BMClab's trial starts in a 0.053 s
 //! flight that measures -0.40 g). It is classified as the trial's other runs are: flight when
-//! any run away from the trial's ends is flight (a running trial), else support.
+//! any run away from the trial's ends is flight (a running trial), else support. A part cut
+//! off a longer run by `split_by_fall` is judged by its own motion: the cut is that evidence.
 
 use crate::com::momentum;
 use crate::contact::GroundReaction;
@@ -64,14 +72,17 @@ pub fn no_contact_runs(
     }
     let mut data = Data::new(model);
     let falls = -0.5 * model.gravity().norm();
-    let runs: Vec<([usize; 2], f64, bool)> = runs_without_contact(contacts, 0, nf - 1)
-        .into_iter()
-        .map(|[f0, f1]| {
+    let mut runs: Vec<([usize; 2], f64, bool)> = Vec::new();
+    for run in runs_without_contact(contacts, 0, nf - 1) {
+        let parts = split_by_fall(model, &mut data, time, (q, qd), run, falls);
+        let split = parts.len() > 1;
+        for [f0, f1] in parts {
             let mean = mean_vertical_acceleration(model, &mut data, time, (q, qd), [f0, f1]);
-            let judged = !((f0 == 0 || f1 == nf - 1) && time[f1] - time[f0] < EDGE_SECONDS);
-            ([f0, f1], mean, judged)
-        })
-        .collect();
+            let at_end = f0 == 0 || f1 == nf - 1;
+            let judged = split || !(at_end && time[f1] - time[f0] < EDGE_SECONDS);
+            runs.push(([f0, f1], mean, judged));
+        }
+    }
     let running = runs
         .iter()
         .any(|(_, mean, judged)| *judged && *mean < falls);
@@ -118,6 +129,59 @@ pub fn window_runs(
     (frames(&runs.flight), frames(&runs.supported))
 }
 
+/// The whole trial `(a, b)` without the runs at its two ends where the body is supported
+/// although no reaction is measured (a walking trial's steps before and after the plates, a
+/// run that lands beside them), with a warning naming what was left out; `(a, b)` itself when
+/// there is none, or when less than [`MIN_TRIMMED_FRAMES`] would be left (the warnings of
+/// [`window_runs`] then say what is wrong).
+///
+/// Why: no residual-free motion with the measured reactions can track those frames (REA's body
+/// falls there: BMClab's running trial failed its fidelity checks, pelvis_rotation 5.5 deg at
+/// the last frame, from 0.04 s of unmeasured landing), and the frames the plates explain are
+/// what a user who asks for "the whole trial" can have. An explicit window (`--start/--end`)
+/// is kept as asked, with the warning and the fidelity checks.
+pub fn trim_unsupported_ends(
+    model: &Model,
+    contacts: &[GroundReaction],
+    time: &[f64],
+    motion: (&[f64], &[f64]),
+    (a, b): (usize, usize),
+    warnings: &mut Vec<String>,
+) -> (usize, usize) {
+    let runs = no_contact_runs(model, contacts, time, motion, (a, b));
+    let (mut a1, mut b1) = (a, b);
+    let mut cut: Vec<NoContactRun> = Vec::new();
+    for r in &runs.supported {
+        if r.frames[0] == a1 && r.frames[1] < b {
+            a1 = r.frames[1] + 1;
+            cut.push(*r);
+        }
+    }
+    for r in runs.supported.iter().rev() {
+        if r.frames[1] == b1 && r.frames[0] > a1 {
+            b1 = r.frames[0] - 1;
+            cut.push(*r);
+        }
+    }
+    if cut.is_empty() || b1 < a1 + MIN_TRIMMED_FRAMES - 1 {
+        return (a, b);
+    }
+    cut.sort_by_key(|r| r.frames[0]);
+    warnings.push(format!(
+        "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): over {} the body is supported although no reaction is measured (mean vertical acceleration of the measured centre of mass {}; a foot on the floor off the plates, or a plate not recorded), and no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
+        time[a1],
+        time[b1],
+        time[a],
+        time[b],
+        intervals(&cut, time),
+        accelerations(&cut),
+    ));
+    (a1, b1)
+}
+
+/// The fewest frames [`trim_unsupported_ends`] leaves; with fewer the trial is kept whole.
+pub const MIN_TRIMMED_FRAMES: usize = 6;
+
 /// Runs of frames `a..=b` where no contact is on, as inclusive `[first, last]`.
 fn runs_without_contact(contacts: &[GroundReaction], a: usize, b: usize) -> Vec<[usize; 2]> {
     let mut out: Vec<[usize; 2]> = Vec::new();
@@ -143,37 +207,111 @@ fn mean_vertical_acceleration(
     model: &Model,
     data: &mut Data,
     time: &[f64],
-    (q, qd): (&[f64], &[f64]),
+    motion: (&[f64], &[f64]),
     [f0, f1]: [usize; 2],
 ) -> f64 {
     let nf = time.len();
-    let nq = model.nq();
-    let mass = model.total_mass();
-    let g = model.gravity();
-    let gn = g.norm();
-    if nf < 2 || mass <= 0.0 || gn <= 0.0 {
+    if nf < 2 || model.total_mass() <= 0.0 || model.gravity().norm() <= 0.0 {
         return 0.0;
     }
-    let up = -g / gn;
     let (mut k0, mut k1) = (f0.saturating_sub(1), (f1 + 1).min(nf - 1));
     if k1 - k0 < 2 {
         k0 = k0.saturating_sub(1);
         k1 = (k1 + 1).min(nf - 1);
     }
-    let mut vertical_speed = |k: usize| {
-        forward_kinematics_velocity(
-            model,
-            data,
-            &q[k * nq..(k + 1) * nq],
-            &qd[k * nq..(k + 1) * nq],
-        );
-        momentum(model, data).f.dot(&up) / mass
-    };
     let dt = time[k1] - time[k0];
     if dt <= 0.0 {
         return 0.0;
     }
-    (vertical_speed(k1) - vertical_speed(k0)) / dt
+    (vertical_speed(model, data, motion, k1) - vertical_speed(model, data, motion, k0)) / dt
+}
+
+/// Upward speed of the measured whole-body centre of mass at frame `k`, m/s (0 for a
+/// massless or weightless model).
+fn vertical_speed(model: &Model, data: &mut Data, (q, qd): (&[f64], &[f64]), k: usize) -> f64 {
+    let (mass, gn) = (model.total_mass(), model.gravity().norm());
+    if mass <= 0.0 || gn <= 0.0 {
+        return 0.0;
+    }
+    let nq = model.nq();
+    let up = -model.gravity() / gn;
+    forward_kinematics_velocity(
+        model,
+        data,
+        &q[k * nq..(k + 1) * nq],
+        &qd[k * nq..(k + 1) * nq],
+    );
+    momentum(model, data).f.dot(&up) / mass
+}
+
+/// Parts of a run shorter than this are not split off it, s: a change of the motion inside
+/// a run (a flight that ends on the floor off the plates, BMClab's trial at ~0.755 s) lasts
+/// at least a few frames, while the filtered acceleration of a free fall crosses the `-g / 2`
+/// line for a frame or two at the run's edges (the filter smears the touchdown's jump over
+/// about a quarter of its period: 17 ms at 15 Hz, 42 ms at 6 Hz). 0.03 s is rea's choice:
+/// two 60 Hz frames, four at 150 Hz.
+pub const MIN_PART_SECONDS: f64 = 0.03;
+
+/// The run `[f0, f1]` cut where the measured motion changes between falling freely and being
+/// held up, as consecutive `[first, last]` parts (the run itself when it does not change).
+/// Each frame is labelled by the centre of mass's vertical acceleration there (central
+/// differences of its vertical speed; below `falls` is falling); consecutive frames of one
+/// label form a part, and parts shorter than [`MIN_PART_SECONDS`] join the part before them
+/// (the one after, at the run's start), the shortest first.
+fn split_by_fall(
+    model: &Model,
+    data: &mut Data,
+    time: &[f64],
+    motion: (&[f64], &[f64]),
+    [f0, f1]: [usize; 2],
+    falls: f64,
+) -> Vec<[usize; 2]> {
+    let nf = time.len();
+    if f1 < f0 + 2 || nf < 3 {
+        return vec![[f0, f1]];
+    }
+    let (lo, hi) = (f0.saturating_sub(1), (f1 + 1).min(nf - 1));
+    let speed: Vec<f64> = (lo..=hi)
+        .map(|k| vertical_speed(model, data, motion, k))
+        .collect();
+    let falling = |k: usize| {
+        let (k0, k1) = (k.saturating_sub(1).max(lo), (k + 1).min(hi));
+        (speed[k1 - lo] - speed[k0 - lo]) / (time[k1] - time[k0]) < falls
+    };
+    let mut parts: Vec<([usize; 2], bool)> = Vec::new();
+    for k in f0..=f1 {
+        let label = falling(k);
+        match parts.last_mut() {
+            Some((p, l)) if *l == label => p[1] = k,
+            _ => parts.push(([k, k], label)),
+        }
+    }
+    let step = (time[hi] - time[lo]) / (hi - lo) as f64;
+    let seconds = |p: &[usize; 2]| (p[1] - p[0] + 1) as f64 * step;
+    while parts.len() > 1 {
+        let (i, shortest) = parts
+            .iter()
+            .enumerate()
+            .map(|(i, (p, _))| (i, seconds(p)))
+            .fold((0, f64::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
+        if shortest >= MIN_PART_SECONDS - 1e-9 {
+            break;
+        }
+        let (p, _) = parts.remove(i);
+        let into = if i == 0 { 0 } else { i - 1 };
+        let q = &mut parts[into].0;
+        (q[0], q[1]) = (q[0].min(p[0]), q[1].max(p[1]));
+        // Neighbours of one label left adjacent by the merge become one part.
+        let mut merged: Vec<([usize; 2], bool)> = Vec::with_capacity(parts.len());
+        for (p, l) in parts.drain(..) {
+            match merged.last_mut() {
+                Some((m, ml)) if *ml == l => m[1] = p[1],
+                _ => merged.push((p, l)),
+            }
+        }
+        parts = merged;
+    }
+    parts.into_iter().map(|(p, _)| p).collect()
 }
 
 /// The warning for the flight runs of the window `a..=b`.

@@ -22,9 +22,9 @@ window, then the run is checked against what must hold whatever the fidelity ver
   plate's does (within 2 frames);
 - FP_Type3.c3d (2 frames) is refused with exit 2, saying it is too short.
 
-Skipped with a reason without the shared data, ezc3d or cargo. Cost: 22 s wall at load 12
-on the 2-vCPU VM (three scalings and three REA runs of ~1 s windows, 1.2-2.2 s each), once
-rea is built.
+Skipped with a reason without the shared data, ezc3d or cargo. Cost: 13 s wall at load 7
+on the 2-vCPU VM (five scalings and five REA runs: three ~1 s windows and the two files' whole
+trials, which rea cuts to the part the plates cover), once rea is built.
 """
 
 import json
@@ -44,8 +44,9 @@ GENERIC = os.path.join(SHARED, "opensim-gait2354-subject01", "gait2354_simbody.o
 FIXTURES = os.path.join(REPO, "tests", "fixtures", "c3d_samples")
 # (file, fixture prefix, which window of c3d_samples.json): Qualisys' gait cycle (with its
 # 0.095 s of unmeasured push-off), Qualisys' fully measured part of it, BTS' cycle.
+# None: no window (the whole trial, which rea cuts to the part the plates cover).
 CASES = [("Qualisys.c3d", "qualisys", "window"), ("Qualisys.c3d", "qualisys", "measured_window"),
-         ("BTS.c3d", "bts", "window")]
+         ("BTS.c3d", "bts", "window"), ("Qualisys.c3d", "qualisys", None), ("BTS.c3d", "bts", None)]
 GRAVITY = 9.80665
 
 sys.path.insert(0, FIXTURES)
@@ -86,7 +87,7 @@ def test_every_marker_of_the_marker_sets_is_in_its_c3d():
             assert f'<Marker name="{gen.opensim_name(label)}">' in text, label
 
 
-@pytest.fixture(scope="module", params=CASES, ids=[f"{c[0]}-{c[2]}" for c in CASES])
+@pytest.fixture(scope="module", params=CASES, ids=[f"{c[0]}-{c[2] or 'whole'}" for c in CASES])
 def run(request, rea_cli, tmp_path_factory):
     c3d, name, window = request.param
     path = need(os.path.join(SAMPLES, c3d))
@@ -99,16 +100,17 @@ def run(request, rea_cli, tmp_path_factory):
     scale = rea_cli("scale", "--setup", os.path.join(FIXTURES, f"{name}_Setup_Scale.xml"),
                     "--model", GENERIC, "--static", d / "trial.trc", "--out", d / "scaled.osim")
     assert scale.returncode == 0, scale.stderr
-    start, end = f[window]
+    span = [] if window is None else ["--start", str(f[window][0]), "--end", str(f[window][1])]
     res = rea_cli("run", "--c3d", path, *axes, "--model", d / "scaled.osim",
                   "--ik-tasks", os.path.join(FIXTURES, f"{name}_ik_tasks.xml"),
-                  "--start", str(start), "--end", str(end), "--out", d / "out", "--json")
+                  *span, "--out", d / "out", "--json")
     summary = None
     if (d / "out" / "summary.json").exists():
         with open(d / "out" / "summary.json") as fh:
             summary = json.load(fh)
-    return dict(c3d=f"{c3d} {window} {start}-{end} s", path=path, facts=f, dir=d, scale=scale,
-                res=res, summary=summary)
+    what = "whole trial" if window is None else f"{window} {f[window][0]}-{f[window][1]} s"
+    return dict(c3d=f"{c3d} {what}", path=path, facts=f, dir=d, scale=scale, res=res,
+                summary=summary, whole=window is None)
 
 
 def read_storage(path):
@@ -210,7 +212,8 @@ def test_reactions_are_ezc3ds_plates_within_reas_adjustment(run):
     """rea's adjusted reactions (grf.mot) against ezc3d's plates: REA may change the measured
     reactions by its calibration (gain within 5 %, tilts within 2 deg, offset) and its small
     per-frame adjustment, so per foot the force agrees to 5 % of the body weight (RMS, each
-    axis), each foot is loaded on the same frames (vertical force above 20 N), and the centre
+    axis), each foot is loaded on the same frames (vertical force above 20 N; within 2 frames
+    of a loading onset or end), and the centre
     of pressure stays within 10 mm (RMS, where the plate carries more than 100 N)."""
     s = run["summary"]
     assert s is not None
@@ -225,7 +228,12 @@ def test_reactions_are_ezc3ds_plates_within_reas_adjustment(run):
         print(f"\n{run['c3d']} {foot}: force RMS difference {rms.round(2)} N "
               f"({(100 * rms / weight).round(2)} % of the body weight)")
         assert (rms < 0.05 * weight).all(), rms
-        np.testing.assert_array_equal(ours[:, 1] > 20.0, theirs[:, 1] > 20.0)
+        # Loaded on the same frames, but for the frames next to a loading onset or end
+        # (within 2 frames, the module docs: rea thresholds its 50 Hz filtered reactions).
+        on_ours, on_theirs = ours[:, 1] > 20.0, theirs[:, 1] > 20.0
+        edges = np.flatnonzero(np.diff(on_theirs.astype(int)))
+        for k in np.flatnonzero(on_ours != on_theirs):
+            assert edges.size and np.abs(edges - k).min() <= 2, (foot, t[k], edges)
         point = d[:, [labels.index(f"{foot}_ground_force_p{a}") for a in "xyz"]]
         for mask, cop, vertical in cops:
             loaded = (np.interp(t, ta, np.abs(vertical)) > 100.0) & (np.interp(t, ta, mask) > 0.5)
@@ -233,6 +241,49 @@ def test_reactions_are_ezc3ds_plates_within_reas_adjustment(run):
             dev = np.sqrt(((point[loaded] - c[loaded]) ** 2).mean(axis=0))
             print(f"   centre of pressure RMS difference {(1000 * dev).round(2)} mm")
             assert loaded.any() and (dev < 0.010).all(), dev
+
+
+def plates_loaded_span(path, z_up, threshold=20.0):
+    """First and last time (s) any plate of the file carries more than `threshold` N
+    vertically, by ezc3d's own reading."""
+    c = ezc3d.c3d(path, extract_forceplat_data=True)
+    rate = c["parameters"]["POINT"]["RATE"]["value"][0]
+    t0 = c["header"]["points"]["first_frame"] / rate
+    plates = c["data"]["platform"]
+    n = plates[0]["force"].shape[1]
+    t = t0 + np.arange(n) / (rate * n / c["data"]["points"].shape[2])
+    loaded = np.zeros(n, dtype=bool)
+    for p in plates:
+        vertical = p["force"][2] if z_up else p["force"][1]
+        loaded |= np.abs(vertical) > threshold
+    return t[loaded][0], t[loaded][-1]
+
+
+def test_the_analysed_window_is_the_one_asked_or_the_part_the_plates_cover(run):
+    """An explicit window is analysed as asked. No window: the frames at the trial's ends
+    where the subject walks on the floor off the plates are left out, with a warning, and the
+    rest tracks the measurement. Before session 9 both files' whole trials failed: the body
+    fell where no plate held it (Qualisys: REA marker RMS 245 mm, the pelvis 1.16 m off at the
+    end; BTS: 1365 mm)."""
+    res, s = run["res"], run["summary"]
+    assert s is not None, res.stderr
+    w = s["window"]
+    frame = 1.0 / 100.0 if "BTS" in run["c3d"] else 1.0 / 200.0
+    if not run["whole"]:
+        assert not any("not the whole trial" in x for x in s["warnings"]), s["warnings"]
+        start, end = run["facts"][run["c3d"].split()[1]]
+        assert w["start_s"] >= start - 1e-9 and w["start_s"] - start < frame, (w, start)
+        assert w["end_s"] <= end + 1e-9 and end - w["end_s"] < frame, (w, end)
+        return
+    assert res.returncode == 0, (res.returncode, res.stderr)
+    assert any("not the whole trial" in x for x in s["warnings"]), s["warnings"]
+    assert s["fidelity"]["verdict"] in ("pass", "warn"), figures(s)
+    first, last = plates_loaded_span(run["path"], run["facts"]["z_up_to_y_up"])
+    print(f"\n{run['c3d']}: analysed {w['start_s']:.3f}-{w['end_s']:.3f} s, plates loaded "
+          f"{first:.3f}-{last:.3f} s (ezc3d); {json.dumps(figures(s))}")
+    # Within 3 frames of ezc3d's span (rea thresholds the plates after a 50 Hz low-pass).
+    assert abs(w["start_s"] - first) <= 3 * frame + 1e-9, (w, first)
+    assert abs(w["end_s"] - last) <= 3 * frame + 1e-9, (w, last)
 
 
 def test_a_two_frame_c3d_is_refused_as_too_short(rea_cli, tmp_path):

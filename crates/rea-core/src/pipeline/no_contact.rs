@@ -149,32 +149,74 @@ pub fn trim_unsupported_ends(
     warnings: &mut Vec<String>,
 ) -> (usize, usize) {
     let runs = no_contact_runs(model, contacts, time, motion, (a, b));
-    let (mut a1, mut b1) = (a, b);
-    let mut cut: Vec<NoContactRun> = Vec::new();
-    for r in &runs.supported {
-        if r.frames[0] == a1 && r.frames[1] < b {
-            a1 = r.frames[1] + 1;
-            cut.push(*r);
+    // The parts of the runs in time order, true = supported.
+    let mut parts: Vec<(NoContactRun, bool)> = runs
+        .flight
+        .iter()
+        .map(|r| (*r, false))
+        .chain(runs.supported.iter().map(|r| (*r, true)))
+        .collect();
+    parts.sort_by_key(|(r, _)| r.frames[0]);
+    // The parts that touch the trial's start (end) without a contact frame between: a long
+    // walk off the plates can hold a short part taken for flight (a gap in the markers), and
+    // everything up to (from) its last (first) supported part goes.
+    let chain = |it: &mut dyn Iterator<Item = &(NoContactRun, bool)>, from_start: bool| {
+        let mut edge = if from_start { a } else { b };
+        let mut out = Vec::new();
+        for (r, supported) in it {
+            let touches = if from_start {
+                r.frames[0] == edge
+            } else {
+                r.frames[1] == edge
+            };
+            if !touches {
+                break;
+            }
+            out.push((*r, *supported));
+            edge = if from_start {
+                r.frames[1] + 1
+            } else {
+                r.frames[0].saturating_sub(1)
+            };
         }
-    }
-    for r in runs.supported.iter().rev() {
-        if r.frames[1] == b1 && r.frames[0] > a1 {
-            b1 = r.frames[0] - 1;
-            cut.push(*r);
-        }
-    }
-    if cut.is_empty() || b1 < a1 + MIN_TRIMMED_FRAMES - 1 {
+        let last_supported = out.iter().rposition(|(_, s)| *s);
+        out.truncate(last_supported.map_or(0, |i| i + 1));
+        out
+    };
+    let head = chain(&mut parts.iter(), true);
+    let tail = chain(&mut parts.iter().rev(), false);
+    let a1 = head.last().map_or(a, |(r, _)| r.frames[1] + 1);
+    let b1 = tail
+        .last()
+        .map_or(b, |(r, _)| r.frames[0].saturating_sub(1));
+    let support: Vec<NoContactRun> = head
+        .iter()
+        .chain(&tail)
+        .filter(|(_, s)| *s)
+        .map(|(r, _)| *r)
+        .collect();
+    if support.is_empty() || b1 < a1 + MIN_TRIMMED_FRAMES - 1 {
         return (a, b);
     }
-    cut.sort_by_key(|r| r.frames[0]);
+    let spans: Vec<NoContactRun> = [(a < a1).then(|| [a, a1 - 1]), (b1 < b).then(|| [b1 + 1, b])]
+        .into_iter()
+        .flatten()
+        .map(|frames| NoContactRun {
+            frames,
+            mean_vertical_acceleration: f64::NAN,
+        })
+        .collect();
+    let mut support = support;
+    support.sort_by_key(|r| r.frames[0]);
     warnings.push(format!(
-        "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): over {} the body is supported although no reaction is measured (mean vertical acceleration of the measured centre of mass {}; a foot on the floor off the plates, or a plate not recorded), and no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
+        "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): over {} no reaction is measured and the body is supported (over {}: mean vertical acceleration of the measured centre of mass {}; a foot on the floor off the plates, or a plate not recorded), and no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
         time[a1],
         time[b1],
         time[a],
         time[b],
-        intervals(&cut, time),
-        accelerations(&cut),
+        intervals(&spans, time),
+        intervals(&support, time),
+        accelerations(&support),
     ));
     (a1, b1)
 }

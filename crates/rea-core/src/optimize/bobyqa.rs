@@ -45,30 +45,17 @@ enum Stop {
     MaxIterations,
 }
 
-pub(crate) fn run<P, O>(
+/// Runs BOBYQA through the crate; returns the status and the number of iterations.
+///
+/// # Errors
+/// [`Error::Numerical`] when the crate rejects its set-up or its arguments.
+pub(crate) fn run<P: CostFunction + ?Sized, O: Observer + ?Sized>(
     problem: &mut P,
-    setup: &Setup,
-    settings: &OptimizeSettings,
+    setup: &Setup<'_>,
     tracker: &mut Tracker<'_, O>,
-) -> Result<(Status, usize)>
-where
-    P: CostFunction + ?Sized,
-    O: Observer + ?Sized,
-{
-    let n = setup.n;
-    let (lower, upper): (Vec<f64>, Vec<f64>) = if setup.has_bounds {
-        (setup.lower.clone(), setup.upper.clone())
-    } else {
-        (
-            (0..n)
-                .map(|i| setup.x0[i] - DEFAULT_BOX_STEPS * setup.scale[i])
-                .collect(),
-            (0..n)
-                .map(|i| setup.x0[i] + DEFAULT_BOX_STEPS * setup.scale[i])
-                .collect(),
-        )
-    };
-    let free: Vec<usize> = (0..n).filter(|&i| upper[i] > lower[i]).collect();
+) -> Result<(Status, usize)> {
+    let (lower, upper) = solve_box(setup);
+    let free: Vec<usize> = (0..setup.n).filter(|&i| upper[i] > lower[i]).collect();
     let nf = free.len();
     let mut x_full = setup.x0.clone();
     if nf == 0 {
@@ -77,34 +64,9 @@ where
         let _ = tracker.report(0, 0.0);
         return Ok((Status::Converged, 0));
     }
-
-    // Scaled bounds; infinite bounds stay infinite (the crate clamps them to ±1e30 itself).
-    let zl: Vec<f64> = free
-        .iter()
-        .map(|&i| (lower[i] - setup.x0[i]) / setup.scale[i])
-        .collect();
-    let zu: Vec<f64> = free
-        .iter()
-        .map(|&i| (upper[i] - setup.x0[i]) / setup.scale[i])
-        .collect();
-    let narrowest = zl
-        .iter()
-        .zip(&zu)
-        .map(|(l, u)| u - l)
-        .fold(f64::INFINITY, f64::min);
-    // The crate requires upper - lower >= 2 rho_begin; keep a sliver of margin.
-    let rho_begin = (0.5 * narrowest * (1.0 - 1e-12)).min(1.0);
-    let rho_end = settings.x_tol.max(1e-12 * rho_begin).min(rho_begin);
-
-    let mut config = Config::new(nf);
+    let (zl, zu) = scaled_bounds(setup, &free, (&lower, &upper));
+    let config = crate_config(setup.settings, nf, (&zl, &zu));
     let npt = config.npt;
-    config.rho_begin = rho_begin;
-    config.rho_end = rho_end;
-    config.max_fun = settings.max_evaluations.max(npt + 1);
-    config.f_target = -f64::MAX;
-    config.ftol_rel = Some(settings.f_tol);
-    config.ftol_abs = Some(settings.f_tol);
-
     let mut solver = Bobyqa::new(nf, config).map_err(|s| Error::Numerical {
         what: "BOBYQA setup".into(),
         msg: s.to_string(),
@@ -112,7 +74,7 @@ where
 
     let mut z = vec![0.0; nf];
     let stop = Cell::new(Stop::None);
-    let max_iterations = settings.max_iterations;
+    let max_iterations = setup.settings.max_iterations;
     let outcome = solver.minimize_with_radius(
         |zp: &[f64], radius| {
             if stop.get() != Stop::None {
@@ -145,11 +107,79 @@ where
         &zu,
     );
     let iterations = tracker.evaluations.saturating_sub(npt);
-    let status = match stop.get() {
+    Ok((status_of(stop.get(), outcome.status)?, iterations))
+}
+
+/// The box of the solve: the settings' bounds, else `x0 ± DEFAULT_BOX_STEPS * step`.
+fn solve_box(setup: &Setup<'_>) -> (Vec<f64>, Vec<f64>) {
+    let n = setup.n;
+    if setup.has_bounds {
+        (setup.lower.clone(), setup.upper.clone())
+    } else {
+        (
+            (0..n)
+                .map(|i| setup.x0[i] - DEFAULT_BOX_STEPS * setup.scale[i])
+                .collect(),
+            (0..n)
+                .map(|i| setup.x0[i] + DEFAULT_BOX_STEPS * setup.scale[i])
+                .collect(),
+        )
+    }
+}
+
+/// The bounds of the `free` variables in the scaled variables `z = (x - x0) / step`;
+/// infinite bounds stay infinite (the crate clamps them to ±1e30 itself).
+fn scaled_bounds(
+    setup: &Setup<'_>,
+    free: &[usize],
+    (lower, upper): (&[f64], &[f64]),
+) -> (Vec<f64>, Vec<f64>) {
+    let zl: Vec<f64> = free
+        .iter()
+        .map(|&i| (lower[i] - setup.x0[i]) / setup.scale[i])
+        .collect();
+    let zu: Vec<f64> = free
+        .iter()
+        .map(|&i| (upper[i] - setup.x0[i]) / setup.scale[i])
+        .collect();
+    (zl, zu)
+}
+
+/// The crate's configuration for `nf` free variables in the scaled box `(zl, zu)`:
+/// `rho_begin` one step (less where the box is narrower than two), `rho_end = x_tol`, the
+/// evaluation budget (at least the crate's `npt + 1`), `f_target = -f64::MAX` (the early-stop
+/// signal, see the module doc) and the cost tolerances.
+fn crate_config(settings: &OptimizeSettings, nf: usize, (zl, zu): (&[f64], &[f64])) -> Config {
+    let narrowest = zl
+        .iter()
+        .zip(zu)
+        .map(|(l, u)| u - l)
+        .fold(f64::INFINITY, f64::min);
+    // The crate requires upper - lower >= 2 rho_begin; keep a sliver of margin.
+    let rho_begin = (0.5 * narrowest * (1.0 - 1e-12)).min(1.0);
+    let rho_end = settings.x_tol.max(1e-12 * rho_begin).min(rho_begin);
+
+    let mut config = Config::new(nf);
+    let npt = config.npt;
+    config.rho_begin = rho_begin;
+    config.rho_end = rho_end;
+    config.max_fun = settings.max_evaluations.max(npt + 1);
+    config.f_target = -f64::MAX;
+    config.ftol_rel = Some(settings.f_tol);
+    config.ftol_abs = Some(settings.f_tol);
+    config
+}
+
+/// How the run ended: the wrapper's early stop if there was one, else the crate's status.
+///
+/// # Errors
+/// [`Error::Numerical`] when the crate reports invalid arguments or a failed allocation.
+fn status_of(stop: Stop, crate_status: BStatus) -> Result<Status> {
+    Ok(match stop {
         Stop::Cancelled => Status::Cancelled,
         Stop::MaxEvaluations => Status::MaxEvaluations,
         Stop::MaxIterations => Status::MaxIterations,
-        Stop::None => match outcome.status {
+        Stop::None => match crate_status {
             BStatus::Converged | BStatus::FtolReached => Status::Converged,
             BStatus::MaxFunReached => Status::MaxEvaluations,
             // f_target = -f64::MAX is reached only through the stop flag above.
@@ -157,10 +187,9 @@ where
             BStatus::InvalidArgs | BStatus::AllocationFailed => {
                 return Err(Error::Numerical {
                     what: "BOBYQA".into(),
-                    msg: outcome.status.to_string(),
+                    msg: crate_status.to_string(),
                 });
             }
         },
-    };
-    Ok((status, iterations))
+    })
 }

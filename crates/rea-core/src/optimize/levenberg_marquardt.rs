@@ -31,7 +31,7 @@ use std::ops::ControlFlow;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
 
-use super::{LeastSquaresProblem, Observer, OptimizeSettings, Setup, Status, Tracker};
+use super::{LeastSquaresProblem, Observer, Setup, Status, Tracker};
 
 fn all_finite(r: &[f64]) -> bool {
     r.iter().all(|v| v.is_finite())
@@ -61,127 +61,250 @@ fn solve_spd(a: &Mat<f64>, b: &[f64]) -> Option<Vec<f64>> {
     all_finite(&out).then_some(out)
 }
 
-pub(crate) fn run<P, O>(
+/// Runs Levenberg-Marquardt; returns the status and the number of iterations.
+pub(crate) fn run<P: LeastSquaresProblem + ?Sized, O: Observer + ?Sized>(
     problem: &mut P,
-    setup: &Setup,
-    settings: &OptimizeSettings,
+    setup: &Setup<'_>,
     tracker: &mut Tracker<'_, O>,
-) -> (Status, usize)
-where
-    P: LeastSquaresProblem + ?Sized,
-    O: Observer + ?Sized,
-{
-    let n = setup.n;
-    let m = problem.n_residuals();
-
-    let mut x = setup.x0.clone();
-    let mut r = vec![0.0; m];
-    problem.residuals(&x, &mut r);
-    let mut f = sum_sq(&r);
-    tracker.record(&x, f);
-    if !f.is_finite() {
+) -> (Status, usize) {
+    let settings = setup.settings;
+    let mut it = Iterate::start(problem, setup, tracker);
+    if !it.f.is_finite() {
         let _ = tracker.report(0, 0.0);
         return (Status::Stalled, 0);
     }
-
-    let mut jac = vec![0.0; m * n]; // column-major: jac[j * m + i] = dr_i/dx_j
-    let mut fd = Differences::new(n, m);
-    let mut x_new = vec![0.0; n];
-    let mut r_new = vec![0.0; m];
-    let mut jh = vec![0.0; m];
-
-    let mut lambda = f64::NAN;
-    let mut nu = 2.0;
-    let mut last_step = 0.0;
     let mut iteration = 0usize;
 
     loop {
-        if f == 0.0 {
-            let _ = tracker.report(iteration, last_step);
+        if it.f == 0.0 {
+            let _ = tracker.report(iteration, it.last_step);
             return (Status::Converged, iteration);
         }
         if settings.max_iterations.is_some_and(|mi| iteration >= mi) {
-            let _ = tracker.report(iteration, last_step);
+            let _ = tracker.report(iteration, it.last_step);
             return (Status::MaxIterations, iteration);
         }
-        // ---- Jacobian (from the problem, else one batch of n points) ----
-        let provided =
-            tracker.remaining() > 0 && problem.jacobian(&x, &mut jac) && all_finite(&jac);
-        if provided {
-            tracker.count();
-        } else if tracker.remaining() < n {
-            let _ = tracker.report(iteration, last_step);
+        if !it.linearise(problem, setup, tracker) {
+            let _ = tracker.report(iteration, it.last_step);
             return (Status::MaxEvaluations, iteration);
-        }
-        if !provided {
-            fd.jacobian(problem, setup, tracker, &x, &r, &mut jac);
         }
         iteration += 1;
 
-        // ---- normal equations ----
-        let (a, g) = normal_equations(&jac, &r, n);
-        let free = free_variables(setup, &x, &g);
+        let (a, g) = normal_equations(&it.jac, &it.r, setup.n);
+        let free = free_variables(setup, &it.x, &g);
         let gnorm = free
             .iter()
             .map(|&j| (2.0 * g[j] * setup.scale[j]).abs())
             .fold(0.0, f64::max);
-        if let ControlFlow::Break(()) = tracker.report(iteration, last_step) {
+        if let ControlFlow::Break(()) = tracker.report(iteration, it.last_step) {
             return (Status::Cancelled, iteration);
         }
         if gnorm <= settings.g_tol {
             return (Status::Converged, iteration);
         }
+        if let Some(status) = it.search_damping(problem, setup, tracker, (&a, &g, &free), iteration)
+        {
+            return (status, iteration);
+        }
+    }
+}
+
+/// The current point, its residuals and Jacobian, the trial buffers and the damping state of
+/// one run (allocated once).
+struct Iterate {
+    x: Vec<f64>,
+    /// Residuals at `x` (m).
+    r: Vec<f64>,
+    /// Raw sum of squares at `x`.
+    f: f64,
+    /// Jacobian at `x`, column-major: `jac[j * m + i] = dr_i/dx_j`.
+    jac: Vec<f64>,
+    fd: Differences,
+    x_new: Vec<f64>,
+    r_new: Vec<f64>,
+    /// Work for the predicted decrease (m).
+    jh: Vec<f64>,
+    /// Damping λ (NaN until the first Jacobian sets `τ max diag(JᵀJ)`).
+    lambda: f64,
+    /// Damping growth factor ν.
+    nu: f64,
+    /// Scaled length of the last trial step (reported as progress).
+    last_step: f64,
+}
+
+/// How one trial step ended.
+enum Trial {
+    /// Accepted: the iterate moved.
+    Accepted,
+    /// Rejected (not positive definite, non-finite or no decrease): raise the damping.
+    Rejected,
+    /// The run ends.
+    Done(Status),
+}
+
+impl Iterate {
+    /// The buffers and the residuals at `setup.x0` (one recorded evaluation).
+    fn start<P, O>(problem: &mut P, setup: &Setup<'_>, tracker: &mut Tracker<'_, O>) -> Self
+    where
+        P: LeastSquaresProblem + ?Sized,
+        O: Observer + ?Sized,
+    {
+        let n = setup.n;
+        let m = problem.n_residuals();
+        let x = setup.x0.clone();
+        let mut r = vec![0.0; m];
+        problem.residuals(&x, &mut r);
+        let f = sum_sq(&r);
+        tracker.record(&x, f);
+        Self {
+            x,
+            r,
+            f,
+            jac: vec![0.0; m * n],
+            fd: Differences::new(n, m),
+            x_new: vec![0.0; n],
+            r_new: vec![0.0; m],
+            jh: vec![0.0; m],
+            lambda: f64::NAN,
+            nu: 2.0,
+            last_step: 0.0,
+        }
+    }
+
+    /// The Jacobian at `x`: from the problem when it provides a finite one (one counted
+    /// evaluation), else by forward differences (one batch of `n` points). `false` when the
+    /// budget cannot pay for it.
+    fn linearise<P, O>(
+        &mut self,
+        problem: &mut P,
+        setup: &Setup<'_>,
+        tracker: &mut Tracker<'_, O>,
+    ) -> bool
+    where
+        P: LeastSquaresProblem + ?Sized,
+        O: Observer + ?Sized,
+    {
+        let provided = tracker.remaining() > 0
+            && problem.jacobian(&self.x, &mut self.jac)
+            && all_finite(&self.jac);
+        if provided {
+            tracker.count();
+        } else if tracker.remaining() < setup.n {
+            return false;
+        }
+        if !provided {
+            self.fd
+                .jacobian(problem, setup, tracker, &self.x, &self.r, &mut self.jac);
+        }
+        true
+    }
+
+    /// The inner loop of one iteration: raises the damping (`λ ← ν λ`, `ν ← 2ν`) until a
+    /// trial step is accepted (`None`) or the run ends (`Some(status)`: converged on the
+    /// step or the cost change, out of evaluations, or stalled when `λ` passes
+    /// `1e16 max diag(JᵀJ)`).
+    fn search_damping<P, O>(
+        &mut self,
+        problem: &mut P,
+        setup: &Setup<'_>,
+        tracker: &mut Tracker<'_, O>,
+        (a, g, free): (&[f64], &[f64], &[usize]),
+        iteration: usize,
+    ) -> Option<Status>
+    where
+        P: LeastSquaresProblem + ?Sized,
+        O: Observer + ?Sized,
+    {
+        let n = setup.n;
         let max_diag = (0..n).map(|j| a[j * n + j]).fold(0.0, f64::max);
-        if lambda.is_nan() {
-            lambda = settings.lm_initial_damping * max_diag;
+        if self.lambda.is_nan() {
+            self.lambda = setup.settings.lm_initial_damping * max_diag;
         }
         let floor = (1e-12 * max_diag).max(f64::MIN_POSITIVE);
-
-        // ---- inner loop: find an acceptable damping ----
         loop {
-            let step_ok = damped_step(setup, (&a, &g), &free, lambda, floor, &x, &mut x_new);
-            if step_ok {
-                let step = (0..n)
-                    .map(|j| (x_new[j] - x[j]).abs() / setup.scale[j])
-                    .fold(0.0, f64::max);
-                last_step = step;
-                if step <= settings.x_tol {
-                    return (Status::Converged, iteration);
-                }
-                if tracker.remaining() == 0 {
-                    return (Status::MaxEvaluations, iteration);
-                }
-                problem.residuals(&x_new, &mut r_new);
-                let f_new = sum_sq(&r_new);
-                tracker.record(&x_new, f_new);
-                let predicted = predicted_decrease(&r, &jac, &x, &x_new, f, &mut jh);
-                let actual = f - f_new;
-                if f_new.is_finite() && actual > 0.0 {
-                    let rho = if predicted > 0.0 {
-                        actual / predicted
-                    } else {
-                        1.0
-                    };
-                    lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(settings.lm_damping_decrease);
-                    nu = 2.0;
-                    let f_old = f;
-                    std::mem::swap(&mut x, &mut x_new);
-                    std::mem::swap(&mut r, &mut r_new);
-                    f = f_new;
-                    if actual <= settings.f_tol * f_old {
-                        let _ = tracker.report(iteration, last_step);
-                        return (Status::Converged, iteration);
-                    }
-                    break;
-                }
+            match self.try_step(problem, setup, tracker, (a, g, free), floor, iteration) {
+                Trial::Accepted => return None,
+                Trial::Done(status) => return Some(status),
+                Trial::Rejected => {}
             }
-            lambda *= nu;
-            nu *= 2.0;
+            self.lambda *= self.nu;
+            self.nu *= 2.0;
             let limit = 1e16 * max_diag.max(f64::MIN_POSITIVE);
-            if lambda.is_nan() || lambda > limit || !nu.is_finite() {
-                return (Status::Stalled, iteration);
+            if self.lambda.is_nan() || self.lambda > limit || !self.nu.is_finite() {
+                return Some(Status::Stalled);
             }
         }
+    }
+
+    /// One trial step at the current damping: solve, test the step length, evaluate, and
+    /// accept by the gain ratio with Nielsen's damping update (see the module doc).
+    fn try_step<P, O>(
+        &mut self,
+        problem: &mut P,
+        setup: &Setup<'_>,
+        tracker: &mut Tracker<'_, O>,
+        (a, g, free): (&[f64], &[f64], &[usize]),
+        floor: f64,
+        iteration: usize,
+    ) -> Trial
+    where
+        P: LeastSquaresProblem + ?Sized,
+        O: Observer + ?Sized,
+    {
+        let settings = setup.settings;
+        let n = setup.n;
+        if !damped_step(
+            setup,
+            (a, g),
+            free,
+            self.lambda,
+            floor,
+            &self.x,
+            &mut self.x_new,
+        ) {
+            return Trial::Rejected;
+        }
+        let step = (0..n)
+            .map(|j| (self.x_new[j] - self.x[j]).abs() / setup.scale[j])
+            .fold(0.0, f64::max);
+        self.last_step = step;
+        if step <= settings.x_tol {
+            return Trial::Done(Status::Converged);
+        }
+        if tracker.remaining() == 0 {
+            return Trial::Done(Status::MaxEvaluations);
+        }
+        problem.residuals(&self.x_new, &mut self.r_new);
+        let f_new = sum_sq(&self.r_new);
+        tracker.record(&self.x_new, f_new);
+        let predicted = predicted_decrease(
+            &self.r,
+            &self.jac,
+            &self.x,
+            &self.x_new,
+            self.f,
+            &mut self.jh,
+        );
+        let actual = self.f - f_new;
+        if !(f_new.is_finite() && actual > 0.0) {
+            return Trial::Rejected;
+        }
+        let rho = if predicted > 0.0 {
+            actual / predicted
+        } else {
+            1.0
+        };
+        self.lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(settings.lm_damping_decrease);
+        self.nu = 2.0;
+        let f_old = self.f;
+        std::mem::swap(&mut self.x, &mut self.x_new);
+        std::mem::swap(&mut self.r, &mut self.r_new);
+        self.f = f_new;
+        if actual <= settings.f_tol * f_old {
+            let _ = tracker.report(iteration, self.last_step);
+            return Trial::Done(Status::Converged);
+        }
+        Trial::Accepted
     }
 }
 
@@ -209,7 +332,7 @@ impl Differences {
     fn jacobian<P, O>(
         &mut self,
         problem: &mut P,
-        setup: &Setup,
+        setup: &Setup<'_>,
         tracker: &mut Tracker<'_, O>,
         x: &[f64],
         r: &[f64],
@@ -293,7 +416,7 @@ fn normal_equations(jac: &[f64], r: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
 
 /// The free variables at `x` with gradient `g`: those not held at a bound by a descent
 /// direction pointing outwards.
-fn free_variables(setup: &Setup, x: &[f64], g: &[f64]) -> Vec<usize> {
+fn free_variables(setup: &Setup<'_>, x: &[f64], g: &[f64]) -> Vec<usize> {
     (0..setup.n)
         .filter(|&j| {
             let at_lo = x[j] <= setup.lower[j];
@@ -313,7 +436,7 @@ fn free_variables(setup: &Setup, x: &[f64], g: &[f64]) -> Vec<usize> {
 /// floor))) h = −g`, from `x` into `x_new` (clamped to the box; the held variables keep
 /// their values). False if the damped matrix is not positive definite.
 fn damped_step(
-    setup: &Setup,
+    setup: &Setup<'_>,
     (a, g): (&[f64], &[f64]),
     free: &[usize],
     lambda: f64,

@@ -180,8 +180,8 @@ where
     let setup = Setup::new(x0, settings)?;
     let mut tracker = Tracker::new(observer, settings.max_evaluations, &setup.x0);
     let (status, iterations) = match settings.method {
-        Method::NelderMead => nelder_mead::run(problem, &setup, settings, &mut tracker),
-        Method::Bobyqa => bobyqa::run(problem, &setup, settings, &mut tracker)?,
+        Method::NelderMead => nelder_mead::run(problem, &setup, &mut tracker),
+        Method::Bobyqa => bobyqa::run(problem, &setup, &mut tracker)?,
         Method::LevenbergMarquardt => {
             return Err(setting(
                 "method",
@@ -230,9 +230,7 @@ where
     let setup = Setup::new(x0, settings)?;
     let mut tracker = Tracker::new(observer, settings.max_evaluations, &setup.x0);
     let (status, iterations) = match settings.method {
-        Method::LevenbergMarquardt => {
-            levenberg_marquardt::run(problem, &setup, settings, &mut tracker)
-        }
+        Method::LevenbergMarquardt => levenberg_marquardt::run(problem, &setup, &mut tracker),
         Method::NelderMead | Method::Bobyqa => {
             let mut cost = SumOfSquares {
                 problem,
@@ -240,8 +238,8 @@ where
                 bufs: Vec::new(),
             };
             match settings.method {
-                Method::NelderMead => nelder_mead::run(&mut cost, &setup, settings, &mut tracker),
-                _ => bobyqa::run(&mut cost, &setup, settings, &mut tracker)?,
+                Method::NelderMead => nelder_mead::run(&mut cost, &setup, &mut tracker),
+                _ => bobyqa::run(&mut cost, &setup, &mut tracker)?,
             }
         }
     };
@@ -252,9 +250,11 @@ where
 // Shared machinery
 // ------------------------------------------------------------------------------------------
 
-/// Validated inputs: start point (projected into the box), variable scales and bounds
-/// (±inf where unbounded).
-pub(crate) struct Setup {
+/// Validated inputs: the settings, start point (projected into the box), variable scales and
+/// bounds (±inf where unbounded). What every method's `run` starts from.
+pub(crate) struct Setup<'s> {
+    /// The settings the rest was derived from (validated for `n` variables).
+    pub settings: &'s OptimizeSettings,
     pub n: usize,
     pub x0: Vec<f64>,
     /// Initial step = scale of each variable (> 0).
@@ -264,8 +264,8 @@ pub(crate) struct Setup {
     pub has_bounds: bool,
 }
 
-impl Setup {
-    fn new(x0: &[f64], settings: &OptimizeSettings) -> Result<Self> {
+impl<'s> Setup<'s> {
+    fn new(x0: &[f64], settings: &'s OptimizeSettings) -> Result<Self> {
         let n = x0.len();
         settings.validate_for(n)?;
         crate::error::check_finite("x0", x0)?;
@@ -283,6 +283,7 @@ impl Setup {
             .map(|(x, (l, h))| x.clamp(*l, *h))
             .collect();
         Ok(Self {
+            settings,
             n,
             x0,
             scale,

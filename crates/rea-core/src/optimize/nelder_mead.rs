@@ -19,7 +19,7 @@
 
 use std::ops::ControlFlow;
 
-use super::{COST_BARRIER, CostFunction, Observer, OptimizeSettings, Setup, Status, Tracker};
+use super::{COST_BARRIER, CostFunction, Observer, Setup, Status, Tracker};
 
 struct Coefficients {
     reflection: f64,
@@ -50,7 +50,7 @@ impl Coefficients {
 }
 
 /// Reflect once across a violated bound, then clamp.
-fn fold_into_box(x: &mut [f64], setup: &Setup) {
+fn fold_into_box(x: &mut [f64], setup: &Setup<'_>) {
     if !setup.has_bounds {
         return;
     }
@@ -136,7 +136,7 @@ where
 }
 
 /// Vertices `base` and `base ± step_i e_i`.
-fn initial_vertices(base: &[f64], setup: &Setup, scale_factor: f64) -> Vec<Vec<f64>> {
+fn initial_vertices(base: &[f64], setup: &Setup<'_>, scale_factor: f64) -> Vec<Vec<f64>> {
     let mut vs = vec![base.to_vec()];
     for i in 0..setup.n {
         let mut v = base.to_vec();
@@ -157,33 +157,22 @@ fn initial_vertices(base: &[f64], setup: &Setup, scale_factor: f64) -> Vec<Vec<f
 }
 
 /// Runs Nelder-Mead; returns the status and the number of iterations.
-pub(crate) fn run<P, O>(
+pub(crate) fn run<P: CostFunction + ?Sized, O: Observer + ?Sized>(
     problem: &mut P,
-    setup: &Setup,
-    settings: &OptimizeSettings,
+    setup: &Setup<'_>,
     tracker: &mut Tracker<'_, O>,
-) -> (Status, usize)
-where
-    P: CostFunction + ?Sized,
-    O: Observer + ?Sized,
-{
-    let n = setup.n;
-    let c = Coefficients::new(n, settings.adaptive);
-    let vertices = initial_vertices(&setup.x0, setup, 1.0);
-    let mut costs = vec![COST_BARRIER; n + 1];
-    if eval_batch(problem, tracker, &vertices, &mut costs) < n + 1 {
+) -> (Status, usize) {
+    let settings = setup.settings;
+    let c = Coefficients::new(setup.n, settings.adaptive);
+    let Some(mut s) = initial_simplex(problem, setup, tracker) else {
         return (Status::MaxEvaluations, 0);
-    }
-    let mut s = Simplex { vertices, costs };
+    };
     let mut iteration = 0usize;
-    let mut restarts_left = settings.max_restarts;
-    // Best cost when the last restart began (None: no restart yet).
-    let mut cost_at_restart: Option<f64> = None;
-
-    let mut centroid = vec![0.0; n];
-    let mut xr = vec![0.0; n];
-    let mut xe = vec![0.0; n];
-    let mut xc = vec![0.0; n];
+    let mut restarts = Restarts {
+        left: settings.max_restarts,
+        cost_at_restart: None,
+    };
+    let mut trials = Trials::new(setup.n);
 
     loop {
         s.sort();
@@ -196,28 +185,12 @@ where
             return (Status::Stalled, iteration);
         }
         if super::small_change(s.spread(), s.costs[0], settings.f_tol) && size <= settings.x_tol {
-            if let Some(before) = cost_at_restart
-                && super::small_change(before - s.costs[0], s.costs[0], settings.f_tol)
-            {
+            if !restarts.begin(s.costs[0], settings.f_tol) {
                 return (Status::Converged, iteration);
             }
-            if restarts_left == 0 {
-                return (Status::Converged, iteration);
-            }
-            restarts_left -= 1;
-            cost_at_restart = Some(s.costs[0]);
-            let best = s.vertices[0].clone();
-            let best_cost = s.costs[0];
-            let vs = initial_vertices(&best, setup, 1.0);
-            let mut cs = vec![COST_BARRIER; n + 1];
-            cs[0] = best_cost;
-            if eval_batch(problem, tracker, &vs[1..], &mut cs[1..]) < n {
+            if !restart_simplex(problem, setup, tracker, &mut s) {
                 return (Status::MaxEvaluations, iteration);
             }
-            s = Simplex {
-                vertices: vs,
-                costs: cs,
-            };
             continue;
         }
         if settings.max_iterations.is_some_and(|m| iteration >= m) {
@@ -228,91 +201,236 @@ where
         }
         iteration += 1;
 
-        // Centroid of the n best vertices.
-        centroid.fill(0.0);
-        for v in &s.vertices[..n] {
-            for (ci, vi) in centroid.iter_mut().zip(v) {
-                *ci += vi;
-            }
-        }
-        for ci in centroid.iter_mut() {
-            *ci /= n as f64;
-        }
-        let worst = s.vertices[n].clone();
-        let (f_best, f_second_worst, f_worst) = (s.costs[0], s.costs[n - 1], s.costs[n]);
-        let along = |out: &mut Vec<f64>, t: f64| {
-            for ((o, m), w) in out.iter_mut().zip(&centroid).zip(&worst) {
-                *o = m + t * (m - w);
-            }
-            fold_into_box(out, setup);
-        };
-
-        along(&mut xr, c.reflection);
-        let fr = eval_one(problem, tracker, &xr);
-        let mut accepted: Option<(Vec<f64>, f64)> = None;
-        if fr < f_best {
-            if tracker.remaining() == 0 {
-                accepted = Some((xr.clone(), fr));
-            } else {
-                along(&mut xe, c.reflection * c.expansion);
-                let fe = eval_one(problem, tracker, &xe);
-                accepted = Some(if fe < fr {
-                    (xe.clone(), fe)
-                } else {
-                    (xr.clone(), fr)
-                });
-            }
-        } else if fr < f_second_worst {
-            accepted = Some((xr.clone(), fr));
-        } else if tracker.remaining() == 0 {
-            if fr < f_worst {
-                accepted = Some((xr.clone(), fr));
-            } else {
-                return (Status::MaxEvaluations, iteration);
-            }
-        } else if fr < f_worst {
-            // Outside contraction.
-            along(&mut xc, c.reflection * c.contraction);
-            let fc = eval_one(problem, tracker, &xc);
-            if fc <= fr {
-                accepted = Some((xc.clone(), fc));
-            }
-        } else {
-            // Inside contraction.
-            along(&mut xc, -c.contraction);
-            let fcc = eval_one(problem, tracker, &xc);
-            if fcc < f_worst {
-                accepted = Some((xc.clone(), fcc));
-            }
-        }
-
-        match accepted {
-            Some((x, f)) => {
+        let n = setup.n;
+        match reflection_step(problem, setup, tracker, &c, &s, &mut trials) {
+            Step::Replace(x, f) => {
                 s.vertices[n] = x;
                 s.costs[n] = f;
             }
-            None => {
-                // Shrink towards the best vertex.
-                let best = s.vertices[0].clone();
-                let shrunk: Vec<Vec<f64>> = s.vertices[1..]
-                    .iter()
-                    .map(|v| {
-                        best.iter()
-                            .zip(v)
-                            .map(|(b, vi)| b + c.shrink * (vi - b))
-                            .collect()
-                    })
-                    .collect();
-                let mut cs = vec![COST_BARRIER; n];
-                let done = eval_batch(problem, tracker, &shrunk, &mut cs);
-                for (j, (v, f)) in shrunk.into_iter().zip(cs).take(done).enumerate() {
-                    s.vertices[j + 1] = v;
-                    s.costs[j + 1] = f;
-                }
-                if done < n {
+            Step::Shrink => {
+                if !shrink_towards_best(problem, tracker, &mut s, c.shrink) {
                     return (Status::MaxEvaluations, iteration);
                 }
             }
+            Step::OutOfEvaluations => return (Status::MaxEvaluations, iteration),
         }
     }
+}
+
+/// Evaluates the initial simplex `x0`, `x0 ± step_i e_i` as one batch; `None` when the
+/// evaluation budget cannot cover all `n + 1` vertices.
+fn initial_simplex<P, O>(
+    problem: &mut P,
+    setup: &Setup<'_>,
+    tracker: &mut Tracker<'_, O>,
+) -> Option<Simplex>
+where
+    P: CostFunction + ?Sized,
+    O: Observer + ?Sized,
+{
+    let vertices = initial_vertices(&setup.x0, setup, 1.0);
+    let mut costs = vec![COST_BARRIER; setup.n + 1];
+    if eval_batch(problem, tracker, &vertices, &mut costs) < setup.n + 1 {
+        return None;
+    }
+    Some(Simplex { vertices, costs })
+}
+
+/// The restart budget and the best cost when the last restart began.
+struct Restarts {
+    left: usize,
+    /// Best cost when the last restart began (None: no restart yet).
+    cost_at_restart: Option<f64>,
+}
+
+impl Restarts {
+    /// Called when the simplex has converged with best cost `best`: `true` (and one restart
+    /// used) when a restart should follow, `false` when the run has converged: no restarts
+    /// left, or the last restart did not lower the cost by more than `f_tol`.
+    fn begin(&mut self, best: f64, f_tol: f64) -> bool {
+        if let Some(before) = self.cost_at_restart
+            && super::small_change(before - best, best, f_tol)
+        {
+            return false;
+        }
+        if self.left == 0 {
+            return false;
+        }
+        self.left -= 1;
+        self.cost_at_restart = Some(best);
+        true
+    }
+}
+
+/// Rebuilds the simplex around its best vertex with the initial steps (the best vertex keeps
+/// its cost, the `n` others are evaluated as one batch); `false` when the budget ran out.
+fn restart_simplex<P, O>(
+    problem: &mut P,
+    setup: &Setup<'_>,
+    tracker: &mut Tracker<'_, O>,
+    s: &mut Simplex,
+) -> bool
+where
+    P: CostFunction + ?Sized,
+    O: Observer + ?Sized,
+{
+    let n = setup.n;
+    let best = s.vertices[0].clone();
+    let best_cost = s.costs[0];
+    let vs = initial_vertices(&best, setup, 1.0);
+    let mut cs = vec![COST_BARRIER; n + 1];
+    cs[0] = best_cost;
+    if eval_batch(problem, tracker, &vs[1..], &mut cs[1..]) < n {
+        return false;
+    }
+    *s = Simplex {
+        vertices: vs,
+        costs: cs,
+    };
+    true
+}
+
+/// The centroid of the `n` best vertices and the trial points along the line from the worst
+/// vertex through it (reflection, expansion, contraction), allocated once per run.
+struct Trials {
+    centroid: Vec<f64>,
+    reflected: Vec<f64>,
+    expanded: Vec<f64>,
+    contracted: Vec<f64>,
+}
+
+impl Trials {
+    fn new(n: usize) -> Self {
+        Self {
+            centroid: vec![0.0; n],
+            reflected: vec![0.0; n],
+            expanded: vec![0.0; n],
+            contracted: vec![0.0; n],
+        }
+    }
+}
+
+/// What one reflection step decided for the worst vertex.
+enum Step {
+    /// Replace the worst vertex by this point and cost.
+    Replace(Vec<f64>, f64),
+    /// No trial point was good enough: shrink the simplex.
+    Shrink,
+    /// The budget ran out with no acceptable point.
+    OutOfEvaluations,
+}
+
+/// One step of Lagarias et al. (1998) section 2 on a sorted simplex: reflect the worst vertex
+/// through the centroid of the others, then expand, contract outside or inside by the
+/// reflected cost. Trial points are folded into the box.
+fn reflection_step<P, O>(
+    problem: &mut P,
+    setup: &Setup<'_>,
+    tracker: &mut Tracker<'_, O>,
+    c: &Coefficients,
+    s: &Simplex,
+    trials: &mut Trials,
+) -> Step
+where
+    P: CostFunction + ?Sized,
+    O: Observer + ?Sized,
+{
+    let n = setup.n;
+    let Trials {
+        centroid,
+        reflected: xr,
+        expanded: xe,
+        contracted: xc,
+    } = trials;
+    // Centroid of the n best vertices.
+    centroid.fill(0.0);
+    for v in &s.vertices[..n] {
+        for (ci, vi) in centroid.iter_mut().zip(v) {
+            *ci += vi;
+        }
+    }
+    for ci in centroid.iter_mut() {
+        *ci /= n as f64;
+    }
+    let worst = &s.vertices[n];
+    let (f_best, f_second_worst, f_worst) = (s.costs[0], s.costs[n - 1], s.costs[n]);
+    let along = |out: &mut Vec<f64>, t: f64| {
+        for ((o, m), w) in out.iter_mut().zip(centroid.iter()).zip(worst) {
+            *o = m + t * (m - w);
+        }
+        fold_into_box(out, setup);
+    };
+
+    along(xr, c.reflection);
+    let fr = eval_one(problem, tracker, xr);
+    if fr < f_best {
+        if tracker.remaining() == 0 {
+            return Step::Replace(xr.clone(), fr);
+        }
+        along(xe, c.reflection * c.expansion);
+        let fe = eval_one(problem, tracker, xe);
+        return if fe < fr {
+            Step::Replace(xe.clone(), fe)
+        } else {
+            Step::Replace(xr.clone(), fr)
+        };
+    }
+    if fr < f_second_worst {
+        return Step::Replace(xr.clone(), fr);
+    }
+    if tracker.remaining() == 0 {
+        return if fr < f_worst {
+            Step::Replace(xr.clone(), fr)
+        } else {
+            Step::OutOfEvaluations
+        };
+    }
+    if fr < f_worst {
+        // Outside contraction.
+        along(xc, c.reflection * c.contraction);
+        let fc = eval_one(problem, tracker, xc);
+        if fc <= fr {
+            return Step::Replace(xc.clone(), fc);
+        }
+    } else {
+        // Inside contraction.
+        along(xc, -c.contraction);
+        let fcc = eval_one(problem, tracker, xc);
+        if fcc < f_worst {
+            return Step::Replace(xc.clone(), fcc);
+        }
+    }
+    Step::Shrink
+}
+
+/// Shrinks every vertex but the best towards it by `shrink`, the `n` new vertices evaluated
+/// as one batch; `false` when the budget ran out (the vertices evaluated are kept).
+fn shrink_towards_best<P, O>(
+    problem: &mut P,
+    tracker: &mut Tracker<'_, O>,
+    s: &mut Simplex,
+    shrink: f64,
+) -> bool
+where
+    P: CostFunction + ?Sized,
+    O: Observer + ?Sized,
+{
+    let n = s.vertices.len() - 1;
+    let best = s.vertices[0].clone();
+    let shrunk: Vec<Vec<f64>> = s.vertices[1..]
+        .iter()
+        .map(|v| {
+            best.iter()
+                .zip(v)
+                .map(|(b, vi)| b + shrink * (vi - b))
+                .collect()
+        })
+        .collect();
+    let mut cs = vec![COST_BARRIER; n];
+    let done = eval_batch(problem, tracker, &shrunk, &mut cs);
+    for (j, (v, f)) in shrunk.into_iter().zip(cs).take(done).enumerate() {
+        s.vertices[j + 1] = v;
+        s.costs[j + 1] = f;
+    }
+    done == n
 }

@@ -197,32 +197,44 @@ pub struct MultiSpline {
     coeffs: Vec<f64>,
 }
 
-impl MultiSpline {
-    /// Builds splines of `kind` through `y`, a row-major `(t.len(), n_channels)` array.
-    ///
-    /// # Errors
-    /// [`Error::ShapeMismatch`] for too few points or a `y` of the wrong size;
-    /// [`Error::InvalidValue`] for non-finite values or times that do not strictly increase.
-    pub fn new(kind: SplineKind, t: &[f64], y: &[f64], n_channels: usize) -> Result<Self> {
-        check_grid(t, kind.min_points())?;
-        let n = t.len();
-        if n_channels == 0 || y.len() != n * n_channels {
-            return Err(Error::shape(
-                "spline values (n_frames x n_channels)",
-                format!("{n} x {n_channels} = {}", n * n_channels),
-                y.len(),
-            ));
-        }
-        check_finite("spline values", y)?;
+/// The unknowns of the spline system: per knot the derivatives `y'` (and `y''` for quintics)
+/// that the Hermite segments need beyond the sampled values.
+struct Layout {
+    degree: usize,
+    /// Values per knot: y, y' (, y'').
+    per_knot: usize,
+    /// Unknowns per knot: `per_knot - 1`.
+    unknowns_per_knot: usize,
+    /// Number of unknowns (rows of the system): `n_frames * unknowns_per_knot`.
+    nu: usize,
+}
+
+/// The entries `(row, column, value)` of the spline system and, per row, the `(knot,
+/// coefficient)` terms of the sampled values that go to the right-hand side.
+type Assembly = (Vec<(usize, usize, f64)>, Vec<Vec<(usize, f64)>>);
+
+impl Layout {
+    fn new(kind: SplineKind, n: usize) -> Self {
         let degree = kind.degree();
         let per_knot = degree.div_ceil(2); // values per knot: y, y' (, y'')
         let unknowns_per_knot = per_knot - 1;
-        let nu = n * unknowns_per_knot;
+        Self {
+            degree,
+            per_knot,
+            unknowns_per_knot,
+            nu: n * unknowns_per_knot,
+        }
+    }
 
-        // Normalised time: tau = (t - t0) / hbar.
-        let hbar = (t[n - 1] - t[0]) / (n - 1) as f64;
-        let h: Vec<f64> = (0..n - 1).map(|i| (t[i + 1] - t[i]) / hbar).collect();
-
+    /// Assembles the continuity and end conditions of `kind` on the normalised segment
+    /// lengths `h`, each row scaled to be dimensionless.
+    fn assemble(&self, kind: SplineKind, h: &[f64]) -> Assembly {
+        let Self {
+            degree,
+            per_knot,
+            unknowns_per_knot,
+            nu,
+        } = *self;
         // Linear functionals: coefficient of each Hermite input for derivative r at an end.
         let functional = |seg: usize, r: usize, at_end: bool| -> Vec<f64> {
             let mut e = [0.0; 6];
@@ -237,7 +249,7 @@ impl MultiSpline {
         };
 
         // Assemble: matrix entries and, per row, the y-terms that go to the right-hand side.
-        let rows = conditions(kind, n);
+        let rows = conditions(kind, h.len() + 1);
         debug_assert_eq!(rows.len(), nu);
         let mut entries: Vec<(usize, usize, f64)> = Vec::new();
         let mut rhs_terms: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nu];
@@ -260,6 +272,16 @@ impl MultiSpline {
                 }
             }
         }
+        (entries, rhs_terms)
+    }
+
+    /// The banded LU factors of the assembled system (the bandwidths read from `entries`,
+    /// which is freed before the coefficients are allocated: for long trials it is tens of
+    /// MB at the peak of the pipeline's memory).
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] for a singular system.
+    fn factor(&self, entries: Vec<(usize, usize, f64)>) -> Result<BandedLu> {
         let kl = entries
             .iter()
             .map(|&(r, c, _)| r.saturating_sub(c))
@@ -270,19 +292,36 @@ impl MultiSpline {
             .map(|&(r, c, _)| c.saturating_sub(r))
             .max()
             .unwrap_or(0);
-        let mut lu = BandedLu::zeros(nu, kl, ku);
+        let mut lu = BandedLu::zeros(self.nu, kl, ku);
         for &(r, c, v) in &entries {
             lu.add(r, c, v);
         }
-        // Free the assembly list before the coefficients are allocated (long trials: it is
-        // tens of MB at the peak of the pipeline's memory).
         drop(entries);
         lu.factor().map_err(|k| Error::Numerical {
             what: "spline system".into(),
             msg: format!("singular at unknown {k}"),
         })?;
+        Ok(lu)
+    }
 
-        let mut coeffs = vec![0.0; (n - 1) * n_channels * 6];
+    /// Solves the system for every channel of `y` (row-major `(n_frames, n_channels)`) and
+    /// returns the `(n_frames - 1, n_channels, 6)` power coefficients in physical time.
+    fn coefficients(
+        &self,
+        lu: &BandedLu,
+        rhs_terms: &[Vec<(usize, f64)>],
+        h: &[f64],
+        hbar: f64,
+        (y, n_channels): (&[f64], usize),
+    ) -> Vec<f64> {
+        let Self {
+            degree,
+            per_knot,
+            unknowns_per_knot,
+            nu,
+        } = *self;
+        let n_segments = h.len();
+        let mut coeffs = vec![0.0; n_segments * n_channels * 6];
         let mut b = vec![0.0; nu];
         let mut inputs = [0.0; 6];
         for ch in 0..n_channels {
@@ -291,7 +330,7 @@ impl MultiSpline {
                 b[row] = terms.iter().map(|&(knot, c)| c * yc(knot)).sum();
             }
             lu.solve(&mut b);
-            for seg in 0..n - 1 {
+            for seg in 0..n_segments {
                 for end in 0..2 {
                     let knot = seg + end;
                     inputs[end * per_knot] = yc(knot);
@@ -309,6 +348,36 @@ impl MultiSpline {
                 }
             }
         }
+        coeffs
+    }
+}
+
+impl MultiSpline {
+    /// Builds splines of `kind` through `y`, a row-major `(t.len(), n_channels)` array.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for too few points or a `y` of the wrong size;
+    /// [`Error::InvalidValue`] for non-finite values or times that do not strictly increase.
+    pub fn new(kind: SplineKind, t: &[f64], y: &[f64], n_channels: usize) -> Result<Self> {
+        check_grid(t, kind.min_points())?;
+        let n = t.len();
+        if n_channels == 0 || y.len() != n * n_channels {
+            return Err(Error::shape(
+                "spline values (n_frames x n_channels)",
+                format!("{n} x {n_channels} = {}", n * n_channels),
+                y.len(),
+            ));
+        }
+        check_finite("spline values", y)?;
+        let layout = Layout::new(kind, n);
+
+        // Normalised time: tau = (t - t0) / hbar.
+        let hbar = (t[n - 1] - t[0]) / (n - 1) as f64;
+        let h: Vec<f64> = (0..n - 1).map(|i| (t[i + 1] - t[i]) / hbar).collect();
+
+        let (entries, rhs_terms) = layout.assemble(kind, &h);
+        let lu = layout.factor(entries)?;
+        let coeffs = layout.coefficients(&lu, &rhs_terms, &h, hbar, (y, n_channels));
         Ok(Self {
             t: t.to_vec(),
             n_channels,

@@ -337,6 +337,7 @@ fn row_inertia(r: &DeLevaSegment, mass: f64, length: f64) -> Mat3 {
 }
 
 /// A point mass with its own central inertia, for lumping.
+#[derive(Clone, Copy)]
 struct Part {
     mass: f64,
     com: Vec3,
@@ -446,10 +447,24 @@ struct Coordinates {
     arm_l: [CoordinateId; 4],
 }
 
-/// Adds the 12 segments (OpenSim order: pelvis, right leg, left leg, torso, right arm, left
-/// arm) with de Leva's inertial parameters for a body of `mass` kg, lumped where a segment
-/// holds several of de Leva's (torso: middle + upper trunk + head; radius: forearm + hand).
-fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
+/// The de Leva parts of the built-in segments (one leg's and one arm's; both sides share
+/// them), in each segment's frame.
+struct SegmentParts {
+    /// Lower trunk.
+    pelvis: Part,
+    /// Middle trunk, upper trunk, head.
+    torso: [Part; 3],
+    upper_arm: Part,
+    /// Forearm, hand.
+    forearm: [Part; 2],
+    thigh: Part,
+    shank: Part,
+    foot: Part,
+}
+
+/// De Leva's (1996) parts of every segment for a body of `mass` kg with the lengths of `g`,
+/// each COM on the segment's long axis (the foot's along X, heel to toe).
+fn segment_parts(g: &Geometry, mass: f64) -> SegmentParts {
     let rows = &DE_LEVA_MALE;
     let seg_mass = |k: usize| rows[k].mass_fraction * mass;
     let part = |k: usize, com_y: f64, length: f64| Part {
@@ -459,7 +474,7 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
     };
     // Pelvis = lower trunk, from OMPH (y = L) down to MIDH (origin).
     let lt = rows[LOWER_TRUNK];
-    let pelvis_part = part(
+    let pelvis = part(
         LOWER_TRUNK,
         g.lower_trunk * (1.0 - lt.com_fraction),
         g.lower_trunk,
@@ -469,7 +484,7 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
     let y_xyph = g.middle_trunk;
     let y_supr = y_xyph + g.upper_trunk;
     let y_vert = g.height - g.standing_lumbar_height();
-    let torso_parts = [
+    let torso = [
         part(
             MIDDLE_TRUNK,
             y_xyph - rows[MIDDLE_TRUNK].com_fraction * g.middle_trunk,
@@ -482,12 +497,12 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
         ),
         part(HEAD, y_vert - rows[HEAD].com_fraction * g.head, g.head),
     ];
-    let arm_part = part(
+    let upper_arm = part(
         UPPER_ARM,
         -rows[UPPER_ARM].com_fraction * g.upper_arm,
         g.upper_arm,
     );
-    let forearm_parts = [
+    let forearm = [
         part(FOREARM, -rows[FOREARM].com_fraction * g.forearm, g.forearm),
         part(
             HAND,
@@ -495,14 +510,25 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
             g.hand,
         ),
     ];
-    let thigh_part = part(THIGH, -rows[THIGH].com_fraction * g.thigh, g.thigh);
-    let shank_part = part(SHANK, -rows[SHANK].com_fraction * g.shank, g.shank);
-    // Foot: longitudinal axis is X (heel -> toe); radii: sagittal row -> Z (flexion axis),
-    // transverse row -> Y, longitudinal row -> X.
-    let foot_row = rows[FOOT];
-    let foot_mass = seg_mass(FOOT);
+    let thigh = part(THIGH, -rows[THIGH].com_fraction * g.thigh, g.thigh);
+    let shank = part(SHANK, -rows[SHANK].com_fraction * g.shank, g.shank);
+    SegmentParts {
+        pelvis,
+        torso,
+        upper_arm,
+        forearm,
+        thigh,
+        shank,
+        foot: foot_part(g, seg_mass(FOOT)),
+    }
+}
+
+/// The foot of `foot_mass` kg: longitudinal axis X (heel -> toe); de Leva's radii: sagittal
+/// row -> Z (flexion axis), transverse row -> Y, longitudinal row -> X.
+fn foot_part(g: &Geometry, foot_mass: f64) -> Part {
+    let foot_row = DE_LEVA_MALE[FOOT];
     let fi = |k: usize| foot_mass * (foot_row.radii[k] * g.foot).powi(2);
-    let foot_part = Part {
+    Part {
         mass: foot_mass,
         com: Vec3::new(
             g.heel_x + foot_row.com_fraction * g.foot,
@@ -510,8 +536,14 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
             0.0,
         ),
         inertia: Mat3::from_diagonal(&Vec3::new(fi(2), fi(1), fi(0))),
-    };
+    }
+}
 
+/// Adds the 12 segments (OpenSim order: pelvis, right leg, left leg, torso, right arm, left
+/// arm) with de Leva's inertial parameters for a body of `mass` kg, lumped where a segment
+/// holds several of de Leva's (torso: middle + upper trunk + head; radius: forearm + hand).
+fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
+    let p = segment_parts(g, mass);
     let spec = |name: &str, parts: &[Part]| {
         let (m, c, i) = lump(parts);
         SegmentSpec {
@@ -521,29 +553,21 @@ fn add_segments(b: &mut ModelBuilder, g: &Geometry, mass: f64) -> Segments {
             inertia: i,
         }
     };
-    let clone_part = |p: &Part| Part {
-        mass: p.mass,
-        com: p.com,
-        inertia: p.inertia,
-    };
-    let pelvis = b.add_segment(spec("pelvis", &[pelvis_part]));
+    let pelvis = b.add_segment(spec("pelvis", &[p.pelvis]));
     let leg = |b: &mut ModelBuilder, side: &str| -> [SegmentId; 3] {
         [
-            b.add_segment(spec(&format!("femur_{side}"), &[clone_part(&thigh_part)])),
-            b.add_segment(spec(&format!("tibia_{side}"), &[clone_part(&shank_part)])),
-            b.add_segment(spec(&format!("calcn_{side}"), &[clone_part(&foot_part)])),
+            b.add_segment(spec(&format!("femur_{side}"), &[p.thigh])),
+            b.add_segment(spec(&format!("tibia_{side}"), &[p.shank])),
+            b.add_segment(spec(&format!("calcn_{side}"), &[p.foot])),
         ]
     };
     let leg_r = leg(b, "r");
     let leg_l = leg(b, "l");
-    let torso = b.add_segment(spec("torso", &torso_parts));
+    let torso = b.add_segment(spec("torso", &p.torso));
     let arm = |b: &mut ModelBuilder, side: &str| -> [SegmentId; 2] {
         [
-            b.add_segment(spec(&format!("humerus_{side}"), &[clone_part(&arm_part)])),
-            b.add_segment(spec(
-                &format!("radius_{side}"),
-                &[clone_part(&forearm_parts[0]), clone_part(&forearm_parts[1])],
-            )),
+            b.add_segment(spec(&format!("humerus_{side}"), &[p.upper_arm])),
+            b.add_segment(spec(&format!("radius_{side}"), &p.forearm)),
         ]
     };
     let arm_r = arm(b, "r");
@@ -614,17 +638,15 @@ fn shoulder_y(g: &Geometry) -> f64 {
     g.shoulder_height - g.standing_lumbar_height()
 }
 
-/// Adds the 11 joints: the free pelvis (translations, then body-fixed Z-X-Y rotations),
-/// Z-X-Y hips, back and shoulders (X and Y mirrored on the left), revolute knees, ankles
-/// and elbows about Z.
-fn add_joints(b: &mut ModelBuilder, g: &Geometry, s: &Segments, c: &Coordinates) {
-    use AxisKind::{Rotation as R, Translation as T};
-    let at = |p: [f64; 3]| Transform::from_translation(Vec3::from(p));
-    let joint = |name: &str,
-                 parent: Option<SegmentId>,
-                 child: SegmentId,
-                 location: [f64; 3],
-                 axes: Vec<TransformAxis>| JointSpec {
+/// A joint at `location` in the parent's frame (child frame at the joint), revolute for one
+/// axis, custom otherwise.
+fn joint_spec(
+    name: &str,
+    (parent, child): (Option<SegmentId>, SegmentId),
+    location: [f64; 3],
+    axes: Vec<TransformAxis>,
+) -> JointSpec {
+    JointSpec {
         name: name.to_string(),
         kind: if axes.len() == 1 {
             JointKind::Revolute
@@ -633,23 +655,35 @@ fn add_joints(b: &mut ModelBuilder, g: &Geometry, s: &Segments, c: &Coordinates)
         },
         parent,
         child,
-        parent_from_joint: at(location),
+        parent_from_joint: Transform::from_translation(Vec3::from(location)),
         child_from_joint: Transform::identity(),
         axes,
-    };
-    // Body-fixed Z-X-Y with the mirrored X and Y axes on the left.
-    let zxy = |cs: [CoordinateId; 3], sign: f64| {
-        vec![
-            axis(R, [0.0, 0.0, 1.0], cs[0]),
-            axis(R, [sign, 0.0, 0.0], cs[1]),
-            axis(R, [0.0, sign, 0.0], cs[2]),
-        ]
-    };
+    }
+}
+
+/// Body-fixed Z-X-Y rotations about `cs`, with the X and Y axes mirrored (`sign = -1`) on
+/// the left.
+fn zxy_axes(cs: [CoordinateId; 3], sign: f64) -> Vec<TransformAxis> {
+    use AxisKind::Rotation as R;
+    vec![
+        axis(R, [0.0, 0.0, 1.0], cs[0]),
+        axis(R, [sign, 0.0, 0.0], cs[1]),
+        axis(R, [0.0, sign, 0.0], cs[2]),
+    ]
+}
+
+/// One rotation about Z (knees, ankles, elbows).
+fn z_axis(c: CoordinateId) -> Vec<TransformAxis> {
+    vec![axis(AxisKind::Rotation, [0.0, 0.0, 1.0], c)]
+}
+
+/// The free pelvis joint: translations X, Y, Z, then body-fixed Z-X-Y rotations.
+fn pelvis_joint(s: &Segments, c: &Coordinates) -> JointSpec {
+    use AxisKind::{Rotation as R, Translation as T};
     let [tilt, list, prot, tx, ty, tz] = c.pelvis;
-    let mut joints = vec![joint(
+    joint_spec(
         "ground_pelvis",
-        None,
-        s.pelvis,
+        (None, s.pelvis),
         [0.0; 3],
         vec![
             axis(T, [1.0, 0.0, 0.0], tx),
@@ -659,52 +693,53 @@ fn add_joints(b: &mut ModelBuilder, g: &Geometry, s: &Segments, c: &Coordinates)
             axis(R, [1.0, 0.0, 0.0], list),
             axis(R, [0.0, 1.0, 0.0], prot),
         ],
-    )];
+    )
+}
+
+/// Adds the 11 joints: the free pelvis (translations, then body-fixed Z-X-Y rotations),
+/// Z-X-Y hips, back and shoulders (X and Y mirrored on the left), revolute knees, ankles
+/// and elbows about Z.
+fn add_joints(b: &mut ModelBuilder, g: &Geometry, s: &Segments, c: &Coordinates) {
+    let mut joints = vec![pelvis_joint(s, c)];
     for (side, z, segs, cs) in [("r", 1.0, s.leg_r, c.leg_r), ("l", -1.0, s.leg_l, c.leg_l)] {
-        joints.push(joint(
+        joints.push(joint_spec(
             &format!("hip_{side}"),
-            Some(s.pelvis),
-            segs[0],
+            (Some(s.pelvis), segs[0]),
             [0.0, 0.0, z * g.hip_half_width],
-            zxy([cs[0], cs[1], cs[2]], z),
+            zxy_axes([cs[0], cs[1], cs[2]], z),
         ));
-        joints.push(joint(
+        joints.push(joint_spec(
             &format!("knee_{side}"),
-            Some(segs[0]),
-            segs[1],
+            (Some(segs[0]), segs[1]),
             [0.0, -g.thigh, 0.0],
-            vec![axis(R, [0.0, 0.0, 1.0], cs[3])],
+            z_axis(cs[3]),
         ));
-        joints.push(joint(
+        joints.push(joint_spec(
             &format!("ankle_{side}"),
-            Some(segs[1]),
-            segs[2],
+            (Some(segs[1]), segs[2]),
             [0.0, -g.shank, 0.0],
-            vec![axis(R, [0.0, 0.0, 1.0], cs[4])],
+            z_axis(cs[4]),
         ));
     }
-    joints.push(joint(
+    joints.push(joint_spec(
         "back",
-        Some(s.pelvis),
-        s.torso,
+        (Some(s.pelvis), s.torso),
         [0.0, g.lower_trunk, 0.0],
-        zxy(c.lumbar, 1.0),
+        zxy_axes(c.lumbar, 1.0),
     ));
     let y_shoulder = shoulder_y(g);
     for (side, z, segs, cs) in [("r", 1.0, s.arm_r, c.arm_r), ("l", -1.0, s.arm_l, c.arm_l)] {
-        joints.push(joint(
+        joints.push(joint_spec(
             &format!("shoulder_{side}"),
-            Some(s.torso),
-            segs[0],
+            (Some(s.torso), segs[0]),
             [0.0, y_shoulder, z * g.shoulder_half_width],
-            zxy([cs[0], cs[1], cs[2]], z),
+            zxy_axes([cs[0], cs[1], cs[2]], z),
         ));
-        joints.push(joint(
+        joints.push(joint_spec(
             &format!("elbow_{side}"),
-            Some(segs[0]),
-            segs[1],
+            (Some(segs[0]), segs[1]),
             [0.0, -g.upper_arm, 0.0],
-            vec![axis(R, [0.0, 0.0, 1.0], cs[3])],
+            z_axis(cs[3]),
         ));
     }
     for j in joints {
@@ -717,7 +752,6 @@ fn add_joints(b: &mut ModelBuilder, g: &Geometry, s: &Segments, c: &Coordinates)
 /// scales skin offsets with stature. Right side given, left mirrored (z -> -z).
 fn add_markers(b: &mut ModelBuilder, g: &Geometry, segments: &Segments) {
     let s = g.scale;
-    let sole = -g.ankle_height;
     let pelvis_markers: [(&str, [f64; 3]); 3] = [
         ("R.ASIS", [0.09 * s, 0.09 * s, 0.125 * s]),
         ("L.ASIS", [0.09 * s, 0.09 * s, -0.125 * s]),
@@ -727,74 +761,11 @@ fn add_markers(b: &mut ModelBuilder, g: &Geometry, segments: &Segments) {
         b.add_marker(n, segments.pelvis, Vec3::from(p), 5.0);
     }
     for (prefix, z, segs) in [("R", 1.0, segments.leg_r), ("L", -1.0, segments.leg_l)] {
-        let leg_markers: [(usize, &str, [f64; 3], f64); 12] = [
-            (
-                0,
-                "Thigh.Upper",
-                [0.02 * s, -0.45 * g.thigh, 0.075 * s],
-                1.0,
-            ),
-            (0, "Thigh.Front", [0.08 * s, -0.60 * g.thigh, 0.01 * s], 1.0),
-            (
-                0,
-                "Thigh.Rear",
-                [-0.02 * s, -0.75 * g.thigh, 0.065 * s],
-                1.0,
-            ),
-            (0, "Knee.Lat", [0.0, -g.thigh + 0.015 * s, 0.05 * s], 5.0),
-            (0, "Knee.Med", [0.0, -g.thigh + 0.015 * s, -0.05 * s], 5.0),
-            (
-                1,
-                "Shank.Upper",
-                [0.005 * s, -0.20 * g.shank, 0.055 * s],
-                1.0,
-            ),
-            (1, "Shank.Front", [0.045 * s, -0.45 * g.shank, 0.0], 1.0),
-            (
-                1,
-                "Shank.Rear",
-                [-0.02 * s, -0.65 * g.shank, 0.045 * s],
-                1.0,
-            ),
-            (1, "Ankle.Lat", [-0.005 * s, -g.shank, 0.045 * s], 5.0),
-            (
-                1,
-                "Ankle.Med",
-                [0.005 * s, -g.shank + 0.012 * s, -0.04 * s],
-                5.0,
-            ),
-            (2, "Heel", [g.heel_x - 0.01 * s, sole + 0.035 * s, 0.0], 5.0),
-            (2, "Toe.Tip", [0.72 * g.foot, sole + 0.025 * s, 0.0], 5.0),
-        ];
-        for (k, n, p, w) in leg_markers {
-            b.add_marker(
-                &format!("{prefix}.{n}"),
-                segs[k],
-                Vec3::new(p[0], p[1], z * p[2]),
-                w,
-            );
+        for (k, n, p, w) in leg_markers(g) {
+            add_mirrored(b, (prefix, n), segs[k], (p, z), w);
         }
     }
-    let y_supr_torso = g.middle_trunk + g.upper_trunk;
-    let y_shoulder = shoulder_y(g);
-    b.add_marker(
-        "Sternum",
-        segments.torso,
-        Vec3::new(0.09 * s, y_supr_torso - 0.05 * s, 0.0),
-        1.0,
-    );
-    for (name, z) in [("R.Acromium", 1.0), ("L.Acromium", -1.0)] {
-        b.add_marker(
-            name,
-            segments.torso,
-            Vec3::new(
-                0.0,
-                y_shoulder + 0.04 * s,
-                z * (g.shoulder_half_width + 0.01 * s),
-            ),
-            1.0,
-        );
-    }
+    add_torso_markers(b, g, segments.torso);
     for (prefix, z, segs) in [("R", 1.0, segments.arm_r), ("L", -1.0, segments.arm_l)] {
         let arm_markers: [(usize, &str, [f64; 3]); 4] = [
             (0, "Bicep", [0.02 * s, -0.5 * g.upper_arm, 0.045 * s]),
@@ -803,13 +774,96 @@ fn add_markers(b: &mut ModelBuilder, g: &Geometry, segments: &Segments) {
             (1, "Wrist.Med", [0.0, -g.forearm, -0.035 * s]),
         ];
         for (k, n, p) in arm_markers {
-            b.add_marker(
-                &format!("{prefix}.{n}"),
-                segs[k],
-                Vec3::new(p[0], p[1], z * p[2]),
-                1.0,
-            );
+            add_mirrored(b, (prefix, n), segs[k], (p, z), 1.0);
         }
+    }
+}
+
+/// Adds marker `prefix.name` on `segment` at the right side's location `p` with its z
+/// multiplied by `z` (-1 mirrors it to the left).
+fn add_mirrored(
+    b: &mut ModelBuilder,
+    (prefix, name): (&str, &str),
+    segment: SegmentId,
+    (p, z): ([f64; 3], f64),
+    weight: f64,
+) {
+    b.add_marker(
+        &format!("{prefix}.{name}"),
+        segment,
+        Vec3::new(p[0], p[1], z * p[2]),
+        weight,
+    );
+}
+
+/// The 12 markers of the right leg: (segment of the leg: 0 femur, 1 tibia, 2 calcaneus,
+/// name, location, weight).
+fn leg_markers(g: &Geometry) -> [(usize, &'static str, [f64; 3], f64); 12] {
+    let s = g.scale;
+    let sole = -g.ankle_height;
+    [
+        (
+            0,
+            "Thigh.Upper",
+            [0.02 * s, -0.45 * g.thigh, 0.075 * s],
+            1.0,
+        ),
+        (0, "Thigh.Front", [0.08 * s, -0.60 * g.thigh, 0.01 * s], 1.0),
+        (
+            0,
+            "Thigh.Rear",
+            [-0.02 * s, -0.75 * g.thigh, 0.065 * s],
+            1.0,
+        ),
+        (0, "Knee.Lat", [0.0, -g.thigh + 0.015 * s, 0.05 * s], 5.0),
+        (0, "Knee.Med", [0.0, -g.thigh + 0.015 * s, -0.05 * s], 5.0),
+        (
+            1,
+            "Shank.Upper",
+            [0.005 * s, -0.20 * g.shank, 0.055 * s],
+            1.0,
+        ),
+        (1, "Shank.Front", [0.045 * s, -0.45 * g.shank, 0.0], 1.0),
+        (
+            1,
+            "Shank.Rear",
+            [-0.02 * s, -0.65 * g.shank, 0.045 * s],
+            1.0,
+        ),
+        (1, "Ankle.Lat", [-0.005 * s, -g.shank, 0.045 * s], 5.0),
+        (
+            1,
+            "Ankle.Med",
+            [0.005 * s, -g.shank + 0.012 * s, -0.04 * s],
+            5.0,
+        ),
+        (2, "Heel", [g.heel_x - 0.01 * s, sole + 0.035 * s, 0.0], 5.0),
+        (2, "Toe.Tip", [0.72 * g.foot, sole + 0.025 * s, 0.0], 5.0),
+    ]
+}
+
+/// Adds the sternum and the two acromion markers on the torso.
+fn add_torso_markers(b: &mut ModelBuilder, g: &Geometry, torso: SegmentId) {
+    let s = g.scale;
+    let y_supr_torso = g.middle_trunk + g.upper_trunk;
+    let y_shoulder = shoulder_y(g);
+    b.add_marker(
+        "Sternum",
+        torso,
+        Vec3::new(0.09 * s, y_supr_torso - 0.05 * s, 0.0),
+        1.0,
+    );
+    for (name, z) in [("R.Acromium", 1.0), ("L.Acromium", -1.0)] {
+        b.add_marker(
+            name,
+            torso,
+            Vec3::new(
+                0.0,
+                y_shoulder + 0.04 * s,
+                z * (g.shoulder_half_width + 0.01 * s),
+            ),
+            1.0,
+        );
     }
 }
 

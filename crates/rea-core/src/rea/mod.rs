@@ -93,8 +93,15 @@ impl TrialInputs {
 
     /// Checks shapes, finiteness and monotonic time against a model.
     pub fn validate(&self, model: &Model) -> Result<()> {
+        self.validate_time()?;
+        self.validate_kinematics(model)?;
+        self.validate_contacts(model)?;
+        self.validate_markers(model)
+    }
+
+    /// At least two finite, strictly increasing times.
+    fn validate_time(&self) -> Result<()> {
         let n = self.time.len();
-        let nq = model.nq();
         if n < 2 {
             return Err(Error::shape("trial time", "at least 2 frames", n));
         }
@@ -106,6 +113,13 @@ impl TrialInputs {
                 self.time[k],
             ));
         }
+        Ok(())
+    }
+
+    /// `q`, `qd` and `qdd` are `n_frames x nq` finite values.
+    fn validate_kinematics(&self, model: &Model) -> Result<()> {
+        let n = self.time.len();
+        let nq = model.nq();
         for (what, v) in [("q", &self.q), ("qd", &self.qd), ("qdd", &self.qdd)] {
             if v.len() != n * nq {
                 return Err(Error::shape(
@@ -126,6 +140,13 @@ impl TrialInputs {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Each contact names a segment of the model, has one value per frame, and finite force,
+    /// point and moment wherever it is on.
+    fn validate_contacts(&self, model: &Model) -> Result<()> {
+        let n = self.time.len();
         for c in &self.contacts {
             if c.segment.0 >= model.n_segments() {
                 return Err(Error::model(format!(
@@ -163,6 +184,12 @@ impl TrialInputs {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Markers, if given, are `n_frames x n_markers x 3` values, finite or NaN (missing).
+    fn validate_markers(&self, model: &Model) -> Result<()> {
+        let n = self.time.len();
         if !self.markers.is_empty() && self.markers.len() != n * model.n_markers() * 3 {
             return Err(Error::shape(
                 "measured markers",

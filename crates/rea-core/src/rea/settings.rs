@@ -309,6 +309,17 @@ fn non_negative(name: &str, v: f64) -> Result<()> {
 impl ReaSettings {
     /// Checks every field (model-independent part).
     pub fn validate(&self) -> Result<()> {
+        self.validate_frame_step()?;
+        self.validate_tracking()?;
+        self.validate_search()?;
+        self.feasible.validate()?;
+        self.fidelity.validate()?;
+        self.adjust_model.validate()?;
+        self.validate_prescribed_accelerations()
+    }
+
+    /// The frame step's standard deviations, feedback gains and substeps.
+    fn validate_frame_step(&self) -> Result<()> {
         positive("force_sd", self.force_sd)?;
         positive("moment_sd", self.moment_sd)?;
         positive("vertical_moment_sd", self.vertical_moment_sd)?;
@@ -336,6 +347,11 @@ impl ReaSettings {
                 msg: format!("must be 1..=1000, got {}", self.substeps),
             });
         }
+        Ok(())
+    }
+
+    /// The weights of the tracking cost: coordinate tasks, markers, frame parts, coordinates.
+    fn validate_tracking(&self) -> Result<()> {
         for t in &self.coordinate_tasks {
             non_negative(
                 &format!("coordinate_tasks.{}.weight", t.coordinate),
@@ -356,6 +372,12 @@ impl ReaSettings {
         for (k, v) in &self.coordinate_weights {
             non_negative(&format!("coordinate_weights.{k}"), *v)?;
         }
+        Ok(())
+    }
+
+    /// The outer search: offset and its bound, budget, tolerances, scales, calibration,
+    /// initial-state prior, continuation and divergence bound.
+    fn validate_search(&self) -> Result<()> {
         for k in 0..3 {
             if !self.offset[k].is_finite() {
                 return Err(Error::Settings {
@@ -394,9 +416,11 @@ impl ReaSettings {
         non_negative("prior_weight", self.prior_weight)?;
         non_negative("continuation_seconds", self.continuation_seconds)?;
         positive("divergence_bound", self.divergence_bound)?;
-        self.feasible.validate()?;
-        self.fidelity.validate()?;
-        self.adjust_model.validate()?;
+        Ok(())
+    }
+
+    /// Each prescribed acceleration has finite values and at least one of angular, linear.
+    fn validate_prescribed_accelerations(&self) -> Result<()> {
         for (k, p) in self.prescribed_accelerations.iter().enumerate() {
             let name = format!("prescribed_accelerations[{k}] ({})", p.segment);
             let finite = p

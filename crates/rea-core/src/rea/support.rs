@@ -13,7 +13,7 @@ use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::kinematics::{forward_kinematics, segment_pose};
 use crate::model::{Model, SegmentId};
-use crate::spatial::Vec3;
+use crate::spatial::{Transform, Vec3};
 
 /// Convex hull (counter-clockwise, no collinear points) of 2-D points, Andrew's monotone chain.
 pub fn convex_hull_2d(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
@@ -86,24 +86,7 @@ pub fn support_polygon(
     foot_breadth_ratio: f64,
 ) -> Result<Vec<Vec3>> {
     let seg_name = &model.segments()[segment.0].name;
-    // Markers on descendants are in their own frames: express every point in the contact
-    // segment's frame at the default pose, and find the sole normal there.
-    let mut data = Data::new(model);
-    let q0 = model.default_q();
-    forward_kinematics(model, &mut data, &q0);
-    let world_from_seg = segment_pose(model, &data, segment);
-    let pts: Vec<Vec3> = match given {
-        Some(v) => v.iter().map(|p| Vec3::from(*p)).collect(),
-        None => model
-            .markers()
-            .iter()
-            .filter(|m| m.segment == segment || model.ancestors(m.segment).contains(&segment))
-            .map(|m| {
-                let w = segment_pose(model, &data, m.segment).apply_point(&m.location);
-                world_from_seg.inverse_apply_point(&w)
-            })
-            .collect(),
-    };
+    let (pts, world_from_seg) = segment_points(model, segment, given);
     let n_seg = world_from_seg.rot.transpose() * normal;
     let (t1, t2) = tangent_basis(&n_seg);
     if pts.len() < 2 {
@@ -124,34 +107,7 @@ pub fn support_polygon(
     let flat: Vec<[f64; 2]> = pts.iter().map(|p| [p.dot(&t1), p.dot(&t2)]).collect();
     let mut hull = convex_hull_2d(&flat);
     if hull.len() < 3 || signed_area(&hull).abs() < 1e-6 {
-        // Collinear: rectangle along the farthest pair.
-        let (mut best, mut a, mut b) = (0.0, flat[0], flat[0]);
-        for i in 0..flat.len() {
-            for j in i + 1..flat.len() {
-                let d = (flat[i][0] - flat[j][0]).hypot(flat[i][1] - flat[j][1]);
-                if d > best {
-                    (best, a, b) = (d, flat[i], flat[j]);
-                }
-            }
-        }
-        if best < 1e-3 {
-            return Err(Error::Settings {
-                name: format!("support_polygons.{seg_name}"),
-                msg: format!(
-                    "the points of segment '{seg_name}' span {best:.4} m in its sole plane: \
-                     give its support polygon"
-                ),
-            });
-        }
-        let e = [(b[0] - a[0]) / best, (b[1] - a[1]) / best];
-        let w = 0.5 * foot_breadth_ratio * best;
-        let side = [-e[1] * w, e[0] * w];
-        hull = vec![
-            [a[0] - side[0], a[1] - side[1]],
-            [b[0] - side[0], b[1] - side[1]],
-            [b[0] + side[0], b[1] + side[1]],
-            [a[0] + side[0], a[1] + side[1]],
-        ];
+        hull = collinear_rectangle(&flat, foot_breadth_ratio, seg_name)?;
     }
     if signed_area(&hull) < 0.0 {
         hull.reverse();
@@ -166,6 +122,74 @@ pub fn support_polygon(
         .iter()
         .map(|h| t1 * h[0] + t2 * h[1] + n_seg * height)
         .collect())
+}
+
+/// The points of the polygon in the frame of `segment`, and the segment's pose, at the
+/// model's default pose: the `given` vertices, or the markers of the segment and its
+/// descendants (each expressed in the contact segment's frame).
+fn segment_points(
+    model: &Model,
+    segment: SegmentId,
+    given: Option<&[[f64; 3]]>,
+) -> (Vec<Vec3>, Transform) {
+    // Markers on descendants are in their own frames: express every point in the contact
+    // segment's frame at the default pose, and find the sole normal there.
+    let mut data = Data::new(model);
+    let q0 = model.default_q();
+    forward_kinematics(model, &mut data, &q0);
+    let world_from_seg = segment_pose(model, &data, segment);
+    let pts: Vec<Vec3> = match given {
+        Some(v) => v.iter().map(|p| Vec3::from(*p)).collect(),
+        None => model
+            .markers()
+            .iter()
+            .filter(|m| m.segment == segment || model.ancestors(m.segment).contains(&segment))
+            .map(|m| {
+                let w = segment_pose(model, &data, m.segment).apply_point(&m.location);
+                world_from_seg.inverse_apply_point(&w)
+            })
+            .collect(),
+    };
+    (pts, world_from_seg)
+}
+
+/// For (nearly) collinear points `flat` in the sole plane: the rectangle along their
+/// farthest pair, `foot_breadth_ratio` times its length wide.
+///
+/// # Errors
+/// [`Error::Settings`] when the points span less than 1 mm.
+fn collinear_rectangle(
+    flat: &[[f64; 2]],
+    foot_breadth_ratio: f64,
+    seg_name: &str,
+) -> Result<Vec<[f64; 2]>> {
+    let (mut best, mut a, mut b) = (0.0, flat[0], flat[0]);
+    for i in 0..flat.len() {
+        for j in i + 1..flat.len() {
+            let d = (flat[i][0] - flat[j][0]).hypot(flat[i][1] - flat[j][1]);
+            if d > best {
+                (best, a, b) = (d, flat[i], flat[j]);
+            }
+        }
+    }
+    if best < 1e-3 {
+        return Err(Error::Settings {
+            name: format!("support_polygons.{seg_name}"),
+            msg: format!(
+                "the points of segment '{seg_name}' span {best:.4} m in its sole plane: \
+                 give its support polygon"
+            ),
+        });
+    }
+    let e = [(b[0] - a[0]) / best, (b[1] - a[1]) / best];
+    let w = 0.5 * foot_breadth_ratio * best;
+    let side = [-e[1] * w, e[0] * w];
+    Ok(vec![
+        [a[0] - side[0], a[1] - side[1]],
+        [b[0] - side[0], b[1] - side[1]],
+        [b[0] + side[0], b[1] + side[1]],
+        [a[0] + side[0], a[1] + side[1]],
+    ])
 }
 
 #[cfg(test)]

@@ -506,7 +506,41 @@ fn data_row(
     data: &mut Vec<f64>,
     path: &Path,
 ) -> Result<()> {
-    let n_cols = labels.len();
+    let fields = row_fields(ln, line, labels.len(), path)?;
+    for (k, f) in fields.iter().enumerate() {
+        let Some(v) = parse_number(f) else {
+            let label = if k == 0 {
+                "time"
+            } else {
+                labels.get(k - 1).map_or("", String::as_str)
+            };
+            return Err(Error::parse(
+                path,
+                ln,
+                k + 1,
+                format!(
+                    "field {} (column '{}'): expected a number, got '{}'",
+                    k + 1,
+                    snippet(label),
+                    snippet(f)
+                ),
+            ));
+        };
+        if k == 0 {
+            check_row_time(v, time.last().copied(), ln, path)?;
+            time.push(v);
+        } else {
+            data.push(v);
+        }
+    }
+    Ok(())
+}
+
+/// The fields of data row `ln`: time and `n_cols` values (trailing empty fields dropped).
+///
+/// # Errors
+/// [`Error::Parse`] for a second `endheader` or another number of fields.
+fn row_fields<'l>(ln: usize, line: &'l str, n_cols: usize, path: &Path) -> Result<Vec<&'l str>> {
     let mut fields = split_fields(line);
     // Trailing tabs after the last column are not values.
     while fields.len() > n_cols + 1 && fields.last().is_some_and(|f| f.is_empty()) {
@@ -536,50 +570,30 @@ fn data_row(
             ),
         ));
     }
-    for (k, f) in fields.iter().enumerate() {
-        let Some(v) = parse_number(f) else {
-            let label = if k == 0 {
-                "time"
-            } else {
-                labels.get(k - 1).map_or("", String::as_str)
-            };
-            return Err(Error::parse(
-                path,
-                ln,
-                k + 1,
-                format!(
-                    "field {} (column '{}'): expected a number, got '{}'",
-                    k + 1,
-                    snippet(label),
-                    snippet(f)
-                ),
-            ));
-        };
-        if k == 0 {
-            if !v.is_finite() {
-                return Err(Error::parse(
-                    path,
-                    ln,
-                    1,
-                    format!("time must be finite, got {v}"),
-                ));
-            }
-            if let Some(&prev) = time.last()
-                && v <= prev
-            {
-                return Err(Error::parse(
-                    path,
-                    ln,
-                    1,
-                    format!(
-                        "time {v} is not greater than the previous row's time {prev}: time must increase"
-                    ),
-                ));
-            }
-            time.push(v);
-        } else {
-            data.push(v);
-        }
+    Ok(fields)
+}
+
+/// The time `v` of row `ln` is finite and greater than the previous row's (`prev`).
+fn check_row_time(v: f64, prev: Option<f64>, ln: usize, path: &Path) -> Result<()> {
+    if !v.is_finite() {
+        return Err(Error::parse(
+            path,
+            ln,
+            1,
+            format!("time must be finite, got {v}"),
+        ));
+    }
+    if let Some(prev) = prev
+        && v <= prev
+    {
+        return Err(Error::parse(
+            path,
+            ln,
+            1,
+            format!(
+                "time {v} is not greater than the previous row's time {prev}: time must increase"
+            ),
+        ));
     }
     Ok(())
 }

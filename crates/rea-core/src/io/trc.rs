@@ -569,29 +569,7 @@ impl<'a> DataRows<'a> {
                 ),
             ));
         }
-        let frame_text = fields.first().copied().unwrap_or("");
-        let frame = parse_int(frame_text).ok_or_else(|| {
-            err(
-                1,
-                format!(
-                    "field 1 (Frame#): expected an integer, got '{}'",
-                    snippet(frame_text)
-                ),
-            )
-        })?;
-        let time_text = fields.get(1).copied().unwrap_or("");
-        let t = match parse_number(time_text) {
-            Some(t) if t.is_finite() => t,
-            _ => {
-                return Err(err(
-                    2,
-                    format!(
-                        "field 2 (Time): expected a finite number, got '{}'",
-                        snippet(time_text)
-                    ),
-                ));
-            }
-        };
+        let (frame, t) = frame_and_time(&fields, (path, ln))?;
         if let Some(&prev) = self.time.last()
             && t <= prev
         {
@@ -603,29 +581,7 @@ impl<'a> DataRows<'a> {
         self.time.push(t);
         self.frame_numbers.push(frame);
         for m in 0..n_markers {
-            let mut p = [f64::NAN; 3];
-            for (c, slot) in p.iter_mut().enumerate() {
-                let k = 2 + 3 * m + c;
-                let f = fields.get(k).copied().unwrap_or("");
-                if f.is_empty() {
-                    continue;
-                }
-                *slot = parse_number(f).ok_or_else(|| {
-                    err(
-                        k + 1,
-                        format!(
-                            "field {} (marker '{}' {}): expected a number or an empty field, got '{}'",
-                            k + 1,
-                            snippet(names.get(m).map_or("", String::as_str)),
-                            ["X", "Y", "Z"].get(c).copied().unwrap_or(""),
-                            snippet(f)
-                        ),
-                    )
-                })? / scale;
-            }
-            if p.iter().any(|v| !v.is_finite()) {
-                p = [f64::NAN; 3]; // a marker with any coordinate missing is missing
-            }
+            let p = marker_position(&fields, m, (names, scale), (path, ln))?;
             self.positions.extend_from_slice(&p);
         }
         Ok(())
@@ -718,7 +674,70 @@ fn split_token(s: &str) -> (&str, &str) {
     s.split_at(end)
 }
 
-/// An integer field, also accepting an integral decimal such as `12.0`.
+/// Fields 1 and 2 of a data row (line `ln` of `path`): the frame number and a finite time.
+fn frame_and_time(fields: &[&str], (path, ln): (&Path, usize)) -> Result<(i64, f64)> {
+    let err = |col: usize, msg: String| Error::parse(path, ln, col, msg);
+    let frame_text = fields.first().copied().unwrap_or("");
+    let frame = parse_int(frame_text).ok_or_else(|| {
+        err(
+            1,
+            format!(
+                "field 1 (Frame#): expected an integer, got '{}'",
+                snippet(frame_text)
+            ),
+        )
+    })?;
+    let time_text = fields.get(1).copied().unwrap_or("");
+    let t = match parse_number(time_text) {
+        Some(t) if t.is_finite() => t,
+        _ => {
+            return Err(err(
+                2,
+                format!(
+                    "field 2 (Time): expected a finite number, got '{}'",
+                    snippet(time_text)
+                ),
+            ));
+        }
+    };
+    Ok((frame, t))
+}
+
+/// Marker `m` of a data row (line `ln` of `path`) in metres (divided by `scale`): NaN for
+/// all three coordinates when any is missing (an empty field).
+fn marker_position(
+    fields: &[&str],
+    m: usize,
+    (names, scale): (&[String], f64),
+    (path, ln): (&Path, usize),
+) -> Result<[f64; 3]> {
+    let err = |col: usize, msg: String| Error::parse(path, ln, col, msg);
+    let mut p = [f64::NAN; 3];
+    for (c, slot) in p.iter_mut().enumerate() {
+        let k = 2 + 3 * m + c;
+        let f = fields.get(k).copied().unwrap_or("");
+        if f.is_empty() {
+            continue;
+        }
+        *slot = parse_number(f).ok_or_else(|| {
+            err(
+                k + 1,
+                format!(
+                    "field {} (marker '{}' {}): expected a number or an empty field, got '{}'",
+                    k + 1,
+                    snippet(names.get(m).map_or("", String::as_str)),
+                    ["X", "Y", "Z"].get(c).copied().unwrap_or(""),
+                    snippet(f)
+                ),
+            )
+        })? / scale;
+    }
+    if p.iter().any(|v| !v.is_finite()) {
+        p = [f64::NAN; 3]; // a marker with any coordinate missing is missing
+    }
+    Ok(p)
+}
+
 /// Why the last data row `last` of a file without a final newline looks cut off, compared
 /// with the row before (`prev`): it ends inside a marker's three coordinates, or its last
 /// field is much shorter than the same field before (a number of 8 or more characters cut
@@ -752,6 +771,7 @@ fn truncated_row(prev: &str, last: &str) -> Option<String> {
     None
 }
 
+/// An integer field, also accepting an integral decimal such as `12.0`.
 fn parse_int(s: &str) -> Option<i64> {
     if let Ok(v) = s.parse::<i64>() {
         return Some(v);

@@ -1,7 +1,6 @@
 //! OpenSim `Function` elements <-> [`Function`]: `LinearFunction`, `Constant`,
 //! `PolynomialFunction`, `SimmSpline`, `NaturalCubicSpline` and `MultiplierFunction`.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use roxmltree::Node;
@@ -167,79 +166,66 @@ pub(super) fn function_xml(f: &Function, name: &str) -> Option<String> {
     } else {
         format!(" name=\"{name}\"")
     };
-    let mut s = String::new();
-    match f {
+    Some(match f {
         Function::Identity => {
-            let _ = write!(
-                s,
-                "<LinearFunction{attr}><coefficients>1 0</coefficients></LinearFunction>"
-            );
+            format!("<LinearFunction{attr}><coefficients>1 0</coefficients></LinearFunction>")
         }
-        Function::Linear { slope, intercept } if *slope == 0.0 => {
-            let _ = write!(
-                s,
-                "<Constant{attr}><value>{}</value></Constant>",
-                format_number(*intercept)
-            );
-        }
-        Function::Linear { slope, intercept } => {
-            let _ = write!(
-                s,
-                "<LinearFunction{attr}><coefficients>{} {}</coefficients></LinearFunction>",
-                format_number(*slope),
-                format_number(*intercept)
-            );
-        }
+        Function::Linear { slope, intercept } if *slope == 0.0 => format!(
+            "<Constant{attr}><value>{}</value></Constant>",
+            format_number(*intercept)
+        ),
+        Function::Linear { slope, intercept } => format!(
+            "<LinearFunction{attr}><coefficients>{} {}</coefficients></LinearFunction>",
+            format_number(*slope),
+            format_number(*intercept)
+        ),
         Function::Polynomial { coefficients } => {
             let mut c = coefficients.clone();
             if c.is_empty() {
                 c.push(0.0);
             }
             c.reverse();
-            let _ = write!(
-                s,
+            format!(
                 "<PolynomialFunction{attr}><coefficients>{}</coefficients></PolynomialFunction>",
                 numbers_text(&c)
-            );
+            )
         }
-        Function::SimmSpline { x, y, .. } => {
-            let _ = write!(
-                s,
-                "<SimmSpline{attr}><x>{}</x><y>{}</y></SimmSpline>",
-                numbers_text(x),
-                numbers_text(y)
-            );
-        }
+        Function::SimmSpline { x, y, .. } => simm_spline_xml(&attr, x, y),
         Function::NaturalCubicSpline { x, y, .. } => {
             let (xs, ys) = natural_spline_knots(f, x, y);
-            let _ = write!(
-                s,
-                "<SimmSpline{attr}><x>{}</x><y>{}</y></SimmSpline>",
-                numbers_text(&xs),
-                numbers_text(&ys)
-            );
+            simm_spline_xml(&attr, &xs, &ys)
         }
-        Function::Multiplier { scale, inner } => {
-            let _ = write!(
-                s,
-                "<MultiplierFunction{attr}><function>{}</function><scale>{}</scale></MultiplierFunction>",
-                function_xml(inner, "")?,
-                format_number(*scale)
-            );
-        }
-        Function::Composed { outer, inner } => {
-            let (a, b) = inner.affine()?;
-            if a == 0.0 {
-                return function_xml(
-                    &Function::Linear {
-                        slope: 0.0,
-                        intercept: outer.eval(b).0,
-                    },
-                    name,
-                );
-            }
-            return function_xml(&outer.substitute_affine(a, b)?, name);
-        }
+        Function::Multiplier { scale, inner } => format!(
+            "<MultiplierFunction{attr}><function>{}</function><scale>{}</scale></MultiplierFunction>",
+            function_xml(inner, "")?,
+            format_number(*scale)
+        ),
+        Function::Composed { outer, inner } => return composed_xml(outer, inner, name),
+    })
+}
+
+/// A `SimmSpline` element through the knots `(x, y)`; `attr` its attributes.
+fn simm_spline_xml(attr: &str, x: &[f64], y: &[f64]) -> String {
+    format!(
+        "<SimmSpline{attr}><x>{}</x><y>{}</y></SimmSpline>",
+        numbers_text(x),
+        numbers_text(y)
+    )
+}
+
+/// `outer(inner(x))` written as one function: a constant when the affine `inner` has slope
+/// 0, else `outer` with the affine map substituted; `None` for a non-affine `inner` or an
+/// `outer` that cannot take the substitution.
+fn composed_xml(outer: &Function, inner: &Function, name: &str) -> Option<String> {
+    let (a, b) = inner.affine()?;
+    if a == 0.0 {
+        return function_xml(
+            &Function::Linear {
+                slope: 0.0,
+                intercept: outer.eval(b).0,
+            },
+            name,
+        );
     }
-    Some(s)
+    function_xml(&outer.substitute_affine(a, b)?, name)
 }

@@ -420,15 +420,29 @@ struct TomlManifest {
     trial: Vec<toml::Spanned<TomlRow>>,
 }
 
-/// Parses a TOML manifest (module doc).
-pub fn from_toml(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
-    let dir = manifest_dir(path);
-    let m: TomlManifest =
-        toml::from_str(text).map_err(|e| super::trial::toml_error(path, text, &e))?;
-    let at = |offset: usize| line_column(text, offset);
-    let apply = |t: &mut StudyTrial, row: &TomlRow, defaults: bool| -> Result<()> {
+/// The text of a TOML manifest, its path (for errors) and its folder (relative paths).
+struct TomlSource<'a> {
+    text: &'a str,
+    path: &'a Path,
+    dir: PathBuf,
+}
+
+impl TomlSource<'_> {
+    /// Line and column (1-based) of a byte offset in the text.
+    fn at(&self, offset: usize) -> (usize, usize) {
+        line_column(self.text, offset)
+    }
+
+    /// Sets the columns of `row` (a `[[trial]]`, or `[defaults]` when `defaults`) on `t`;
+    /// empty values leave a column unset.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] at the key or value for an unknown column, a value of the wrong TOML
+    /// type or one the column does not accept.
+    fn apply(&self, t: &mut StudyTrial, row: &TomlRow, defaults: bool) -> Result<()> {
+        let path = self.path;
         for (k, v) in row {
-            let (line, column) = at(k.span().start);
+            let (line, column) = self.at(k.span().start);
             let key = k.get_ref().as_str();
             if !COLUMNS.contains(&key) || (defaults && key == "trial") {
                 return Err(Error::parse(
@@ -441,30 +455,12 @@ pub fn from_toml(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
                     ),
                 ));
             }
-            let text_value = match v.get_ref() {
-                TomlValue::Bool(b) if key == "cycle" => b.to_string(),
-                TomlValue::Number(x) if key == "start" || key == "end" => x.to_string(),
-                TomlValue::Text(s) if !matches!(key, "start" | "end" | "cycle") => s.clone(),
-                _ => {
-                    let expected = match key {
-                        "cycle" => "a boolean",
-                        "start" | "end" => "a number of seconds",
-                        _ => "a string",
-                    };
-                    let (line, column) = at(v.span().start);
-                    return Err(Error::parse(
-                        path,
-                        line,
-                        column,
-                        format!("column '{key}': expected {expected}"),
-                    ));
-                }
-            };
+            let text_value = self.column_text(key, v)?;
             if text_value.is_empty() {
                 continue;
             }
-            set_column(t, key, &text_value, &dir).map_err(|expected| {
-                let (line, column) = at(v.span().start);
+            set_column(t, key, &text_value, &self.dir).map_err(|expected| {
+                let (line, column) = self.at(v.span().start);
                 Error::parse(
                     path,
                     line,
@@ -474,7 +470,44 @@ pub fn from_toml(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
             })?;
         }
         Ok(())
-    };
+    }
+
+    /// The value of column `key` as the text a CSV manifest would hold: `cycle` a boolean,
+    /// `start`/`end` numbers, every other column a string.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] at the value when its TOML type is not the column's.
+    fn column_text(&self, key: &str, v: &toml::Spanned<TomlValue>) -> Result<String> {
+        Ok(match v.get_ref() {
+            TomlValue::Bool(b) if key == "cycle" => b.to_string(),
+            TomlValue::Number(x) if key == "start" || key == "end" => x.to_string(),
+            TomlValue::Text(s) if !matches!(key, "start" | "end" | "cycle") => s.clone(),
+            _ => {
+                let expected = match key {
+                    "cycle" => "a boolean",
+                    "start" | "end" => "a number of seconds",
+                    _ => "a string",
+                };
+                let (line, column) = self.at(v.span().start);
+                return Err(Error::parse(
+                    self.path,
+                    line,
+                    column,
+                    format!("column '{key}': expected {expected}"),
+                ));
+            }
+        })
+    }
+}
+
+/// Parses a TOML manifest (module doc).
+pub fn from_toml(text: &str, path: &Path) -> Result<Vec<StudyTrial>> {
+    let dir = manifest_dir(path);
+    let m: TomlManifest =
+        toml::from_str(text).map_err(|e| super::trial::toml_error(path, text, &e))?;
+    let at = |offset: usize| line_column(text, offset);
+    let source = TomlSource { text, path, dir };
+    let apply = |t: &mut StudyTrial, row: &TomlRow, defaults: bool| source.apply(t, row, defaults);
     let mut trials = Vec::new();
     for row in &m.trial {
         let (line, column) = at(row.span().start);

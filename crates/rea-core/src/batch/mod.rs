@@ -246,6 +246,48 @@ pub fn thread_cpu_seconds() -> Option<f64> {
 /// work: against `time_total_s` it tells waiting (a loaded machine, a lock) from work.
 pub fn run_isolated(t: &StudyTrial, index: usize, out: &Path, force: bool) -> Row {
     let started = Instant::now();
+    let (result, cpu) = run_in_own_pool(t, out, force);
+    let seconds = started.elapsed().as_secs_f64();
+    let (mut row, notes) = match result {
+        Ok(r) => r,
+        Err(e) => (
+            study::row(
+                &t.trial,
+                &t.subject,
+                Status::Failed,
+                &e.to_string(),
+                None,
+                Some(seconds),
+            ),
+            Vec::new(),
+        ),
+    };
+    if row.text("status") != "skipped"
+        && let Some(c) = cpu
+    {
+        row.set("time_cpu_s", study::Cell::Number(c));
+    }
+    match write_record(t, index, out, &row, &notes) {
+        Ok(()) => row,
+        // The trial's results are written; its record is not: say so in the row.
+        Err(e) => {
+            row.set(
+                "error",
+                study::Cell::Text(format!("the batch record could not be written: {e}")),
+            );
+            row
+        }
+    }
+}
+
+/// Runs the trial in a one-thread rayon pool with panics caught (a panic becomes an
+/// [`Error::Numerical`]); returns its result and the CPU time of the pool's thread, s
+/// (`None` where unreadable or the pool could not be built).
+fn run_in_own_pool(
+    t: &StudyTrial,
+    out: &Path,
+    force: bool,
+) -> (Result<(Row, Vec<String>)>, Option<f64>) {
     let result = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -268,30 +310,21 @@ pub fn run_isolated(t: &StudyTrial, index: usize, out: &Path, force: bool) -> Ro
                 (r, cpu)
             })
         });
-    let seconds = started.elapsed().as_secs_f64();
-    let (result, cpu) = match result {
+    match result {
         Ok((r, cpu)) => (r, cpu),
         Err(e) => (Err(e), None),
-    };
-    let (mut row, notes) = match result {
-        Ok(r) => r,
-        Err(e) => (
-            study::row(
-                &t.trial,
-                &t.subject,
-                Status::Failed,
-                &e.to_string(),
-                None,
-                Some(seconds),
-            ),
-            Vec::new(),
-        ),
-    };
-    if row.text("status") != "skipped"
-        && let Some(c) = cpu
-    {
-        row.set("time_cpu_s", study::Cell::Number(c));
     }
+}
+
+/// Writes the trial's record (`RECORDS/<trial>.json`, atomically and uninterrupted): its
+/// index, names, status, error, times, notes, source and rea's version.
+fn write_record(
+    t: &StudyTrial,
+    index: usize,
+    out: &Path,
+    row: &Row,
+    notes: &[String],
+) -> Result<()> {
     let record = json!({
         "index": index,
         "trial": t.trial,
@@ -305,25 +338,13 @@ pub fn run_isolated(t: &StudyTrial, index: usize, out: &Path, force: bool) -> Ro
         "rea_version": env!("CARGO_PKG_VERSION"),
     });
     let path = out.join(RECORDS).join(format!("{}.json", t.trial));
-    let written = std::fs::create_dir_all(out.join(RECORDS))
+    std::fs::create_dir_all(out.join(RECORDS))
         .map_err(|e| Error::io(out.join(RECORDS), e))
         .and_then(|_| {
             result_set::uninterrupted(|| {
                 crate::io::write_atomic(&path, record.to_string().as_bytes())
             })
-        });
-    match written {
-        Ok(()) => row,
-        // The trial's results are written; its record is not: say so in the row.
-        Err(e) => {
-            let mut row = row;
-            row.set(
-                "error",
-                study::Cell::Text(format!("the batch record could not be written: {e}")),
-            );
-            row
-        }
-    }
+        })
 }
 
 /// Runs the trials of `trials` (in `options.shard`) into `out`, `options.jobs` at a time;

@@ -283,11 +283,63 @@ pub fn row(
 ) -> Row {
     let null = Value::Null;
     let s = summary.unwrap_or(&null);
-    let checks: Vec<&Value> = s["fidelity"]["checks"]
+    let mut cells = vec![
+        Cell::Text(trial.to_string()),
+        Cell::Text(subject.to_string()),
+        Cell::Text(status.as_str().to_string()),
+        Cell::Text(error.to_string()),
+    ];
+    cells.extend(window_cells(&s["window"]));
+    cells.extend(residual_cells(s));
+    cells.extend(fidelity_cells(&s["fidelity"]));
+    cells.push(s["optimizer"]["status"].as_str().map_or(Cell::Empty, |st| {
+        Cell::Text((if st == "Converged" { "true" } else { "false" }).into())
+    }));
+    cells.extend(std::array::from_fn::<_, 3, _>(|i| {
+        s["offset_m"][i]
+            .as_f64()
+            .map_or(Cell::Empty, |x| Cell::Number(x * 1e3))
+    }));
+    cells.extend(adjustment_cells(&s["model_adjustment"]));
+    cells.extend([
+        num(&s["marker_error_ik"]["mean_rms_mm"]),
+        num(&s["marker_error_rea"]["mean_rms_mm"]),
+        num(&s["timings_s"]["ik"]),
+        num(&s["timings_s"]["rea"]),
+        seconds.map_or(Cell::Empty, Cell::Number),
+        // time_cpu_s: set by the batch that ran the trial (`Row::set`).
+        Cell::Empty,
+    ]);
+    Row(cells)
+}
+
+/// Start, end (s) and frame count of the summary's `window`.
+fn window_cells(window: &Value) -> [Cell; 3] {
+    let frames = match (window["frames"][0].as_f64(), window["frames"][1].as_f64()) {
+        (Some(a), Some(b)) => Cell::Number(b - a + 1.0),
+        _ => Cell::Empty,
+    };
+    [num(&window["start_s"]), num(&window["end_s"]), frames]
+}
+
+/// The largest force and moment residual RMS before and after REA.
+fn residual_cells(s: &Value) -> [Cell; 4] {
+    [
+        largest_rms(&s["residuals_before"], ["FX", "FY", "FZ"]),
+        largest_rms(&s["residuals_before"], ["MX", "MY", "MZ"]),
+        largest_rms(&s["residuals_after"], ["FX", "FY", "FZ"]),
+        largest_rms(&s["residuals_after"], ["MX", "MY", "MZ"]),
+    ]
+}
+
+/// The verdict, the worst check (the first with the verdict's status, unless it is a pass:
+/// name, value, unit, coordinate) and the values of the three coordinate-change checks.
+fn fidelity_cells(fidelity: &Value) -> [Cell; 8] {
+    let checks: Vec<&Value> = fidelity["checks"]
         .as_array()
         .map(|v| v.iter().collect())
         .unwrap_or_default();
-    let verdict = s["fidelity"]["verdict"].as_str().unwrap_or("");
+    let verdict = fidelity["verdict"].as_str().unwrap_or("");
     let worst = checks
         .iter()
         .find(|c| c["status"].as_str() == Some(verdict) && verdict != "pass");
@@ -297,37 +349,9 @@ pub fn row(
             .find(|c| c["name"].as_str() == Some(name))
             .map_or(Cell::Empty, |c| num(&c["value"]))
     };
-    let adj = &s["model_adjustment"];
-    let parameter = |name: &str| {
-        adj["parameters"]
-            .as_array()
-            .and_then(|ps| ps.iter().find(|p| p["name"].as_str() == Some(name)))
-            .map_or(Cell::Empty, |p| num(&p["value"]))
-    };
-    let offset = |i: usize| {
-        s["offset_m"][i]
-            .as_f64()
-            .map_or(Cell::Empty, |x| Cell::Number(x * 1e3))
-    };
-    let window = &s["window"];
-    let frames = match (window["frames"][0].as_f64(), window["frames"][1].as_f64()) {
-        (Some(a), Some(b)) => Cell::Number(b - a + 1.0),
-        _ => Cell::Empty,
-    };
     let worst_cell = |k: &str| worst.map_or(Cell::Empty, |c| text(&c[k]));
-    Row(vec![
-        Cell::Text(trial.to_string()),
-        Cell::Text(subject.to_string()),
-        Cell::Text(status.as_str().to_string()),
-        Cell::Text(error.to_string()),
-        num(&window["start_s"]),
-        num(&window["end_s"]),
-        frames,
-        largest_rms(&s["residuals_before"], ["FX", "FY", "FZ"]),
-        largest_rms(&s["residuals_before"], ["MX", "MY", "MZ"]),
-        largest_rms(&s["residuals_after"], ["FX", "FY", "FZ"]),
-        largest_rms(&s["residuals_after"], ["MX", "MY", "MZ"]),
-        text(&s["fidelity"]["verdict"]),
+    [
+        text(&fidelity["verdict"]),
         worst_cell("name"),
         worst.map_or(Cell::Empty, |c| num(&c["value"])),
         worst_cell("unit"),
@@ -335,26 +359,26 @@ pub fn row(
         check("rotation_rms_change"),
         check("rotation_max_change"),
         check("translation_rms_change"),
-        s["optimizer"]["status"].as_str().map_or(Cell::Empty, |st| {
-            Cell::Text((if st == "Converged" { "true" } else { "false" }).into())
-        }),
-        offset(0),
-        offset(1),
-        offset(2),
+    ]
+}
+
+/// The model adjustment's mode, total mass before, after and its standard error, and the
+/// torso COM parameters.
+fn adjustment_cells(adj: &Value) -> [Cell; 6] {
+    let parameter = |name: &str| {
+        adj["parameters"]
+            .as_array()
+            .and_then(|ps| ps.iter().find(|p| p["name"].as_str() == Some(name)))
+            .map_or(Cell::Empty, |p| num(&p["value"]))
+    };
+    [
         text(&adj["mode"]),
         num(&adj["total_mass_kg"]["before"]),
         num(&adj["total_mass_kg"]["after"]),
         num(&adj["total_mass_kg"]["se"]),
         parameter("com_x[torso]"),
         parameter("com_z[torso]"),
-        num(&s["marker_error_ik"]["mean_rms_mm"]),
-        num(&s["marker_error_rea"]["mean_rms_mm"]),
-        num(&s["timings_s"]["ik"]),
-        num(&s["timings_s"]["rea"]),
-        seconds.map_or(Cell::Empty, Cell::Number),
-        // time_cpu_s: set by the batch that ran the trial (`Row::set`).
-        Cell::Empty,
-    ])
+    ]
 }
 
 fn csv_field(s: &str) -> String {

@@ -92,6 +92,8 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
+/// The [`ArmMetrics`] of one arm (`standard`: the standard pipeline's IK and inverse
+/// dynamics; else REA's result) against the synthetic truth, over the result's window.
 fn metrics(
     model: &Model,
     truth: &SyntheticTrial,
@@ -124,26 +126,7 @@ fn metrics(
     let residual_moment_rms = rms(res_src
         .iter()
         .map(|x| (x[3] * x[3] + x[4] * x[4] + x[5] * x[5]).sqrt()));
-    let of_kind = |coords: &[usize], kind: CoordinateKind| -> Vec<usize> {
-        coords
-            .iter()
-            .copied()
-            .filter(|&i| model.coordinates()[i].kind == kind)
-            .collect()
-    };
-    let trans = of_kind(&roots, CoordinateKind::Translational);
-    let pelvis_rms = rms((0..nf).map(|k| {
-        trans
-            .iter()
-            .map(|&i| (q[k * nq + i] - truth.q[(a + k) * nq + i]).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    }));
-    let angles = of_kind(&joints, CoordinateKind::Rotational);
-    let angle_rms = rms(angles
-        .iter()
-        .flat_map(|&i| (0..nf).map(move |k| q[k * nq + i] - truth.q[(a + k) * nq + i])));
-    // REA's offset is added to the measured markers; the synthetic one was added to them.
+    let (pelvis_rms, angle_rms) = pose_errors(model, truth, q, (a, nf), (&roots, &joints));
     // The estimate of the true offset is −r.offset: REA adds its offset to the measured
     // markers, the synthetic one was added to them (both as in the paper's section 2.7).
     let offset_error_xyz: [f64; 3] = std::array::from_fn(|c| {
@@ -176,6 +159,39 @@ fn metrics(
         error_rms,
         seconds,
     }
+}
+
+/// The pose errors of `q` (`nf` window frames from frame `a`, `nf x nq`) against the truth:
+/// RMS over frames of the root translation error's norm, m, and RMS of the errors of the
+/// rotational `joints` coordinates, rad.
+fn pose_errors(
+    model: &Model,
+    truth: &SyntheticTrial,
+    q: &[f64],
+    (a, nf): (usize, usize),
+    (roots, joints): (&[usize], &[usize]),
+) -> (f64, f64) {
+    let nq = model.nq();
+    let of_kind = |coords: &[usize], kind: CoordinateKind| -> Vec<usize> {
+        coords
+            .iter()
+            .copied()
+            .filter(|&i| model.coordinates()[i].kind == kind)
+            .collect()
+    };
+    let trans = of_kind(roots, CoordinateKind::Translational);
+    let pelvis_rms = rms((0..nf).map(|k| {
+        trans
+            .iter()
+            .map(|&i| (q[k * nq + i] - truth.q[(a + k) * nq + i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }));
+    let angles = of_kind(joints, CoordinateKind::Rotational);
+    let angle_rms = rms(angles
+        .iter()
+        .flat_map(|&i| (0..nf).map(move |k| q[k * nq + i] - truth.q[(a + k) * nq + i])));
+    (pelvis_rms, angle_rms)
 }
 
 /// RMS error of the joint moments `moments` (`nf` window frames from frame `a`, `nf x nq`)

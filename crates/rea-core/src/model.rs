@@ -255,19 +255,7 @@ impl Model {
                     inertia: s.inertia,
                 })
                 .collect(),
-            joints: self
-                .joints
-                .iter()
-                .map(|j| JointSpec {
-                    name: j.name.clone(),
-                    kind: j.kind,
-                    parent: j.parent,
-                    child: j.child,
-                    parent_from_joint: j.parent_from_joint,
-                    child_from_joint: j.child_from_joint,
-                    axes: j.axes.clone(),
-                })
-                .collect(),
+            joints: self.joints.clone(),
             coordinates: self
                 .coordinates
                 .iter()
@@ -522,17 +510,9 @@ pub struct SegmentSpec {
     pub inertia: Mat3,
 }
 
-/// Description of a joint for the builder.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct JointSpec {
-    pub name: String,
-    pub kind: JointKind,
-    pub parent: Option<SegmentId>,
-    pub child: SegmentId,
-    pub parent_from_joint: Transform,
-    pub child_from_joint: Transform,
-    pub axes: Vec<TransformAxis>,
-}
+/// Description of a joint for the builder: the fields of a [`Joint`], whose axes
+/// [`ModelBuilder::build`] makes unit (one struct, so the two cannot drift apart).
+pub type JointSpec = Joint;
 
 /// Description of a coordinate for the builder.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -978,12 +958,6 @@ impl ModelBuilder {
         self.joints
             .iter()
             .map(|j| Joint {
-                name: j.name.clone(),
-                kind: j.kind,
-                parent: j.parent,
-                child: j.child,
-                parent_from_joint: j.parent_from_joint,
-                child_from_joint: j.child_from_joint,
                 axes: j
                     .axes
                     .iter()
@@ -992,6 +966,7 @@ impl ModelBuilder {
                         ..a.clone()
                     })
                     .collect(),
+                ..j.clone()
             })
             .collect()
     }

@@ -314,15 +314,11 @@ impl Layout {
         hbar: f64,
         (y, n_channels): (&[f64], usize),
     ) -> Vec<f64> {
-        let Self {
-            degree,
-            per_knot,
-            unknowns_per_knot,
-            nu,
-        } = *self;
+        let (degree, per_knot, unknowns_per_knot) =
+            (self.degree, self.per_knot, self.unknowns_per_knot);
         let n_segments = h.len();
         let mut coeffs = vec![0.0; n_segments * n_channels * 6];
-        let mut b = vec![0.0; nu];
+        let mut b = vec![0.0; self.nu];
         let mut inputs = [0.0; 6];
         for ch in 0..n_channels {
             let yc = |i: usize| y[i * n_channels + ch];

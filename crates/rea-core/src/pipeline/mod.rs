@@ -448,7 +448,6 @@ pub fn run(
     sample_rate(&trial.time, "marker")?;
     let mut warnings = Vec::new();
     let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
-    let nq = model.nq();
 
     // 1. Marker matching.
     let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
@@ -482,26 +481,15 @@ pub fn run(
     let t_filter = t1.elapsed().as_secs_f64();
 
     // 5. Window.
-    let (a, b) = analysed_window(settings, trial, &time, &contacts)?;
-    let (a, b) = match settings.window {
-        Window::All => no_contact::trim_unsupported_ends(
-            model,
-            &contacts,
-            &time,
-            (&q_filtered, &qd_filtered),
-            (a, b),
-            &mut warnings,
-        ),
-        _ => (a, b),
-    };
-    let (flight, supported_without_reaction) = no_contact::window_runs(
+    let ((a, b), flight, supported_without_reaction) = window_and_runs(
         model,
-        &contacts,
+        settings,
+        trial,
         &time,
+        &contacts,
         (&q_filtered, &qd_filtered),
-        (a, b),
         &mut warnings,
-    );
+    )?;
 
     // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
     // with flight (running) is filtered again at the cutoff the data call for. The plates
@@ -542,38 +530,20 @@ pub fn run(
         &mut warnings,
     )?;
     let model = adjusted_model.as_ref().unwrap_or(model);
-    let bounds = segment_bounds(settings, &time, (a, b), &mut warnings)?;
-    let rea_settings = rea_settings_for(model, settings, &weights);
-    // Cut into segments, each segment's measured motion is a spline of its own frames plus
-    // one second on either side (see solve_window), and the whole-trial spline is freed:
-    // on 10 minutes at 120 Hz it holds 93 MB.
-    let spline = (bounds.len() == 1).then_some(spline);
-    let filtered = FilteredTrial {
+    let measured = MeasuredWindow {
         time: &time,
         rate,
         q: &q_filtered,
         qd: &qd_filtered,
         qdd: &qdd_filtered,
-        spline: spline.as_ref(),
-    };
-    let track_markers = weights.iter().any(|w| *w > 0.0);
-    let window = WindowInputs {
         contacts: &contacts,
-        markers: track_markers.then_some(markers.as_slice()),
-        n_markers: model.n_markers(),
-        lead_frames: lead_frames(settings, rate)?,
-        reaction_span: reaction_span(all_reactions(), &time),
+        reaction_span: reaction_span(trial.reactions.iter().chain(&assigned), &time),
+        markers: &markers,
+        weights: &weights,
+        window: (a, b),
     };
-    let rea = solve_window(model, &filtered, &window, &bounds, &rea_settings, observer)?;
-    let fidelity = assess_window(
-        model,
-        &q_filtered[a * nq..(b + 1) * nq],
-        &weights,
-        &contacts,
-        [a, b],
-        &rea,
-        &rea_settings,
-    )?;
+    let (rea, fidelity) =
+        solve_and_assess(model, settings, &measured, spline, observer, &mut warnings)?;
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],
@@ -593,6 +563,102 @@ pub fn run(
         model_adjustment,
         adjusted_model,
     })
+}
+
+/// Step 5: the analysed window (the whole trial less support without a reaction at its
+/// ends, see [`no_contact::trim_unsupported_ends`]; a range or a gait cycle as asked) and
+/// its runs of frames without contact, flight and support (`motion`: the filtered
+/// coordinates and their derivatives, whole trial).
+fn window_and_runs(
+    model: &Model,
+    settings: &PipelineSettings,
+    trial: &LabTrial,
+    time: &[f64],
+    contacts: &[GroundReaction],
+    motion: (&[f64], &[f64]),
+    warnings: &mut Vec<String>,
+) -> Result<WindowRuns> {
+    let (a, b) = analysed_window(settings, trial, time, contacts)?;
+    let (a, b) = match settings.window {
+        Window::All => {
+            no_contact::trim_unsupported_ends(model, contacts, time, motion, (a, b), warnings)
+        }
+        _ => (a, b),
+    };
+    let (flight, supported) =
+        no_contact::window_runs(model, contacts, time, motion, (a, b), warnings);
+    Ok(((a, b), flight, supported))
+}
+
+/// The analysed window `(first, last)`, its flight runs and its runs of support without a
+/// reaction, as `[first, last]` frames.
+type WindowRuns = ((usize, usize), Vec<[usize; 2]>, Vec<[usize; 2]>);
+
+/// What step 6 solves on: the whole trial's filtered coordinates, reactions and markers on
+/// the kinematic time base, and the analysed window.
+struct MeasuredWindow<'a> {
+    /// (n_frames) s, and frames per second.
+    time: &'a [f64],
+    rate: f64,
+    /// (n_frames x nq) `q'`, `q̇'`, `q̈'`.
+    q: &'a [f64],
+    qd: &'a [f64],
+    qdd: &'a [f64],
+    contacts: &'a [GroundReaction],
+    /// The frames every reaction has data for (see [`reaction_span`]).
+    reaction_span: (usize, usize),
+    /// (n_frames x n_model_markers x 3) matched markers, and IK's weight per model marker.
+    markers: &'a [f64],
+    weights: &'a [f64],
+    /// `(first, last)` frame.
+    window: (usize, usize),
+}
+
+/// Step 6: REA on the window of `measured` (in segments when it is long; `spline` is the
+/// whole trial's, freed when segments make their own) and the fidelity checks of its result.
+fn solve_and_assess(
+    model: &Model,
+    settings: &PipelineSettings,
+    measured: &MeasuredWindow,
+    spline: MultiSpline,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<(ReaResult, crate::fidelity::Fidelity)> {
+    let (a, b) = measured.window;
+    let nq = model.nq();
+    let bounds = segment_bounds(settings, measured.time, (a, b), warnings)?;
+    let rea_settings = rea_settings_for(model, settings, measured.weights);
+    // Cut into segments, each segment's measured motion is a spline of its own frames plus
+    // one second on either side (see solve_window), and the whole-trial spline is freed:
+    // on 10 minutes at 120 Hz it holds 93 MB.
+    let spline = (bounds.len() == 1).then_some(spline);
+    let filtered = FilteredTrial {
+        time: measured.time,
+        rate: measured.rate,
+        q: measured.q,
+        qd: measured.qd,
+        qdd: measured.qdd,
+        spline: spline.as_ref(),
+    };
+    let track_markers = measured.weights.iter().any(|w| *w > 0.0);
+    let window = WindowInputs {
+        contacts: measured.contacts,
+        markers: track_markers.then_some(measured.markers),
+        n_markers: model.n_markers(),
+        lead_frames: lead_frames(settings, measured.rate)?,
+        reaction_span: measured.reaction_span,
+    };
+    let rea = solve_window(model, &filtered, &window, &bounds, &rea_settings, observer)?;
+    let fidelity = assess_window(
+        model,
+        &measured.q[a * nq..(b + 1) * nq],
+        measured.weights,
+        measured.contacts,
+        [a, b],
+        &rea,
+        &rea_settings,
+    )?;
+    Ok((rea, fidelity))
 }
 
 /// The coordinates filtered again at the chosen cutoff when it is not

@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::jacobian::marker_jacobian;
+use crate::jacobian::marker_jacobian_columns;
 use crate::kinematics::{forward_kinematics, marker_positions};
 use crate::model::{CoordinateKind, MarkerId, Model};
 use crate::spatial::Vec3;
@@ -200,10 +200,14 @@ fn opensim_task_weights(tasks: &[Task], meas: &[f64], weights: &[f64], out: &mut
 pub struct IkWorkspace {
     data: Data,
     pts: Vec<Vec3>,
-    jm: Mat<f64>,
-    jtj: Mat<f64>,
+    /// One marker's free Jacobian columns: coordinates and entries (capacity nq each: no
+    /// allocation per frame).
+    cols: Vec<usize>,
+    vals: Vec<[f64; 3]>,
+    /// Normal matrix `JᵀWJ` (nq x nq column-major, lower triangle) and `−JᵀW e` (nq).
+    jtj: Vec<f64>,
     chol: Mat<f64>,
-    g: Mat<f64>,
+    g: Vec<f64>,
     rhs: Mat<f64>,
     q_try: Vec<f64>,
     /// The coordinates a step varies: free, and not held at a clamped bound (nq).
@@ -221,10 +225,11 @@ impl IkWorkspace {
         Self {
             data: Data::new(model),
             pts: vec![Vec3::zeros(); model.n_markers()],
-            jm: Mat::zeros(3, nq),
-            jtj: Mat::zeros(nq, nq),
+            cols: Vec::with_capacity(nq),
+            vals: Vec::with_capacity(nq),
+            jtj: vec![0.0; nq * nq],
             chol: Mat::zeros(nq, nq),
-            g: Mat::zeros(nq, 1),
+            g: vec![0.0; nq],
             rhs: Mat::zeros(nq, 1),
             q_try: vec![0.0; nq],
             active: vec![false; nq],
@@ -300,154 +305,227 @@ fn solve_frame(
     free: &[bool],
     s: &IkSettings,
 ) -> (f64, usize) {
-    let nq = model.nq();
+    let frame = Frame { meas, w, tasks };
     let mut lambda = s.initial_damping;
-    let mut c = cost(model, ws, q, meas, w, tasks);
+    let mut c = frame.cost(model, ws, q);
     let mut it = 0;
     while it < s.max_iterations {
         it += 1;
-        // Normal equations at q (cost() above left the kinematics at q).
-        ws.jtj.fill(0.0);
-        ws.g.fill(0.0);
-        for m in 0..model.n_markers() {
-            let r = &meas[3 * m..3 * m + 3];
-            if !(w[m] > 0.0 && r.iter().all(|v| v.is_finite())) {
-                continue;
-            }
-            marker_jacobian(model, &ws.data, MarkerId(m), ws.jm.as_mut());
-            let e = [ws.pts[m].x - r[0], ws.pts[m].y - r[1], ws.pts[m].z - r[2]];
-            for a in 0..nq {
-                if !free[a] {
-                    continue;
-                }
-                let (j0, j1, j2) = (ws.jm[(0, a)], ws.jm[(1, a)], ws.jm[(2, a)]);
-                if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
-                    continue;
-                }
-                ws.g[(a, 0)] -= w[m] * (j0 * e[0] + j1 * e[1] + j2 * e[2]);
-                for b in 0..=a {
-                    if free[b] {
-                        let v =
-                            w[m] * (j0 * ws.jm[(0, b)] + j1 * ws.jm[(1, b)] + j2 * ws.jm[(2, b)]);
-                        ws.jtj[(a, b)] += v;
-                    }
-                }
-            }
-        }
-        for &(i, wc, v) in tasks {
-            if free[i] {
-                ws.g[(i, 0)] -= wc * (q[i] - v);
-                ws.jtj[(i, i)] += wc;
-            }
-        }
-        // Active set: a clamped coordinate at a bound that the descent direction pushes
-        // outward is held there for this step (the bound is active), so that the step of
-        // the others is the Gauss-Newton step of the problem restricted to the face of the
-        // box. Without it the clamp cut the step afterwards, the cut steps stalled, and the
-        // static IK of the Rajagopal 2015 model (knees at their 0 bound) stopped at a
-        // weighted cost 0.4 % above OpenSim's converged one, 9 deg off in pelvis tilt
-        // (`regression_ik_stalled_at_a_clamped_bound` in tests/rust/ik.rs).
-        for a in 0..nq {
-            let c = &model.coordinates()[a];
-            let g = ws.g[(a, 0)];
-            let held =
-                c.clamped && ((q[a] <= c.range[0] && g < 0.0) || (q[a] >= c.range[1] && g > 0.0));
-            ws.active[a] = free[a] && !held;
-        }
-        let mut accepted = false;
-        for _ in 0..20 {
-            // (JᵀWJ + λ diag + ε) δ = −JᵀW e on the active coordinates (the others get an
-            // identity row and zero right-hand side).
-            for a in 0..nq {
-                for b in 0..=a {
-                    let v = if ws.active[a] && ws.active[b] {
-                        ws.jtj[(a, b)]
-                    } else {
-                        0.0
-                    };
-                    ws.chol[(a, b)] = v;
-                    ws.chol[(b, a)] = v;
-                }
-                let d = if ws.active[a] { ws.jtj[(a, a)] } else { 0.0 };
-                ws.chol[(a, a)] = d * (1.0 + lambda) + 1e-12 + if ws.active[a] { 0.0 } else { 1.0 };
-            }
-            ws.rhs.copy_from(&ws.g);
-            for a in 0..nq {
-                if !ws.active[a] {
-                    ws.rhs[(a, 0)] = 0.0;
-                }
-            }
-            let stack = MemStack::new(&mut ws.stack);
-            if llt::factor::cholesky_in_place(
-                ws.chol.as_mut(),
-                Default::default(),
-                Par::Seq,
-                stack,
-                Default::default(),
-            )
-            .is_err()
-            {
-                lambda *= 10.0;
-                continue;
-            }
-            let stack = MemStack::new(&mut ws.stack);
-            llt::solve::solve_in_place(ws.chol.as_ref(), ws.rhs.as_mut(), Par::Seq, stack);
-            // Trust region: at most 0.3 rad / 0.2 m per coordinate per step, so that a step
-            // never jumps to an equivalent Euler-angle branch (tilt + π, π − list, ...).
-            let mut scale = 1.0f64;
-            for a in 0..nq {
-                if ws.active[a] {
-                    let lim = match model.coordinates()[a].kind {
-                        CoordinateKind::Rotational => 0.3,
-                        CoordinateKind::Translational => 0.2,
-                    };
-                    let d = ws.rhs[(a, 0)].abs();
-                    if d * scale > lim {
-                        scale = lim / d;
-                    }
-                }
-            }
-            let mut step = 0.0f64;
-            for a in 0..nq {
-                let d = if ws.active[a] {
-                    ws.rhs[(a, 0)] * scale
-                } else {
-                    0.0
-                };
-                let mut v = q[a] + d;
-                let c = &model.coordinates()[a];
-                if c.clamped {
-                    v = v.clamp(c.range[0], c.range[1]);
-                }
-                ws.q_try[a] = v;
-                step = step.max((v - q[a]).abs());
-            }
-            let q_try = std::mem::take(&mut ws.q_try);
-            let c_try = cost(model, ws, &q_try, meas, w, tasks);
-            ws.q_try = q_try;
-            if c_try.is_finite() && c_try <= c {
-                let rel = (c - c_try) / c.max(1e-300);
-                q.copy_from_slice(&ws.q_try);
-                c = c_try;
-                lambda = (lambda / 3.0).max(1e-12);
-                accepted = true;
-                if step < s.step_tolerance || rel < s.cost_tolerance {
-                    return (c, it);
-                }
+        // Normal equations at q (the last cost evaluation left the kinematics at q).
+        normal_equations(model, ws, q, &frame, free);
+        hold_clamped_bounds(model, ws, q, free);
+        match descend(model, ws, q, &frame, s, &mut c, &mut lambda) {
+            Descent::Accepted => {}
+            Descent::Converged => return (c, it),
+            Descent::Stuck => {
+                // Restore the kinematics at q for the caller and stop: no descent possible.
+                frame.cost(model, ws, q);
                 break;
             }
-            lambda *= 4.0;
-            if step < s.step_tolerance {
-                break;
-            }
-        }
-        if !accepted {
-            // Restore the kinematics at q for the caller and stop: no descent possible.
-            cost(model, ws, q, meas, w, tasks);
-            break;
         }
     }
     (c, it)
+}
+
+/// One frame's measurement, marker weights and (OpenSim-weighted) coordinate tasks.
+struct Frame<'a> {
+    meas: &'a [f64],
+    w: &'a [f64],
+    tasks: &'a [Task],
+}
+
+impl Frame<'_> {
+    fn cost(&self, model: &Model, ws: &mut IkWorkspace, q: &[f64]) -> f64 {
+        cost(model, ws, q, self.meas, self.w, self.tasks)
+    }
+}
+
+/// The Gauss-Newton normal equations `JᵀWJ` (lower triangle, free coordinates) and
+/// `g = −JᵀW e` at the kinematics in `ws` (at `q`) into `ws.jtj` and `ws.g`. Each marker
+/// adds only its non-zero Jacobian columns (the coordinates of its chain to the root, a
+/// fifth of them for a foot marker): the entries it leaves out would add exact zeros, so the
+/// sums are bitwise those over all columns.
+fn normal_equations(model: &Model, ws: &mut IkWorkspace, q: &[f64], f: &Frame, free: &[bool]) {
+    let nq = model.nq();
+    ws.jtj.fill(0.0);
+    ws.g.fill(0.0);
+    let (meas, w) = (f.meas, f.w);
+    for m in 0..model.n_markers() {
+        let r = &meas[3 * m..3 * m + 3];
+        if !(w[m] > 0.0 && r.iter().all(|v| v.is_finite())) {
+            continue;
+        }
+        marker_jacobian_columns(
+            model,
+            &ws.data,
+            MarkerId(m),
+            free,
+            &mut ws.cols,
+            &mut ws.vals,
+        );
+        let e = [ws.pts[m].x - r[0], ws.pts[m].y - r[1], ws.pts[m].z - r[2]];
+        for ia in 0..ws.cols.len() {
+            let (a, ja) = (ws.cols[ia], ws.vals[ia]);
+            if ja[0] == 0.0 && ja[1] == 0.0 && ja[2] == 0.0 {
+                continue;
+            }
+            ws.g[a] -= w[m] * (ja[0] * e[0] + ja[1] * e[1] + ja[2] * e[2]);
+            for ib in 0..=ia {
+                let (b, jb) = (ws.cols[ib], ws.vals[ib]);
+                // Entry (max, min) of the lower triangle; the products commute exactly.
+                let (hi, lo) = if a >= b { (a, b) } else { (b, a) };
+                ws.jtj[hi + nq * lo] += w[m] * (ja[0] * jb[0] + ja[1] * jb[1] + ja[2] * jb[2]);
+            }
+        }
+    }
+    for &(i, wc, v) in f.tasks {
+        if free[i] {
+            ws.g[i] -= wc * (q[i] - v);
+            ws.jtj[i + nq * i] += wc;
+        }
+    }
+}
+
+/// Active set into `ws.active`: a clamped coordinate at a bound that the descent direction
+/// pushes outward is held there for this step (the bound is active), so that the step of
+/// the others is the Gauss-Newton step of the problem restricted to the face of the box.
+/// Without it the clamp cut the step afterwards, the cut steps stalled, and the static IK
+/// of the Rajagopal 2015 model (knees at their 0 bound) stopped at a weighted cost 0.4 %
+/// above OpenSim's converged one, 9 deg off in pelvis tilt
+/// (`regression_ik_stalled_at_a_clamped_bound` in tests/rust/ik.rs).
+fn hold_clamped_bounds(model: &Model, ws: &mut IkWorkspace, q: &[f64], free: &[bool]) {
+    for a in 0..model.nq() {
+        let c = &model.coordinates()[a];
+        let g = ws.g[a];
+        let held =
+            c.clamped && ((q[a] <= c.range[0] && g < 0.0) || (q[a] >= c.range[1] && g > 0.0));
+        ws.active[a] = free[a] && !held;
+    }
+}
+
+/// What one iteration's damped steps gave.
+enum Descent {
+    /// A step lowered the cost; iterate on.
+    Accepted,
+    /// A step lowered the cost below the tolerances: done.
+    Converged,
+    /// No step lowered the cost.
+    Stuck,
+}
+
+/// Up to 20 damped steps from `q` (damping raised after each failure, lowered after a
+/// success); the first that does not raise the cost is taken into `q` and `c`.
+fn descend(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    q: &mut [f64],
+    f: &Frame,
+    s: &IkSettings,
+    c: &mut f64,
+    lambda: &mut f64,
+) -> Descent {
+    for _ in 0..20 {
+        if !damped_step(model, ws, *lambda) {
+            *lambda *= 10.0;
+            continue;
+        }
+        let step = trial_point(model, ws, q);
+        let q_try = std::mem::take(&mut ws.q_try);
+        let c_try = f.cost(model, ws, &q_try);
+        ws.q_try = q_try;
+        if c_try.is_finite() && c_try <= *c {
+            let rel = (*c - c_try) / c.max(1e-300);
+            q.copy_from_slice(&ws.q_try);
+            *c = c_try;
+            *lambda = (*lambda / 3.0).max(1e-12);
+            if step < s.step_tolerance || rel < s.cost_tolerance {
+                return Descent::Converged;
+            }
+            return Descent::Accepted;
+        }
+        *lambda *= 4.0;
+        if step < s.step_tolerance {
+            break;
+        }
+    }
+    Descent::Stuck
+}
+
+/// Solves `(JᵀWJ + λ diag + ε) δ = −JᵀW e` on the active coordinates (the others get an
+/// identity row and zero right-hand side) into `ws.rhs`; false if the factorisation fails.
+fn damped_step(model: &Model, ws: &mut IkWorkspace, lambda: f64) -> bool {
+    let nq = model.nq();
+    for a in 0..nq {
+        for b in 0..=a {
+            let v = if ws.active[a] && ws.active[b] {
+                ws.jtj[a + nq * b]
+            } else {
+                0.0
+            };
+            ws.chol[(a, b)] = v;
+            ws.chol[(b, a)] = v;
+        }
+        let d = if ws.active[a] {
+            ws.jtj[a + nq * a]
+        } else {
+            0.0
+        };
+        ws.chol[(a, a)] = d * (1.0 + lambda) + 1e-12 + if ws.active[a] { 0.0 } else { 1.0 };
+    }
+    for a in 0..nq {
+        ws.rhs[(a, 0)] = if ws.active[a] { ws.g[a] } else { 0.0 };
+    }
+    let stack = MemStack::new(&mut ws.stack);
+    if llt::factor::cholesky_in_place(
+        ws.chol.as_mut(),
+        Default::default(),
+        Par::Seq,
+        stack,
+        Default::default(),
+    )
+    .is_err()
+    {
+        return false;
+    }
+    let stack = MemStack::new(&mut ws.stack);
+    llt::solve::solve_in_place(ws.chol.as_ref(), ws.rhs.as_mut(), Par::Seq, stack);
+    true
+}
+
+/// `q` plus the step in `ws.rhs`, scaled into the trust region (at most 0.3 rad / 0.2 m per
+/// coordinate, so that a step never jumps to an equivalent Euler-angle branch: tilt + π,
+/// π − list, ...) and clamped, into `ws.q_try`; returns the largest coordinate change.
+fn trial_point(model: &Model, ws: &mut IkWorkspace, q: &[f64]) -> f64 {
+    let nq = model.nq();
+    let mut scale = 1.0f64;
+    for a in 0..nq {
+        if ws.active[a] {
+            let lim = match model.coordinates()[a].kind {
+                CoordinateKind::Rotational => 0.3,
+                CoordinateKind::Translational => 0.2,
+            };
+            let d = ws.rhs[(a, 0)].abs();
+            if d * scale > lim {
+                scale = lim / d;
+            }
+        }
+    }
+    let mut step = 0.0f64;
+    for a in 0..nq {
+        let d = if ws.active[a] {
+            ws.rhs[(a, 0)] * scale
+        } else {
+            0.0
+        };
+        let mut v = q[a] + d;
+        let c = &model.coordinates()[a];
+        if c.clamped {
+            v = v.clamp(c.range[0], c.range[1]);
+        }
+        ws.q_try[a] = v;
+        step = step.max((v - q[a]).abs());
+    }
+    step
 }
 
 /// Checks the shapes of an IK trial's `markers` (n_frames x n_markers x 3) and `weights`

@@ -86,6 +86,58 @@ pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: Ma
     }
 }
 
+/// The columns of [`marker_jacobian`] of the coordinates selected by `free` (nq) that can
+/// be non-zero: those driving the nodes on the marker's chain to the root, each with its 3
+/// entries, into `cols` / `vals` (cleared first; no allocation once their capacity is nq).
+/// Each entry sums the same contributions in the same order (leaf to root, from 0.0) as the
+/// dense routine, so the values are bitwise its columns; a coordinate appears once, in the
+/// order the walk first meets it. Columns of the dense routine not listed here are exactly
+/// zero or not selected.
+pub fn marker_jacobian_columns(
+    model: &Model,
+    data: &Data,
+    marker: MarkerId,
+    free: &[bool],
+    cols: &mut Vec<usize>,
+    vals: &mut Vec<[f64; 3]>,
+) {
+    cols.clear();
+    vals.clear();
+    let m = &model.markers()[marker.0];
+    let (n, node_from_segment) = model.segment_node[m.segment.0];
+    let p = data.node_world[n].apply_point(&node_from_segment.apply_point(&m.location));
+    let mut cur = Some(n);
+    while let Some(i) = cur {
+        let node = &model.nodes[i];
+        cur = node.parent;
+        let axis = match node.motion {
+            NodeMotion::Revolute(axis) | NodeMotion::Prismatic(axis) => axis,
+            NodeMotion::Fixed => continue,
+        };
+        let c = node.coordinate;
+        if !free[c] {
+            continue;
+        }
+        let x = &data.node_world[i];
+        let ds = data.ds[i];
+        let d = match node.motion {
+            NodeMotion::Revolute(_) => (x.rot * axis).cross(&(p - x.trans)),
+            _ => x.rot * axis,
+        };
+        let slot = match cols.iter().position(|&k| k == c) {
+            Some(s) => s,
+            None => {
+                cols.push(c);
+                vals.push([0.0; 3]);
+                cols.len() - 1
+            }
+        };
+        for k in 0..3 {
+            vals[slot][k] += d[k] * ds;
+        }
+    }
+}
+
 /// Bias acceleration `J̇q̇` of a segment point: angular acceleration and the classical
 /// acceleration of the point (world axes) when `q̈ = 0`, as `[α; a]` (same row order as
 /// [`point_jacobian`]). Requires [`crate::kinematics::forward_kinematics_velocity`].

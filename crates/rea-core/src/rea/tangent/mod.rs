@@ -140,9 +140,8 @@ impl Tangent {
         let (nq, np) = (self.nq, self.np);
         let base = k * nq * np;
         for j in 0..np {
-            for i in 0..nq {
-                self.frames[base + j * nq + i] = self.sq[(i, j)];
-            }
+            self.frames[base + j * nq..base + (j + 1) * nq]
+                .copy_from_slice(self.sq.col_as_slice(j));
         }
     }
 
@@ -159,13 +158,9 @@ impl Tangent {
         if !self.valid {
             return;
         }
-        let (nq, np) = (self.nq, self.np);
+        let np = self.np;
         let ok = if stage == 0 {
-            for j in 0..np {
-                for i in 0..nq {
-                    self.kq[0][(i, j)] = self.sqd[(i, j)];
-                }
-            }
+            self.kq[0].copy_from(&self.sqd);
             let (q, qd) = (&ws.yq, &ws.yqd);
             accel_tangent(
                 sim,
@@ -180,13 +175,29 @@ impl Tangent {
             )
         } else {
             for j in 0..np {
-                for i in 0..nq {
-                    self.tq[(i, j)] = self.sq[(i, j)] + ch * self.kq[stage - 1][(i, j)];
-                    let v = self.sqd[(i, j)] + ch * self.kqd[stage - 1][(i, j)];
-                    self.tqd[(i, j)] = v;
-                    self.kq[stage][(i, j)] = v;
+                let (sq, kq) = (self.sq.col_as_slice(j), self.kq[stage - 1].col_as_slice(j));
+                for (t, (s, k)) in self
+                    .tq
+                    .col_as_slice_mut(j)
+                    .iter_mut()
+                    .zip(sq.iter().zip(kq))
+                {
+                    *t = s + ch * k;
+                }
+                let (sqd, kqd) = (
+                    self.sqd.col_as_slice(j),
+                    self.kqd[stage - 1].col_as_slice(j),
+                );
+                for (t, (s, k)) in self
+                    .tqd
+                    .col_as_slice_mut(j)
+                    .iter_mut()
+                    .zip(sqd.iter().zip(kqd))
+                {
+                    *t = s + ch * k;
                 }
             }
+            self.kq[stage].copy_from(&self.tqd);
             let (q, qd) = (&ws.tq, &ws.tqd);
             accel_tangent(
                 sim,
@@ -209,15 +220,17 @@ impl Tangent {
             return;
         }
         for j in 0..self.np {
-            for i in 0..self.nq {
-                let k = &self.kq;
-                self.sq[(i, j)] += h / 6.0
-                    * (k[0][(i, j)] + 2.0 * k[1][(i, j)] + 2.0 * k[2][(i, j)] + k[3][(i, j)]);
-                let k = &self.kqd;
-                self.sqd[(i, j)] += h / 6.0
-                    * (k[0][(i, j)] + 2.0 * k[1][(i, j)] + 2.0 * k[2][(i, j)] + k[3][(i, j)]);
-            }
+            rk4_update(self.sq.col_as_slice_mut(j), &self.kq, j, h);
+            rk4_update(self.sqd.col_as_slice_mut(j), &self.kqd, j, h);
         }
+    }
+}
+
+/// `y += h/6 (k₀ + 2 k₁ + 2 k₂ + k₃)` for column `j` of the stage slopes `k`.
+fn rk4_update(y: &mut [f64], k: &[Mat<f64>; 4], j: usize, h: f64) {
+    let k: [&[f64]; 4] = std::array::from_fn(|s| k[s].col_as_slice(j));
+    for (i, y) in y.iter_mut().enumerate() {
+        *y += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
     }
 }
 

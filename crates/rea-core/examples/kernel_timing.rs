@@ -11,7 +11,9 @@
 //! ```
 
 use std::hint::black_box;
-use std::time::Instant;
+
+mod common;
+use common::{count_arg, min_per_call_us};
 
 use rea_core::builtin::full_body;
 use rea_core::data::Data;
@@ -20,33 +22,8 @@ use rea_core::kinematics::forward_kinematics;
 use rea_core::spatial::Vec3;
 use rea_core::testing::random_state;
 
-fn min_per_call_us(mut f: impl FnMut(), calls: usize, batches: usize) -> f64 {
-    for _ in 0..calls {
-        f();
-    }
-    let mut best = f64::INFINITY;
-    for _ in 0..batches {
-        let t0 = Instant::now();
-        for _ in 0..calls {
-            f();
-        }
-        best = best.min(t0.elapsed().as_secs_f64() * 1e6 / calls as f64);
-    }
-    best
-}
-
 fn main() -> Result<(), String> {
-    let arg = |i: usize, default: usize| -> Result<usize, String> {
-        match std::env::args().nth(i) {
-            None => Ok(default),
-            Some(s) => match s.parse::<usize>() {
-                Ok(v) if v >= 1 => Ok(v),
-                _ => Err(format!(
-                    "argument {i}: '{s}' is not a count >= 1 (usage: kernel_timing [calls] [batches])"
-                )),
-            },
-        }
-    };
+    let arg = |i: usize, default: usize| count_arg(i, default, "kernel_timing [calls] [batches]");
     let (calls, batches) = (arg(1, 100)?, arg(2, 5000)?);
     let model = full_body(1.75, 72.0).map_err(|e| e.to_string())?;
     let mut data = Data::new(&model);

@@ -55,12 +55,19 @@ pub fn point_jacobian(
     }
 }
 
-/// 3 x nq Jacobian of a marker's world position (the linear rows of [`point_jacobian`]).
-pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: MatMut<'_, f64>) {
-    out.fill(0.0);
+/// The node a marker's segment hangs on and the marker's world position (requires
+/// [`crate::kinematics::forward_kinematics`]).
+fn marker_node_and_position(model: &Model, data: &Data, marker: MarkerId) -> (usize, Vec3) {
     let m = &model.markers()[marker.0];
     let (n, node_from_segment) = model.segment_node[m.segment.0];
     let p = data.node_world[n].apply_point(&node_from_segment.apply_point(&m.location));
+    (n, p)
+}
+
+/// 3 x nq Jacobian of a marker's world position (the linear rows of [`point_jacobian`]).
+pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: MatMut<'_, f64>) {
+    out.fill(0.0);
+    let (n, p) = marker_node_and_position(model, data, marker);
     let mut cur = Some(n);
     while let Some(i) = cur {
         let node = &model.nodes[i];
@@ -103,9 +110,7 @@ pub fn marker_jacobian_columns(
 ) {
     cols.clear();
     vals.clear();
-    let m = &model.markers()[marker.0];
-    let (n, node_from_segment) = model.segment_node[m.segment.0];
-    let p = data.node_world[n].apply_point(&node_from_segment.apply_point(&m.location));
+    let (n, p) = marker_node_and_position(model, data, marker);
     let mut cur = Some(n);
     while let Some(i) = cur {
         let node = &model.nodes[i];

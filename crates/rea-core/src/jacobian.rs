@@ -55,12 +55,19 @@ pub fn point_jacobian(
     }
 }
 
-/// 3 x nq Jacobian of a marker's world position (the linear rows of [`point_jacobian`]).
-pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: MatMut<'_, f64>) {
-    out.fill(0.0);
+/// The node a marker's segment hangs on and the marker's world position (requires
+/// [`crate::kinematics::forward_kinematics`]).
+fn marker_node_and_position(model: &Model, data: &Data, marker: MarkerId) -> (usize, Vec3) {
     let m = &model.markers()[marker.0];
     let (n, node_from_segment) = model.segment_node[m.segment.0];
     let p = data.node_world[n].apply_point(&node_from_segment.apply_point(&m.location));
+    (n, p)
+}
+
+/// 3 x nq Jacobian of a marker's world position (the linear rows of [`point_jacobian`]).
+pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: MatMut<'_, f64>) {
+    out.fill(0.0);
+    let (n, p) = marker_node_and_position(model, data, marker);
     let mut cur = Some(n);
     while let Some(i) = cur {
         let node = &model.nodes[i];
@@ -83,6 +90,56 @@ pub fn marker_jacobian(model: &Model, data: &Data, marker: MarkerId, mut out: Ma
             NodeMotion::Fixed => {}
         }
         cur = node.parent;
+    }
+}
+
+/// The columns of [`marker_jacobian`] of the coordinates selected by `free` (nq) that can
+/// be non-zero: those driving the nodes on the marker's chain to the root, each with its 3
+/// entries, into `cols` / `vals` (cleared first; no allocation once their capacity is nq).
+/// Each entry sums the same contributions in the same order (leaf to root, from 0.0) as the
+/// dense routine, so the values are bitwise its columns; a coordinate appears once, in the
+/// order the walk first meets it. Columns of the dense routine not listed here are exactly
+/// zero or not selected.
+pub fn marker_jacobian_columns(
+    model: &Model,
+    data: &Data,
+    marker: MarkerId,
+    free: &[bool],
+    cols: &mut Vec<usize>,
+    vals: &mut Vec<[f64; 3]>,
+) {
+    cols.clear();
+    vals.clear();
+    let (n, p) = marker_node_and_position(model, data, marker);
+    let mut cur = Some(n);
+    while let Some(i) = cur {
+        let node = &model.nodes[i];
+        cur = node.parent;
+        let axis = match node.motion {
+            NodeMotion::Revolute(axis) | NodeMotion::Prismatic(axis) => axis,
+            NodeMotion::Fixed => continue,
+        };
+        let c = node.coordinate;
+        if !free[c] {
+            continue;
+        }
+        let x = &data.node_world[i];
+        let ds = data.ds[i];
+        let d = match node.motion {
+            NodeMotion::Revolute(_) => (x.rot * axis).cross(&(p - x.trans)),
+            _ => x.rot * axis,
+        };
+        let slot = match cols.iter().position(|&k| k == c) {
+            Some(s) => s,
+            None => {
+                cols.push(c);
+                vals.push([0.0; 3]);
+                cols.len() - 1
+            }
+        };
+        for k in 0..3 {
+            vals[slot][k] += d[k] * ds;
+        }
     }
 }
 

@@ -153,6 +153,9 @@ struct Outcome {
     kinematic_error: f64,
     /// RMS over frames and non-root coordinates of REA's moments minus the truth, N m.
     moment_error: f64,
+    /// As `kinematic_error`, of the standard pipeline's kinematics (IK, filtered), rad: what
+    /// REA starts from.
+    standard_kinematic_error: f64,
 }
 
 fn analyse(
@@ -185,12 +188,13 @@ fn analyse(
     let nq = truth.nq();
     let [a, _] = res.window;
     let root = truth.root_coordinates();
-    let (mut ek, mut nk, mut em, mut nm) = (0.0, 0usize, 0.0, 0usize);
+    let (mut ek, mut nk, mut em, mut nm, mut es) = (0.0, 0usize, 0.0, 0usize, 0.0);
     for k in 0..res.rea.time.len() {
         for i in 0..nq {
             let t = trial.q[(a + k) * nq + i];
             if truth.coordinates()[i].kind == CoordinateKind::Rotational {
                 ek += (res.rea.q[k * nq + i] - t).powi(2);
+                es += (res.q_filtered[(a + k) * nq + i] - t).powi(2);
                 nk += 1;
             }
             if !root.contains(&i) {
@@ -204,6 +208,7 @@ fn analyse(
         torso_com,
         kinematic_error: (ek / nk as f64).sqrt(),
         moment_error: (em / nm as f64).sqrt(),
+        standard_kinematic_error: (es / nk as f64).sqrt(),
     };
     (res, out)
 }
@@ -226,7 +231,7 @@ fn recovery(noise_sd: f64, seed: u64) -> (Outcome, Outcome, Model) {
     assert!(res.adjusted_model.is_some());
     let tc = truth.segments()[truth.segment_id("torso").unwrap().0].com;
     eprintln!(
-        "noise {:.0} mm: total mass {:.3} kg (truth {:.3}), torso COM error ({:.2}, {:.2}, {:.2}) mm; kinematic error {:.3} -> {:.3} deg, moment error {:.3} -> {:.3} N m",
+        "noise {:.0} mm: total mass {:.3} kg (truth {:.3}), torso COM error ({:.2}, {:.2}, {:.2}) mm; kinematic error {:.3} -> {:.3} deg (standard pipeline {:.3}), moment error {:.3} -> {:.3} N m",
         noise_sd * 1e3,
         with.total_mass,
         truth.total_mass(),
@@ -235,6 +240,7 @@ fn recovery(noise_sd: f64, seed: u64) -> (Outcome, Outcome, Model) {
         (with.torso_com[2] - tc.z) * 1e3,
         without.kinematic_error.to_degrees(),
         with.kinematic_error.to_degrees(),
+        with.standard_kinematic_error.to_degrees(),
         without.moment_error,
         with.moment_error
     );
@@ -246,8 +252,10 @@ fn torso_com(m: &Model) -> Vec3 {
 }
 
 /// From the exact kinematics of the truth (no IK, no filter) the estimate is the truth to
-/// round-off: the torso mass factor 1/1.12, its COM back at the model's, the rest at 1.
-/// Tolerance 1e-6: the residual is round-off, so the prior (SD 0.1 / 5 cm) weighs nothing.
+/// the quadrature error of the integral form: the torso mass factor 1/1.12, its COM back
+/// at the model's, the rest at 1. Tolerance 1e-4 (m for the COM): Simpson's rule over the
+/// intervals and the time step recovered from `q`, `q̇` (measured 1.2e-5 on the mass
+/// factor; the acceleration form was exact to round-off, the trapezoid 3e-3 off).
 #[test]
 fn exact_kinematics_give_the_truth() {
     use rea_core::adjust::{Observations, estimate::estimate};
@@ -274,7 +282,7 @@ fn exact_kinematics_give_the_truth() {
     let tc = torso_com(&truth);
     let want = [1.0 / 1.12, 1.0, tc.x, tc.y, tc.z];
     for (p, w) in e.parameters.iter().zip(want) {
-        assert!((p.value - w).abs() < 1e-6, "{}: {} vs {w}", p.name, p.value);
+        assert!((p.value - w).abs() < 1e-4, "{}: {} vs {w}", p.name, p.value);
     }
     let adjusted = rea_core::adjust::adjusted_model(&wrong, &e).unwrap();
     assert!((adjusted.total_mass() - truth.total_mass()).abs() < 1e-4);
@@ -282,11 +290,11 @@ fn exact_kinematics_give_the_truth() {
 }
 
 /// Issue 16, "Done when", without noise, through the whole pipeline (IK, 6 Hz filter,
-/// one gait cycle): total mass within 0.05 kg (measured 0.02), torso COM within 0.5 mm
-/// anterior (0.23 mm; the vertical is held at the model's, `com_axes = "xz"`); REA's
-/// joint-moment error against the truth at least 30 % smaller than without adjustment
-/// (4.37 -> 1.02 N m). Not met (see `vertical_com_and_kinematics_at_the_issues_tolerances`):
-/// the kinematic error.
+/// one gait cycle): total mass within 0.05 kg (measured 0.042), torso COM within 0.5 mm
+/// anterior (0.19 mm) and vertical (held at the model's value by the default `com_axes =
+/// "xz"`, which is the truth's here); REA's joint-moment error against the truth at least
+/// 30 % smaller than without adjustment (4.37 -> 1.00 N m). Not met: the kinematic error
+/// (see `kinematic_error_at_the_issues_tolerance`).
 #[test]
 fn wrong_torso_is_recovered_without_noise() {
     let (without, with, truth) = recovery(0.0, 1);
@@ -296,11 +304,13 @@ fn wrong_torso_is_recovered_without_noise() {
         "total mass {}",
         with.total_mass
     );
-    assert!(
-        (with.torso_com[0] - tc.x).abs() < 0.5e-3,
-        "torso COM x {:?} vs {tc:?}",
-        with.torso_com
-    );
+    for a in [0, 1] {
+        assert!(
+            (with.torso_com[a] - tc[a]).abs() < 0.5e-3,
+            "torso COM {:?} vs {tc:?}",
+            with.torso_com
+        );
+    }
     assert!(
         with.moment_error <= 0.7 * without.moment_error,
         "moment error {} vs {} without",
@@ -309,56 +319,86 @@ fn wrong_torso_is_recovered_without_noise() {
     );
 }
 
-/// Issue 16, "Done when", at 6 mm marker noise: total mass within 0.5 kg (measured 0.10).
+/// Issue 16, "Done when", at 6 mm marker noise (one cycle): total mass within 0.5 kg
+/// (measured 0.005), torso COM within 5 mm anterior (1.9 mm) and vertical (held at the
+/// model's, see above), REA's joint-moment error at least 30 % smaller than without
+/// adjustment (4.60 -> 1.86 N m) and its kinematic error not larger (0.666 -> 0.656 deg).
+///
+/// Regression: the estimate used the acceleration form of the whole-body equations, whose
+/// regressor and residual both carry the noise of the filtered accelerations (errors in
+/// the variables: a bias that more trials do not remove). The torso COM came out 23 mm
+/// anterior of the truth here (35 mm for seed 1, 29 mm over 8 pooled cycles, i.e. at the
+/// wrong model's value) and the moment error grew (4.6 -> 5.2 N m). Replacing only the
+/// accelerations of the noise-free pipeline's observations by the noisy ones reproduced the
+/// error (32, 64, 20, 12 mm for seeds 1-4); replacing the coordinates or the speeds did not
+/// (below 2 and 3 mm), and IK's mean torso and lumbar angles were within 0.15 deg of the
+/// truth (no lean). The integral (momentum) form (`adjust::estimate`) needs no
+/// accelerations.
 #[test]
-fn total_mass_is_recovered_at_6_mm_noise() {
-    let (_, with, truth) = recovery(0.006, 3);
+fn regression_torso_com_at_6_mm_noise() {
+    let (without, with, truth) = recovery(0.006, 3);
+    let tc = torso_com(&truth);
     assert!(
         (with.total_mass - truth.total_mass()).abs() < 0.5,
         "total mass {}",
         with.total_mass
     );
+    for a in [0, 1] {
+        assert!(
+            (with.torso_com[a] - tc[a]).abs() < 5e-3,
+            "torso COM {:?} vs {tc:?}",
+            with.torso_com
+        );
+    }
+    assert!(
+        with.moment_error <= 0.7 * without.moment_error,
+        "moment error {} vs {} without",
+        with.moment_error,
+        without.moment_error
+    );
+    assert!(
+        with.kinematic_error <= without.kinematic_error,
+        "kinematic error {} vs {} without",
+        with.kinematic_error,
+        without.kinematic_error
+    );
 }
 
-/// The parts of issue 16's "Done when" that rea does not meet yet, measured (run with
-/// `--ignored`): without noise the REA kinematic error (0.199 -> 0.185 deg: the
-/// mocap/force-plate offset REA estimates absorbs most of a constant COM error already;
-/// COM 0.23 mm anterior, the vertical held at the model's by the default `com_axes = "xz"`;
-/// with "xyz" it came out 18 mm off); at 6 mm the torso COM (23 mm anterior, 43 mm lateral,
-/// SE 24 mm: the residual noise of one cycle does not determine it) and REA's errors
-/// (kinematics 0.666 -> 0.662 deg, moments 4.6 -> 5.2 N m).
+/// The part of issue 16's "Done when" that rea does not meet (run with `--ignored`): REA's
+/// kinematic error against the truth 30 % smaller with the adjustment. Measured: 0.199 ->
+/// 0.185 deg without noise, 0.666 -> 0.656 deg at 6 mm, while the standard pipeline's own
+/// kinematics (IK, filtered: REA's input) are 0.185 and 0.655 deg from the truth. The
+/// adjusted REA is at that floor: the model error's share of the kinematic error is all
+/// removed, but it is 7 % (no noise) and 2 % (6 mm) of the total; the rest is IK and
+/// filter error, which no inertial correction changes.
 #[test]
 #[ignore]
-fn vertical_com_and_kinematics_at_the_issues_tolerances() {
+fn kinematic_error_at_the_issues_tolerance() {
     for (noise, seed) in [(0.0, 1), (0.006, 3)] {
-        let (without, with, truth) = recovery(noise, seed);
-        let tc = torso_com(&truth);
-        let tol = if noise == 0.0 { 0.5e-3 } else { 5e-3 };
+        let (without, with, _) = recovery(noise, seed);
         assert!(
-            (with.torso_com[0] - tc.x).abs() < tol,
-            "torso COM x {:?} vs {tc:?}",
-            with.torso_com
+            with.kinematic_error <= 0.7 * without.kinematic_error,
+            "noise {noise}: kinematic error {} vs {} without (standard pipeline {})",
+            with.kinematic_error,
+            without.kinematic_error,
+            with.standard_kinematic_error
         );
-        assert!(
-            (with.torso_com[1] - tc.y).abs() < tol,
-            "torso COM y {:?} vs {tc:?}",
-            with.torso_com
-        );
-        assert!(with.kinematic_error <= 0.7 * without.kinematic_error);
-        assert!(with.moment_error <= 0.7 * without.moment_error);
     }
 }
 
-/// Issue 16's torso COM at 6 mm marker noise, measured over more data: the standard
-/// pipeline's observations of 1, 2, 4 and 8 trials (the synthetic gait, one cycle each,
-/// noise seeds 1-8) pooled into one `mass+com` estimate, with the COM's horizontal axes
-/// (`xz`, the default) and all three (`xyz`). Checks that pooling shrinks the standard
-/// errors (8 trials: below 0.6 of one trial's; 1/sqrt(8) = 0.35 for independent trials)
-/// and that every estimated component is within 4 SE of the truth (the SEs are honest).
-/// Prints the errors against issue 16's 5 mm. Ignored: about a minute (8 pipeline runs).
-/// `cargo test --release -p rea-core --test adjust -- --ignored --nocapture torso_com_over`
+/// Issue 16's torso COM at 6 mm marker noise over more data: the standard pipeline's
+/// observations of 1, 2, 4 and 8 trials (the synthetic gait, one cycle each, noise seeds
+/// 1-8) pooled into one `mass+com` estimate, with the COM's horizontal axes (`xz`, the
+/// default) and all three (`xyz`). Checks that the anterior and lateral components are
+/// within issue 16's 5 mm (measured with `xz`: 1.4, 1.6, 1.0, 0.4 mm anterior), that
+/// pooling shrinks their standard errors (8 trials: below 0.6 of one trial's; 1/sqrt(8) =
+/// 0.35 for independent trials; measured 0.43) and that every estimated component is
+/// within 4 SE of the truth. The vertical (`xyz` only) is left to the prior (SE 37-46 mm,
+/// 50 mm prior) and checked against its SE only. The SEs are conservative: 13.9 mm for
+/// one cycle against a spread of about 1.5 mm over seeds 1-8. About 3 s (8 pipeline runs
+/// without REA's optimisation).
+/// `cargo test --release -p rea-core --test adjust -- --nocapture torso_com_over`
 #[test]
-#[ignore]
 fn torso_com_over_several_trials_at_6_mm() {
     use rea_core::adjust::{Observations, adjust_from_observations};
     use rea_core::pipeline::adjust::observations_from_result;
@@ -422,6 +462,13 @@ fn torso_com_over_several_trials_at_6_mm() {
                 se[2] * 1e3,
                 truth.total_mass()
             );
+            for a in [0, 2] {
+                assert!(
+                    err[a].abs() < 5e-3,
+                    "{axes}, {n} trials, axis {a}: error {} m",
+                    err[a]
+                );
+            }
             for a in 0..3 {
                 if se[a] > 0.0 {
                     assert!(
@@ -435,7 +482,7 @@ fn torso_com_over_several_trials_at_6_mm() {
             if n == 1 {
                 first_se = se;
             } else if n == 8 {
-                for a in 0..3 {
+                for a in [0, 2] {
                     assert!(
                         se[a] <= 0.6 * first_se[a],
                         "{axes}, axis {a}: SE {} -> {} m",
@@ -443,6 +490,67 @@ fn torso_com_over_several_trials_at_6_mm() {
                         se[a]
                     );
                 }
+            }
+        }
+    }
+}
+
+/// The momentum regressor: `d/dt (Σ H_s π_s)` along a trajectory (central finite difference
+/// of `q(t) = q0 + q̇0 t + q̈0 t²/2`, `q̇(t) = q̇0 + q̈0 t`) plus `Σ G_s π_s` equals RNEA's root
+/// wrench at `(q0, q̇0, q̈0)`, on random trees and the built-in model. Tolerance 1e-6
+/// relative: O(h²) truncation at h = 1e-5.
+#[test]
+fn momentum_regressor_rate_plus_gravity_is_the_rnea_root_wrench() {
+    use rea_core::adjust::regressor::segment_momentum_regressors;
+    let mut models: Vec<Model> = (0..4)
+        .map(|seed| random_tree(seed, 7, seed % 2 == 0, true).unwrap())
+        .collect();
+    models.push(full_body(1.75, 72.0).unwrap());
+    for (i, model) in models.iter().enumerate() {
+        let mut data = Data::new(model);
+        let ns = model.n_segments();
+        let params: Vec<[f64; N_PARAMS]> = model
+            .segments()
+            .iter()
+            .map(|sg| standard_parameters(sg.mass, &sg.com, &sg.inertia))
+            .collect();
+        let sum = |y: &[[[f64; N_PARAMS]; 6]]| {
+            let mut w = [0.0; 6];
+            for (ys, pi) in y.iter().zip(&params) {
+                let ws = apply(ys, pi);
+                (0..6).for_each(|k| w[k] += ws[k]);
+            }
+            w
+        };
+        for seed in 0..3 {
+            let (q0, qd0, qdd0) = random_state(model, 200 + seed);
+            let h = 1e-5;
+            let mut mom = [[0.0; 6]; 2];
+            let (mut hy, mut gy) = (
+                vec![[[0.0; N_PARAMS]; 6]; ns],
+                vec![[[0.0; N_PARAMS]; 6]; ns],
+            );
+            for (m, t) in mom.iter_mut().zip([h, -h]) {
+                let q: Vec<f64> = (0..q0.len())
+                    .map(|j| q0[j] + qd0[j] * t + 0.5 * qdd0[j] * t * t)
+                    .collect();
+                let qd: Vec<f64> = (0..q0.len()).map(|j| qd0[j] + qdd0[j] * t).collect();
+                segment_momentum_regressors(model, &mut data, &q, &qd, &mut hy, &mut gy);
+                *m = sum(&hy);
+            }
+            segment_momentum_regressors(model, &mut data, &q0, &qd0, &mut hy, &mut gy);
+            let grav = sum(&gy);
+            rnea(model, &mut data, &q0, &qd0, &qdd0, &[]);
+            let g = ground_wrench(&data);
+            let want = [g.f.x, g.f.y, g.f.z, g.n.x, g.n.y, g.n.z];
+            let scale = want.iter().map(|v| v.abs()).fold(1.0, f64::max);
+            for k in 0..6 {
+                let got = (mom[0][k] - mom[1][k]) / (2.0 * h) + grav[k];
+                assert!(
+                    (got - want[k]).abs() < 1e-6 * scale,
+                    "model {i} state {seed} row {k}: momentum rate + gravity {got} vs rnea {}",
+                    want[k]
+                );
             }
         }
     }

@@ -179,17 +179,16 @@ fn subject01_rea_estimate_beside_rra() {
             adj.estimate.unidentifiable.len(),
             adj.seconds * 1e3,
         );
-        // The weighted least squares never leaves a larger weighted residual than the model.
-        let w = |r: [f64; 6]| {
-            (0..6)
-                .map(|k| (r[k] / if k < 3 { 15.0 } else { 50.0 }).powi(2))
-                .sum::<f64>()
-        };
+        // The weighted least squares never leaves a larger weighted residual of the rows it
+        // fits (the integral form's interval means) than the model. The frame-by-frame
+        // residual printed above is not what is fitted: it may grow a little (FY, FZ here).
+        let [rss0, rss1] = adj.estimate.fit_rss;
         assert!(
-            w(after) <= w(before) * (1.0 + 1e-9),
-            "{} {after:?} vs {before:?}",
+            rss1 <= rss0 * (1.0 + 1e-9),
+            "{}: fitted rows' weighted RSS {rss1} vs {rss0} at the model",
             mode.as_str()
         );
+        let _ = before;
         assert!(adj.applied);
     }
 }

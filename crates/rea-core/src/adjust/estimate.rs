@@ -24,7 +24,9 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::regressor::{N_PARAMS, SegmentRegressor, apply, segment_regressors};
+use super::regressor::{
+    N_PARAMS, SegmentRegressor, apply, segment_momentum_regressors, segment_regressors,
+};
 use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::model::{Model, SegmentId};
@@ -127,6 +129,12 @@ pub struct Estimate {
     pub iterations: usize,
     /// Residual SD per weighted row at the estimate (before the correlation inflation).
     pub sigma: f64,
+    /// Frames per interval of the integral form the fit used, or `None` when it used the
+    /// acceleration form (no continuous run of 5 frames).
+    pub interval_frames: Option<usize>,
+    /// Weighted residual sum of squares of the rows fitted, at the model's parameters and at
+    /// the estimate.
+    pub fit_rss: [f64; 2],
 }
 
 /// Per-frame regressors, shifted to the base origin.
@@ -144,7 +152,27 @@ fn shift(v: &mut [f64; 6], p: &Vec3) {
     v[5] = m.z;
 }
 
-fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
+/// The base segment's origin (world) at the state last passed to the kinematics.
+fn base_origin(model: &Model, data: &Data) -> Vec3 {
+    let (node, node_from_segment) = model.segment_node[model.base_segment().0];
+    data.node_world[node].compose(&node_from_segment).trans
+}
+
+/// Moves the moment rows of every column of `y` to the point `p` (`M_p = M_o − p × F`).
+fn shift_columns(y: &mut SegmentRegressor, p: &Vec3) {
+    for j in 0..N_PARAMS {
+        let mut col = [0.0; 6];
+        for i in 0..6 {
+            col[i] = y[i][j];
+        }
+        shift(&mut col, p);
+        for i in 3..6 {
+            y[i][j] = col[i];
+        }
+    }
+}
+
+fn check_shapes(model: &Model, obs: &Observations) -> Result<()> {
     let nq = model.nq();
     let n = obs.n_frames();
     for (what, v) in [("q", &obs.q), ("qd", &obs.qd), ("qdd", &obs.qdd)] {
@@ -156,8 +184,17 @@ fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
             ));
         }
     }
+    Ok(())
+}
+
+/// The acceleration form: per frame, the regressor of the ground's wrench and the measured
+/// wrench, moments about the base segment's origin of that frame. Used for the residuals
+/// that are reported (the standard pipeline's, frame by frame).
+fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
+    check_shapes(model, obs)?;
+    let nq = model.nq();
+    let n = obs.n_frames();
     let ns = model.n_segments();
-    let base = model.base_segment().0;
     let mut data = Data::new(model);
     let mut y = vec![[[0.0; N_PARAMS]; 6]; n * ns];
     let mut w = obs.wrench.clone();
@@ -172,23 +209,171 @@ fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
             &obs.qdd[r],
             yk,
         );
-        let (node, node_from_segment) = model.segment_node[base];
-        let p = data.node_world[node].compose(&node_from_segment).trans;
-        for ys in yk.iter_mut() {
-            for j in 0..N_PARAMS {
-                let mut col = [0.0; 6];
-                for i in 0..6 {
-                    col[i] = ys[i][j];
-                }
-                shift(&mut col, &p);
-                for i in 3..6 {
-                    ys[i][j] = col[i];
-                }
-            }
-        }
+        let p = base_origin(model, &data);
+        yk.iter_mut().for_each(|ys| shift_columns(ys, &p));
         shift(&mut w[k], &p);
     }
     Ok(Frames { y, w, ns })
+}
+
+/// The frame interval `dt` (s) of the observations and, per pair of consecutive frames,
+/// whether they belong to one continuous motion. The observations carry no times, so `dt`
+/// is the median over frame pairs of the least-squares solution of the corrected
+/// trapezoidal rule `Δq = dt (q̇₀ + q̇₁)/2 − dt² (q̈₁ − q̈₀)/12` (error O(dt⁵); the plain
+/// trapezoid's O(dt³) term biased `dt` by +0.05 % on the synthetic gait at 120 Hz); a pair is
+/// continuous when `|Δq − dt q̄̇|∞ ≤ 1e-3 + 0.2 |dt q̄̇|∞` (a trial boundary of concatenated
+/// observations, [`Observations::append`], jumps by far more).
+fn frame_step(obs: &Observations, nq: usize) -> (f64, Vec<bool>) {
+    let n = obs.n_frames();
+    let at = |v: &[f64], k: usize, i: usize| v[k * nq + i];
+    let mean_speed = |k: usize, i: usize| 0.5 * (at(&obs.qd, k, i) + at(&obs.qd, k + 1, i));
+    // The step of pair k given an estimate `dt0` for the O(dt²) correction.
+    let step = |k: usize, dt0: f64| {
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..nq {
+            let v = mean_speed(k, i);
+            let corr = dt0 * dt0 / 12.0 * (at(&obs.qdd, k + 1, i) - at(&obs.qdd, k, i));
+            num += (at(&obs.q, k + 1, i) - at(&obs.q, k, i) + corr) * v;
+            den += v * v;
+        }
+        (den > 0.0 && num > 0.0).then_some(num / den)
+    };
+    let median = |dt0: f64| {
+        let mut r: Vec<f64> = (0..n.saturating_sub(1))
+            .filter_map(|k| step(k, dt0))
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).copied()
+    };
+    let Some(mut dt) = median(0.0) else {
+        return (0.0, vec![false; n.saturating_sub(1)]);
+    };
+    for _ in 0..2 {
+        dt = median(dt).unwrap_or(dt);
+    }
+    let continuous = (0..n.saturating_sub(1))
+        .map(|k| {
+            let (mut err, mut size) = (0.0f64, 0.0f64);
+            for i in 0..nq {
+                let d = dt * mean_speed(k, i);
+                err = err.max((at(&obs.q, k + 1, i) - at(&obs.q, k, i) - d).abs());
+                size = size.max(d.abs());
+            }
+            err <= 1e-3 + 0.2 * size
+        })
+        .collect();
+    (dt, continuous)
+}
+
+/// Frames per interval of the integral form: three periods of the kinematic filter's
+/// cutoff (`3 rate / f_c = 6` correlation lengths; 0.5 s at 6 Hz), at most half the
+/// longest continuous run, at least 2, even (Simpson's rule).
+fn interval_frames(obs: &Observations, longest_run: usize) -> usize {
+    let len = (6.0 * obs.correlation_frames.max(1.0)).round() as usize;
+    (len.min(longest_run / 2) / 2 * 2).max(2)
+}
+
+/// The integral (momentum) form of the whole-body equations, which needs no accelerations:
+/// over an interval `[t0, t1]` of `L` frames, `Σ_s (ΔH_s / T + mean G_s) π_s = mean w`
+/// (`T = t1 − t0`, means by Simpson's rule, `H_s`, `G_s` of
+/// [`segment_momentum_regressors`]), one interval starting at every frame of each
+/// continuous run ([`frame_step`]); moments about the base segment's origin at the
+/// interval's middle frame (a fixed point over the interval). Returns the rows and `L`, or
+/// `None` when no run has `L + 1` frames.
+fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, usize)>> {
+    check_shapes(model, obs)?;
+    let nq = model.nq();
+    let n = obs.n_frames();
+    let ns = model.n_segments();
+    let (dt, continuous) = frame_step(obs, nq);
+    // Frames of the longest continuous run.
+    let mut longest_run = 0;
+    let mut run = 1;
+    for &c in &continuous {
+        run = if c { run + 1 } else { 1 };
+        longest_run = longest_run.max(run);
+    }
+    if longest_run < 5 {
+        return Ok(None);
+    }
+    let len = interval_frames(obs, longest_run);
+    if !(dt > 0.0) {
+        return Ok(None);
+    }
+    let mut data = Data::new(model);
+    let zero = [[0.0; N_PARAMS]; 6];
+    let (mut h, mut g) = (vec![zero; n * ns], vec![zero; n * ns]);
+    let mut origin = vec![Vec3::zeros(); n];
+    for k in 0..n {
+        let r = k * nq..(k + 1) * nq;
+        segment_momentum_regressors(
+            model,
+            &mut data,
+            &obs.q[r.clone()],
+            &obs.qd[r],
+            &mut h[k * ns..(k + 1) * ns],
+            &mut g[k * ns..(k + 1) * ns],
+        );
+        origin[k] = base_origin(model, &data);
+    }
+    let (mut y, mut w) = (Vec::new(), Vec::new());
+    let t = len as f64 * dt;
+    let mut start = 0;
+    while start < n {
+        let mut end = start;
+        while end + 1 < n && continuous[end] {
+            end += 1;
+        }
+        // Run start..=end.
+        for k0 in start..(end + 1).saturating_sub(len) {
+            let k1 = k0 + len;
+            let p = origin[(k0 + k1) / 2];
+            // Simpson's rule (`len` is even): the trapezoid's O(dt²) error of the reaction's
+            // mean left the torso mass factor 3e-3 off on exact synthetic kinematics.
+            let weight = |k: usize| {
+                let w = if k == k0 || k == k1 {
+                    1.0
+                } else if (k - k0) % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
+                w / (3.0 * len as f64)
+            };
+            for s in 0..ns {
+                let mut z = zero;
+                for i in 0..6 {
+                    for j in 0..N_PARAMS {
+                        z[i][j] = (h[k1 * ns + s][i][j] - h[k0 * ns + s][i][j]) / t;
+                    }
+                }
+                for k in k0..=k1 {
+                    let c = weight(k);
+                    for i in 0..6 {
+                        for j in 0..N_PARAMS {
+                            z[i][j] += c * g[k * ns + s][i][j];
+                        }
+                    }
+                }
+                shift_columns(&mut z, &p);
+                y.push(z);
+            }
+            let mut m = [0.0; 6];
+            for k in k0..=k1 {
+                let c = weight(k);
+                for i in 0..6 {
+                    m[i] += c * obs.wrench[k][i];
+                }
+            }
+            shift(&mut m, &p);
+            w.push(m);
+        }
+        start = end + 1;
+    }
+    if w.is_empty() {
+        return Ok(None);
+    }
+    Ok(Some((Frames { y, w, ns }, len)))
 }
 
 /// Segment parameters of the current unknowns.
@@ -555,16 +740,24 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
     }
     let (lay, u) = unknowns(model, problem);
     let np = lay.n;
-    let fr = regressor_frames(model, obs)?;
+    let frames = regressor_frames(model, obs)?;
+    let integral = integral_frames(model, obs)?;
+    let corr = obs.correlation_frames.max(1.0);
+    // The fit: the integral form when the observations have an interval's worth of
+    // continuous frames, else the acceleration form.
+    let (rows, corr) = match &integral {
+        Some((fr, len)) => (fr, corr.max(*len as f64)),
+        None => (&frames, corr),
+    };
+    let n_rows = rows.w.len();
     let fit = Fit {
         model,
-        fr: &fr,
+        fr: rows,
         lay: &lay,
         problem,
-        n_frames: n,
+        n_frames: n_rows,
     };
-    let corr = obs.correlation_frames.max(1.0);
-    let dof = ((6 * n) as f64 - np as f64).max(1.0);
+    let dof = ((6 * n_rows) as f64 - np as f64).max(1.0);
     let (x, sigma2, iterations, hdata) = fit_map(&fit, &u, dof);
     // Posterior covariance and identifiability at the estimate.
     let s2 = sigma2 * corr;
@@ -577,6 +770,12 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         msg: "the posterior information matrix is singular".into(),
     })?;
     let (singular_values, unidentifiable) = identifiability(&hdata, &u, s2);
+    // The reported residuals are the standard pipeline's, frame by frame.
+    let report = Fit {
+        fr: &frames,
+        n_frames: n,
+        ..fit
+    };
     let Unknowns { x0, lo, hi, .. } = &u;
     let tol = |a: usize| 1e-9 * (hi[a] - lo[a]).abs().max(1e-12);
     let parameters = (0..np)
@@ -595,10 +794,12 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         covariance,
         singular_values,
         unidentifiable,
-        residual_before: fit.residuals(x0),
-        residual_after: fit.residuals(&x),
+        residual_before: report.residuals(x0),
+        residual_after: report.residuals(&x),
         iterations,
         sigma: sigma2.sqrt(),
+        interval_frames: integral.as_ref().map(|(_, len)| *len),
+        fit_rss: [fit.rss(x0), fit.rss(&x)],
     })
 }
 

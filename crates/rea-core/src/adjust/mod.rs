@@ -405,6 +405,8 @@ impl ModelAdjustment {
                 "singular_values_note": "of the regressor with rows divided by the residual SD (inflated by the frames per independent sample) and columns scaled by the prior SD; below 1 the prior dominates",
                 "unidentifiable": est.unidentifiable,
                 "residual_sd_weighted": est.sigma,
+                "interval_frames": est.interval_frames,
+                "interval_frames_note": "the fit uses the integral (momentum) form of the whole-body equations over intervals of this many frames (no accelerations); null: the acceleration form (too few continuous frames)",
             },
             "parameters": est.parameters,
             "n_frames": self.n_frames,

@@ -95,3 +95,42 @@ pub fn apply(y: &SegmentRegressor, pi: &[f64; N_PARAMS]) -> [f64; 6] {
     }
     w
 }
+
+/// Fills `momentum` and `gravity` (one [`SegmentRegressor`] each per segment,
+/// `model.n_segments()`) at (`q`, `qd`): the columns of each segment's spatial momentum
+/// `h_s = I_s v_s` (rows: linear momentum, then angular momentum about the world origin;
+/// world axes) and of the wrench `−I_s a_g` that holds it against gravity (`a_g` the
+/// gravitational acceleration as a spatial motion). The two give the regressor of
+/// [`segment_regressors`] without accelerations: `Y_s(q, q̇, q̈) π_s = d/dt (H_s π_s) +
+/// G_s π_s` (Featherstone 2008 eq. 2.71, `f = d(I v)/dt` in a fixed frame, and gravity as
+/// the base acceleration); checked against finite differences of the momentum in
+/// tests/rust/adjust.rs. Runs the world-frame kinematics ([`world_pass`]) without
+/// accelerations.
+pub fn segment_momentum_regressors(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    momentum: &mut [SegmentRegressor],
+    gravity: &mut [SegmentRegressor],
+) {
+    world_pass::<false>(model, data, q, qd, None);
+    let a0 = crate::spatial::Motion::new(Vec3::zeros(), -model.gravity());
+    let outs = momentum.iter_mut().zip(gravity.iter_mut());
+    for (s, (h, g)) in outs.enumerate().take(model.n_segments()) {
+        let (node, node_from_segment) = model.segment_node[s];
+        let world = data.node_world[node].compose(&node_from_segment);
+        let v = data.vw[node];
+        for j in 0..N_PARAMS {
+            let iw = world.apply_inertia(&basis(j));
+            let fh = iw.mul_motion(&v);
+            let fg = iw.mul_motion(&a0);
+            for r in 0..3 {
+                h[r][j] = fh.f[r];
+                h[3 + r][j] = fh.n[r];
+                g[r][j] = fg.f[r];
+                g[3 + r][j] = fg.n[r];
+            }
+        }
+    }
+}

@@ -289,24 +289,25 @@ fn exact_kinematics_give_the_truth() {
     assert!(e.unidentifiable.is_empty(), "{:?}", e.unidentifiable);
 }
 
-/// Issue 16, "Done when", without noise, through the whole pipeline (IK, 6 Hz filter,
-/// one gait cycle): total mass within 0.05 kg (measured 0.042), torso COM within 0.5 mm
-/// anterior (0.19 mm) and vertical (held at the model's value by the default `com_axes =
-/// "xz"`, which is the truth's here); REA's joint-moment error against the truth at least
-/// 30 % smaller than without adjustment (4.37 -> 1.00 N m). Not met: the kinematic error
-/// (see `kinematic_error_at_the_issues_tolerance`).
-#[test]
-fn wrong_torso_is_recovered_without_noise() {
-    let (without, with, truth) = recovery(0.0, 1);
-    let tc = torso_com(&truth);
+/// Issue 16's "Done when" on one recovery: total mass within `mass_tol` kg, the torso COM's
+/// anterior (x) and vertical (y) components within `com_tol` m, REA's joint-moment error
+/// at least 30 % smaller with the adjustment.
+fn check_issue_tolerances(
+    without: &Outcome,
+    with: &Outcome,
+    truth: &Model,
+    mass_tol: f64,
+    com_tol: f64,
+) {
+    let tc = torso_com(truth);
     assert!(
-        (with.total_mass - truth.total_mass()).abs() < 0.05,
+        (with.total_mass - truth.total_mass()).abs() < mass_tol,
         "total mass {}",
         with.total_mass
     );
     for a in [0, 1] {
         assert!(
-            (with.torso_com[a] - tc[a]).abs() < 0.5e-3,
+            (with.torso_com[a] - tc[a]).abs() < com_tol,
             "torso COM {:?} vs {tc:?}",
             with.torso_com
         );
@@ -317,6 +318,18 @@ fn wrong_torso_is_recovered_without_noise() {
         with.moment_error,
         without.moment_error
     );
+}
+
+/// Issue 16, "Done when", without noise, through the whole pipeline (IK, 6 Hz filter,
+/// one gait cycle): total mass within 0.05 kg (measured 0.042), torso COM within 0.5 mm
+/// anterior (0.19 mm) and vertical (held at the model's value by the default `com_axes =
+/// "xz"`, which is the truth's here); REA's joint-moment error against the truth at least
+/// 30 % smaller than without adjustment (4.37 -> 1.00 N m). Not met: the kinematic error
+/// (see `kinematic_error_at_the_issues_tolerance`).
+#[test]
+fn wrong_torso_is_recovered_without_noise() {
+    let (without, with, truth) = recovery(0.0, 1);
+    check_issue_tolerances(&without, &with, &truth, 0.05, 0.5e-3);
 }
 
 /// Issue 16, "Done when", at 6 mm marker noise (one cycle): total mass within 0.5 kg
@@ -337,25 +350,7 @@ fn wrong_torso_is_recovered_without_noise() {
 #[test]
 fn regression_torso_com_at_6_mm_noise() {
     let (without, with, truth) = recovery(0.006, 3);
-    let tc = torso_com(&truth);
-    assert!(
-        (with.total_mass - truth.total_mass()).abs() < 0.5,
-        "total mass {}",
-        with.total_mass
-    );
-    for a in [0, 1] {
-        assert!(
-            (with.torso_com[a] - tc[a]).abs() < 5e-3,
-            "torso COM {:?} vs {tc:?}",
-            with.torso_com
-        );
-    }
-    assert!(
-        with.moment_error <= 0.7 * without.moment_error,
-        "moment error {} vs {} without",
-        with.moment_error,
-        without.moment_error
-    );
+    check_issue_tolerances(&without, &with, &truth, 0.5, 5e-3);
     assert!(
         with.kinematic_error <= without.kinematic_error,
         "kinematic error {} vs {} without",

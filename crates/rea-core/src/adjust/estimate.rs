@@ -4,19 +4,36 @@
 //! mass `α_g m`, the same centre of mass and inertia `α_g I_c`: a scaled copy, as RRA
 //! distributes its mass change and OpenSim's Scale tool preserves the mass distribution) and
 //! the centre of mass `c_s` (segment frame, inertia about the centre of mass kept) of the
-//! chosen segments. Per frame `k`, the residual is the standard pipeline's residual
-//! `r_k(x) = W (Σ_s Y_s,k π_s(x) − w_k)` (moments about the base segment's origin), and
+//! chosen segments. Per frame `k`, the standard pipeline's residual is
+//! `r_k(x) = W (Σ_s Y_s,k π_s(x) − w_k)` (moments about the base segment's origin; reported
+//! before and after). The fit uses its integral (momentum) form instead (`integral_frames`):
+//! per interval `j` of `T` (three periods of the kinematic cutoff), the mean of `r` over the
+//! interval written without accelerations, `r̄_j(x) = W (Σ_s (ΔH_s,j / T + Ḡ_s,j) π_s(x) −
+//! w̄_j)`, and
 //!
 //! ```text
-//!   min_x  Σ_k |r_k(x)|² / σ²  +  Σ_j ((x_j − x0_j) / sd_j)²   subject to  lo ≤ x ≤ hi
+//!   min_x  Σ_j |r̄_j(x)|² / σ²  +  Σ_j ((x_j − x0_j) / sd_j)²   subject to  lo ≤ x ≤ hi
 //! ```
+//!
+//! Why: the accelerations of filtered noisy kinematics carry their noise into the regressor
+//! and into the residual at once (errors in the variables), which biases least squares and
+//! does not average out over more frames. Measured on the synthetic wrong torso at 6 mm
+//! marker noise: the anterior torso COM 23-35 mm off with the acceleration form, 29 mm over 8
+//! pooled cycles; the noisy accelerations alone in noise-free observations reproduced it,
+//! the noisy coordinates or speeds did not. In the integral form the noise enters through the
+//! speeds at the interval's ends, and its bias falls as `1/T²` (1.9 mm at three cutoff
+//! periods; docs/subject01.md, "Model adjustment"). Identifying parameters from the
+//! integrated equations of motion to avoid accelerations is the idea of the energy model of
+//! robot identification (Gautier M., Khalil W. 1988, "On the identification of the inertial
+//! parameters of robots", Proc. 27th IEEE CDC), applied here to the whole-body momentum.
 //!
 //! solved by Gauss–Newton (`π_s` is bilinear in `α` and `c`: a few iterations) with a
 //! box-constrained quadratic step (active set). `σ²` is the residual variance, estimated
 //! from the fit. The standard errors come from the posterior covariance `H⁻¹` of the
 //! Bayesian linear regression at the estimate (Gelman et al. 2013, ch. 14) with `σ²`
-//! inflated by the number of frames per independent sample (the filtered kinematics are
-//! correlated over `rate / (2 f_c)` frames). The fit itself weighs the frames as
+//! inflated by the number of rows per independent sample (the larger of the filtered
+//! kinematics' correlation, `rate / (2 f_c)` frames, and the interval length: conservative,
+//! about 10 times the spread over noise seeds on the synthetic cycle). The fit itself weighs the frames as
 //! independent, so the prior only regularises what the data leave open: measured on the
 //! synthetic wrong torso without noise (one cycle), the inflated weighting in the fit left
 //! the anterior torso COM 2.1 mm off (the prior pulling toward the wrong model), the

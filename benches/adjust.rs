@@ -26,6 +26,8 @@ fn adjust(c: &mut Criterion) {
         qdd: inputs.qdd.clone(),
         wrench: measured_wrenches(&inputs.contacts, 0..133),
         correlation_frames: 10.0,
+        time: inputs.time.clone(),
+        trial_starts: Vec::new(),
     };
     let mut five = Observations::default();
     for _ in 0..5 {

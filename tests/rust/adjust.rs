@@ -254,8 +254,59 @@ fn torso_com(m: &Model) -> Vec3 {
 /// From the exact kinematics of the truth (no IK, no filter) the estimate is the truth to
 /// the quadrature error of the integral form: the torso mass factor 1/1.12, its COM back
 /// at the model's, the rest at 1. Tolerance 1e-4 (m for the COM): Simpson's rule over the
-/// intervals and the time step recovered from `q`, `q̇` (measured 1.2e-5 on the mass
-/// factor; the acceleration form was exact to round-off, the trapezoid 3e-3 off).
+/// intervals (measured 1.2e-5 on the mass factor with the time step recovered from `q`,
+/// `q̇`; the acceleration form was exact to round-off, the trapezoid 3e-3 off).
+/// Two trials at different frame rates (120 and 60 Hz), pooled with
+/// `Observations::append`: the estimate is the truth as for one trial (measured: mass
+/// factor 6e-6 off, COM 1e-7 m). Before the observations carried their times, the time step
+/// was recovered from `q`, `q̇` as one median over all frames, which cannot be right for
+/// both rates (not run against that code: its observations had no times to give).
+#[test]
+fn trials_at_different_rates_pool_to_the_truth() {
+    use rea_core::adjust::{Observations, estimate::estimate};
+    let truth = full_body(1.75, 72.0).unwrap();
+    let wrong = wrong_model(&truth);
+    let mut obs = Observations::default();
+    for rate_hz in [120.0, 60.0] {
+        let trial = synthesize(
+            &truth,
+            &SynthSettings {
+                rate_hz,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let n = trial.n_frames();
+        let inputs = trial.trial_inputs(0..n);
+        obs.append(Observations {
+            q: inputs.q.clone(),
+            qd: inputs.qd.clone(),
+            qdd: inputs.qdd.clone(),
+            wrench: rea_core::adjust::measured_wrenches(&inputs.contacts, 0..n),
+            correlation_frames: rate_hz / 12.0,
+            time: inputs.time.clone(),
+            trial_starts: Vec::new(),
+        });
+    }
+    assert_eq!(obs.trial_starts.len(), 1);
+    let p = AdjustSettings::default()
+        .problem(&wrong, AdjustMode::MassCom, &mut Vec::new())
+        .unwrap();
+    let e = estimate(&wrong, &obs, &p).unwrap();
+    let tc = torso_com(&truth);
+    let want = [1.0 / 1.12, 1.0, tc.x, tc.z];
+    eprintln!(
+        "{:?}",
+        e.parameters
+            .iter()
+            .map(|p| (&p.name, p.value))
+            .collect::<Vec<_>>()
+    );
+    for (p, w) in e.parameters.iter().zip(want) {
+        assert!((p.value - w).abs() < 1e-3, "{}: {} vs {w}", p.name, p.value);
+    }
+}
+
 #[test]
 fn exact_kinematics_give_the_truth() {
     use rea_core::adjust::{Observations, estimate::estimate};
@@ -270,6 +321,8 @@ fn exact_kinematics_give_the_truth() {
         qdd: inputs.qdd.clone(),
         wrench: rea_core::adjust::measured_wrenches(&inputs.contacts, 0..n),
         correlation_frames: 10.0,
+        time: inputs.time.clone(),
+        trial_starts: Vec::new(),
     };
     // All three COM components (the default estimates the horizontal ones only).
     let p = AdjustSettings {

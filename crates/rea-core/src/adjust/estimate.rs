@@ -86,6 +86,11 @@ pub struct Observations {
     /// Frames per independent sample (>= 1): the sampling rate over twice the kinematic
     /// filter's cutoff.
     pub correlation_frames: f64,
+    /// (n) time of each frame, s: uniform within a trial.
+    pub time: Vec<f64>,
+    /// First frame of each trial after the first ([`Observations::append`]): frames on either
+    /// side of a start are not one continuous motion.
+    pub trial_starts: Vec<usize>,
 }
 
 impl Observations {
@@ -100,10 +105,17 @@ impl Observations {
         } else {
             1.0
         };
+        let n = self.n_frames();
+        if n > 0 {
+            self.trial_starts.push(n);
+        }
+        self.trial_starts
+            .extend(other.trial_starts.iter().map(|k| k + n));
         self.q.extend(other.q);
         self.qd.extend(other.qd);
         self.qdd.extend(other.qdd);
         self.wrench.extend(other.wrench);
+        self.time.extend(other.time);
     }
 }
 
@@ -201,6 +213,20 @@ fn check_shapes(model: &Model, obs: &Observations) -> Result<()> {
             ));
         }
     }
+    if obs.time.len() != n {
+        return Err(Error::shape(
+            "model adjustment time",
+            format!("{n} frames"),
+            obs.time.len(),
+        ));
+    }
+    if let Some(k) = obs.trial_starts.iter().find(|k| **k == 0 || **k >= n) {
+        return Err(Error::invalid(
+            "model adjustment trial_starts",
+            format!("frames 1..{n}"),
+            k.to_string(),
+        ));
+    }
     Ok(())
 }
 
@@ -233,53 +259,27 @@ fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
     Ok(Frames { y, w, ns })
 }
 
-/// The frame interval `dt` (s) of the observations and, per pair of consecutive frames,
-/// whether they belong to one continuous motion. The observations carry no times, so `dt`
-/// is the median over frame pairs of the least-squares solution of the corrected
-/// trapezoidal rule `Δq = dt (q̇₀ + q̇₁)/2 − dt² (q̈₁ − q̈₀)/12` (error O(dt⁵); the plain
-/// trapezoid's O(dt³) term biased `dt` by +0.05 % on the synthetic gait at 120 Hz); a pair is
-/// continuous when `|Δq − dt q̄̇|∞ ≤ 1e-3 + 0.2 |dt q̄̇|∞` (a trial boundary of concatenated
-/// observations, [`Observations::append`], jumps by far more).
-fn frame_step(obs: &Observations, nq: usize) -> (f64, Vec<bool>) {
+/// Per pair of consecutive frames, whether they belong to one continuous motion: the same
+/// trial ([`Observations::trial_starts`]) and a time step within 1 % of the trial's first
+/// (a gap in the frames is a break).
+fn continuous_pairs(obs: &Observations) -> Vec<bool> {
     let n = obs.n_frames();
-    let at = |v: &[f64], k: usize, i: usize| v[k * nq + i];
-    let mean_speed = |k: usize, i: usize| 0.5 * (at(&obs.qd, k, i) + at(&obs.qd, k + 1, i));
-    // The step of pair k given an estimate `dt0` for the O(dt²) correction.
-    let step = |k: usize, dt0: f64| {
-        let (mut num, mut den) = (0.0, 0.0);
-        for i in 0..nq {
-            let v = mean_speed(k, i);
-            let corr = dt0 * dt0 / 12.0 * (at(&obs.qdd, k + 1, i) - at(&obs.qdd, k, i));
-            num += (at(&obs.q, k + 1, i) - at(&obs.q, k, i) + corr) * v;
-            den += v * v;
+    let mut out = vec![false; n.saturating_sub(1)];
+    let mut step = f64::NAN;
+    for (k, c) in out.iter_mut().enumerate() {
+        if k == 0 || obs.trial_starts.contains(&k) {
+            step = f64::NAN;
         }
-        (den > 0.0 && num > 0.0).then_some(num / den)
-    };
-    let median = |dt0: f64| {
-        let mut r: Vec<f64> = (0..n.saturating_sub(1))
-            .filter_map(|k| step(k, dt0))
-            .collect();
-        r.sort_by(f64::total_cmp);
-        r.get(r.len() / 2).copied()
-    };
-    let Some(mut dt) = median(0.0) else {
-        return (0.0, vec![false; n.saturating_sub(1)]);
-    };
-    for _ in 0..2 {
-        dt = median(dt).unwrap_or(dt);
+        if obs.trial_starts.contains(&(k + 1)) {
+            continue;
+        }
+        let dt = obs.time[k + 1] - obs.time[k];
+        if step.is_nan() {
+            step = dt;
+        }
+        *c = dt > 0.0 && (dt - step).abs() <= 0.01 * step;
     }
-    let continuous = (0..n.saturating_sub(1))
-        .map(|k| {
-            let (mut err, mut size) = (0.0f64, 0.0f64);
-            for i in 0..nq {
-                let d = dt * mean_speed(k, i);
-                err = err.max((at(&obs.q, k + 1, i) - at(&obs.q, k, i) - d).abs());
-                size = size.max(d.abs());
-            }
-            err <= 1e-3 + 0.2 * size
-        })
-        .collect();
-    (dt, continuous)
+    out
 }
 
 /// Frames per interval of the integral form: three periods of the kinematic filter's
@@ -294,7 +294,7 @@ fn interval_frames(obs: &Observations, longest_run: usize) -> usize {
 /// over an interval `[t0, t1]` of `L` frames, `Σ_s (ΔH_s / T + mean G_s) π_s = mean w`
 /// (`T = t1 − t0`, means by Simpson's rule, `H_s`, `G_s` of
 /// [`segment_momentum_regressors`]), one interval starting at every frame of each
-/// continuous run ([`frame_step`]); moments about the base segment's origin at the
+/// continuous run ([`continuous_pairs`]); moments about the base segment's origin at the
 /// interval's middle frame (a fixed point over the interval). Returns the rows and `L`, or
 /// `None` when no run has `L + 1` frames.
 fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, usize)>> {
@@ -302,7 +302,7 @@ fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, 
     let nq = model.nq();
     let n = obs.n_frames();
     let ns = model.n_segments();
-    let (dt, continuous) = frame_step(obs, nq);
+    let continuous = continuous_pairs(obs);
     // Frames of the longest continuous run.
     let mut longest_run = 0;
     let mut run = 1;
@@ -314,9 +314,6 @@ fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, 
         return Ok(None);
     }
     let len = interval_frames(obs, longest_run);
-    if !(dt > 0.0) {
-        return Ok(None);
-    }
     let mut data = Data::new(model);
     let zero = [[0.0; N_PARAMS]; 6];
     let (mut h, mut g) = (vec![zero; n * ns], vec![zero; n * ns]);
@@ -334,7 +331,6 @@ fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, 
         origin[k] = base_origin(model, &data);
     }
     let (mut y, mut w) = (Vec::new(), Vec::new());
-    let t = len as f64 * dt;
     let mut start = 0;
     while start < n {
         let mut end = start;
@@ -344,6 +340,7 @@ fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, 
         // Run start..=end.
         for k0 in start..(end + 1).saturating_sub(len) {
             let k1 = k0 + len;
+            let t = obs.time[k1] - obs.time[k0];
             let p = origin[(k0 + k1) / 2];
             // Simpson's rule (`len` is even): the trapezoid's O(dt²) error of the reaction's
             // mean left the torso mass factor 3e-3 off on exact synthetic kinematics.

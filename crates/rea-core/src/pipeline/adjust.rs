@@ -54,6 +54,10 @@ pub fn pipeline_observations(
             .map(|k| std::array::from_fn(|i| filtered[k * 6 + i]))
             .collect(),
         correlation_frames: (rate / (2.0 * fc)).max(1.0),
+        // The pipeline's uniform time base (crate::time_base): frame k at k / rate from the
+        // trial's first.
+        time: (a..=b).map(|k| k as f64 / rate).collect(),
+        trial_starts: Vec::new(),
     })
 }
 

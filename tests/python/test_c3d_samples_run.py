@@ -183,16 +183,22 @@ def test_standard_residuals_are_of_plausible_size(run):
     assert np.linalg.norm(rms) < weight / 3.0, rms
 
 
-def ezc3d_feet(path, z_up, assignments):
-    """ezc3d's plate forces and centres of pressure in OpenSim's axes (turned as
-    --z-up-to-y-up says), summed per foot of rea's assignment: {foot: (time, force (n, 3)
-    N, [(plate time mask, cop (n, 3) m, vertical force)])}."""
+def ezc3d_plates(path):
+    """ezc3d's force plates of the file (its own reading) and their sample times, s."""
     c = ezc3d.c3d(path, extract_forceplat_data=True)
     rate = c["parameters"]["POINT"]["RATE"]["value"][0]
     t0 = c["header"]["points"]["first_frame"] / rate
     plates = c["data"]["platform"]
     n = plates[0]["force"].shape[1]
-    t = t0 + np.arange(n) / (rate * n / c["data"]["points"].shape[2])
+    return t0 + np.arange(n) / (rate * n / c["data"]["points"].shape[2]), plates
+
+
+def ezc3d_feet(path, z_up, assignments):
+    """ezc3d's plate forces and centres of pressure in OpenSim's axes (turned as
+    --z-up-to-y-up says), summed per foot of rea's assignment: {foot: (time, force (n, 3)
+    N, [(plate time mask, cop (n, 3) m, vertical force)])}."""
+    t, plates = ezc3d_plates(path)
+    n = t.size
 
     def axes(v):
         v = v.T.copy()
@@ -246,13 +252,8 @@ def test_reactions_are_ezc3ds_plates_within_reas_adjustment(run):
 def plates_loaded_span(path, z_up, threshold=20.0):
     """First and last time (s) any plate of the file carries more than `threshold` N
     vertically, by ezc3d's own reading."""
-    c = ezc3d.c3d(path, extract_forceplat_data=True)
-    rate = c["parameters"]["POINT"]["RATE"]["value"][0]
-    t0 = c["header"]["points"]["first_frame"] / rate
-    plates = c["data"]["platform"]
-    n = plates[0]["force"].shape[1]
-    t = t0 + np.arange(n) / (rate * n / c["data"]["points"].shape[2])
-    loaded = np.zeros(n, dtype=bool)
+    t, plates = ezc3d_plates(path)
+    loaded = np.zeros(t.size, dtype=bool)
     for p in plates:
         vertical = p["force"][2] if z_up else p["force"][1]
         loaded |= np.abs(vertical) > threshold

@@ -531,11 +531,14 @@ pub fn run(
     )?;
     let model = adjusted_model.as_ref().unwrap_or(model);
     let measured = MeasuredWindow {
-        time: &time,
-        rate,
-        q: &q_filtered,
-        qd: &qd_filtered,
-        qdd: &qdd_filtered,
+        filtered: FilteredTrial {
+            time: &time,
+            rate,
+            q: &q_filtered,
+            qd: &qd_filtered,
+            qdd: &qdd_filtered,
+            spline: None,
+        },
         contacts: &contacts,
         reaction_span: reaction_span(trial.reactions.iter().chain(&assigned), &time),
         markers: &markers,
@@ -597,13 +600,8 @@ type WindowRuns = ((usize, usize), Vec<[usize; 2]>, Vec<[usize; 2]>);
 /// What step 6 solves on: the whole trial's filtered coordinates, reactions and markers on
 /// the kinematic time base, and the analysed window.
 struct MeasuredWindow<'a> {
-    /// (n_frames) s, and frames per second.
-    time: &'a [f64],
-    rate: f64,
-    /// (n_frames x nq) `q'`, `q̇'`, `q̈'`.
-    q: &'a [f64],
-    qd: &'a [f64],
-    qdd: &'a [f64],
+    /// The filtered coordinates (`spline` left `None`: [`solve_and_assess`] owns it).
+    filtered: FilteredTrial<'a>,
     contacts: &'a [GroundReaction],
     /// The frames every reaction has data for (see [`reaction_span`]).
     reaction_span: (usize, usize),
@@ -626,32 +624,28 @@ fn solve_and_assess(
 ) -> Result<(ReaResult, crate::fidelity::Fidelity)> {
     let (a, b) = measured.window;
     let nq = model.nq();
-    let bounds = segment_bounds(settings, measured.time, (a, b), warnings)?;
+    let bounds = segment_bounds(settings, measured.filtered.time, (a, b), warnings)?;
     let rea_settings = rea_settings_for(model, settings, measured.weights);
     // Cut into segments, each segment's measured motion is a spline of its own frames plus
     // one second on either side (see solve_window), and the whole-trial spline is freed:
     // on 10 minutes at 120 Hz it holds 93 MB.
     let spline = (bounds.len() == 1).then_some(spline);
     let filtered = FilteredTrial {
-        time: measured.time,
-        rate: measured.rate,
-        q: measured.q,
-        qd: measured.qd,
-        qdd: measured.qdd,
         spline: spline.as_ref(),
+        ..measured.filtered
     };
     let track_markers = measured.weights.iter().any(|w| *w > 0.0);
     let window = WindowInputs {
         contacts: measured.contacts,
         markers: track_markers.then_some(measured.markers),
         n_markers: model.n_markers(),
-        lead_frames: lead_frames(settings, measured.rate)?,
+        lead_frames: lead_frames(settings, filtered.rate)?,
         reaction_span: measured.reaction_span,
     };
     let rea = solve_window(model, &filtered, &window, &bounds, &rea_settings, observer)?;
     let fidelity = assess_window(
         model,
-        &measured.q[a * nq..(b + 1) * nq],
+        &filtered.q[a * nq..(b + 1) * nq],
         measured.weights,
         measured.contacts,
         [a, b],

@@ -189,7 +189,7 @@ pub fn trim_unsupported_ends(
     let b1 = tail
         .last()
         .map_or(b, |(r, _)| r.frames[0].saturating_sub(1));
-    let support: Vec<NoContactRun> = head
+    let mut support: Vec<NoContactRun> = head
         .iter()
         .chain(&tail)
         .filter(|(_, s)| *s)
@@ -206,7 +206,6 @@ pub fn trim_unsupported_ends(
             mean_vertical_acceleration: f64::NAN,
         })
         .collect();
-    let mut support = support;
     support.sort_by_key(|r| r.frames[0]);
     warnings.push(format!(
         "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): over {} no reaction is measured and the body is supported (over {}: mean vertical acceleration of the measured centre of mass {}; a foot on the floor off the plates, or a plate not recorded), and no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
@@ -320,14 +319,7 @@ fn split_by_fall(
         let (k0, k1) = (k.saturating_sub(1).max(lo), (k + 1).min(hi));
         (speed[k1 - lo] - speed[k0 - lo]) / (time[k1] - time[k0]) < falls
     };
-    let mut parts: Vec<([usize; 2], bool)> = Vec::new();
-    for k in f0..=f1 {
-        let label = falling(k);
-        match parts.last_mut() {
-            Some((p, l)) if *l == label => p[1] = k,
-            _ => parts.push(([k, k], label)),
-        }
-    }
+    let mut parts = coalesce((f0..=f1).map(|k| ([k, k], falling(k))));
     let step = (time[hi] - time[lo]) / (hi - lo) as f64;
     let seconds = |p: &[usize; 2]| (p[1] - p[0] + 1) as f64 * step;
     while parts.len() > 1 {
@@ -344,16 +336,22 @@ fn split_by_fall(
         let q = &mut parts[into].0;
         (q[0], q[1]) = (q[0].min(p[0]), q[1].max(p[1]));
         // Neighbours of one label left adjacent by the merge become one part.
-        let mut merged: Vec<([usize; 2], bool)> = Vec::with_capacity(parts.len());
-        for (p, l) in parts.drain(..) {
-            match merged.last_mut() {
-                Some((m, ml)) if *ml == l => m[1] = p[1],
-                _ => merged.push((p, l)),
-            }
-        }
-        parts = merged;
+        parts = coalesce(parts);
     }
     parts.into_iter().map(|(p, _)| p).collect()
+}
+
+/// Consecutive `[first, last]` parts in time order with their labels, adjacent parts of one
+/// label joined.
+fn coalesce(parts: impl IntoIterator<Item = ([usize; 2], bool)>) -> Vec<([usize; 2], bool)> {
+    let mut out: Vec<([usize; 2], bool)> = Vec::new();
+    for (p, l) in parts {
+        match out.last_mut() {
+            Some((m, ml)) if *ml == l => m[1] = p[1],
+            _ => out.push((p, l)),
+        }
+    }
+    out
 }
 
 /// The warning for the flight runs of the window `a..=b`.

@@ -122,10 +122,14 @@ class ReactionConsistency(TypedDict):
     """Do the reactions and the markers agree? Per world axis (x, y, z), the RMS distance
     (mm) between the measured motion's whole-body centre of mass and the path the
     measured reactions (``com_misfit_measured_mm``) or REA's reactions
-    (``com_misfit_rea_mm``) allow, initial position and velocity fitted."""
+    (``com_misfit_rea_mm``) allow, initial position and velocity fitted; and how far REA's
+    total reaction force is from the measured one (N, RMS and largest, plate calibration
+    included)."""
 
     com_misfit_measured_mm: List[float]
     com_misfit_rea_mm: List[float]
+    force_change_rms_n: List[float]
+    force_change_max_n: List[float]
     frames: int
 
 

@@ -87,21 +87,31 @@ fn time_range_window_and_errors() {
     };
     let e = run(&model, &lab, None, &settings, &mut no_observer()).unwrap_err();
     assert!(e.to_string().contains("window"), "{e}");
-    // A marker that never appears, and a model marker absent from the data: warnings.
+    // Two markers that never appear (one warning naming both), and a model marker absent
+    // from the data: warnings.
     let mut lab2 = lab.clone();
     let nm = lab2.marker_names.len();
     for k in 0..lab2.time.len() {
-        for c in 0..3 {
-            lab2.markers[(k * nm + 3) * 3 + c] = f64::NAN;
+        for m in [3, 4] {
+            for c in 0..3 {
+                lab2.markers[(k * nm + m) * 3 + c] = f64::NAN;
+            }
         }
     }
     lab2.marker_names[5] = "NotInModel".into();
     settings.window = Window::All;
     let res = run(&model, &lab2, None, &settings, &mut no_observer()).expect("pipeline");
+    let never: Vec<&String> = res
+        .warnings
+        .iter()
+        .filter(|w| w.contains("never measured"))
+        .collect();
+    assert_eq!(never.len(), 1, "{:?}", res.warnings);
     assert!(
-        res.warnings.iter().any(|w| w.contains("never measured")),
-        "{:?}",
-        res.warnings
+        never[0].starts_with("2 markers are never measured")
+            && never[0].contains(&lab2.marker_names[3])
+            && never[0].contains(&lab2.marker_names[4]),
+        "{never:?}"
     );
     assert!(
         res.warnings

@@ -32,6 +32,13 @@ pub struct ReactionConsistency {
     /// The same with REA's reactions (after the estimated plate calibration): the COM change
     /// REA made, net of a constant and a linear drift.
     pub rea: [f64; 3],
+    /// RMS over the frames, N, of REA's total reaction force minus the measured one, world
+    /// x, y, z: how far REA bent the measured reactions (the plate calibration included; the
+    /// paper's `force_sd` of 1e-7 N leaves only the calibration).
+    pub force_change_rms: [f64; 3],
+    /// The largest |REA's total reaction force minus the measured one| over the frames, N,
+    /// world x, y, z.
+    pub force_change_max: [f64; 3],
     /// Frames used.
     pub frames: usize,
 }
@@ -128,9 +135,19 @@ pub fn reaction_consistency(
         }
         out
     };
+    let (mut force_change_rms, mut force_change_max) = ([0.0; 3], [0.0; 3]);
+    for (m, r) in measured_force.iter().zip(rea_force) {
+        for a in 0..3 {
+            let d = r[a] - m[a];
+            force_change_rms[a] += d * d / nf as f64;
+            force_change_max[a] = f64::max(force_change_max[a], d.abs());
+        }
+    }
     Ok(ReactionConsistency {
         measured: misfit(measured_force),
         rea: misfit(rea_force),
+        force_change_rms: force_change_rms.map(f64::sqrt),
+        force_change_max,
         frames: nf,
     })
 }
@@ -197,6 +214,19 @@ mod tests {
             c.rea[2]
         );
         assert!(c.rea[0] < 1e-9 && c.rea[1] < 5e-5, "{:?}", c.rea);
+        // The force change is the bias on z, nothing elsewhere.
+        assert_eq!(c.force_change_rms[0], 0.0);
+        assert_eq!(c.force_change_max[1], 0.0);
+        assert!(
+            (c.force_change_rms[2] - bias).abs() < 1e-9,
+            "{:?}",
+            c.force_change_rms
+        );
+        assert!(
+            (c.force_change_max[2] - bias).abs() < 1e-9,
+            "{:?}",
+            c.force_change_max
+        );
         assert_eq!(c.frames, n);
         // Shapes are checked.
         assert!(reaction_consistency(&model, &time, &q[nq..], &force, &force).is_err());

@@ -805,6 +805,7 @@ fn match_markers(
         None => model.markers().iter().map(|m| m.weight).collect(),
     };
     let mut missing_in_data = Vec::new();
+    let mut never_measured = Vec::new();
     for (m, mk) in model.markers().iter().enumerate() {
         match trial.marker_names.iter().position(|n| *n == mk.name) {
             Some(d) => {
@@ -814,10 +815,7 @@ fn match_markers(
                     }
                 }
                 if (0..nf).all(|k| markers[(k * nm + m) * 3].is_nan()) {
-                    warnings.push(format!(
-                        "marker '{}' is never measured in the trial: not used",
-                        mk.name
-                    ));
+                    never_measured.push(mk.name.as_str());
                     weights[m] = 0.0;
                 }
             }
@@ -826,6 +824,17 @@ fn match_markers(
                 weights[m] = 0.0;
             }
         }
+    }
+    match never_measured.as_slice() {
+        [] => {}
+        [one] => warnings.push(format!(
+            "marker '{one}' is never measured in the trial: not used"
+        )),
+        all => warnings.push(format!(
+            "{} markers are never measured in the trial (not used): {}",
+            all.len(),
+            all.join(", ")
+        )),
     }
     warn_unmatched_markers(model, trial, &missing_in_data, warnings);
     if trial.coordinates.is_none() && weights.iter().filter(|w| **w > 0.0).count() < 3 {

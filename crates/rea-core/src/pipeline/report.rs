@@ -65,15 +65,19 @@ fn fidelity_section(model: &Model, res: &ReportData<'_>, summary: &Value) -> Str
                 v[2] * 1e3
             )
         };
+        let newton = |v: [f64; 3]| format!("{:.1} / {:.1} / {:.1} N", v[0], v[1], v[2]);
         let _ = write!(
             h,
             "<p style='font-size:13px'>Reactions against markers: the whole-body centre of mass of \
              the measured motion is {} (x / y / z RMS) from the path the measured reactions allow \
              (initial position and velocity fitted), {} from that of REA's reactions. A \
              residual-free motion with these reactions cannot keep the centre of mass much closer \
-             to the markers' than the first figure.</p>",
+             to the markers' than the first figure. REA's total reaction force differs from the \
+             measured one by {} (x / y / z RMS; largest {}), the plate calibration included.</p>",
             esc(&mm(c.measured)),
-            esc(&mm(c.rea))
+            esc(&mm(c.rea)),
+            esc(&newton(c.force_change_rms)),
+            esc(&newton(c.force_change_max))
         );
     }
     worst_coordinates(&mut h, model, res);

@@ -542,3 +542,41 @@ fn long_stages_report_progress() {
     assert!(segs.len() >= 2);
     assert!(rec.1 > 0, "optimiser iterations reported too");
 }
+
+/// A root with a coordinate locked in the model (here pelvis_list: a root that cannot roll)
+/// has fewer than six free coordinates, and the six whole-body equations then move the
+/// other joints: the pipeline says so before the result is judged.
+#[test]
+fn a_root_with_fewer_than_six_free_coordinates_is_named() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            duration: 0.6,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let mut builder = model.to_builder();
+    let list = model.coordinate_id("pelvis_list").expect("pelvis_list");
+    builder.coordinate_mut(list).expect("coordinate").locked = true;
+    let locked = builder.build().expect("model");
+    let mut settings = PipelineSettings::default();
+    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    let lab = trial.lab_trial();
+    let root_warning = |m| {
+        let res = run(m, &lab, None, &settings, &mut no_observer()).expect("pipeline");
+        res.warnings
+            .into_iter()
+            .filter(|w| w.contains("free coordinates, not 6"))
+            .collect::<Vec<_>>()
+    };
+    let w = root_warning(&locked);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("root has 5 free coordinates")
+            && w[0].contains("locked in the model: pelvis_list"),
+        "{w:?}"
+    );
+    assert!(root_warning(&model).is_empty());
+}

@@ -12,12 +12,43 @@ mod shared;
 #[allow(unused_imports, reason = "not every test binary reads shared data")]
 pub use shared::{shared_dataset, shared_dir};
 
-/// A fresh folder under the system temp dir.
-pub fn temp_dir(tag: &str) -> PathBuf {
+/// A fresh folder under the system temp dir, removed when the test that made it passes
+/// (kept after a failure, for a look at what the run wrote).
+pub struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for TempDir {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh folder `rea-cli-TAG-PID` under the system temp dir ([`TempDir`]).
+pub fn temp_dir(tag: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("rea-cli-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
 /// `rea ARGS` (`CARGO_BIN_EXE_rea`), not yet run.
@@ -117,7 +148,7 @@ pub fn with_previous_set(
     tag: &str,
     extra: &[&str],
     code: i32,
-) -> (PathBuf, DemoInputs, PathBuf, serde_json::Value) {
+) -> (TempDir, DemoInputs, PathBuf, serde_json::Value) {
     let d = temp_dir(tag);
     let inp = demo(&d);
     let out = d.join("out");

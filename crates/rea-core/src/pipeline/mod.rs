@@ -448,6 +448,7 @@ pub fn run(
     sample_rate(&trial.time, "marker")?;
     let mut warnings = Vec::new();
     let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
+    warn_constrained_root(model, &mut warnings);
 
     // 1. Marker matching.
     let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
@@ -757,6 +758,38 @@ fn attach_reaction_consistency(
         crate::fidelity::reaction_consistency(model, &rea.time, q_window, &measured, &adjusted)
     {
         fidelity.attach_consistency(c);
+    }
+}
+
+/// Warns when the model's root (the joints between the ground and the base segment) has
+/// fewer than six free coordinates: a planar pelvis, or root coordinates locked in the
+/// model. REA holds all six whole-body equations (Remy & Thelen 2009, eq. 9), so what the
+/// root's joint would hold in its missing directions (out of the plane, for a planar root)
+/// has to come from the other joints' accelerations: the joints move (the fidelity checks
+/// measure by how much). A constraint wrench in those directions is not modelled yet.
+fn warn_constrained_root(model: &Model, warnings: &mut Vec<String>) {
+    let root = model.root_coordinates();
+    let free: Vec<&str> = root
+        .iter()
+        .filter(|&&c| !model.coordinates()[c].locked)
+        .map(|&c| model.coordinates()[c].name.as_str())
+        .collect();
+    if free.len() < 6 {
+        let locked: Vec<&str> = root
+            .iter()
+            .filter(|&&c| model.coordinates()[c].locked)
+            .map(|&c| model.coordinates()[c].name.as_str())
+            .collect();
+        let locked = if locked.is_empty() {
+            String::new()
+        } else {
+            format!("; locked in the model: {}", locked.join(", "))
+        };
+        warnings.push(format!(
+            "the model's root has {} free coordinates, not 6 ({}{locked}): REA holds all six whole-body equations, so the loads the root's joint would take in its missing directions are balanced by moving the other joints (see the fidelity checks); unlock the root coordinates or give the model a 6-DOF root",
+            free.len(),
+            if free.is_empty() { "none".to_string() } else { free.join(", ") },
+        ));
     }
 }
 

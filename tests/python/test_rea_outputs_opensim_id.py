@@ -236,3 +236,51 @@ def test_opensim_id_on_rea_outputs(tmp_path, case, optimize):
     # where rea reports 1e-13); if that vanished OpenSim has fixed its CustomJoint and this
     # test should check OpenSim's solver directly, as for subject01.
     assert solver.max() > 1e3 * RESIDUAL_TOL, solver
+
+
+def test_opensim_id_on_rea_outputs_of_a_planar_pelvis(tmp_path):
+    """subject01's model with its out-of-plane pelvis coordinates locked (pelvis_list,
+    pelvis_rotation, pelvis_tz: a planar root, as 2-D gait models have): OpenSim's ID on
+    rea's outputs leaves no generalized force on the three free pelvis coordinates (what
+    OpenSim reports as such a model's residuals; the locked ones carry the joint's
+    constraint load), and REA keeps every joint angle within 1 deg RMS of the pipeline's
+    coordinates. Before, REA held all six whole-body equations and pushed the out-of-plane
+    loads into the joints (lumbar bending 23.7 deg off, fidelity fail)."""
+    import json
+    import re
+
+    d = "opensim-gait2354-subject01"
+    with open(shared(d, "subject01_simbody.osim")) as f:
+        text = f.read()
+    locked = ["pelvis_list", "pelvis_rotation", "pelvis_tz"]
+    for name in locked:
+        i = text.index(f'<Coordinate name="{name}"')
+        j = text.index("</Coordinate>", i)
+        block = re.sub(r"<locked>\s*false\s*</locked>", "<locked>true</locked>", text[i:j])
+        block = re.sub(r"<default_value>[^<]*</default_value>", "<default_value>0</default_value>", block)
+        text = text[:i] + block + text[j:]
+    model = tmp_path / "planar.osim"
+    model.write_text(text)
+    out = tmp_path / "out"
+    rea_run(out, "--model", str(model), "--markers", shared(d, "subject01_walk1.trc"),
+            "--grf", shared(d, "subject01_walk1_grf.mot"),
+            "--external-loads", shared(d, "subject01_walk1_grf.xml"),
+            "--ik-tasks", shared(d, "subject01_Setup_IK.xml"), "--start", "0.4", "--end", "1.6")
+    om = OpenSimWithLoads(str(model), str(out / "grf.xml"))
+    free = [om.uindex[n] for n in PELVIS if n not in locked]
+    worst = []
+    for t, q, u, a in rea_states(om, out):
+        om.set_state(t, q, u)
+        udot = np.zeros(om.nu)
+        for name, v in a.items():
+            udot[om.uindex[name]] = v
+        worst.append(np.abs(om.solve(udot)[free]).max())
+    worst = np.array(worst)
+    print(f"planar pelvis: OpenSim's ID on rea's outputs, largest free-pelvis generalized "
+          f"force {worst.max():.2e} over {len(worst)} frames")
+    assert len(worst) >= 70 and worst.max() < RESIDUAL_TOL, worst
+    with open(out / "summary.json") as f:
+        fidelity = json.load(f)["fidelity"]
+    assert fidelity["verdict"] != "fail", fidelity["checks"]
+    angles = [c for c in fidelity["changes"] if c["unit"] == "deg"]
+    assert max(c["rms"] for c in angles) < 1.0, angles

@@ -544,39 +544,99 @@ fn long_stages_report_progress() {
 }
 
 /// A root with a coordinate locked in the model (here pelvis_list: a root that cannot roll)
-/// has fewer than six free coordinates, and the six whole-body equations then move the
-/// other joints: the pipeline says so before the result is judged.
+/// has fewer than six free coordinates: the pipeline says so, REA holds the whole-body
+/// equations along the free directions only (the roll moment is the root joint's
+/// constraint load), and the joints keep the measured motion. Oracle: RNEA's generalized
+/// forces of the root's free coordinates on REA's motion and reactions (what OpenSim's ID
+/// reports as such a model's residuals) vanish. Before, the roll moment was pushed into
+/// the joints (subject01 with a planar pelvis: lumbar bending 23.7 deg off, fidelity fail).
 #[test]
-fn a_root_with_fewer_than_six_free_coordinates_is_named() {
+fn a_root_with_fewer_than_six_free_coordinates_holds_only_its_free_directions() {
     let model = full_body(1.75, 72.0).expect("model");
     let trial = synthesize(
         &model,
         &SynthSettings {
-            duration: 0.6,
+            duration: 1.2,
             ..Default::default()
         },
     )
     .expect("synth");
     let mut builder = model.to_builder();
-    let list = model.coordinate_id("pelvis_list").expect("pelvis_list");
-    builder.coordinate_mut(list).expect("coordinate").locked = true;
+    let out_of_plane = ["pelvis_list", "pelvis_rotation", "pelvis_tz"]
+        .map(|n| model.coordinate_id(n).expect("root coordinate"));
+    for c in out_of_plane {
+        builder.coordinate_mut(c).expect("coordinate").locked = true;
+    }
     let locked = builder.build().expect("model");
     let mut settings = PipelineSettings::default();
-    settings.rea.optimize = rea_core::rea::OptimizeMode::None;
+    settings.rea.optimize = rea_core::rea::OptimizeMode::Pelvis;
     let lab = trial.lab_trial();
-    let root_warning = |m| {
-        let res = run(m, &lab, None, &settings, &mut no_observer()).expect("pipeline");
-        res.warnings
-            .into_iter()
+    let root_warning = |w: &[String]| {
+        w.iter()
             .filter(|w| w.contains("free coordinates, not 6"))
+            .cloned()
             .collect::<Vec<_>>()
     };
-    let w = root_warning(&locked);
+    let res = run(&locked, &lab, None, &settings, &mut no_observer()).expect("pipeline");
+    let w = root_warning(&res.warnings);
     assert_eq!(w.len(), 1, "{w:?}");
     assert!(
-        w[0].contains("root has 5 free coordinates")
-            && w[0].contains("locked in the model: pelvis_list"),
+        w[0].contains("root has 3 free coordinates")
+            && w[0].contains("locked in the model: pelvis_list, pelvis_rotation, pelvis_tz"),
         "{w:?}"
     );
-    assert!(root_warning(&model).is_empty());
+    let nq = locked.nq();
+    let root = locked.root_coordinates();
+    let mut worst_root = 0.0f64;
+    for k in 0..res.rea.time.len() {
+        for &c in root
+            .iter()
+            .filter(|c| out_of_plane.iter().all(|o| o.0 != **c))
+        {
+            worst_root = worst_root.max(res.rea.moments[k * nq + c].abs());
+        }
+    }
+    assert!(worst_root < 1e-6, "root generalized force {worst_root:e}");
+    let after = res
+        .rea
+        .residual_after
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(after < 1e-6, "reported residual {after:e}");
+    // The pelvis cannot move sideways: no lateral change, whatever the estimated offset.
+    assert!(
+        res.rea.root_change_net_of_offset[2] < 1e-9,
+        "{:?}, offset {:?}",
+        res.rea.root_change_net_of_offset,
+        res.rea.offset
+    );
+    // Faithful: no angle far from the filtered measurement.
+    let worst_angle = res
+        .fidelity
+        .changes
+        .iter()
+        .filter(|c| matches!(c.unit, rea_core::fidelity::Unit::Rad))
+        .map(|c| c.max.to_degrees())
+        .fold(0.0f64, f64::max);
+    let worst_rms = res
+        .fidelity
+        .changes
+        .iter()
+        .filter(|c| matches!(c.unit, rea_core::fidelity::Unit::Rad))
+        .map(|c| c.rms.to_degrees())
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "largest angle change {worst_angle} deg, RMS {worst_rms} deg, verdict {:?}",
+        res.fidelity.verdict
+    );
+    assert!(worst_angle < 3.0, "largest angle change {worst_angle} deg");
+    assert!(
+        root_warning(
+            &run(&model, &lab, None, &settings, &mut no_observer())
+                .expect("pipeline")
+                .warnings
+        )
+        .is_empty()
+    );
 }

@@ -47,6 +47,7 @@ use crate::model::{CoordinateKind, Model, SegmentId};
 use crate::optimize::Status as OptimizerStatus;
 pub use crate::rea::settings::{FidelitySettings, Limits, Severity, Verdict};
 use crate::rea::{CostKind, OptimizeMode, ReaResult, ReaSettings};
+use crate::whole_body::root_translation_axes;
 
 /// Units of a check's value and threshold (SI; `summary.json` converts rad and m).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -444,13 +445,16 @@ fn root_origin_changes(
         let rows = k * nq..(k + 1) * nq;
         forward_kinematics(model, &mut data, &measured_q[rows.clone()]);
         let p0 = segment_pose(model, &data, root).trans;
+        // The root follows the offset only along the world axes it can translate (all of
+        // them unless it has fewer than six free directions, e.g. a planar pelvis).
+        let follows = root_translation_axes(model, &data, p0);
         forward_kinematics(model, &mut data, &result.q[rows]);
         let p1 = segment_pose(model, &data, root).trans;
         root_origin.push([p1[0], p1[1], p1[2]]);
         root_origin_measured.push([
-            p0[0] + offset[k][0],
-            p0[1] + offset[k][1],
-            p0[2] + offset[k][2],
+            p0[0] + follows[0] * offset[k][0],
+            p0[1] + follows[1] * offset[k][1],
+            p0[2] + follows[2] * offset[k][2],
         ]);
     }
     let seg = &model.segments()[root.0].name;

@@ -21,6 +21,7 @@ use crate::dynamics::world_pass;
 use crate::error::{Error, Result};
 use crate::joint::is_moving;
 use crate::model::Model;
+use crate::model::NodeMotion;
 use crate::spatial::Vec3;
 
 /// Number of unknowns of the whole-body equations for `n_contacts` reactions.
@@ -95,4 +96,114 @@ pub fn whole_body_equations(
         }
     }
     Ok(())
+}
+
+/// An orthonormal basis (its first `m` rows) of the directions in which the root's free
+/// coordinates can move the base segment, as 6-vectors pairing with the equations' rows
+/// `[ΣF; ΣM about point]` (`[v_point; ω]` per coordinate: power is `F·v + M·ω`), or `None`
+/// when the root is free in all six directions (the usual floating base: nothing to do).
+///
+/// A root with fewer than six free coordinates (a planar pelvis, root coordinates locked in
+/// the model) is held by its joint in the other directions. There the whole-body equations
+/// are the joint's constraint load, not a residual: only their components along these
+/// directions (the generalized forces of the root's free coordinates, what OpenSim's ID
+/// reports as the residuals of such a model) must vanish. Needs the poses of `data` (any
+/// kinematics pass); allocation-free.
+pub fn free_root_basis(model: &Model, data: &Data, point: Vec3) -> Option<([[f64; 6]; 6], usize)> {
+    let mut coords = [usize::MAX; 6];
+    let mut dirs = [[0.0f64; 6]; 6];
+    let mut k = 0;
+    let mut cur = Some(model.segment_node[model.base_segment().0].0);
+    while let Some(i) = cur {
+        let node = &model.nodes[i];
+        cur = node.parent;
+        if !is_moving(node) || model.coordinates()[node.coordinate].locked {
+            continue;
+        }
+        let slot = match coords[..k].iter().position(|&c| c == node.coordinate) {
+            Some(s) => s,
+            None if k < 6 => {
+                coords[k] = node.coordinate;
+                k += 1;
+                k - 1
+            }
+            None => return None,
+        };
+        let x = &data.node_world[i];
+        let ds = data.ds[i];
+        let (w, v) = match node.motion {
+            NodeMotion::Revolute(axis) => {
+                let w = x.rot * axis;
+                (w, w.cross(&(point - x.trans)))
+            }
+            NodeMotion::Prismatic(axis) => (Vec3::zeros(), x.rot * axis),
+            NodeMotion::Fixed => continue,
+        };
+        for r in 0..3 {
+            dirs[slot][r] += v[r] * ds;
+            dirs[slot][3 + r] += w[r] * ds;
+        }
+    }
+    if k == 6 {
+        return None;
+    }
+    // Gram-Schmidt; a direction dependent on the earlier ones adds no equation.
+    let scale = dirs[..k]
+        .iter()
+        .map(|d| d.iter().map(|x| x * x).sum::<f64>().sqrt())
+        .fold(0.0f64, f64::max);
+    let mut basis = [[0.0f64; 6]; 6];
+    let mut m = 0;
+    for d in &dirs[..k] {
+        let mut u = *d;
+        for b in &basis[..m] {
+            let p: f64 = (0..6).map(|r| b[r] * u[r]).sum();
+            (0..6).for_each(|r| u[r] -= p * b[r]);
+        }
+        let norm = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-9 * scale {
+            basis[m] = u.map(|x| x / norm);
+            m += 1;
+        }
+    }
+    Some((basis, m))
+}
+
+/// `v` replaced by its coordinates in `basis` (first `m` rows), zero below: the rows of
+/// the whole-body equations a constrained root leaves ([`free_root_basis`]).
+pub fn onto_free_root(basis: &[[f64; 6]; 6], m: usize, v: &mut [f64; 6]) {
+    let mut out = [0.0; 6];
+    for (o, b) in out.iter_mut().zip(&basis[..m]) {
+        *o = (0..6).map(|r| b[r] * v[r]).sum();
+    }
+    *v = out;
+}
+
+/// The part of `v` (a wrench `[F; M about point]`) along `basis` ([`free_root_basis`]): what
+/// the root's free coordinates feel; the rest is the root joint's constraint load.
+pub fn free_root_part(basis: &[[f64; 6]; 6], m: usize, v: &[f64; 6]) -> [f64; 6] {
+    let mut out = [0.0; 6];
+    for b in &basis[..m] {
+        let p: f64 = (0..6).map(|r| b[r] * v[r]).sum();
+        (0..6).for_each(|r| out[r] += p * b[r]);
+    }
+    out
+}
+
+/// 1 for each world axis the root can translate along at the pose of `data` (all three
+/// for a six-direction root), 0 otherwise: the axes along which the root follows a
+/// mocap/force-plate offset, so that "net of the offset" means something.
+pub fn root_translation_axes(model: &Model, data: &Data, point: Vec3) -> [f64; 3] {
+    match free_root_basis(model, data, point) {
+        None => [1.0; 3],
+        Some((basis, m)) => [0, 1, 2].map(|a| {
+            let mut e = [0.0; 6];
+            e[a] = 1.0;
+            if free_root_part(&basis, m, &e)[a] > 0.999 {
+                1.0
+            } else {
+                0.0
+            }
+        }),
+    }
 }

@@ -763,10 +763,10 @@ fn attach_reaction_consistency(
 
 /// Warns when the model's root (the joints between the ground and the base segment) has
 /// fewer than six free coordinates: a planar pelvis, or root coordinates locked in the
-/// model. REA holds all six whole-body equations (Remy & Thelen 2009, eq. 9), so what the
-/// root's joint would hold in its missing directions (out of the plane, for a planar root)
-/// has to come from the other joints' accelerations: the joints move (the fidelity checks
-/// measure by how much). A constraint wrench in those directions is not modelled yet.
+/// model. REA then holds the whole-body equations only along the root's free directions
+/// (`whole_body::free_root_basis`); the root's joint takes the rest as a constraint load, and
+/// the residuals reported are the part along the free directions, as OpenSim's ID reports
+/// residuals only for a model's coordinates.
 fn warn_constrained_root(model: &Model, warnings: &mut Vec<String>) {
     let root = model.root_coordinates();
     let free: Vec<&str> = root
@@ -786,7 +786,7 @@ fn warn_constrained_root(model: &Model, warnings: &mut Vec<String>) {
             format!("; locked in the model: {}", locked.join(", "))
         };
         warnings.push(format!(
-            "the model's root has {} free coordinates, not 6 ({}{locked}): REA holds all six whole-body equations, so the loads the root's joint would take in its missing directions are balanced by moving the other joints (see the fidelity checks); unlock the root coordinates or give the model a 6-DOF root",
+            "the model's root has {} free coordinates, not 6 ({}{locked}): REA holds the whole-body equations along those directions only, the root's joint takes the rest as a constraint load (not a residual), and the pelvis residuals are reported along the free directions",
             free.len(),
             if free.is_empty() { "none".to_string() } else { free.join(", ") },
         ));

@@ -24,7 +24,7 @@ use crate::jacobian::{point_bias_acceleration, point_jacobian};
 use crate::kinematics::{forward_kinematics_velocity, segment_pose};
 use crate::model::{Model, SegmentId};
 use crate::spatial::Vec3;
-use crate::whole_body::whole_body_equations;
+use crate::whole_body::{free_root_basis, onto_free_root, whole_body_equations};
 
 /// One contact's adjusted reaction at the current stage: force (N), moment (N m) and point
 /// (m), world axes, and whether the contact is active.
@@ -627,6 +627,19 @@ impl<'a> Simulator<'a> {
             f[3] -= r.y * fz - r.z * fy;
             f[4] -= r.z * fx - r.x * fz;
             f[5] -= r.x * fy - r.y * fx;
+        }
+        // A root with fewer than six free directions: only the equations along them hold
+        // (the rest is its joint's constraint load); zero rows send the step down the
+        // rank-revealing path, which solves the remaining ones.
+        if let Some((basis, m)) = free_root_basis(model, &ws.data, r) {
+            let mut a = ws.a.as_mut().subcols_mut(0, n);
+            for j in 0..n {
+                let mut col = [0.0; 6];
+                (0..6).for_each(|i| col[i] = a[(i, j)]);
+                onto_free_root(&basis, m, &mut col);
+                (0..6).for_each(|i| a[(i, j)] = col[i]);
+            }
+            onto_free_root(&basis, m, &mut f);
         }
         // b = f − A x*
         let a = ws.a.as_ref().subcols(0, n);

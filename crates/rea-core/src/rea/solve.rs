@@ -1226,10 +1226,11 @@ fn kinematic_change(
         let rows = k * nq..(k + 1) * nq;
         forward_kinematics(model, data, &q_measured[rows.clone()]);
         let p0 = segment_pose(model, data, root_seg).trans;
+        let follows = crate::whole_body::root_translation_axes(model, data, p0);
         forward_kinematics(model, data, &q[rows]);
         let p1 = segment_pose(model, data, root_seg).trans;
         for a in 0..3 {
-            root[a] += (p1[a] - p0[a] - offset[a]).powi(2) / nf as f64;
+            root[a] += (p1[a] - p0[a] - follows[a] * offset[a]).powi(2) / nf as f64;
         }
     }
     (rms_change, root.map(f64::sqrt))
@@ -1327,12 +1328,18 @@ fn frame_moments(
     residual_about_root(model, data, root)
 }
 
-/// The ground wrench of the last RNEA, as force and moment about the root segment origin.
+/// The ground wrench of the last RNEA, as force and moment about the root segment origin
+/// (its part along the root's free directions when the root has fewer than six).
 fn residual_about_root(model: &Model, data: &Data, root: SegmentId) -> [f64; 6] {
     let g: Force = ground_wrench(data);
     let p = segment_pose(model, data, root).trans;
     let m = g.n - p.cross(&g.f);
-    [g.f.x, g.f.y, g.f.z, m.x, m.y, m.z]
+    let r = [g.f.x, g.f.y, g.f.z, m.x, m.y, m.z];
+    // A root with fewer than six free directions: the rest is its joint's constraint load.
+    match crate::whole_body::free_root_basis(model, data, p) {
+        Some((basis, k)) => crate::whole_body::free_root_part(&basis, k, &r),
+        None => r,
+    }
 }
 
 fn marker_distances(

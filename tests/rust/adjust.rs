@@ -158,6 +158,18 @@ struct Outcome {
     standard_kinematic_error: f64,
 }
 
+/// The lab pipeline on `trial` with `model` and `settings`.
+fn run_on(model: &Model, trial: &SyntheticTrial, settings: &PipelineSettings) -> PipelineResult {
+    run(
+        model,
+        &trial.lab_trial(),
+        None,
+        settings,
+        &mut no_observer(),
+    )
+    .unwrap()
+}
+
 fn analyse(
     model: &Model,
     truth: &Model,
@@ -172,14 +184,7 @@ fn analyse(
         mode,
         ..Default::default()
     };
-    let res = run(
-        model,
-        &trial.lab_trial(),
-        None,
-        &settings,
-        &mut no_observer(),
-    )
-    .unwrap();
+    let res = run_on(model, trial, &settings);
     let adj = res.model_adjustment.as_ref().unwrap();
     let j = adj.to_json(model);
     let total_mass = j["total_mass_kg"]["after"].as_f64().unwrap();
@@ -434,55 +439,176 @@ fn kinematic_error_at_the_issues_tolerance() {
     }
 }
 
-/// Issue 16's torso COM at 6 mm marker noise over more data: the standard pipeline's
-/// observations of 1, 2, 4 and 8 trials (the synthetic gait, one cycle each, noise seeds
-/// 1-8) pooled into one `mass+com` estimate, with the COM's horizontal axes (`xz`, the
-/// default) and all three (`xyz`). Checks that the anterior and lateral components are
-/// within issue 16's 5 mm (measured with `xz`: 1.4, 1.6, 1.0, 0.4 mm anterior), that
-/// pooling shrinks their standard errors (8 trials: below 0.6 of one trial's; 1/sqrt(8) =
-/// 0.35 for independent trials; measured 0.43) and that every estimated component is
-/// within 4 SE of the truth. The vertical (`xyz` only) is left to the prior (SE 37-46 mm,
-/// 50 mm prior) and checked against its SE only. The SEs are conservative: 13.9 mm for
-/// one cycle against a spread of about 1.5 mm over seeds 1-8. About 3 s (8 pipeline runs
-/// without REA's optimisation).
-/// `cargo test --release -p rea-core --test adjust -- --nocapture torso_com_over`
-#[test]
-fn torso_com_over_several_trials_at_6_mm() {
-    use rea_core::adjust::{Observations, adjust_from_observations};
-    use rea_core::pipeline::adjust::observations_from_result;
-    let truth = full_body(1.75, 72.0).unwrap();
-    let wrong = wrong_model(&truth);
-    let tc = torso_com(&truth);
+/// The standard pipeline's observations (IK, filtered; window: one gait cycle; REA not
+/// run) of `trial` analysed with `model`.
+fn standard_observations(model: &Model, trial: &SyntheticTrial) -> rea_core::adjust::Observations {
     let mut settings = PipelineSettings {
         window: Window::Cycle,
         ..Default::default()
     };
     // The estimate needs the standard pipeline only.
     settings.rea.optimize = rea_core::rea::OptimizeMode::None;
-    let mut trials = Vec::new();
-    for seed in 1..=8 {
-        let trial = synthesize(
-            &truth,
-            &SynthSettings {
-                noise_sd: 0.006,
-                seed,
-                duration: 2.2,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let res = run(
-            &wrong,
-            &trial.lab_trial(),
-            None,
-            &settings,
-            &mut no_observer(),
-        )
-        .unwrap();
-        trials.push(observations_from_result(&wrong, &res, &trial.time, &settings).unwrap());
+    let res = run_on(model, trial, &settings);
+    rea_core::pipeline::adjust::observations_from_result(model, &res, &trial.time, &settings)
+        .unwrap()
+}
+
+/// The wrong torso model's observations of the synthetic gait at 6 mm marker noise, one
+/// cycle each, noise seeds 1-8 (computed once per test binary: about 2 s).
+fn noisy_cycles() -> &'static [rea_core::adjust::Observations] {
+    static CYCLES: std::sync::OnceLock<Vec<rea_core::adjust::Observations>> =
+        std::sync::OnceLock::new();
+    CYCLES.get_or_init(|| {
+        let truth = full_body(1.75, 72.0).unwrap();
+        let wrong = wrong_model(&truth);
+        (1..=8)
+            .map(|seed| {
+                let trial = synthesize(
+                    &truth,
+                    &SynthSettings {
+                        noise_sd: 0.006,
+                        seed,
+                        duration: 2.2,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                standard_observations(&wrong, &trial)
+            })
+            .collect()
+    })
+}
+
+/// Mean and sample standard deviation.
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt())
+}
+
+/// The `mass+com` estimate (defaults) of `obs` with the wrong torso model: (value, SE) of
+/// the total mass (kg) and the torso COM x and z (m).
+fn mass_com_with_se(wrong: &Model, obs: &rea_core::adjust::Observations) -> [(f64, f64); 3] {
+    let s = AdjustSettings {
+        mode: AdjustMode::MassCom,
+        ..Default::default()
+    };
+    let (adj, _) =
+        rea_core::adjust::adjust_from_observations(wrong, obs, &s, &mut Vec::new()).unwrap();
+    let j = adj.to_json(wrong);
+    let c = &j["segments"]["torso"]["com_m"];
+    let m = &j["total_mass_kg"];
+    [
+        (&m["after"], &m["se"]),
+        (&c["after"][0], &c["se"][0]),
+        (&c["after"][2], &c["se"][2]),
+    ]
+    .map(|(v, e)| (v.as_f64().unwrap(), e.as_f64().unwrap()))
+}
+
+/// Per quantity of [`mass_com_with_se`] over `obs`: the seeds' sample SD of the estimate, the
+/// RMS of the reported SEs and their range; printed with `label`.
+fn spread_and_se(
+    wrong: &Model,
+    obs: impl Iterator<Item = rea_core::adjust::Observations>,
+    label: &str,
+) -> [(f64, f64); 3] {
+    let runs: Vec<[(f64, f64); 3]> = obs.map(|o| mass_com_with_se(wrong, &o)).collect();
+    let names = ["total mass (kg)", "torso COM x (m)", "torso COM z (m)"];
+    std::array::from_fn(|i| {
+        let est: Vec<f64> = runs.iter().map(|r| r[i].0).collect();
+        let se: Vec<f64> = runs.iter().map(|r| r[i].1).collect();
+        let (mean, sd) = mean_sd(&est);
+        let rms_se = (se.iter().map(|x| x * x).sum::<f64>() / se.len() as f64).sqrt();
+        eprintln!(
+            "{label}, {}: mean {mean:.5}, seed SD {sd:.3e}, RMS SE {rms_se:.3e} (SE range {:.3e}-{:.3e}), SE / SD {:.2}",
+            names[i],
+            se.iter().copied().fold(f64::INFINITY, f64::min),
+            se.iter().copied().fold(0.0, f64::max),
+            rms_se / sd
+        );
+        (sd, rms_se)
+    })
+}
+
+/// The first half of the frames of `obs` (one trial).
+fn first_half(obs: &rea_core::adjust::Observations) -> rea_core::adjust::Observations {
+    let n = obs.n_frames() / 2;
+    let nq = obs.q.len() / obs.n_frames();
+    rea_core::adjust::Observations {
+        q: obs.q[..n * nq].to_vec(),
+        qd: obs.qd[..n * nq].to_vec(),
+        qdd: obs.qdd[..n * nq].to_vec(),
+        wrench: obs.wrench[..n].to_vec(),
+        correlation_frames: obs.correlation_frames,
+        time: obs.time[..n].to_vec(),
+        trial_starts: Vec::new(),
     }
+}
+
+/// The reported standard errors are the spread of the estimate over noise seeds (issue 16
+/// asks for "the standard error of each estimate"): one `mass+com` estimate (defaults,
+/// torso COM `xz`) per noise seed 1-8 of [`noisy_cycles`]; the RMS of the reported SEs
+/// over the seeds' sample SD of the estimate must lie in [0.5, 2] for the total mass and
+/// the torso COM x and z. The band: a sample SD of 8 values is itself uncertain by about
+/// 1/sqrt(2 * 7) = 27 % (its 95 % range 0.66-1.37 of the true SD for normal data), and the
+/// SE of one seed uses one cycle's residuals. Measured (RMS SE / seed SD): total mass
+/// 0.73, torso COM x 0.94, z 1.09. Also checked: the 8 cycles pooled (SE over seed SD /
+/// sqrt(8) in [0.5, 2]; measured 0.95, 1.11, 1.11) and half cycles (the first half of each
+/// window, as subject01's 0.75-1.25 s, with fewer rows than the HAC's bandwidth: in [0.4,
+/// 2.5]; measured 1.32, 0.57, 0.55: the COM's SE about half the spread there, the HAC's
+/// downward bias when the bandwidth is not small against the rows). Regression: the SE was
+/// the posterior SD with the residual variance inflated by the interval length (13.9 mm
+/// for the torso COM x against a seed spread of 1.5 mm). About 2 s (shared with
+/// `torso_com_over_several_trials_at_6_mm`).
+#[test]
+fn standard_errors_match_the_spread_over_noise_seeds() {
+    let truth = full_body(1.75, 72.0).unwrap();
+    let wrong = wrong_model(&truth);
+    let cycles = noisy_cycles();
+    let one = spread_and_se(&wrong, cycles.iter().cloned(), "one cycle");
+    // Half cycles (the first half of each window, as subject01's 0.75-1.25 s): fewer rows
+    // than the bandwidth.
+    let half = spread_and_se(&wrong, cycles.iter().map(first_half), "half cycle");
+    // The 8 cycles pooled: the SE against the SD of a mean of 8 independent estimates.
+    let mut pooled = rea_core::adjust::Observations::default();
+    for obs in cycles {
+        pooled.append(obs.clone());
+    }
+    let pooled_se = mass_com_with_se(&wrong, &pooled).map(|(_, se)| se);
+    for i in 0..3 {
+        let ratios = [
+            one[i].1 / one[i].0,
+            half[i].1 / half[i].0,
+            pooled_se[i] / (one[i].0 / 8f64.sqrt()),
+        ];
+        eprintln!("quantity {i}: SE / SD one cycle, half cycle, 8 pooled {ratios:.2?}");
+        assert!((0.5..=2.0).contains(&ratios[0]), "quantity {i}: {ratios:?}");
+        assert!((0.4..=2.5).contains(&ratios[1]), "quantity {i}: {ratios:?}");
+        assert!((0.5..=2.0).contains(&ratios[2]), "quantity {i}: {ratios:?}");
+    }
+}
+
+/// Issue 16's torso COM at 6 mm marker noise over more data: the standard pipeline's
+/// observations of 1, 2, 4 and 8 trials ([`noisy_cycles`]) pooled into one `mass+com`
+/// estimate, with the COM's horizontal axes (`xz`, the default) and all three (`xyz`).
+/// Checks that the anterior and lateral components are within issue 16's 5 mm (measured
+/// with `xz`: 1.4, 1.6, 1.0, 0.4 mm anterior) and within 4 SE of the truth. Whether the
+/// SEs are the seeds' spread (one trial and 8 pooled) is checked by
+/// `standard_errors_match_the_spread_over_noise_seeds`; one trial's SE is itself noisy
+/// (torso COM x 0.5-2.6 mm over the seeds), so the SEs printed here need not fall
+/// steadily with more trials. The vertical (`xyz` only) is barely seen by the data and is
+/// printed only. About 3 s.
+/// `cargo test --release -p rea-core --test adjust -- --nocapture torso_com_over`
+#[test]
+fn torso_com_over_several_trials_at_6_mm() {
+    use rea_core::adjust::{Observations, adjust_from_observations};
+    let truth = full_body(1.75, 72.0).unwrap();
+    let wrong = wrong_model(&truth);
+    let tc = torso_com(&truth);
+    let trials = noisy_cycles();
     for axes in ["xz", "xyz"] {
-        let mut first_se = [0.0; 3];
         for n in [1, 2, 4, 8] {
             let mut obs = Observations::default();
             for t in &trials[..n] {
@@ -499,8 +625,9 @@ fn torso_com_over_several_trials_at_6_mm() {
             let err = [0, 1, 2].map(|a| c["after"][a].as_f64().unwrap() - tc[a]);
             let se = [0, 1, 2].map(|a| c["se"][a].as_f64().unwrap());
             let mass = j["total_mass_kg"]["after"].as_f64().unwrap();
+            let mass_se = j["total_mass_kg"]["se"].as_f64().unwrap();
             eprintln!(
-                "com_axes {axes}, {n} trials ({} frames): torso COM error ({:.1}, {:.1}, {:.1}) mm, SE ({:.1}, {:.1}, {:.1}) mm; total mass {mass:.3} kg (truth {:.3})",
+                "com_axes {axes}, {n} trials ({} frames): torso COM error ({:.1}, {:.1}, {:.1}) mm, SE ({:.1}, {:.1}, {:.1}) mm; total mass {mass:.3} kg (SE {mass_se:.3}, truth {:.3}); singular values {:?}",
                 adj.n_frames,
                 err[0] * 1e3,
                 err[1] * 1e3,
@@ -508,7 +635,8 @@ fn torso_com_over_several_trials_at_6_mm() {
                 se[0] * 1e3,
                 se[1] * 1e3,
                 se[2] * 1e3,
-                truth.total_mass()
+                truth.total_mass(),
+                adj.estimate.singular_values,
             );
             for a in [0, 2] {
                 assert!(
@@ -516,29 +644,92 @@ fn torso_com_over_several_trials_at_6_mm() {
                     "{axes}, {n} trials, axis {a}: error {} m",
                     err[a]
                 );
+                assert!(
+                    err[a].abs() < 4.0 * se[a],
+                    "{axes}, {n} trials, axis {a}: error {} m, SE {} m",
+                    err[a],
+                    se[a]
+                );
             }
-            for a in 0..3 {
-                if se[a] > 0.0 {
-                    assert!(
-                        err[a].abs() < 4.0 * se[a],
-                        "{axes}, {n} trials, axis {a}: error {} m, SE {} m",
-                        err[a],
-                        se[a]
-                    );
-                }
-            }
-            if n == 1 {
-                first_se = se;
-            } else if n == 8 {
-                for a in [0, 2] {
-                    assert!(
-                        se[a] <= 0.6 * first_se[a],
-                        "{axes}, axis {a}: SE {} -> {} m",
-                        first_se[a],
-                        se[a]
-                    );
-                }
-            }
+        }
+    }
+}
+
+/// Issue 16's "checked on models and trials you have not seen, with other wrong masses":
+/// the truth is the built-in model at another size (1.62 m, 58 kg, not the generator's
+/// default 1.75 m, 72 kg), the model analysed has every mass 8 % low and the right thigh
+/// 20 % heavy on top (total 54.9 kg against 58.0 kg), the trial is a new noise seed (21) at
+/// 6 mm. The `mass+com` estimate (the default report) must bring the total mass within
+/// 0.5 kg of the truth (issue 16's tolerance) and leave the torso COM, which is right in
+/// this model, within 5 mm; `segments` (bounded segment-pair masses) must get the total
+/// mass within 0.5 kg too. About 0.5 s. Not asserted against the SEs: the total mass
+/// is 0.06 kg (4.5 SE) short with `mass+com`, a bias (the heavy thigh is not one of its
+/// parameters; without noise on the default model the pipeline's IK and filter leave 0.04
+/// kg too), which a standard error of the noise does not cover.
+#[test]
+fn other_body_and_other_wrong_masses_are_recovered() {
+    use rea_core::adjust::adjust_from_observations;
+    let truth = full_body(1.62, 58.0).unwrap();
+    let mut wrong = truth.clone();
+    for s in 0..truth.n_segments() {
+        let sg = &truth.segments()[s];
+        let f = if sg.name == "femur_r" {
+            0.92 * 1.2
+        } else {
+            0.92
+        };
+        let id = rea_core::model::SegmentId(s);
+        wrong = wrong
+            .with_segment_inertia(id, sg.mass * f, sg.com, sg.inertia * f)
+            .unwrap();
+    }
+    let trial = synthesize(
+        &truth,
+        &SynthSettings {
+            noise_sd: 0.006,
+            seed: 21,
+            duration: 2.2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let obs = standard_observations(&wrong, &trial);
+    let tc = torso_com(&truth);
+    for mode in [AdjustMode::MassCom, AdjustMode::Segments] {
+        let s = AdjustSettings {
+            mode,
+            ..Default::default()
+        };
+        let (adj, _) = adjust_from_observations(&wrong, &obs, &s, &mut Vec::new()).unwrap();
+        let j = adj.to_json(&wrong);
+        let m = &j["total_mass_kg"];
+        let (mass, mass_se) = (m["after"].as_f64().unwrap(), m["se"].as_f64().unwrap());
+        let c = &j["segments"]["torso"]["com_m"];
+        let err = [0, 2].map(|a| c["after"][a].as_f64().unwrap() - tc[a]);
+        let se = [0, 2].map(|a| c["se"][a].as_f64().unwrap());
+        eprintln!(
+            "{}: total mass {:.3} -> {mass:.3} kg (SE {mass_se:.3}, truth {:.3}); torso COM error x {:.1} z {:.1} mm (SE {:.1}, {:.1}); {:?}",
+            mode.as_str(),
+            wrong.total_mass(),
+            truth.total_mass(),
+            err[0] * 1e3,
+            err[1] * 1e3,
+            se[0] * 1e3,
+            se[1] * 1e3,
+            adj.estimate
+                .parameters
+                .iter()
+                .map(|p| (p.name.as_str(), (p.value * 1e3).round() / 1e3))
+                .collect::<Vec<_>>()
+        );
+        let mass_err = (mass - truth.total_mass()).abs();
+        assert!(mass_err < 0.5, "{}: total mass {mass}", mode.as_str());
+        for a in 0..2 {
+            assert!(
+                err[a].abs() < 5e-3,
+                "{}: torso COM error {err:?} m",
+                mode.as_str()
+            );
         }
     }
 }

@@ -29,15 +29,26 @@
 //!
 //! solved by Gauss–Newton (`π_s` is bilinear in `α` and `c`: a few iterations) with a
 //! box-constrained quadratic step (active set). `σ²` is the residual variance, estimated
-//! from the fit. The standard errors come from the posterior covariance `H⁻¹` of the
-//! Bayesian linear regression at the estimate (Gelman et al. 2013, ch. 14) with `σ²`
-//! inflated by the number of rows per independent sample (the larger of the filtered
-//! kinematics' correlation, `rate / (2 f_c)` frames, and the interval length: conservative,
-//! about 10 times the spread over noise seeds on the synthetic cycle). The fit itself weighs the frames as
-//! independent, so the prior only regularises what the data leave open: measured on the
-//! synthetic wrong torso without noise (one cycle), the inflated weighting in the fit left
-//! the anterior torso COM 2.1 mm off (the prior pulling toward the wrong model), the
-//! uninflated 0.3 mm.
+//! from the fit. The fit weighs the rows as independent, so the prior only regularises
+//! what the data leave open: measured on the synthetic wrong torso without noise (one
+//! cycle), weighting the rows by the interval length in the fit left the anterior torso COM
+//! 2.1 mm off (the prior pulling toward the wrong model), the unweighted fit 0.3 mm.
+//!
+//! The rows are not independent: the intervals overlap and the filtered kinematics are
+//! correlated over `rate / (2 f_c)` frames. The standard errors are therefore a
+//! heteroskedasticity- and autocorrelation-consistent (HAC) sandwich of the MAP estimate
+//! (Newey & West 1987, Bartlett kernel, bandwidth the interval length plus the correlation
+//! length: [`sandwich`]). Checked by Monte-Carlo (tests/rust/adjust.rs,
+//! `standard_errors_match_the_spread_over_noise_seeds`): over 8 noise seeds at 6 mm, one
+//! cycle each, the RMS reported SE over the seeds' SD of the estimate was 0.73 (total
+//! mass), 0.94 (torso COM x), 1.09 (z), and 0.95-1.11 for the 8 cycles pooled. The
+//! posterior SD used before, with `σ²` inflated by the interval length, was 13.9 mm for the
+//! torso COM x against a spread of 1.5 mm: overlapping intervals share the noise of their
+//! ends with opposite signs (`ΔH` of one interval starts where another's ends), which
+//! cancels in the sum that the estimate is. One cycle holds few independent intervals, so
+//! one cycle's SE is itself uncertain (torso COM x: 0.5-2.6 mm over the seeds, spread 1.5).
+//! The SEs cover the noise, not biases: the pipeline's IK and filtering leave the total mass
+//! 0.04 kg short without noise, 1.6 seed SDs of one cycle.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
@@ -126,7 +137,7 @@ pub struct Parameter {
     pub name: String,
     pub prior: f64,
     pub value: f64,
-    /// Standard error (posterior SD).
+    /// Standard error (square root of the HAC sandwich variance, [`sandwich`]).
     pub se: f64,
     pub bounds: [f64; 2],
     pub at_bound: bool,
@@ -146,7 +157,7 @@ pub struct Combination {
 pub struct Estimate {
     pub problem: Problem,
     pub parameters: Vec<Parameter>,
-    /// Posterior covariance of the parameters.
+    /// Sampling covariance of the parameters (HAC sandwich, [`sandwich`]).
     pub covariance: DMatrix<f64>,
     /// Singular values of the whitened regressor (rows / σ, columns × prior SD), descending.
     pub singular_values: Vec<f64>,
@@ -161,16 +172,27 @@ pub struct Estimate {
     /// Frames per interval of the integral form the fit used, or `None` when it used the
     /// acceleration form (no continuous run of 5 frames).
     pub interval_frames: Option<usize>,
+    /// Bandwidth (rows) of the standard errors' HAC sandwich ([`sandwich`]).
+    pub se_bandwidth_rows: usize,
+    /// The sandwich variance over the variance with independent rows (Kish's design
+    /// effect, averaged over the unknowns in prior-SD units).
+    pub design_effect: f64,
     /// Weighted residual sum of squares of the rows fitted, at the model's parameters and at
     /// the estimate.
     pub fit_rss: [f64; 2],
 }
 
-/// Per-frame regressors, shifted to the base origin.
+/// Rows of the fit (frames of the acceleration form or intervals of the integral form):
+/// regressors shifted to the base origin.
 struct Frames {
+    /// (n_rows x n_segments) regressor of each segment.
     y: Vec<SegmentRegressor>,
+    /// (n_rows) measured wrench.
     w: Vec<[f64; 6]>,
     ns: usize,
+    /// (n_rows) index of the continuous run ([`continuous_pairs`]) each row belongs to:
+    /// rows of different runs are independent in the standard errors' sandwich.
+    run: Vec<usize>,
 }
 
 fn shift(v: &mut [f64; 6], p: &Vec3) {
@@ -256,7 +278,11 @@ fn regressor_frames(model: &Model, obs: &Observations) -> Result<Frames> {
         yk.iter_mut().for_each(|ys| shift_columns(ys, &p));
         shift(&mut w[k], &p);
     }
-    Ok(Frames { y, w, ns })
+    let mut run = vec![0; n];
+    for (k, c) in continuous_pairs(obs).iter().enumerate() {
+        run[k + 1] = run[k] + usize::from(!c);
+    }
+    Ok(Frames { y, w, ns, run })
 }
 
 /// Per pair of consecutive frames, whether they belong to one continuous motion: the same
@@ -299,21 +325,68 @@ fn interval_frames(obs: &Observations, longest_run: usize) -> usize {
 /// `None` when no run has `L + 1` frames.
 fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, usize)>> {
     check_shapes(model, obs)?;
-    let nq = model.nq();
     let n = obs.n_frames();
     let ns = model.n_segments();
     let continuous = continuous_pairs(obs);
-    // Frames of the longest continuous run.
-    let mut longest_run = 0;
-    let mut run = 1;
-    for &c in &continuous {
-        run = if c { run + 1 } else { 1 };
-        longest_run = longest_run.max(run);
-    }
+    let longest_run = longest_continuous_run(&continuous);
     if longest_run < 5 {
         return Ok(None);
     }
     let len = interval_frames(obs, longest_run);
+    let mom = frame_momenta(model, obs);
+    let mut out = Frames {
+        y: Vec::new(),
+        w: Vec::new(),
+        ns,
+        run: Vec::new(),
+    };
+    let mut start = 0;
+    let mut run_index = 0;
+    while start < n {
+        let mut end = start;
+        while end + 1 < n && continuous[end] {
+            end += 1;
+        }
+        // Run start..=end.
+        for k0 in start..(end + 1).saturating_sub(len) {
+            push_interval(&mom, obs, k0, len, &mut out);
+            out.run.push(run_index);
+        }
+        run_index += 1;
+        start = end + 1;
+    }
+    if out.w.is_empty() {
+        return Ok(None);
+    }
+    Ok(Some((out, len)))
+}
+
+/// Frames of the longest run of `continuous` pairs ([`continuous_pairs`]).
+fn longest_continuous_run(continuous: &[bool]) -> usize {
+    let mut longest_run = 0;
+    let mut run = 1;
+    for &c in continuous {
+        run = if c { run + 1 } else { 1 };
+        longest_run = longest_run.max(run);
+    }
+    longest_run
+}
+
+/// Per frame: the momentum and gravity regressors of every segment
+/// ([`segment_momentum_regressors`]; `h`, `g` are `n_frames x n_segments`) and the base
+/// segment's origin (world).
+struct FrameMomenta {
+    h: Vec<SegmentRegressor>,
+    g: Vec<SegmentRegressor>,
+    origin: Vec<Vec3>,
+    ns: usize,
+}
+
+/// [`FrameMomenta`] of every frame of `obs` (shapes checked by the caller).
+fn frame_momenta(model: &Model, obs: &Observations) -> FrameMomenta {
+    let nq = model.nq();
+    let n = obs.n_frames();
+    let ns = model.n_segments();
     let mut data = Data::new(model);
     let zero = [[0.0; N_PARAMS]; 6];
     let (mut h, mut g) = (vec![zero; n * ns], vec![zero; n * ns]);
@@ -330,64 +403,58 @@ fn integral_frames(model: &Model, obs: &Observations) -> Result<Option<(Frames, 
         );
         origin[k] = base_origin(model, &data);
     }
-    let (mut y, mut w) = (Vec::new(), Vec::new());
-    let mut start = 0;
-    while start < n {
-        let mut end = start;
-        while end + 1 < n && continuous[end] {
-            end += 1;
-        }
-        // Run start..=end.
-        for k0 in start..(end + 1).saturating_sub(len) {
-            let k1 = k0 + len;
-            let t = obs.time[k1] - obs.time[k0];
-            let p = origin[(k0 + k1) / 2];
-            // Simpson's rule (`len` is even): the trapezoid's O(dt²) error of the reaction's
-            // mean left the torso mass factor 3e-3 off on exact synthetic kinematics.
-            let weight = |k: usize| {
-                let w = if k == k0 || k == k1 {
-                    1.0
-                } else if (k - k0) % 2 == 1 {
-                    4.0
-                } else {
-                    2.0
-                };
-                w / (3.0 * len as f64)
-            };
-            for s in 0..ns {
-                let mut z = zero;
-                for i in 0..6 {
-                    for j in 0..N_PARAMS {
-                        z[i][j] = (h[k1 * ns + s][i][j] - h[k0 * ns + s][i][j]) / t;
-                    }
-                }
-                for k in k0..=k1 {
-                    let c = weight(k);
-                    for i in 0..6 {
-                        for j in 0..N_PARAMS {
-                            z[i][j] += c * g[k * ns + s][i][j];
-                        }
-                    }
-                }
-                shift_columns(&mut z, &p);
-                y.push(z);
+    FrameMomenta { h, g, origin, ns }
+}
+
+/// Simpson's weight of frame `k` in the mean over frames `k0..=k0 + len` (`len` even).
+/// Simpson's rule: the trapezoid's O(dt²) error of the reaction's mean left the torso mass
+/// factor 3e-3 off on exact synthetic kinematics.
+fn simpson_weight(k: usize, k0: usize, len: usize) -> f64 {
+    let w = if k == k0 || k == k0 + len {
+        1.0
+    } else if (k - k0) % 2 == 1 {
+        4.0
+    } else {
+        2.0
+    };
+    w / (3.0 * len as f64)
+}
+
+/// Appends to `out` the rows of the interval `k0..=k0 + len`: per segment
+/// `ΔH_s / T + mean G_s`, and the mean measured wrench, moments about the base origin at
+/// the interval's middle frame.
+fn push_interval(mom: &FrameMomenta, obs: &Observations, k0: usize, len: usize, out: &mut Frames) {
+    let ns = mom.ns;
+    let k1 = k0 + len;
+    let t = obs.time[k1] - obs.time[k0];
+    let p = mom.origin[(k0 + k1) / 2];
+    for s in 0..ns {
+        let mut z = [[0.0; N_PARAMS]; 6];
+        for i in 0..6 {
+            for j in 0..N_PARAMS {
+                z[i][j] = (mom.h[k1 * ns + s][i][j] - mom.h[k0 * ns + s][i][j]) / t;
             }
-            let mut m = [0.0; 6];
-            for k in k0..=k1 {
-                let c = weight(k);
-                for i in 0..6 {
-                    m[i] += c * obs.wrench[k][i];
+        }
+        for k in k0..=k1 {
+            let c = simpson_weight(k, k0, len);
+            for i in 0..6 {
+                for j in 0..N_PARAMS {
+                    z[i][j] += c * mom.g[k * ns + s][i][j];
                 }
             }
-            shift(&mut m, &p);
-            w.push(m);
         }
-        start = end + 1;
+        shift_columns(&mut z, &p);
+        out.y.push(z);
     }
-    if w.is_empty() {
-        return Ok(None);
+    let mut m = [0.0; 6];
+    for k in k0..=k1 {
+        let c = simpson_weight(k, k0, len);
+        for i in 0..6 {
+            m[i] += c * obs.wrench[k][i];
+        }
     }
-    Ok(Some((Frames { y, w, ns }, len)))
+    shift(&mut m, &p);
+    out.w.push(m);
 }
 
 /// Segment parameters of the current unknowns.
@@ -659,6 +726,23 @@ impl Fit<'_> {
         (h, g)
     }
 
+    /// Per row `j`, the score `g_j = J_jᵀ W² r_j` at `x` (`Σ_j g_j` is minus the gradient
+    /// of half the weighted residual sum of squares).
+    fn row_scores(&self, x: &[f64]) -> Vec<DVector<f64>> {
+        let np = self.lay.n;
+        let mut jac = vec![[0.0; 6]; np];
+        (0..self.n_frames)
+            .map(|k| {
+                let r = frame_residual(self.model, self.fr, self.lay, x, k, Some(&mut jac));
+                DVector::from_fn(np, |a, _| {
+                    (0..6)
+                        .map(|i| jac[a][i] * row_weight(self.problem, i).powi(2) * r[i])
+                        .sum::<f64>()
+                })
+            })
+            .collect()
+    }
+
     /// The residual of every frame at `x`.
     fn residuals(&self, x: &[f64]) -> Vec<[f64; 6]> {
         (0..self.n_frames)
@@ -669,23 +753,21 @@ impl Fit<'_> {
 
 /// The maximum a-posteriori fit: bounded Gauss-Newton steps (at most 30) with the prior,
 /// in up to three rounds that re-estimate the residual variance `sigma2` from the fit.
-/// Returns `x`, `sigma2`, the number of steps and the data's information matrix at the
-/// last step.
-fn fit_map(fit: &Fit, u: &Unknowns, dof: f64) -> (Vec<f64>, f64, usize, DMatrix<f64>) {
+/// Returns `x`, `sigma2` and the number of steps.
+fn fit_map(fit: &Fit, u: &Unknowns, dof: f64) -> (Vec<f64>, f64, usize) {
     let np = fit.lay.n;
     let Unknowns { x0, sd, lo, hi, .. } = u;
     let mut x = x0.clone();
     let mut sigma2 = (fit.rss(&x) / dof).max(1e-24);
     let mut iterations = 0;
     let mut jac = vec![[0.0; 6]; np];
-    let mut hdata = DMatrix::zeros(np, np);
     for round in 0..3 {
         for _ in 0..30 {
             iterations += 1;
             let (h, g) = fit.normal_equations(&x, &mut jac);
-            hdata = h.clone();
-            // The fit weighs the frames as independent (the prior only regularises what
-            // the data leave open); the standard errors below count the correlation.
+            // The fit weighs the rows as independent (the prior only regularises what
+            // the data leave open); the standard errors ([`sandwich`]) count the
+            // correlation.
             let s2 = sigma2;
             let mut hh = h / s2;
             let mut gg = g / s2;
@@ -711,7 +793,7 @@ fn fit_map(fit: &Fit, u: &Unknowns, dof: f64) -> (Vec<f64>, f64, usize, DMatrix<
             break;
         }
     }
-    (x, sigma2, iterations, hdata)
+    (x, sigma2, iterations)
 }
 
 /// The singular values of the prior-whitened information `hdata` (scaled by one over `s2`),
@@ -756,11 +838,12 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
     let np = lay.n;
     let frames = regressor_frames(model, obs)?;
     let integral = integral_frames(model, obs)?;
-    let corr = obs.correlation_frames.max(1.0);
+    let corr = obs.correlation_frames.max(1.0).ceil() as usize;
     // The fit: the integral form when the observations have an interval's worth of
-    // continuous frames, else the acceleration form.
-    let (rows, corr) = match &integral {
-        Some((fr, len)) => (fr, corr.max(*len as f64)),
+    // continuous frames, else the acceleration form. The sandwich's bandwidth: rows whose
+    // intervals overlap (`L`) or whose filtered kinematics are correlated (`corr`).
+    let (rows, bandwidth) = match &integral {
+        Some((fr, len)) => (fr, len + corr),
         None => (&frames, corr),
     };
     let n_rows = rows.w.len();
@@ -772,18 +855,10 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         n_frames: n_rows,
     };
     let dof = ((6 * n_rows) as f64 - np as f64).max(1.0);
-    let (x, sigma2, iterations, hdata) = fit_map(&fit, &u, dof);
-    // Posterior covariance and identifiability at the estimate.
-    let s2 = sigma2 * corr;
-    let mut post = &hdata / s2;
-    for a in 0..np {
-        post[(a, a)] += 1.0 / (u.sd[a] * u.sd[a]);
-    }
-    let covariance = post.clone().try_inverse().ok_or_else(|| Error::Numerical {
-        what: "model adjustment".into(),
-        msg: "the posterior information matrix is singular".into(),
-    })?;
-    let (singular_values, unidentifiable) = identifiability(&hdata, &u, s2);
+    let (x, sigma2, iterations) = fit_map(&fit, &u, dof);
+    let sw = sandwich(&fit, &u, &x, sigma2, bandwidth)?;
+    let (singular_values, unidentifiable) =
+        identifiability(&sw.information, &u, (sigma2 * sw.design_effect).max(1e-24));
     // The reported residuals are the standard pipeline's, frame by frame.
     let report = Fit {
         fr: &frames,
@@ -797,7 +872,7 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
             name: u.names[a].clone(),
             prior: x0[a],
             value: x[a],
-            se: covariance[(a, a)].max(0.0).sqrt(),
+            se: sw.covariance[(a, a)].max(0.0).sqrt(),
             bounds: [lo[a], hi[a]],
             at_bound: x[a] <= lo[a] + tol(a) || x[a] >= hi[a] - tol(a),
         })
@@ -805,7 +880,7 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
     Ok(Estimate {
         problem: problem.clone(),
         parameters,
-        covariance,
+        covariance: sw.covariance,
         singular_values,
         unidentifiable,
         residual_before: report.residuals(x0),
@@ -813,8 +888,103 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         iterations,
         sigma: sigma2.sqrt(),
         interval_frames: integral.as_ref().map(|(_, len)| *len),
+        se_bandwidth_rows: bandwidth,
+        design_effect: sw.design_effect,
         fit_rss: [fit.rss(x0), fit.rss(&x)],
     })
+}
+
+/// The sampling covariance of the estimate and what the identifiability needs.
+struct Sandwich {
+    /// (np x np) `A⁻¹ S A⁻¹` (see [`sandwich`]).
+    covariance: DMatrix<f64>,
+    /// (np x np) the data's information `H = Jᵀ W² J` at the estimate.
+    information: DMatrix<f64>,
+    /// Ratio of the sandwich variance to the variance the same fit would have with
+    /// independent rows of variance `σ²` (Kish's design effect), averaged over the unknowns
+    /// in prior-SD units; 1 when that variance is zero.
+    design_effect: f64,
+}
+
+/// The heteroskedasticity- and autocorrelation-consistent (HAC) sandwich covariance of the
+/// bounded MAP estimate `x` (White H. 1980, *Econometrica* 48(4):817-838; Newey W.K., West
+/// K.D. 1987, "A simple, positive semi-definite, heteroskedasticity and autocorrelation
+/// consistent covariance matrix", *Econometrica* 55(3):703-708):
+///
+/// ```text
+///   V = A⁻¹ S A⁻¹,   A = H + σ² P,   S = Σ_j Σ_l k(|j − l|) g_j g_lᵀ
+/// ```
+///
+/// with the rows' scores `g_j = J_jᵀ W² r_j(x)` ([`Fit::row_scores`]), `H = Σ_j J_jᵀ W² J_j`,
+/// the prior precision `P = diag(1 / sd²)` (the MAP's linearisation: `x̂ − x* =
+/// A⁻¹ (Σ_j g_j + σ² P (x0 − x*))`, so the prior shrinks the sampling variance where the
+/// data are weak), and the Bartlett kernel `k(l) = 1 − l / (B + 1)` for two rows of one
+/// continuous run `l <= B` rows apart, 0 otherwise. Bandwidth `B` (`bandwidth`): the lags over which two rows share noise,
+/// i.e. the interval length `L` of the integral form (overlapping intervals: Hansen L.P.,
+/// Hodrick R.J. 1980, *J. Polit. Econ.* 88(5):829-853, whose errors are MA(L − 1)) plus the
+/// filtered kinematics' correlation `rate / (2 f_c)`. Bounds: the estimate is taken as
+/// interior (a parameter at its bound is flagged `at_bound`; its SE is that of the fit
+/// without the bound, an upper bound on how much it moves). Rows scored at `x` by the
+/// fit's Jacobian; the prior's `σ²` is the fit's.
+fn sandwich(fit: &Fit, u: &Unknowns, x: &[f64], sigma2: f64, bandwidth: usize) -> Result<Sandwich> {
+    let np = fit.lay.n;
+    let mut jac = vec![[0.0; 6]; np];
+    let (h, _) = fit.normal_equations(x, &mut jac);
+    let mut a = h.clone();
+    for i in 0..np {
+        a[(i, i)] += sigma2 / (u.sd[i] * u.sd[i]);
+    }
+    let a_inv = a.try_inverse().ok_or_else(|| Error::Numerical {
+        what: "model adjustment".into(),
+        msg: "the posterior information matrix is singular".into(),
+    })?;
+    let scores = fit.row_scores(x);
+    let s = long_run_covariance(&scores, &fit.fr.run, bandwidth, np);
+    let v = &a_inv * s * &a_inv;
+    let covariance = (&v + v.transpose()) * 0.5;
+    let iid = &a_inv * (&h * sigma2) * &a_inv;
+    let in_prior_units = |m: &DMatrix<f64>| {
+        (0..np)
+            .map(|i| m[(i, i)] / (u.sd[i] * u.sd[i]))
+            .sum::<f64>()
+    };
+    let (num, den) = (in_prior_units(&covariance), in_prior_units(&iid));
+    let design_effect = if den > 0.0 && num.is_finite() {
+        num / den
+    } else {
+        1.0
+    };
+    Ok(Sandwich {
+        covariance,
+        information: h,
+        design_effect,
+    })
+}
+
+/// `S = Σ_j Σ_l k(|j − l|) g_j g_lᵀ` of [`sandwich`] (Bartlett kernel of bandwidth
+/// `bandwidth`, rows of different runs uncorrelated): positive semi-definite for any
+/// scores (Newey & West 1987).
+fn long_run_covariance(
+    scores: &[DVector<f64>],
+    run: &[usize],
+    bandwidth: usize,
+    np: usize,
+) -> DMatrix<f64> {
+    let m = scores.len();
+    let mut s = DMatrix::<f64>::zeros(np, np);
+    for j in 0..m {
+        s += &scores[j] * scores[j].transpose();
+        for lag in 1..=bandwidth {
+            let l = j + lag;
+            if l >= m || run[l] != run[j] {
+                break;
+            }
+            let k = 1.0 - lag as f64 / (bandwidth as f64 + 1.0);
+            let c = &scores[j] * scores[l].transpose();
+            s += (&c + c.transpose()) * k;
+        }
+    }
+    s
 }
 
 impl Estimate {

@@ -98,9 +98,11 @@ pub struct AdjustSettings {
     /// Which components of those centres of mass are estimated (segment axes), a subset of
     /// `"xyz"`. Default `"xz"`: the horizontal ones, as RRA adjusts the torso COM to remove
     /// the mean MX and MZ residual moments (OpenSim RRA documentation); the vertical one is
-    /// seen only through horizontal accelerations and tilts and was not identifiable
+    /// seen only through horizontal accelerations and tilts and was barely identifiable
     /// (posterior SD 38 mm on subject01 0.75-1.25 s, 40 mm on one synthetic cycle without
-    /// noise, docs/subject01.md). The others stay at the model's values.
+    /// noise; with the HAC standard errors, at 6 mm noise, SE 23-31 mm and a whitened
+    /// singular value of 1.2-1.9 against the 50 mm prior, docs/subject01.md). The others
+    /// stay at the model's values.
     pub com_axes: String,
     /// Segment groups of the `segments` mode (each list scales together). Empty (default):
     /// one group per segment, left and right (`_r`/`_l`) paired.
@@ -201,73 +203,12 @@ impl AdjustSettings {
         warnings: &mut Vec<String>,
     ) -> Result<Problem> {
         self.validate()?;
-        let massive: Vec<SegmentId> = (0..model.n_segments())
-            .filter(|&s| model.segments()[s].mass > 0.0)
-            .map(SegmentId)
-            .collect();
-        let mut coms = Vec::new();
-        if mode != AdjustMode::Mass {
-            let default = self.com_segments == AdjustSettings::default().com_segments;
-            for name in &self.com_segments {
-                match model.segment_id(name) {
-                    Ok(s) if model.segments()[s.0].mass > 0.0 => coms.push(s),
-                    Ok(_) => warnings.push(format!(
-                        "model adjustment: segment '{name}' has no mass; its centre of mass is not estimated"
-                    )),
-                    Err(_) if default => warnings.push(format!(
-                        "model adjustment: the model has no segment '{name}' (the default com_segments); no centre of mass is estimated"
-                    )),
-                    Err(e) => return Err(e),
-                }
-            }
-        }
-        let rest = |exclude: &[SegmentId]| -> Vec<SegmentId> {
-            massive
-                .iter()
-                .copied()
-                .filter(|s| !exclude.contains(s))
-                .collect()
+        let coms = if mode == AdjustMode::Mass {
+            Vec::new()
+        } else {
+            self.com_segment_ids(model, warnings)?
         };
-        let groups: Vec<(String, Vec<SegmentId>)> = match mode {
-            AdjustMode::Com => Vec::new(),
-            AdjustMode::Mass => vec![("all".into(), massive.clone())],
-            AdjustMode::None | AdjustMode::MassCom => {
-                if coms.is_empty() {
-                    vec![("all".into(), massive.clone())]
-                } else {
-                    let name = coms
-                        .iter()
-                        .map(|s| model.segments()[s.0].name.as_str())
-                        .collect::<Vec<_>>()
-                        .join("+");
-                    vec![(name, coms.clone()), ("rest".into(), rest(&coms))]
-                }
-            }
-            AdjustMode::Segments => {
-                if self.mass_groups.is_empty() {
-                    symmetric_groups(model, &massive)
-                } else {
-                    let mut out = Vec::new();
-                    let mut seen = Vec::new();
-                    for g in &self.mass_groups {
-                        let mut ids = Vec::new();
-                        for name in g {
-                            let s = model.segment_id(name)?;
-                            if seen.contains(&s) {
-                                return Err(Error::Settings {
-                                    name: "adjust_model.mass_groups".into(),
-                                    msg: format!("segment '{name}' is in two groups"),
-                                });
-                            }
-                            seen.push(s);
-                            ids.push(s);
-                        }
-                        out.push((g.join("+"), ids));
-                    }
-                    out
-                }
-            }
-        };
+        let groups = self.mass_groups_of(model, mode, &coms)?;
         Ok(Problem {
             groups: groups.into_iter().filter(|(_, m)| !m.is_empty()).collect(),
             coms,
@@ -279,6 +220,85 @@ impl AdjustSettings {
             force_scale: self.row_scale[0],
             moment_scale: self.row_scale[1],
         })
+    }
+
+    /// The segments of `com_segments` whose centre of mass is estimated: a massless one is
+    /// skipped with a warning, a name the model lacks is an error unless the list is the
+    /// default (then a warning).
+    fn com_segment_ids(&self, model: &Model, warnings: &mut Vec<String>) -> Result<Vec<SegmentId>> {
+        let default = self.com_segments == AdjustSettings::default().com_segments;
+        let mut coms = Vec::new();
+        for name in &self.com_segments {
+            match model.segment_id(name) {
+                Ok(s) if model.segments()[s.0].mass > 0.0 => coms.push(s),
+                Ok(_) => warnings.push(format!(
+                    "model adjustment: segment '{name}' has no mass; its centre of mass is not estimated"
+                )),
+                Err(_) if default => warnings.push(format!(
+                    "model adjustment: the model has no segment '{name}' (the default com_segments); no centre of mass is estimated"
+                )),
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(coms)
+    }
+
+    /// The mass groups of `mode` (named; possibly empty ones, which the caller drops):
+    /// none for `com`; the whole body for `mass`; the COM segments and the rest for
+    /// `mass+com` (and `none`); for `segments` the configured groups or the symmetric
+    /// pairs ([`symmetric_groups`]).
+    fn mass_groups_of(
+        &self,
+        model: &Model,
+        mode: AdjustMode,
+        coms: &[SegmentId],
+    ) -> Result<Vec<(String, Vec<SegmentId>)>> {
+        let massive: Vec<SegmentId> = (0..model.n_segments())
+            .filter(|&s| model.segments()[s].mass > 0.0)
+            .map(SegmentId)
+            .collect();
+        Ok(match mode {
+            AdjustMode::Com => Vec::new(),
+            AdjustMode::Mass => vec![("all".into(), massive)],
+            AdjustMode::None | AdjustMode::MassCom if coms.is_empty() => {
+                vec![("all".into(), massive)]
+            }
+            AdjustMode::None | AdjustMode::MassCom => {
+                let name = coms
+                    .iter()
+                    .map(|s| model.segments()[s.0].name.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+");
+                let rest = massive.into_iter().filter(|s| !coms.contains(s)).collect();
+                vec![(name, coms.to_vec()), ("rest".into(), rest)]
+            }
+            AdjustMode::Segments if self.mass_groups.is_empty() => {
+                symmetric_groups(model, &massive)
+            }
+            AdjustMode::Segments => self.configured_groups(model)?,
+        })
+    }
+
+    /// `mass_groups` resolved to segments; a segment in two groups is an error.
+    fn configured_groups(&self, model: &Model) -> Result<Vec<(String, Vec<SegmentId>)>> {
+        let mut out = Vec::new();
+        let mut seen = Vec::new();
+        for g in &self.mass_groups {
+            let mut ids = Vec::new();
+            for name in g {
+                let s = model.segment_id(name)?;
+                if seen.contains(&s) {
+                    return Err(Error::Settings {
+                        name: "adjust_model.mass_groups".into(),
+                        msg: format!("segment '{name}' is in two groups"),
+                    });
+                }
+                seen.push(s);
+                ids.push(s);
+            }
+            out.push((g.join("+"), ids));
+        }
+        Ok(out)
     }
 }
 
@@ -402,10 +422,13 @@ impl ModelAdjustment {
             "identifiability": {
                 "parameters": est.parameters.iter().map(|p| p.name.clone()).collect::<Vec<_>>(),
                 "singular_values": est.singular_values,
-                "singular_values_note": "of the regressor with rows divided by the residual SD (inflated by the frames per independent sample) and columns scaled by the prior SD; below 1 the prior dominates",
+                "singular_values_note": "of the regressor with rows divided by the residual SD times the square root of the design effect and columns scaled by the prior SD; below 1 the prior dominates",
                 "unidentifiable": est.unidentifiable,
                 "residual_sd_weighted": est.sigma,
                 "interval_frames": est.interval_frames,
+                "se_bandwidth_rows": est.se_bandwidth_rows,
+                "design_effect": est.design_effect,
+                "standard_errors_note": "HAC sandwich (Newey-West, Bartlett kernel over se_bandwidth_rows rows: the interval length plus the filtered kinematics' correlation) of the MAP estimate, the prior in the bread; design_effect = its variance over that of independent rows",
                 "interval_frames_note": "the fit uses the integral (momentum) form of the whole-body equations over intervals of this many frames (no accelerations); null: the acceleration form (too few continuous frames)",
             },
             "parameters": est.parameters,

@@ -129,9 +129,39 @@ impl FrameStep {
         self.finish(a, b, delta)
     }
 
+    /// The step from `A Σ` (in `self.as_`, written by the caller): the equilibrated Gram
+    /// matrix, its multipliers `y = G⁻¹ b` by Cholesky or, when `G` is degenerate or
+    /// ill-conditioned, by the pseudo-inverse, then `δ = (A Σ)ᵀ y` and the violation left.
     fn finish(&mut self, a: MatRef<'_, f64>, b: &[f64; 6], delta: &mut [f64]) -> StepInfo {
+        let (d, geq, degenerate) = self.equilibrated_gram(a, b);
+        let mut info = StepInfo {
+            rcond: 0.0,
+            rank_revealing: false,
+            rank: 6,
+            violation: 0.0,
+        };
+        let ok = !degenerate && self.cholesky_solve(&mut info);
+        let yv = if ok {
+            std::array::from_fn(|r| self.y[(r, 0)] * d[r])
+        } else {
+            pseudo_inverse_multipliers(&geq, b, &d, &mut info)
+        };
+        self.last_y = yv;
+        self.step_from_multipliers(&yv, a.ncols(), delta);
+        info.violation = violation(a, b, delta);
+        info
+    }
+
+    /// `G = (A Σ) Aᵀ` (from `self.as_` and `a`), equilibrated: `G~ = D G D`,
+    /// `D = diag(1/sqrt(G_ii))`, into `self.g`, and `D b` into `self.y`. Returns `D`'s
+    /// diagonal, `G~` and whether a diagonal element was not positive and finite (its `D`
+    /// is then 1).
+    fn equilibrated_gram(
+        &mut self,
+        a: MatRef<'_, f64>,
+        b: &[f64; 6],
+    ) -> ([f64; 6], Matrix6<f64>, bool) {
         let n = a.ncols();
-        // G = (A Σ) Aᵀ, then equilibrate: G~ = D G D, D = diag(1/sqrt(G_ii)).
         let mut d = [0.0f64; 6];
         for r in 0..6 {
             for c in 0..=r {
@@ -161,73 +191,43 @@ impl FrameStep {
             }
             self.y[(r, 0)] = b[r] * d[r];
         }
-        let mut info = StepInfo {
-            rcond: 0.0,
-            rank_revealing: false,
-            rank: 6,
-            violation: 0.0,
-        };
-        let mut ok = false;
-        if !degenerate {
-            let stack = MemStack::new(&mut self.stack);
-            if llt::factor::cholesky_in_place(
-                self.g.as_mut(),
-                Default::default(),
-                Par::Seq,
-                stack,
-                Default::default(),
-            )
-            .is_ok()
-            {
-                let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-                for r in 0..6 {
-                    let p = self.g[(r, r)] * self.g[(r, r)];
-                    lo = lo.min(p);
-                    hi = hi.max(p);
-                }
-                info.rcond = if hi > 0.0 { lo / hi } else { 0.0 };
-                if info.rcond >= RCOND_MIN {
-                    let stack = MemStack::new(&mut self.stack);
-                    llt::solve::solve_in_place(self.g.as_ref(), self.y.as_mut(), Par::Seq, stack);
-                    ok = true;
-                }
-            }
+        (d, geq, degenerate)
+    }
+
+    /// Factors `self.g` (the equilibrated Gram matrix) in place by Cholesky and, if its
+    /// reciprocal condition estimate (into `info.rcond`) is at least [`RCOND_MIN`], solves
+    /// `self.y` in place. Returns whether it did (`false`: not positive definite or too
+    /// ill-conditioned; the rank-revealing path must take over).
+    fn cholesky_solve(&mut self, info: &mut StepInfo) -> bool {
+        let stack = MemStack::new(&mut self.stack);
+        if llt::factor::cholesky_in_place(
+            self.g.as_mut(),
+            Default::default(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .is_err()
+        {
+            return false;
         }
-        let mut yv = [0.0f64; 6];
-        if ok {
-            for r in 0..6 {
-                yv[r] = self.y[(r, 0)] * d[r];
-            }
-        } else {
-            // Rank-revealing path: pseudo-inverse of the equilibrated Gram matrix.
-            info.rank_revealing = true;
-            let eig = nalgebra::SymmetricEigen::new(geq);
-            let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let rhs = Vector6::from_fn(|r, _| b[r] * d[r]);
-            let mut z = Vector6::<f64>::zeros();
-            let mut rank = 0;
-            for k in 0..6 {
-                let l = eig.eigenvalues[k];
-                if lmax > 0.0 && l > EIG_TOL * lmax && l.is_finite() {
-                    let u = eig.eigenvectors.column(k);
-                    z += u * (u.dot(&rhs) / l);
-                    rank += 1;
-                }
-            }
-            info.rank = rank;
-            if lmax > 0.0 {
-                info.rcond = eig
-                    .eigenvalues
-                    .iter()
-                    .fold(f64::INFINITY, |m, v| m.min(v.abs()))
-                    / lmax;
-            }
-            for r in 0..6 {
-                yv[r] = if z[r].is_finite() { z[r] * d[r] } else { 0.0 };
-            }
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for r in 0..6 {
+            let p = self.g[(r, r)] * self.g[(r, r)];
+            lo = lo.min(p);
+            hi = hi.max(p);
         }
-        self.last_y = yv;
-        // δ = (A Σ)ᵀ y
+        info.rcond = if hi > 0.0 { lo / hi } else { 0.0 };
+        if info.rcond < RCOND_MIN {
+            return false;
+        }
+        let stack = MemStack::new(&mut self.stack);
+        llt::solve::solve_in_place(self.g.as_ref(), self.y.as_mut(), Par::Seq, stack);
+        true
+    }
+
+    /// `δ = (A Σ)ᵀ y` into `delta[..n]`.
+    fn step_from_multipliers(&self, yv: &[f64; 6], n: usize, delta: &mut [f64]) {
         for j in 0..n {
             let mut s = 0.0;
             for r in 0..6 {
@@ -235,18 +235,55 @@ impl FrameStep {
             }
             delta[j] = s;
         }
-        // Violation left over: max |A δ − b|.
-        let mut viol = 0.0f64;
-        for r in 0..6 {
-            let mut s = -b[r];
-            for j in 0..n {
-                s += a[(r, j)] * delta[j];
-            }
-            viol = viol.max(s.abs());
-        }
-        info.violation = viol;
-        info
     }
+}
+
+/// The rank-revealing path: the multipliers `y = D G~⁺ D b` from the pseudo-inverse of the
+/// equilibrated Gram matrix `geq` (symmetric eigendecomposition, eigenvalues below
+/// [`EIG_TOL`] of the largest dropped). Sets `info`'s `rank_revealing`, `rank` and `rcond`
+/// (smallest over largest |eigenvalue|); a non-finite multiplier becomes 0.
+fn pseudo_inverse_multipliers(
+    geq: &Matrix6<f64>,
+    b: &[f64; 6],
+    d: &[f64; 6],
+    info: &mut StepInfo,
+) -> [f64; 6] {
+    info.rank_revealing = true;
+    let eig = nalgebra::SymmetricEigen::new(*geq);
+    let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let rhs = Vector6::from_fn(|r, _| b[r] * d[r]);
+    let mut z = Vector6::<f64>::zeros();
+    let mut rank = 0;
+    for k in 0..6 {
+        let l = eig.eigenvalues[k];
+        if lmax > 0.0 && l > EIG_TOL * lmax && l.is_finite() {
+            let u = eig.eigenvectors.column(k);
+            z += u * (u.dot(&rhs) / l);
+            rank += 1;
+        }
+    }
+    info.rank = rank;
+    if lmax > 0.0 {
+        info.rcond = eig
+            .eigenvalues
+            .iter()
+            .fold(f64::INFINITY, |m, v| m.min(v.abs()))
+            / lmax;
+    }
+    std::array::from_fn(|r| if z[r].is_finite() { z[r] * d[r] } else { 0.0 })
+}
+
+/// The violation left over: `max_r |(A δ − b)_r|`.
+fn violation(a: MatRef<'_, f64>, b: &[f64; 6], delta: &[f64]) -> f64 {
+    let mut viol = 0.0f64;
+    for r in 0..6 {
+        let mut s = -b[r];
+        for j in 0..a.ncols() {
+            s += a[(r, j)] * delta[j];
+        }
+        viol = viol.max(s.abs());
+    }
+    viol
 }
 
 #[cfg(test)]

@@ -226,6 +226,112 @@ impl SimOutput {
     }
 }
 
+/// The settings of the conic step: the feasible ones, or, in free mode (used only for the
+/// prescribed accelerations), the same with every feasibility constraint off.
+fn step_settings(settings: &ReaSettings, feasible: bool) -> ConicSettings {
+    let mut cs = settings.feasible.clone();
+    if !feasible {
+        cs.unilateral = false;
+        cs.friction = false;
+        cs.center_of_pressure = false;
+        cs.free_moment = false;
+    }
+    cs
+}
+
+/// Every segment named in `surface_normals` carries a contact of the trial (a setting
+/// naming another segment is a mistake, not something to ignore).
+fn check_surface_normal_segments(
+    cs: &ConicSettings,
+    model: &Model,
+    inputs: &TrialInputs,
+) -> Result<()> {
+    let segment_name = |c: &GroundReaction| model.segments()[c.segment.0].name.as_str();
+    for name in cs.surface_normals.keys() {
+        if !inputs.contacts.iter().any(|c| segment_name(c) == name) {
+            return Err(Error::Settings {
+                name: format!("feasible.surface_normals.{name}"),
+                msg: format!(
+                    "no contact of the trial is on segment '{name}' (contact segments: {})",
+                    inputs
+                        .contacts
+                        .iter()
+                        .map(segment_name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Per contact, its unit surface normal (world: the segment's own, else `surface_normal`,
+/// else up against gravity) and, when the centre of pressure is constrained, its support
+/// polygon in the segment's frame (empty otherwise).
+fn contact_geometry(
+    cs: &ConicSettings,
+    model: &Model,
+    inputs: &TrialInputs,
+) -> Result<(Vec<Vec3>, Vec<Vec<Vec3>>)> {
+    let default_normal = match cs.surface_normal {
+        Some(n) => Vec3::from(n).normalize(),
+        None if model.gravity().norm() > 0.0 => -model.gravity().normalize(),
+        None => Vec3::y(),
+    };
+    let mut polygons = Vec::with_capacity(inputs.contacts.len());
+    let mut normals = Vec::with_capacity(inputs.contacts.len());
+    for c in &inputs.contacts {
+        let name = &model.segments()[c.segment.0].name;
+        let normal = cs
+            .surface_normals
+            .get(name)
+            .map_or(default_normal, |n| Vec3::from(*n).normalize());
+        normals.push(normal);
+        if cs.center_of_pressure {
+            let given = cs.support_polygons.get(name).map(|v| v.as_slice());
+            let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
+                .map_err(|e| match e {
+                    Error::Settings { name, msg } => Error::Settings {
+                        name: format!("feasible.{name}"),
+                        msg: format!("contact '{}': {msg}", c.name),
+                    },
+                    e => e,
+                })?;
+            polygons.push(poly);
+        } else {
+            polygons.push(Vec::new());
+        }
+    }
+    Ok((normals, polygons))
+}
+
+/// The prescribed accelerations with their segments resolved, and their number of rows (at
+/// most 58).
+fn prescribed_accelerations(
+    model: &Model,
+    settings: &ReaSettings,
+) -> Result<(Vec<Prescribed>, usize)> {
+    let mut prescribed = Vec::new();
+    let mut m = 0;
+    for p in &settings.prescribed_accelerations {
+        prescribed.push(Prescribed {
+            segment: model.segment_id(&p.segment)?,
+            point: Vec3::from(p.point),
+            angular: p.angular,
+            linear: p.linear,
+        });
+        m += p.n_rows();
+    }
+    if m > 58 {
+        return Err(Error::Settings {
+            name: "prescribed_accelerations".into(),
+            msg: format!("at most 58 rows (19 vectors), got {m}"),
+        });
+    }
+    Ok((prescribed, m))
+}
+
 impl<'a> Simulator<'a> {
     /// Validates inputs and settings against the model.
     pub fn new(
@@ -300,7 +406,9 @@ impl<'a> Simulator<'a> {
     }
 
     /// Resolves the feasible step's geometry and the prescribed accelerations (none needed
-    /// in free mode without prescriptions).
+    /// in free mode without prescriptions): the step's settings ([`step_settings`]), each
+    /// contact's surface normal and support polygon ([`contact_geometry`]) and the
+    /// prescribed accelerations' segments ([`prescribed_accelerations`]).
     fn conic_setup(
         model: &Model,
         inputs: &TrialInputs,
@@ -310,79 +418,10 @@ impl<'a> Simulator<'a> {
         if !feasible && settings.prescribed_accelerations.is_empty() {
             return Ok(None);
         }
-        let mut cs = settings.feasible.clone();
-        if !feasible {
-            cs.unilateral = false;
-            cs.friction = false;
-            cs.center_of_pressure = false;
-            cs.free_moment = false;
-        }
-        let default_normal = match cs.surface_normal {
-            Some(n) => Vec3::from(n).normalize(),
-            None if model.gravity().norm() > 0.0 => -model.gravity().normalize(),
-            None => Vec3::y(),
-        };
-        for name in cs.surface_normals.keys() {
-            if !inputs
-                .contacts
-                .iter()
-                .any(|c| &model.segments()[c.segment.0].name == name)
-            {
-                return Err(Error::Settings {
-                    name: format!("feasible.surface_normals.{name}"),
-                    msg: format!(
-                        "no contact of the trial is on segment '{name}' (contact segments: {})",
-                        inputs
-                            .contacts
-                            .iter()
-                            .map(|c| model.segments()[c.segment.0].name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                });
-            }
-        }
-        let mut polygons = Vec::with_capacity(inputs.contacts.len());
-        let mut normals = Vec::with_capacity(inputs.contacts.len());
-        for c in &inputs.contacts {
-            let name = &model.segments()[c.segment.0].name;
-            let normal = cs
-                .surface_normals
-                .get(name)
-                .map_or(default_normal, |n| Vec3::from(*n).normalize());
-            normals.push(normal);
-            if cs.center_of_pressure {
-                let given = cs.support_polygons.get(name).map(|v| v.as_slice());
-                let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
-                    .map_err(|e| match e {
-                        Error::Settings { name, msg } => Error::Settings {
-                            name: format!("feasible.{name}"),
-                            msg: format!("contact '{}': {msg}", c.name),
-                        },
-                        e => e,
-                    })?;
-                polygons.push(poly);
-            } else {
-                polygons.push(Vec::new());
-            }
-        }
-        let mut prescribed = Vec::new();
-        let mut m = 0;
-        for p in &settings.prescribed_accelerations {
-            prescribed.push(Prescribed {
-                segment: model.segment_id(&p.segment)?,
-                point: Vec3::from(p.point),
-                angular: p.angular,
-                linear: p.linear,
-            });
-            m += p.n_rows();
-        }
-        if m > 58 {
-            return Err(Error::Settings {
-                name: "prescribed_accelerations".into(),
-                msg: format!("at most 58 rows (19 vectors), got {m}"),
-            });
-        }
+        let cs = step_settings(settings, feasible);
+        check_surface_normal_segments(&cs, model, inputs)?;
+        let (normals, polygons) = contact_geometry(&cs, model, inputs)?;
+        let (prescribed, m) = prescribed_accelerations(model, settings)?;
         Ok(Some(ConicSetup {
             settings: cs,
             normals,

@@ -224,6 +224,22 @@ impl SimOutput {
             max_prescribed_violation: 0.0,
         }
     }
+
+    /// Clears what a simulation accumulates (divergence, violations, conditioning, the
+    /// conic step's counts) before the next one writes it.
+    fn reset_evidence(&mut self) {
+        self.diverged_at = None;
+        self.max_violation = 0.0;
+        self.rank_revealing_frames = 0;
+        self.min_rcond = 1.0;
+        self.constraint_stats
+            .iter_mut()
+            .for_each(|s| *s = ConstraintStats::default());
+        self.conic_frames = 0;
+        self.conic_fallbacks = 0;
+        self.conic_failures = 0;
+        self.max_prescribed_violation = 0.0;
+    }
 }
 
 /// The settings of the conic step: the feasible ones, or, in free mode (used only for the
@@ -845,21 +861,9 @@ impl<'a> Simulator<'a> {
         out: &mut SimOutput,
         mut tangent: Option<&mut super::tangent::Tangent>,
     ) {
-        let nq = self.model.nq();
         let nf = self.inputs.n_frames();
         let sub = self.settings.substeps;
-        let bound = self.settings.divergence_bound;
-        out.diverged_at = None;
-        out.max_violation = 0.0;
-        out.rank_revealing_frames = 0;
-        out.min_rcond = 1.0;
-        out.constraint_stats
-            .iter_mut()
-            .for_each(|s| *s = ConstraintStats::default());
-        out.conic_frames = 0;
-        out.conic_fallbacks = 0;
-        out.conic_failures = 0;
-        out.max_prescribed_violation = 0.0;
+        out.reset_evidence();
         ws.last_conic = None;
         ws.yq.copy_from_slice(q0);
         ws.yqd.copy_from_slice(qd0);
@@ -870,77 +874,105 @@ impl<'a> Simulator<'a> {
         for k in 0..nf - 1 {
             let h = (time[k + 1] - time[k]) / sub as f64;
             for s in 0..sub {
-                let tau0 = s as f64 / sub as f64;
-                let dtau = 1.0 / sub as f64;
-                if s == 0 {
-                    // Stage 1 at a frame time doubles as that frame's output.
-                    self.record(ws, out, k, k, 0.0);
-                } else {
-                    let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
-                    let mut a = std::mem::take(&mut ws.kqd[0]);
-                    self.accelerations(ws, k, tau0, &q, &qd, &mut a);
-                    ws.yq = q;
-                    ws.yqd = qd;
-                    ws.kqd[0] = a;
-                }
-                if let Some(t) = tangent.as_deref_mut() {
-                    if s == 0 {
-                        t.record_frame(k);
-                    }
-                    t.stage(self, ws, 0, h, false);
-                }
-                ws.kq[0].copy_from_slice(&ws.yqd);
-                for stage in 1..4 {
-                    let (c, dt) = if stage == 3 {
-                        (1.0, dtau)
-                    } else {
-                        (0.5, 0.5 * dtau)
-                    };
-                    for i in 0..nq {
-                        ws.tq[i] = ws.yq[i] + c * h * ws.kq[stage - 1][i];
-                        ws.tqd[i] = ws.yqd[i] + c * h * ws.kqd[stage - 1][i];
-                    }
-                    ws.kq[stage].copy_from_slice(&ws.tqd);
-                    let (tq, tqd) = (std::mem::take(&mut ws.tq), std::mem::take(&mut ws.tqd));
-                    let mut a = std::mem::take(&mut ws.kqd[stage]);
-                    self.accelerations(ws, k, tau0 + dt, &tq, &tqd, &mut a);
-                    ws.tq = tq;
-                    ws.tqd = tqd;
-                    ws.kqd[stage] = a;
-                    if let Some(t) = tangent.as_deref_mut() {
-                        t.stage(self, ws, stage, c * h, true);
-                    }
-                }
-                for i in 0..nq {
-                    ws.yq[i] += h / 6.0
-                        * (ws.kq[0][i] + 2.0 * ws.kq[1][i] + 2.0 * ws.kq[2][i] + ws.kq[3][i]);
-                    ws.yqd[i] += h / 6.0
-                        * (ws.kqd[0][i] + 2.0 * ws.kqd[1][i] + 2.0 * ws.kqd[2][i] + ws.kqd[3][i]);
-                }
-                if let Some(t) = tangent.as_deref_mut() {
-                    t.advance(h);
-                }
+                self.rk4_substep(ws, out, k, s, h, tangent.as_deref_mut());
             }
-            let bad = ws
-                .yq
-                .iter()
-                .chain(ws.yqd.iter())
-                .any(|v| !v.is_finite() || v.abs() > bound);
-            if bad {
+            if self.diverged(ws) {
                 out.diverged_at = Some(k + 1);
-                // Repeat the last good frame so the output stays finite.
-                for f in k + 1..nf {
-                    let (src, dst) = (k * nq, f * nq);
-                    out.q.copy_within(src..src + nq, dst);
-                    out.qd.copy_within(src..src + nq, dst);
-                    out.qdd.copy_within(src..src + nq, dst);
-                }
+                self.hold_frame(out, k);
                 return;
             }
         }
         self.record(ws, out, nf - 1, nf - 2, 1.0);
         if let Some(t) = tangent {
             t.record_frame(nf - 1);
+        }
+    }
+
+    /// Substep `s` (of `settings.substeps`, length `h`) of interval `k`: the four RK4 stages
+    /// from (`ws.yq`, `ws.yqd`), which it advances; the first stage of substep 0 is frame
+    /// `k`'s output. The tangent, when given, follows each stage.
+    fn rk4_substep(
+        &self,
+        ws: &mut SimWorkspace,
+        out: &mut SimOutput,
+        k: usize,
+        s: usize,
+        h: f64,
+        mut tangent: Option<&mut super::tangent::Tangent>,
+    ) {
+        let nq = self.model.nq();
+        let sub = self.settings.substeps;
+        let tau0 = s as f64 / sub as f64;
+        let dtau = 1.0 / sub as f64;
+        if s == 0 {
+            // Stage 1 at a frame time doubles as that frame's output.
+            self.record(ws, out, k, k, 0.0);
+        } else {
+            let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
+            let mut a = std::mem::take(&mut ws.kqd[0]);
+            self.accelerations(ws, k, tau0, &q, &qd, &mut a);
+            ws.yq = q;
+            ws.yqd = qd;
+            ws.kqd[0] = a;
+        }
+        if let Some(t) = tangent.as_deref_mut() {
+            if s == 0 {
+                t.record_frame(k);
+            }
+            t.stage(self, ws, 0, h, false);
+        }
+        ws.kq[0].copy_from_slice(&ws.yqd);
+        for stage in 1..4 {
+            let (c, dt) = if stage == 3 {
+                (1.0, dtau)
+            } else {
+                (0.5, 0.5 * dtau)
+            };
+            for i in 0..nq {
+                ws.tq[i] = ws.yq[i] + c * h * ws.kq[stage - 1][i];
+                ws.tqd[i] = ws.yqd[i] + c * h * ws.kqd[stage - 1][i];
+            }
+            ws.kq[stage].copy_from_slice(&ws.tqd);
+            let (tq, tqd) = (std::mem::take(&mut ws.tq), std::mem::take(&mut ws.tqd));
+            let mut a = std::mem::take(&mut ws.kqd[stage]);
+            self.accelerations(ws, k, tau0 + dt, &tq, &tqd, &mut a);
+            ws.tq = tq;
+            ws.tqd = tqd;
+            ws.kqd[stage] = a;
+            if let Some(t) = tangent.as_deref_mut() {
+                t.stage(self, ws, stage, c * h, true);
+            }
+        }
+        for i in 0..nq {
+            ws.yq[i] +=
+                h / 6.0 * (ws.kq[0][i] + 2.0 * ws.kq[1][i] + 2.0 * ws.kq[2][i] + ws.kq[3][i]);
+            ws.yqd[i] +=
+                h / 6.0 * (ws.kqd[0][i] + 2.0 * ws.kqd[1][i] + 2.0 * ws.kqd[2][i] + ws.kqd[3][i]);
+        }
+        if let Some(t) = tangent {
+            t.advance(h);
+        }
+    }
+
+    /// Whether the state (`ws.yq`, `ws.yqd`) has left the finite numbers or
+    /// `settings.divergence_bound`.
+    fn diverged(&self, ws: &SimWorkspace) -> bool {
+        let bound = self.settings.divergence_bound;
+        ws.yq
+            .iter()
+            .chain(ws.yqd.iter())
+            .any(|v| !v.is_finite() || v.abs() > bound)
+    }
+
+    /// Frames after `k` repeat frame `k`'s state (the last good one), so that the output of
+    /// a diverged simulation stays finite.
+    fn hold_frame(&self, out: &mut SimOutput, k: usize) {
+        let nq = self.model.nq();
+        for f in k + 1..self.inputs.n_frames() {
+            let (src, dst) = (k * nq, f * nq);
+            out.q.copy_within(src..src + nq, dst);
+            out.qd.copy_within(src..src + nq, dst);
+            out.qdd.copy_within(src..src + nq, dst);
         }
     }
 }

@@ -456,26 +456,105 @@ pub fn solve(
 
     // Final simulation and evidence.
     let t_fin = Instant::now();
-    let mut slot = Slot::new(&sim, model, inputs);
-    let offset = slot.start(&layout, &base, &x_best);
-    let calibration = slot.ws.calibration;
-    sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
-    let out = slot.out;
-    let mut data = Data::new(model);
-    let id = InverseDynamics::before_and_after(model, &mut data, inputs, &out);
-    let (marker_errors, marker_errors_before) =
-        if inputs.markers.is_empty() || model.n_markers() == 0 {
-            (Vec::new(), Vec::new())
-        } else {
-            (
-                marker_distances(model, &mut data, inputs, &out.q, &offset),
-                marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
-            )
-        };
-    let (rms_change, root_change_net_of_offset) =
-        kinematic_change(model, &mut data, &inputs.q, &out.q, &offset);
-    let contacts = adjusted_reactions(model, inputs, &out);
+    let fin = FinalSimulation::run(&sim, model, inputs, &layout, &base, &x_best);
+    let evidence = Evidence::of(model, inputs, &fin);
     let finalize = t_fin.elapsed().as_secs_f64();
+    let timings = Timings {
+        setup,
+        optimize: optimize_time,
+        finalize,
+        total: t_start.elapsed().as_secs_f64(),
+    };
+    Ok(result_of(
+        model, inputs, settings, fin, evidence, report, timings,
+    ))
+}
+
+/// The simulation from the optimum: its output, marker offset and plate calibration.
+struct FinalSimulation {
+    out: SimOutput,
+    offset: [f64; 3],
+    calibration: PlateCalibration,
+}
+
+impl FinalSimulation {
+    /// Simulates from search point `x_best` (relative to `base`, laid out by `layout`).
+    fn run(
+        sim: &Simulator<'_>,
+        model: &Model,
+        inputs: &TrialInputs,
+        layout: &Layout,
+        base: &Base,
+        x_best: &[f64],
+    ) -> Self {
+        let mut slot = Slot::new(sim, model, inputs);
+        let offset = slot.start(layout, base, x_best);
+        let calibration = slot.ws.calibration;
+        sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
+        Self {
+            out: slot.out,
+            offset,
+            calibration,
+        }
+    }
+}
+
+/// What [`solve`] reports beside the final simulation: inverse dynamics before and after,
+/// marker distances (REA's with the offset, the measured motion's without), the kinematic
+/// change and the adjusted reactions.
+struct Evidence {
+    id: InverseDynamics,
+    marker_errors: Vec<f64>,
+    marker_errors_before: Vec<f64>,
+    rms_change: Vec<f64>,
+    root_change_net_of_offset: [f64; 3],
+    contacts: Vec<GroundReaction<String>>,
+}
+
+impl Evidence {
+    /// The evidence of the final simulation `fin` of `inputs`.
+    fn of(model: &Model, inputs: &TrialInputs, fin: &FinalSimulation) -> Self {
+        let (out, offset) = (&fin.out, &fin.offset);
+        let mut data = Data::new(model);
+        let id = InverseDynamics::before_and_after(model, &mut data, inputs, out);
+        let (marker_errors, marker_errors_before) =
+            if inputs.markers.is_empty() || model.n_markers() == 0 {
+                (Vec::new(), Vec::new())
+            } else {
+                (
+                    marker_distances(model, &mut data, inputs, &out.q, offset),
+                    marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
+                )
+            };
+        let (rms_change, root_change_net_of_offset) =
+            kinematic_change(model, &mut data, &inputs.q, &out.q, offset);
+        let contacts = adjusted_reactions(model, inputs, out);
+        Self {
+            id,
+            marker_errors,
+            marker_errors_before,
+            rms_change,
+            root_change_net_of_offset,
+            contacts,
+        }
+    }
+}
+
+/// The [`ReaResult`] of one solved trial (one segment) from its parts.
+fn result_of(
+    model: &Model,
+    inputs: &TrialInputs,
+    settings: &ReaSettings,
+    fin: FinalSimulation,
+    evidence: Evidence,
+    report: OptimizerReport,
+    timings: Timings,
+) -> ReaResult {
+    let FinalSimulation {
+        out,
+        offset,
+        calibration,
+    } = fin;
     let segment = SegmentInfo {
         frames: [0, inputs.n_frames().saturating_sub(1)],
         offset,
@@ -483,22 +562,22 @@ pub fn solve(
         status: report.status,
         evaluations: report.evaluations,
     };
-    Ok(ReaResult {
+    ReaResult {
         time: inputs.time.clone(),
         coordinate_names: model.coordinates().iter().map(|c| c.name.clone()).collect(),
         marker_names: model.markers().iter().map(|m| m.name.clone()).collect(),
         q: out.q,
         qd: out.qd,
         qdd: out.qdd,
-        contacts,
-        moments: id.moments,
-        moments_before: id.moments_before,
-        residual_before: id.residual_before,
-        residual_after: id.residual_after,
-        marker_errors,
-        marker_errors_before,
-        rms_change,
-        root_change_net_of_offset,
+        contacts: evidence.contacts,
+        moments: evidence.id.moments,
+        moments_before: evidence.id.moments_before,
+        residual_before: evidence.id.residual_before,
+        residual_after: evidence.id.residual_after,
+        marker_errors: evidence.marker_errors,
+        marker_errors_before: evidence.marker_errors_before,
+        rms_change: evidence.rms_change,
+        root_change_net_of_offset: evidence.root_change_net_of_offset,
         offset,
         plate_calibration: calibration,
         optimizer: report,
@@ -512,13 +591,8 @@ pub fn solve(
         conic_failures: out.conic_failures,
         max_prescribed_violation: out.max_prescribed_violation,
         segments: vec![segment],
-        timings: Timings {
-            setup,
-            optimize: optimize_time,
-            finalize,
-            total: t_start.elapsed().as_secs_f64(),
-        },
-    })
+        timings,
+    }
 }
 
 /// The initial-state prior as (search variable, factor), see [`prior_terms`].

@@ -430,11 +430,12 @@ struct CutoffData<'a> {
 /// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
 /// IK task set; `None` = the model's marker weights).
 ///
-/// The steps of the module docs, each a function: [`validate_settings`], [`match_markers`],
-/// [`trial_kinematics`], [`filter_coordinates`], [`reactions_on_time_base`],
-/// [`analysed_window`], [`choose_coordinate_cutoff`] (filtering again when it differs),
-/// [`check_reactions_cover_window`], the model adjustment, [`segment_bounds`],
-/// [`rea_settings_for`] and [`solve_window`], then [`crate::fidelity::assess`].
+/// The steps of the module docs, each a function: [`validate_settings`],
+/// [`kinematic_time_base`], [`match_markers`], [`trial_kinematics`], [`filter_coordinates`],
+/// [`reactions_on_time_base`], [`window_and_runs`], [`refilter_at_chosen_cutoff`] (with
+/// [`choose_coordinate_cutoff`]), [`check_reactions_cover_window`] and [`adjust_and_solve`]
+/// (the model adjustment, [`segment_bounds`], [`rea_settings_for`], [`solve_window`], then
+/// [`crate::fidelity::assess`]).
 pub fn run(
     model: &Model,
     trial: &LabTrial,
@@ -443,11 +444,8 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<PipelineResult> {
     validate_settings(settings)?;
-    let nf = trial.time.len();
-    check_marker_shape(trial)?;
-    sample_rate(&trial.time, "marker")?;
     let mut warnings = Vec::new();
-    let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
+    let (time, rate) = kinematic_time_base(trial, &mut warnings)?;
 
     // 1. Marker matching.
     let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
@@ -467,17 +465,12 @@ pub fn run(
 
     // 3. Filter and differentiate the coordinates.
     let t1 = std::time::Instant::now();
-    let (mut q_filtered, mut qd_filtered, mut qdd_filtered, mut spline) = filter_coordinates(
-        settings,
-        settings.filter.coordinate_cutoff_hz,
-        rate,
-        &time,
-        &ik.q,
-    )?;
+    let cutoff_hz = settings.filter.coordinate_cutoff_hz;
+    let mut filtered = filter_coordinates(settings, cutoff_hz, rate, &time, &ik.q)?;
 
     // 4. Reactions onto the kinematic time base.
     let (contacts, assigned, assignments) =
-        reactions_on_time_base(model, trial, &time, &q_filtered, settings, &mut warnings)?;
+        reactions_on_time_base(model, trial, &time, &filtered.0, settings, &mut warnings)?;
     let t_filter = t1.elapsed().as_secs_f64();
 
     // 5. Window.
@@ -487,49 +480,34 @@ pub fn run(
         trial,
         &time,
         &contacts,
-        (&q_filtered, &qd_filtered),
+        (&filtered.0, &filtered.1),
         &mut warnings,
     )?;
 
-    // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
-    // with flight (running) is filtered again at the cutoff the data call for. The plates
-    // were assigned to the feet on the first filtering; that needs only where the feet are.
+    // 5b. The coordinate cutoff by its rule, filtering again when it differs.
     let t3 = std::time::Instant::now();
     let data = CutoffData {
-        n_frames: nf,
+        n_frames: trial.time.len(),
         markers: &markers,
         weights: &weights,
         q: &ik.q,
     };
-    let coordinate_cutoff = choose_coordinate_cutoff(model, data, rate, settings, &flight)?;
-    if let Some(again) = filter_again(
+    let coordinate_cutoff = refilter_at_chosen_cutoff(
+        model,
         settings,
-        &coordinate_cutoff,
-        rate,
-        &time,
-        &ik.q,
+        data,
+        (&time, rate),
+        &flight,
+        &mut filtered,
         &mut warnings,
-    )? {
-        (q_filtered, qd_filtered, qdd_filtered, spline) = again;
-    }
+    )?;
     let t_filter = t_filter + t3.elapsed().as_secs_f64();
     let all_reactions = || trial.reactions.iter().chain(&assigned);
     check_reactions_cover_window(all_reactions(), &time, (a, b))?;
 
-    // 6. REA on the window, in segments when it is long.
+    // 6. The model adjustment and REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
-    // Model adjustment (issue 16): estimated from the filtered kinematics and the reactions
-    // of the window; REA runs on the adjusted model when adjust_model.mode asks.
-    let (model_adjustment, adjusted_model) = adjust::adjust_in_pipeline(
-        model,
-        [&q_filtered, &qd_filtered, &qdd_filtered],
-        &contacts,
-        (a, b),
-        (rate, coordinate_cutoff.hz),
-        settings,
-        &mut warnings,
-    )?;
-    let model = adjusted_model.as_ref().unwrap_or(model);
+    let (q_filtered, qd_filtered, qdd_filtered, spline) = filtered;
     let measured = MeasuredWindow {
         filtered: FilteredTrial {
             time: &time,
@@ -540,13 +518,20 @@ pub fn run(
             spline: None,
         },
         contacts: &contacts,
-        reaction_span: reaction_span(trial.reactions.iter().chain(&assigned), &time),
+        reaction_span: reaction_span(all_reactions(), &time),
         markers: &markers,
         weights: &weights,
         window: (a, b),
     };
-    let (rea, fidelity) =
-        solve_and_assess(model, settings, &measured, spline, observer, &mut warnings)?;
+    let solved = adjust_and_solve(
+        model,
+        settings,
+        &measured,
+        spline,
+        coordinate_cutoff.hz,
+        observer,
+        &mut warnings,
+    )?;
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],
@@ -555,16 +540,88 @@ pub fn run(
         qd_filtered,
         qdd_filtered,
         reactions: contacts,
-        rea,
+        rea: solved.rea,
         assignments,
-        fidelity,
+        fidelity: solved.fidelity,
         flight,
         supported_without_reaction,
         coordinate_cutoff,
         warnings,
         timings: [t_ik, t_filter, t_rea],
+        model_adjustment: solved.model_adjustment,
+        adjusted_model: solved.adjusted_model,
+    })
+}
+
+/// Before step 1: the trial's markers have the shape of its time stamps, which rise
+/// strictly; returns the nominal frame grid behind them and its rate (see
+/// [`uniform_time_base`]).
+fn kinematic_time_base(trial: &LabTrial, warnings: &mut Vec<String>) -> Result<(Vec<f64>, f64)> {
+    check_marker_shape(trial)?;
+    sample_rate(&trial.time, "marker")?;
+    uniform_time_base(&trial.time, trial.rate, "marker", warnings)
+}
+
+/// Step 5b: the coordinate cutoff by its rule ([`FilterSettings::coordinate_cutoff`], see
+/// [`choose_coordinate_cutoff`]); a window with flight (running) is filtered again at the
+/// cutoff the data call for, into `filtered`. The plates were assigned to the feet on the
+/// first filtering; that needs only where the feet are.
+fn refilter_at_chosen_cutoff(
+    model: &Model,
+    settings: &PipelineSettings,
+    data: CutoffData,
+    (time, rate): (&[f64], f64),
+    flight: &[[usize; 2]],
+    filtered: &mut Filtered,
+    warnings: &mut Vec<String>,
+) -> Result<CoordinateCutoff> {
+    let q = data.q;
+    let coordinate_cutoff = choose_coordinate_cutoff(model, data, rate, settings, flight)?;
+    if let Some(again) = filter_again(settings, &coordinate_cutoff, rate, time, q, warnings)? {
+        *filtered = again;
+    }
+    Ok(coordinate_cutoff)
+}
+
+/// What step 6 gives: the inertial estimate and the adjusted model (when REA ran on one),
+/// REA's result and its fidelity.
+struct Solved {
+    model_adjustment: Option<crate::adjust::ModelAdjustment>,
+    adjusted_model: Option<Model>,
+    rea: ReaResult,
+    fidelity: crate::fidelity::Fidelity,
+}
+
+/// Step 6: the model adjustment (issue 16: estimated from the filtered kinematics and the
+/// reactions of the window; REA runs on the adjusted model when `adjust_model.mode` asks),
+/// then REA on the window and its fidelity ([`solve_and_assess`]). `cutoff_hz` is the
+/// coordinates' cutoff.
+fn adjust_and_solve(
+    model: &Model,
+    settings: &PipelineSettings,
+    measured: &MeasuredWindow,
+    spline: MultiSpline,
+    cutoff_hz: f64,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<Solved> {
+    let f = &measured.filtered;
+    let (model_adjustment, adjusted_model) = adjust::adjust_in_pipeline(
+        model,
+        [f.q, f.qd, f.qdd],
+        measured.contacts,
+        measured.window,
+        (f.rate, cutoff_hz),
+        settings,
+        warnings,
+    )?;
+    let model = adjusted_model.as_ref().unwrap_or(model);
+    let (rea, fidelity) = solve_and_assess(model, settings, measured, spline, observer, warnings)?;
+    Ok(Solved {
         model_adjustment,
         adjusted_model,
+        rea,
+        fidelity,
     })
 }
 

@@ -445,84 +445,38 @@ pub fn run(
 ) -> Result<PipelineResult> {
     validate_settings(settings)?;
     let mut warnings = Vec::new();
-    let (time, rate) = kinematic_time_base(trial, &mut warnings)?;
-
-    // 1. Marker matching.
-    let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
-
-    // 2. IK.
-    let t0 = std::time::Instant::now();
-    let ik = trial_kinematics(
-        model,
-        trial,
-        &markers,
-        &weights,
-        settings,
-        observer,
-        &mut warnings,
-    )?;
-    let t_ik = t0.elapsed().as_secs_f64();
-
-    // 3. Filter and differentiate the coordinates.
-    let t1 = std::time::Instant::now();
-    let cutoff_hz = settings.filter.coordinate_cutoff_hz;
-    let mut filtered = filter_coordinates(settings, cutoff_hz, rate, &time, &ik.q)?;
+    // 1.-3. Markers matched, IK, coordinates filtered and differentiated.
+    let mut motion = trial_motion(model, trial, ik_weights, settings, observer, &mut warnings)?;
 
     // 4. Reactions onto the kinematic time base.
+    let t1 = std::time::Instant::now();
+    let (time, q) = (&motion.time, &motion.q);
     let (contacts, assigned, assignments) =
-        reactions_on_time_base(model, trial, &time, &filtered.0, settings, &mut warnings)?;
-    let t_filter = t1.elapsed().as_secs_f64();
+        reactions_on_time_base(model, trial, time, q, settings, &mut warnings)?;
 
     // 5. Window.
     let ((a, b), flight, supported_without_reaction) = window_and_runs(
         model,
         settings,
         trial,
-        &time,
+        time,
         &contacts,
-        (&filtered.0, &filtered.1),
+        (q, &motion.qd),
         &mut warnings,
     )?;
 
     // 5b. The coordinate cutoff by its rule, filtering again when it differs.
-    let t3 = std::time::Instant::now();
-    let data = CutoffData {
-        n_frames: trial.time.len(),
-        markers: &markers,
-        weights: &weights,
-        q: &ik.q,
-    };
-    let coordinate_cutoff = refilter_at_chosen_cutoff(
-        model,
-        settings,
-        data,
-        (&time, rate),
-        &flight,
-        &mut filtered,
-        &mut warnings,
-    )?;
-    let t_filter = t_filter + t3.elapsed().as_secs_f64();
+    let coordinate_cutoff =
+        refilter_at_chosen_cutoff(model, settings, &mut motion, &flight, &mut warnings)?;
+    let t_filter = motion.seconds[1] + t1.elapsed().as_secs_f64();
     let all_reactions = || trial.reactions.iter().chain(&assigned);
-    check_reactions_cover_window(all_reactions(), &time, (a, b))?;
+    check_reactions_cover_window(all_reactions(), &motion.time, (a, b))?;
 
     // 6. The model adjustment and REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
-    let (q_filtered, qd_filtered, qdd_filtered, spline) = filtered;
-    let measured = MeasuredWindow {
-        filtered: FilteredTrial {
-            time: &time,
-            rate,
-            q: &q_filtered,
-            qd: &qd_filtered,
-            qdd: &qdd_filtered,
-            spline: None,
-        },
-        contacts: &contacts,
-        reaction_span: reaction_span(all_reactions(), &time),
-        markers: &markers,
-        weights: &weights,
-        window: (a, b),
-    };
+    let spline = motion.spline.take().expect("trial_motion makes the spline");
+    let span = reaction_span(all_reactions(), &motion.time);
+    let measured = MeasuredWindow::of(&motion, &contacts, span, (a, b));
     let solved = adjust_and_solve(
         model,
         settings,
@@ -535,10 +489,10 @@ pub fn run(
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],
-        ik,
-        q_filtered,
-        qd_filtered,
-        qdd_filtered,
+        ik: motion.ik,
+        q_filtered: motion.q,
+        qd_filtered: motion.qd,
+        qdd_filtered: motion.qdd,
         reactions: contacts,
         rea: solved.rea,
         assignments,
@@ -547,9 +501,62 @@ pub fn run(
         supported_without_reaction,
         coordinate_cutoff,
         warnings,
-        timings: [t_ik, t_filter, t_rea],
+        timings: [motion.seconds[0], t_filter, t_rea],
         model_adjustment: solved.model_adjustment,
         adjusted_model: solved.adjusted_model,
+    })
+}
+
+/// The trial's motion after steps 1 to 3, on the kinematic time base, whole trial.
+struct TrialMotion {
+    /// (n_frames) s, the nominal frame grid ([`kinematic_time_base`]), and its rate, Hz.
+    time: Vec<f64>,
+    rate: f64,
+    /// (n_frames x n_model_markers x 3) matched markers, and IK's weight per model marker.
+    markers: Vec<f64>,
+    weights: Vec<f64>,
+    ik: IkResult,
+    /// (n_frames x nq) filtered `q'`, `q̇'`, `q̈'` and their quintic spline (taken by step 6).
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    spline: Option<MultiSpline>,
+    /// Seconds spent in IK (step 2) and in filtering (step 3).
+    seconds: [f64; 2],
+}
+
+/// Steps 1 to 3 of [`run`]: the kinematic time base ([`kinematic_time_base`]), the markers
+/// matched ([`match_markers`]), IK ([`trial_kinematics`]) and the coordinates filtered at
+/// `coordinate_cutoff_hz` ([`filter_coordinates`]).
+fn trial_motion(
+    model: &Model,
+    trial: &LabTrial,
+    ik_weights: Option<&[f64]>,
+    settings: &PipelineSettings,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<TrialMotion> {
+    let (time, rate) = kinematic_time_base(trial, warnings)?;
+    let (markers, weights) = match_markers(model, trial, ik_weights, warnings)?;
+    let t0 = std::time::Instant::now();
+    let ik = trial_kinematics(
+        model, trial, &markers, &weights, settings, observer, warnings,
+    )?;
+    let t_ik = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let cutoff_hz = settings.filter.coordinate_cutoff_hz;
+    let (q, qd, qdd, spline) = filter_coordinates(settings, cutoff_hz, rate, &time, &ik.q)?;
+    Ok(TrialMotion {
+        time,
+        rate,
+        markers,
+        weights,
+        ik,
+        q,
+        qd,
+        qdd,
+        spline: Some(spline),
+        seconds: [t_ik, t1.elapsed().as_secs_f64()],
     })
 }
 
@@ -564,23 +571,31 @@ fn kinematic_time_base(trial: &LabTrial, warnings: &mut Vec<String>) -> Result<(
 
 /// Step 5b: the coordinate cutoff by its rule ([`FilterSettings::coordinate_cutoff`], see
 /// [`choose_coordinate_cutoff`]); a window with flight (running) is filtered again at the
-/// cutoff the data call for, into `filtered`. The plates were assigned to the feet on the
-/// first filtering; that needs only where the feet are.
+/// cutoff the data call for, into `motion`. The plates were assigned to the feet on the
+/// first filtering; that needs only where the feet are. Its time goes to `motion.seconds[1]`.
 fn refilter_at_chosen_cutoff(
     model: &Model,
     settings: &PipelineSettings,
-    data: CutoffData,
-    (time, rate): (&[f64], f64),
+    motion: &mut TrialMotion,
     flight: &[[usize; 2]],
-    filtered: &mut Filtered,
     warnings: &mut Vec<String>,
 ) -> Result<CoordinateCutoff> {
-    let q = data.q;
-    let coordinate_cutoff = choose_coordinate_cutoff(model, data, rate, settings, flight)?;
-    if let Some(again) = filter_again(settings, &coordinate_cutoff, rate, time, q, warnings)? {
-        *filtered = again;
+    let t0 = std::time::Instant::now();
+    let (rate, q) = (motion.rate, &motion.ik.q);
+    let data = CutoffData {
+        n_frames: motion.time.len(),
+        markers: &motion.markers,
+        weights: &motion.weights,
+        q,
+    };
+    let cutoff = choose_coordinate_cutoff(model, data, rate, settings, flight)?;
+    if let Some(again) = filter_again(settings, &cutoff, rate, &motion.time, q, warnings)? {
+        let spline;
+        (motion.q, motion.qd, motion.qdd, spline) = again;
+        motion.spline = Some(spline);
     }
-    Ok(coordinate_cutoff)
+    motion.seconds[1] += t0.elapsed().as_secs_f64();
+    Ok(cutoff)
 }
 
 /// What step 6 gives: the inertial estimate and the adjusted model (when REA ran on one),
@@ -667,6 +682,33 @@ struct MeasuredWindow<'a> {
     weights: &'a [f64],
     /// `(first, last)` frame.
     window: (usize, usize),
+}
+
+impl<'a> MeasuredWindow<'a> {
+    /// The window `(first, last)` of `motion` (its filtered coordinates, spline left
+    /// `None`), with the reactions on the kinematic time base and their `reaction_span`.
+    fn of(
+        motion: &'a TrialMotion,
+        contacts: &'a [GroundReaction],
+        reaction_span: (usize, usize),
+        window: (usize, usize),
+    ) -> Self {
+        MeasuredWindow {
+            filtered: FilteredTrial {
+                time: &motion.time,
+                rate: motion.rate,
+                q: &motion.q,
+                qd: &motion.qd,
+                qdd: &motion.qdd,
+                spline: None,
+            },
+            contacts,
+            reaction_span,
+            markers: &motion.markers,
+            weights: &motion.weights,
+            window,
+        }
+    }
 }
 
 /// Step 6: REA on the window of `measured` (in segments when it is long; `spline` is the

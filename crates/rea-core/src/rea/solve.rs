@@ -162,31 +162,43 @@ impl ReaResult {
     /// Reserves room for `total` frames in the per-frame arrays (so that appending
     /// segments does not reallocate).
     pub fn reserve_frames(&mut self, total: usize) {
-        let n = self.time.len();
-        let extra = total.saturating_sub(n);
-        let nq = self.coordinate_names.len();
-        let nm = self.marker_errors.len().checked_div(n).unwrap_or(0);
-        self.time.reserve_exact(extra);
-        for v in [
-            &mut self.q,
-            &mut self.qd,
-            &mut self.qdd,
-            &mut self.moments,
-            &mut self.moments_before,
-        ] {
-            v.reserve_exact(extra * nq);
+        let extra = total.saturating_sub(self.time.len());
+        for (v, width) in self.per_frame_arrays() {
+            v.reserve_exact(extra * width);
         }
-        self.residual_before.reserve_exact(extra);
-        self.residual_after.reserve_exact(extra);
-        self.marker_errors.reserve_exact(extra * nm);
-        self.marker_errors_before.reserve_exact(extra * nm);
+        for v in [&mut self.residual_before, &mut self.residual_after] {
+            v.reserve_exact(extra);
+        }
         for c in &mut self.contacts {
             c.reserve_exact(extra);
         }
     }
 
+    /// Every per-frame array of numbers with its values per frame (`time` 1, the
+    /// coordinates' and moments' `nq`, the marker errors' `n_markers`): what
+    /// [`ReaResult::reserve_frames`], [`ReaResult::append`] and [`ReaResult::restrict`] treat
+    /// alike (the residuals and the reactions, of other element types, apart).
+    fn per_frame_arrays(&mut self) -> [(&mut Vec<f64>, usize); 8] {
+        let nq = self.coordinate_names.len();
+        let nm = self
+            .marker_errors
+            .len()
+            .checked_div(self.time.len())
+            .unwrap_or(0);
+        [
+            (&mut self.time, 1),
+            (&mut self.q, nq),
+            (&mut self.qd, nq),
+            (&mut self.qdd, nq),
+            (&mut self.moments, nq),
+            (&mut self.moments_before, nq),
+            (&mut self.marker_errors, nm),
+            (&mut self.marker_errors_before, nm),
+        ]
+    }
+
     /// Appends the result of the next segment (see [`ReaResult::concatenate`]).
-    pub fn append(&mut self, p: ReaResult) {
+    pub fn append(&mut self, mut p: ReaResult) {
         let r = self;
         let n = r.time.len() as f64;
         let m = p.time.len() as f64;
@@ -208,19 +220,14 @@ impl ReaResult {
         );
         r.plate_calibration =
             PlateCalibration::from_array(std::array::from_fn(|i| (a[i] * n + b[i] * m) / (n + m)));
-        r.time.extend(p.time);
-        r.q.extend(p.q);
-        r.qd.extend(p.qd);
-        r.qdd.extend(p.qdd);
-        for (c, pc) in r.contacts.iter_mut().zip(p.contacts) {
+        for ((v, _), (pv, _)) in r.per_frame_arrays().into_iter().zip(p.per_frame_arrays()) {
+            v.append(pv);
+        }
+        for (c, pc) in r.contacts.iter_mut().zip(std::mem::take(&mut p.contacts)) {
             c.extend(pc);
         }
-        r.moments.extend(p.moments);
-        r.moments_before.extend(p.moments_before);
-        r.residual_before.extend(p.residual_before);
-        r.residual_after.extend(p.residual_after);
-        r.marker_errors.extend(p.marker_errors);
-        r.marker_errors_before.extend(p.marker_errors_before);
+        r.residual_before.append(&mut p.residual_before);
+        r.residual_after.append(&mut p.residual_after);
         let o = &mut r.optimizer;
         if o.status == Status::Converged {
             o.status = p.optimizer.status;
@@ -1315,27 +1322,9 @@ impl ReaResult {
     /// per-frame arrays are cut, and the kinematic change is recomputed over the kept frames
     /// against `q_measured` (the measured coordinates of the same frames, n_kept x nq).
     pub fn restrict(&mut self, model: &Model, frames: std::ops::Range<usize>, q_measured: &[f64]) {
-        let nq = self.coordinate_names.len();
-        let nm = self
-            .marker_errors
-            .len()
-            .checked_div(self.time.len())
-            .unwrap_or(0);
-        let cut = |v: &mut Vec<f64>, w: usize| {
+        for (v, w) in self.per_frame_arrays() {
             *v = v[frames.start * w..frames.end * w].to_vec();
-        };
-        self.time = self.time[frames.clone()].to_vec();
-        for v in [
-            &mut self.q,
-            &mut self.qd,
-            &mut self.qdd,
-            &mut self.moments,
-            &mut self.moments_before,
-        ] {
-            cut(v, nq);
         }
-        cut(&mut self.marker_errors, nm);
-        cut(&mut self.marker_errors_before, nm);
         self.residual_before = self.residual_before[frames.clone()].to_vec();
         self.residual_after = self.residual_after[frames.clone()].to_vec();
         for c in &mut self.contacts {

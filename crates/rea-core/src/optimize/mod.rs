@@ -177,19 +177,16 @@ where
     P: CostFunction + ?Sized,
     O: Observer + ?Sized,
 {
-    let setup = Setup::new(x0, settings)?;
-    let mut tracker = Tracker::new(observer, settings.max_evaluations, &setup.x0);
-    let (status, iterations) = match settings.method {
-        Method::NelderMead => nelder_mead::run(problem, &setup, &mut tracker),
-        Method::Bobyqa => bobyqa::run(problem, &setup, &mut tracker)?,
-        Method::LevenbergMarquardt => {
-            return Err(setting(
+    run_method(x0, settings, observer, |setup, tracker| {
+        match settings.method {
+            Method::NelderMead => Ok(nelder_mead::run(problem, setup, tracker)),
+            Method::Bobyqa => bobyqa::run(problem, setup, tracker),
+            Method::LevenbergMarquardt => Err(setting(
                 "method",
                 "LevenbergMarquardt needs residuals: use minimize_least_squares",
-            ));
+            )),
         }
-    };
-    Ok(tracker.finish(status, iterations))
+    })
 }
 
 /// Minimises the sum of squares of `r(x, out)` (`n_residuals` residuals) from `x0`.
@@ -213,6 +210,11 @@ where
 }
 
 /// [`minimize_least_squares`] for a [`LeastSquaresProblem`] (e.g. [`ParallelLeastSquares`]).
+// Its argument list is `minimize_problem`'s on purpose (`duplicates` pairs the two
+// signatures): the two public entry points differ only in the problem's trait. One generic
+// function over both traits would need a third trait with an impl per problem kind (a
+// blanket impl for both is not coherent), more code for the reader than the two signatures;
+// what they share beyond it is `run_method`.
 pub fn minimize_least_squares_problem<P, O>(
     problem: &mut P,
     x0: &[f64],
@@ -227,22 +229,36 @@ where
     if m == 0 {
         return Err(Error::shape("n_residuals", "at least 1", 0));
     }
-    let setup = Setup::new(x0, settings)?;
-    let mut tracker = Tracker::new(observer, settings.max_evaluations, &setup.x0);
-    let (status, iterations) = match settings.method {
-        Method::LevenbergMarquardt => levenberg_marquardt::run(problem, &setup, &mut tracker),
-        Method::NelderMead | Method::Bobyqa => {
-            let mut cost = SumOfSquares {
-                problem,
-                buf: vec![0.0; m],
-                bufs: Vec::new(),
-            };
-            match settings.method {
-                Method::NelderMead => nelder_mead::run(&mut cost, &setup, &mut tracker),
-                _ => bobyqa::run(&mut cost, &setup, &mut tracker)?,
+    run_method(x0, settings, observer, |setup, tracker| {
+        match settings.method {
+            Method::LevenbergMarquardt => Ok(levenberg_marquardt::run(problem, setup, tracker)),
+            Method::NelderMead | Method::Bobyqa => {
+                let mut cost = SumOfSquares {
+                    problem,
+                    buf: vec![0.0; m],
+                    bufs: Vec::new(),
+                };
+                match settings.method {
+                    Method::NelderMead => Ok(nelder_mead::run(&mut cost, setup, tracker)),
+                    _ => bobyqa::run(&mut cost, setup, tracker),
+                }
             }
         }
-    };
+    })
+}
+
+/// What every entry point shares: validates `x0` and `settings` ([`Setup::new`]), runs
+/// `method` (one method's `run` on the problem) with a [`Tracker`] reporting to `observer`,
+/// and makes its outcome.
+fn run_method<O: Observer + ?Sized>(
+    x0: &[f64],
+    settings: &OptimizeSettings,
+    observer: &mut O,
+    method: impl FnOnce(&Setup<'_>, &mut Tracker<'_, O>) -> Result<(Status, usize)>,
+) -> Result<OptimizeResult> {
+    let setup = Setup::new(x0, settings)?;
+    let mut tracker = Tracker::new(observer, settings.max_evaluations, &setup.x0);
+    let (status, iterations) = method(&setup, &mut tracker)?;
     Ok(tracker.finish(status, iterations))
 }
 

@@ -587,6 +587,9 @@ pub fn inverse_kinematics(
 
 /// [`inverse_kinematics`], calling `progress(frames_done, n_frames)` about every 1 % of the
 /// frames (and at the end).
+// The argument list repeats `inverse_kinematics`'s (`duplicates` pairs them): the plain call
+// is the observed one without a progress callback, the two kept apart so that the common
+// call needs no `&mut |_, _| {}`.
 pub fn inverse_kinematics_observed(
     model: &Model,
     markers: &[f64],

@@ -515,6 +515,13 @@ pub struct SegmentSpec {
 pub type JointSpec = Joint;
 
 /// Description of a coordinate for the builder.
+// `duplicates` pairs this field list with `Coordinate`'s, on purpose: a coordinate as
+// described (what the builder takes and `Model::to_builder` gives back) and as built (plus
+// the `joint` the builder resolves). One struct for both, as `JointSpec = Joint`, would put
+// in every description a `joint` the builder ignores and overwrites; `Coordinate` holding a
+// `CoordinateSpec` would turn every `coordinate.name` of the crate, the CLI and the bindings
+// into `coordinate.spec.name`. `to_builder().build()` giving the same model checks the two
+// lists against each other (tests/rust/core_dynamics.rs).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CoordinateSpec {
     pub name: String,

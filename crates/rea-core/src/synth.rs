@@ -136,6 +136,10 @@ impl SynthSettings {
 }
 
 /// A synthetic trial. Arrays are row-major with the time axis first.
+// Its first fields are `rea::ReaResult`'s (`duplicates` pairs them): both are a motion on
+// named coordinates and markers, in the same shape and words so that Python, the paper
+// protocol and the tests read them alike. A shared struct would nest them (`trial.motion.q`)
+// for six plain fields of two different things: the truth and an estimate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SyntheticTrial {
     /// (n_frames) s.

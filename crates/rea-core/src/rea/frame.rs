@@ -200,15 +200,14 @@ impl FrameStep {
     /// ill-conditioned; the rank-revealing path must take over).
     fn cholesky_solve(&mut self, info: &mut StepInfo) -> bool {
         let stack = MemStack::new(&mut self.stack);
-        if llt::factor::cholesky_in_place(
+        let factored = llt::factor::cholesky_in_place(
             self.g.as_mut(),
             Default::default(),
             Par::Seq,
             stack,
             Default::default(),
-        )
-        .is_err()
-        {
+        );
+        if factored.is_err() {
             return false;
         }
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);

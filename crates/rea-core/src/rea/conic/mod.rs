@@ -227,6 +227,9 @@ impl ConicStep {
             Par::Seq,
             Default::default(),
         );
+        // Every buffer sized once here (the per-frame step allocates nothing); `duplicates`
+        // pairs runs of these lines by their shape (`Mat::zeros(r, ..)`, `vec![0.0; r]`),
+        // distinct buffers with nothing to share.
         Self {
             settings: settings.clone(),
             nq,

@@ -430,11 +430,12 @@ struct CutoffData<'a> {
 /// Runs the pipeline. `ik_weights` gives a weight per *model* marker (e.g. from an OpenSim
 /// IK task set; `None` = the model's marker weights).
 ///
-/// The steps of the module docs, each a function: [`validate_settings`], [`match_markers`],
-/// [`trial_kinematics`], [`filter_coordinates`], [`reactions_on_time_base`],
-/// [`analysed_window`], [`choose_coordinate_cutoff`] (filtering again when it differs),
-/// [`check_reactions_cover_window`], the model adjustment, [`segment_bounds`],
-/// [`rea_settings_for`] and [`solve_window`], then [`crate::fidelity::assess`].
+/// The steps of the module docs, each a function: [`validate_settings`],
+/// [`kinematic_time_base`], [`match_markers`], [`trial_kinematics`], [`filter_coordinates`],
+/// [`reactions_on_time_base`], [`window_and_runs`], [`refilter_at_chosen_cutoff`] (with
+/// [`choose_coordinate_cutoff`]), [`check_reactions_cover_window`] and [`adjust_and_solve`]
+/// (the model adjustment, [`segment_bounds`], [`rea_settings_for`], [`solve_window`], then
+/// [`crate::fidelity::assess`]).
 pub fn run(
     model: &Model,
     trial: &LabTrial,
@@ -443,129 +444,200 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<PipelineResult> {
     validate_settings(settings)?;
-    let nf = trial.time.len();
-    check_marker_shape(trial)?;
-    sample_rate(&trial.time, "marker")?;
     let mut warnings = Vec::new();
-    let (time, rate) = uniform_time_base(&trial.time, trial.rate, "marker", &mut warnings)?;
-    warn_constrained_root(model, &mut warnings);
-
-    // 1. Marker matching.
-    let (markers, weights) = match_markers(model, trial, ik_weights, &mut warnings)?;
-
-    // 2. IK.
-    let t0 = std::time::Instant::now();
-    let ik = trial_kinematics(
-        model,
-        trial,
-        &markers,
-        &weights,
-        settings,
-        observer,
-        &mut warnings,
-    )?;
-    let t_ik = t0.elapsed().as_secs_f64();
-
-    // 3. Filter and differentiate the coordinates.
-    let t1 = std::time::Instant::now();
-    let (mut q_filtered, mut qd_filtered, mut qdd_filtered, mut spline) = filter_coordinates(
-        settings,
-        settings.filter.coordinate_cutoff_hz,
-        rate,
-        &time,
-        &ik.q,
-    )?;
+    // 1.-3. Markers matched, IK, coordinates filtered and differentiated.
+    let mut motion = trial_motion(model, trial, ik_weights, settings, observer, &mut warnings)?;
 
     // 4. Reactions onto the kinematic time base.
+    let t1 = std::time::Instant::now();
+    let (time, q) = (&motion.time, &motion.q);
     let (contacts, assigned, assignments) =
-        reactions_on_time_base(model, trial, &time, &q_filtered, settings, &mut warnings)?;
-    let t_filter = t1.elapsed().as_secs_f64();
+        reactions_on_time_base(model, trial, time, q, settings, &mut warnings)?;
 
     // 5. Window.
     let ((a, b), flight, supported_without_reaction) = window_and_runs(
         model,
         settings,
         trial,
-        &time,
+        time,
         &contacts,
-        (&q_filtered, &qd_filtered),
+        (q, &motion.qd),
         &mut warnings,
     )?;
 
-    // 5b. The coordinate cutoff by its rule (FilterSettings::coordinate_cutoff): a window
-    // with flight (running) is filtered again at the cutoff the data call for. The plates
-    // were assigned to the feet on the first filtering; that needs only where the feet are.
-    let t3 = std::time::Instant::now();
-    let data = CutoffData {
-        n_frames: nf,
-        markers: &markers,
-        weights: &weights,
-        q: &ik.q,
-    };
-    let coordinate_cutoff = choose_coordinate_cutoff(model, data, rate, settings, &flight)?;
-    if let Some(again) = filter_again(
-        settings,
-        &coordinate_cutoff,
-        rate,
-        &time,
-        &ik.q,
-        &mut warnings,
-    )? {
-        (q_filtered, qd_filtered, qdd_filtered, spline) = again;
-    }
-    let t_filter = t_filter + t3.elapsed().as_secs_f64();
+    // 5b. The coordinate cutoff by its rule, filtering again when it differs.
+    let coordinate_cutoff =
+        refilter_at_chosen_cutoff(model, settings, &mut motion, &flight, &mut warnings)?;
+    let t_filter = motion.seconds[1] + t1.elapsed().as_secs_f64();
     let all_reactions = || trial.reactions.iter().chain(&assigned);
-    check_reactions_cover_window(all_reactions(), &time, (a, b))?;
+    check_reactions_cover_window(all_reactions(), &motion.time, (a, b))?;
 
-    // 6. REA on the window, in segments when it is long.
+    // 6. The model adjustment and REA on the window, in segments when it is long.
     let t2 = std::time::Instant::now();
-    // Model adjustment (issue 16): estimated from the filtered kinematics and the reactions
-    // of the window; REA runs on the adjusted model when adjust_model.mode asks.
-    let (model_adjustment, adjusted_model) = adjust::adjust_in_pipeline(
+    let spline = motion.spline.take().expect("trial_motion makes the spline");
+    let span = reaction_span(all_reactions(), &motion.time);
+    let measured = MeasuredWindow::of(&motion, &contacts, span, (a, b));
+    let solved = adjust_and_solve(
         model,
-        [&q_filtered, &qd_filtered, &qdd_filtered],
-        &contacts,
-        (a, b),
-        (rate, coordinate_cutoff.hz),
         settings,
+        &measured,
+        spline,
+        coordinate_cutoff.hz,
+        observer,
         &mut warnings,
     )?;
-    let model = adjusted_model.as_ref().unwrap_or(model);
-    let measured = MeasuredWindow {
-        filtered: FilteredTrial {
-            time: &time,
-            rate,
-            q: &q_filtered,
-            qd: &qd_filtered,
-            qdd: &qdd_filtered,
-            spline: None,
-        },
-        contacts: &contacts,
-        reaction_span: reaction_span(trial.reactions.iter().chain(&assigned), &time),
-        markers: &markers,
-        weights: &weights,
-        window: (a, b),
-    };
-    let (rea, fidelity) =
-        solve_and_assess(model, settings, &measured, spline, observer, &mut warnings)?;
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],
-        ik,
-        q_filtered,
-        qd_filtered,
-        qdd_filtered,
+        ik: motion.ik,
+        q_filtered: motion.q,
+        qd_filtered: motion.qd,
+        qdd_filtered: motion.qdd,
         reactions: contacts,
-        rea,
+        rea: solved.rea,
         assignments,
-        fidelity,
+        fidelity: solved.fidelity,
         flight,
         supported_without_reaction,
         coordinate_cutoff,
         warnings,
-        timings: [t_ik, t_filter, t_rea],
+        timings: [motion.seconds[0], t_filter, t_rea],
+        model_adjustment: solved.model_adjustment,
+        adjusted_model: solved.adjusted_model,
+    })
+}
+
+/// The trial's motion after steps 1 to 3, on the kinematic time base, whole trial.
+struct TrialMotion {
+    /// (n_frames) s, the nominal frame grid ([`kinematic_time_base`]), and its rate, Hz.
+    time: Vec<f64>,
+    rate: f64,
+    /// (n_frames x n_model_markers x 3) matched markers, and IK's weight per model marker.
+    markers: Vec<f64>,
+    weights: Vec<f64>,
+    ik: IkResult,
+    /// (n_frames x nq) filtered `q'`, `q̇'`, `q̈'` and their quintic spline (taken by step 6).
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    spline: Option<MultiSpline>,
+    /// Seconds spent in IK (step 2) and in filtering (step 3).
+    seconds: [f64; 2],
+}
+
+/// Steps 1 to 3 of [`run`]: the kinematic time base ([`kinematic_time_base`]), the markers
+/// matched ([`match_markers`]), IK ([`trial_kinematics`]) and the coordinates filtered at
+/// `coordinate_cutoff_hz` ([`filter_coordinates`]).
+fn trial_motion(
+    model: &Model,
+    trial: &LabTrial,
+    ik_weights: Option<&[f64]>,
+    settings: &PipelineSettings,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<TrialMotion> {
+    let (time, rate) = kinematic_time_base(trial, warnings)?;
+    warn_constrained_root(model, warnings);
+    let (markers, weights) = match_markers(model, trial, ik_weights, warnings)?;
+    let t0 = std::time::Instant::now();
+    let ik = trial_kinematics(
+        model, trial, &markers, &weights, settings, observer, warnings,
+    )?;
+    let t_ik = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let cutoff_hz = settings.filter.coordinate_cutoff_hz;
+    let (q, qd, qdd, spline) = filter_coordinates(settings, cutoff_hz, rate, &time, &ik.q)?;
+    Ok(TrialMotion {
+        time,
+        rate,
+        markers,
+        weights,
+        ik,
+        q,
+        qd,
+        qdd,
+        spline: Some(spline),
+        seconds: [t_ik, t1.elapsed().as_secs_f64()],
+    })
+}
+
+/// Before step 1: the trial's markers have the shape of its time stamps, which rise
+/// strictly; returns the nominal frame grid behind them and its rate (see
+/// [`uniform_time_base`]).
+fn kinematic_time_base(trial: &LabTrial, warnings: &mut Vec<String>) -> Result<(Vec<f64>, f64)> {
+    check_marker_shape(trial)?;
+    sample_rate(&trial.time, "marker")?;
+    uniform_time_base(&trial.time, trial.rate, "marker", warnings)
+}
+
+/// Step 5b: the coordinate cutoff by its rule ([`FilterSettings::coordinate_cutoff`], see
+/// [`choose_coordinate_cutoff`]); a window with flight (running) is filtered again at the
+/// cutoff the data call for, into `motion`. The plates were assigned to the feet on the
+/// first filtering; that needs only where the feet are. Its time goes to `motion.seconds[1]`.
+fn refilter_at_chosen_cutoff(
+    model: &Model,
+    settings: &PipelineSettings,
+    motion: &mut TrialMotion,
+    flight: &[[usize; 2]],
+    warnings: &mut Vec<String>,
+) -> Result<CoordinateCutoff> {
+    let t0 = std::time::Instant::now();
+    let (rate, q) = (motion.rate, &motion.ik.q);
+    let data = CutoffData {
+        n_frames: motion.time.len(),
+        markers: &motion.markers,
+        weights: &motion.weights,
+        q,
+    };
+    let cutoff = choose_coordinate_cutoff(model, data, rate, settings, flight)?;
+    if let Some(again) = filter_again(settings, &cutoff, rate, &motion.time, q, warnings)? {
+        let spline;
+        (motion.q, motion.qd, motion.qdd, spline) = again;
+        motion.spline = Some(spline);
+    }
+    motion.seconds[1] += t0.elapsed().as_secs_f64();
+    Ok(cutoff)
+}
+
+/// What step 6 gives: the inertial estimate and the adjusted model (when REA ran on one),
+/// REA's result and its fidelity.
+struct Solved {
+    model_adjustment: Option<crate::adjust::ModelAdjustment>,
+    adjusted_model: Option<Model>,
+    rea: ReaResult,
+    fidelity: crate::fidelity::Fidelity,
+}
+
+/// Step 6: the model adjustment (issue 16: estimated from the filtered kinematics and the
+/// reactions of the window; REA runs on the adjusted model when `adjust_model.mode` asks),
+/// then REA on the window and its fidelity ([`solve_and_assess`]). `cutoff_hz` is the
+/// coordinates' cutoff.
+fn adjust_and_solve(
+    model: &Model,
+    settings: &PipelineSettings,
+    measured: &MeasuredWindow,
+    spline: MultiSpline,
+    cutoff_hz: f64,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<Solved> {
+    let f = &measured.filtered;
+    let (model_adjustment, adjusted_model) = adjust::adjust_in_pipeline(
+        model,
+        [f.q, f.qd, f.qdd],
+        measured.contacts,
+        measured.window,
+        (f.rate, cutoff_hz),
+        settings,
+        warnings,
+    )?;
+    let model = adjusted_model.as_ref().unwrap_or(model);
+    let (rea, fidelity) = solve_and_assess(model, settings, measured, spline, observer, warnings)?;
+    Ok(Solved {
         model_adjustment,
         adjusted_model,
+        rea,
+        fidelity,
     })
 }
 
@@ -611,6 +683,33 @@ struct MeasuredWindow<'a> {
     weights: &'a [f64],
     /// `(first, last)` frame.
     window: (usize, usize),
+}
+
+impl<'a> MeasuredWindow<'a> {
+    /// The window `(first, last)` of `motion` (its filtered coordinates, spline left
+    /// `None`), with the reactions on the kinematic time base and their `reaction_span`.
+    fn of(
+        motion: &'a TrialMotion,
+        contacts: &'a [GroundReaction],
+        reaction_span: (usize, usize),
+        window: (usize, usize),
+    ) -> Self {
+        MeasuredWindow {
+            filtered: FilteredTrial {
+                time: &motion.time,
+                rate: motion.rate,
+                q: &motion.q,
+                qd: &motion.qd,
+                qdd: &motion.qdd,
+                spline: None,
+            },
+            contacts,
+            reaction_span,
+            markers: &motion.markers,
+            weights: &motion.weights,
+            window,
+        }
+    }
 }
 
 /// Step 6: REA on the window of `measured` (in segments when it is long; `spline` is the

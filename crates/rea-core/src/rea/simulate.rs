@@ -224,6 +224,128 @@ impl SimOutput {
             max_prescribed_violation: 0.0,
         }
     }
+
+    /// Clears what a simulation accumulates (divergence, violations, conditioning, the
+    /// conic step's counts) before the next one writes it.
+    fn reset_evidence(&mut self) {
+        self.diverged_at = None;
+        self.max_violation = 0.0;
+        self.rank_revealing_frames = 0;
+        self.min_rcond = 1.0;
+        self.constraint_stats
+            .iter_mut()
+            .for_each(|s| *s = ConstraintStats::default());
+        self.conic_frames = 0;
+        self.conic_fallbacks = 0;
+        self.conic_failures = 0;
+        self.max_prescribed_violation = 0.0;
+    }
+}
+
+/// The settings of the conic step: the feasible ones, or, in free mode (used only for the
+/// prescribed accelerations), the same with every feasibility constraint off.
+fn step_settings(settings: &ReaSettings, feasible: bool) -> ConicSettings {
+    let mut cs = settings.feasible.clone();
+    if !feasible {
+        cs.unilateral = false;
+        cs.friction = false;
+        cs.center_of_pressure = false;
+        cs.free_moment = false;
+    }
+    cs
+}
+
+/// Every segment named in `surface_normals` carries a contact of the trial (a setting
+/// naming another segment is a mistake, not something to ignore).
+fn check_surface_normal_segments(
+    cs: &ConicSettings,
+    model: &Model,
+    inputs: &TrialInputs,
+) -> Result<()> {
+    let segment_name = |c: &GroundReaction| model.segments()[c.segment.0].name.as_str();
+    for name in cs.surface_normals.keys() {
+        if !inputs.contacts.iter().any(|c| segment_name(c) == name) {
+            return Err(Error::Settings {
+                name: format!("feasible.surface_normals.{name}"),
+                msg: format!(
+                    "no contact of the trial is on segment '{name}' (contact segments: {})",
+                    inputs
+                        .contacts
+                        .iter()
+                        .map(segment_name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Per contact, its unit surface normal (world: the segment's own, else `surface_normal`,
+/// else up against gravity) and, when the centre of pressure is constrained, its support
+/// polygon in the segment's frame (empty otherwise).
+fn contact_geometry(
+    cs: &ConicSettings,
+    model: &Model,
+    inputs: &TrialInputs,
+) -> Result<(Vec<Vec3>, Vec<Vec<Vec3>>)> {
+    let default_normal = match cs.surface_normal {
+        Some(n) => Vec3::from(n).normalize(),
+        None if model.gravity().norm() > 0.0 => -model.gravity().normalize(),
+        None => Vec3::y(),
+    };
+    let mut polygons = Vec::with_capacity(inputs.contacts.len());
+    let mut normals = Vec::with_capacity(inputs.contacts.len());
+    for c in &inputs.contacts {
+        let name = &model.segments()[c.segment.0].name;
+        let normal = cs
+            .surface_normals
+            .get(name)
+            .map_or(default_normal, |n| Vec3::from(*n).normalize());
+        normals.push(normal);
+        if cs.center_of_pressure {
+            let given = cs.support_polygons.get(name).map(|v| v.as_slice());
+            let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
+                .map_err(|e| match e {
+                    Error::Settings { name, msg } => Error::Settings {
+                        name: format!("feasible.{name}"),
+                        msg: format!("contact '{}': {msg}", c.name),
+                    },
+                    e => e,
+                })?;
+            polygons.push(poly);
+        } else {
+            polygons.push(Vec::new());
+        }
+    }
+    Ok((normals, polygons))
+}
+
+/// The prescribed accelerations with their segments resolved, and their number of rows (at
+/// most 58).
+fn prescribed_accelerations(
+    model: &Model,
+    settings: &ReaSettings,
+) -> Result<(Vec<Prescribed>, usize)> {
+    let mut prescribed = Vec::new();
+    let mut m = 0;
+    for p in &settings.prescribed_accelerations {
+        prescribed.push(Prescribed {
+            segment: model.segment_id(&p.segment)?,
+            point: Vec3::from(p.point),
+            angular: p.angular,
+            linear: p.linear,
+        });
+        m += p.n_rows();
+    }
+    if m > 58 {
+        return Err(Error::Settings {
+            name: "prescribed_accelerations".into(),
+            msg: format!("at most 58 rows (19 vectors), got {m}"),
+        });
+    }
+    Ok((prescribed, m))
 }
 
 impl<'a> Simulator<'a> {
@@ -300,7 +422,9 @@ impl<'a> Simulator<'a> {
     }
 
     /// Resolves the feasible step's geometry and the prescribed accelerations (none needed
-    /// in free mode without prescriptions).
+    /// in free mode without prescriptions): the step's settings ([`step_settings`]), each
+    /// contact's surface normal and support polygon ([`contact_geometry`]) and the
+    /// prescribed accelerations' segments ([`prescribed_accelerations`]).
     fn conic_setup(
         model: &Model,
         inputs: &TrialInputs,
@@ -310,79 +434,10 @@ impl<'a> Simulator<'a> {
         if !feasible && settings.prescribed_accelerations.is_empty() {
             return Ok(None);
         }
-        let mut cs = settings.feasible.clone();
-        if !feasible {
-            cs.unilateral = false;
-            cs.friction = false;
-            cs.center_of_pressure = false;
-            cs.free_moment = false;
-        }
-        let default_normal = match cs.surface_normal {
-            Some(n) => Vec3::from(n).normalize(),
-            None if model.gravity().norm() > 0.0 => -model.gravity().normalize(),
-            None => Vec3::y(),
-        };
-        for name in cs.surface_normals.keys() {
-            if !inputs
-                .contacts
-                .iter()
-                .any(|c| &model.segments()[c.segment.0].name == name)
-            {
-                return Err(Error::Settings {
-                    name: format!("feasible.surface_normals.{name}"),
-                    msg: format!(
-                        "no contact of the trial is on segment '{name}' (contact segments: {})",
-                        inputs
-                            .contacts
-                            .iter()
-                            .map(|c| model.segments()[c.segment.0].name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                });
-            }
-        }
-        let mut polygons = Vec::with_capacity(inputs.contacts.len());
-        let mut normals = Vec::with_capacity(inputs.contacts.len());
-        for c in &inputs.contacts {
-            let name = &model.segments()[c.segment.0].name;
-            let normal = cs
-                .surface_normals
-                .get(name)
-                .map_or(default_normal, |n| Vec3::from(*n).normalize());
-            normals.push(normal);
-            if cs.center_of_pressure {
-                let given = cs.support_polygons.get(name).map(|v| v.as_slice());
-                let poly = support_polygon(model, c.segment, given, &normal, cs.foot_breadth_ratio)
-                    .map_err(|e| match e {
-                        Error::Settings { name, msg } => Error::Settings {
-                            name: format!("feasible.{name}"),
-                            msg: format!("contact '{}': {msg}", c.name),
-                        },
-                        e => e,
-                    })?;
-                polygons.push(poly);
-            } else {
-                polygons.push(Vec::new());
-            }
-        }
-        let mut prescribed = Vec::new();
-        let mut m = 0;
-        for p in &settings.prescribed_accelerations {
-            prescribed.push(Prescribed {
-                segment: model.segment_id(&p.segment)?,
-                point: Vec3::from(p.point),
-                angular: p.angular,
-                linear: p.linear,
-            });
-            m += p.n_rows();
-        }
-        if m > 58 {
-            return Err(Error::Settings {
-                name: "prescribed_accelerations".into(),
-                msg: format!("at most 58 rows (19 vectors), got {m}"),
-            });
-        }
+        let cs = step_settings(settings, feasible);
+        check_surface_normal_segments(&cs, model, inputs)?;
+        let (normals, polygons) = contact_geometry(&cs, model, inputs)?;
+        let (prescribed, m) = prescribed_accelerations(model, settings)?;
         Ok(Some(ConicSetup {
             settings: cs,
             normals,
@@ -819,21 +874,9 @@ impl<'a> Simulator<'a> {
         out: &mut SimOutput,
         mut tangent: Option<&mut super::tangent::Tangent>,
     ) {
-        let nq = self.model.nq();
         let nf = self.inputs.n_frames();
         let sub = self.settings.substeps;
-        let bound = self.settings.divergence_bound;
-        out.diverged_at = None;
-        out.max_violation = 0.0;
-        out.rank_revealing_frames = 0;
-        out.min_rcond = 1.0;
-        out.constraint_stats
-            .iter_mut()
-            .for_each(|s| *s = ConstraintStats::default());
-        out.conic_frames = 0;
-        out.conic_fallbacks = 0;
-        out.conic_failures = 0;
-        out.max_prescribed_violation = 0.0;
+        out.reset_evidence();
         ws.last_conic = None;
         ws.yq.copy_from_slice(q0);
         ws.yqd.copy_from_slice(qd0);
@@ -844,77 +887,105 @@ impl<'a> Simulator<'a> {
         for k in 0..nf - 1 {
             let h = (time[k + 1] - time[k]) / sub as f64;
             for s in 0..sub {
-                let tau0 = s as f64 / sub as f64;
-                let dtau = 1.0 / sub as f64;
-                if s == 0 {
-                    // Stage 1 at a frame time doubles as that frame's output.
-                    self.record(ws, out, k, k, 0.0);
-                } else {
-                    let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
-                    let mut a = std::mem::take(&mut ws.kqd[0]);
-                    self.accelerations(ws, k, tau0, &q, &qd, &mut a);
-                    ws.yq = q;
-                    ws.yqd = qd;
-                    ws.kqd[0] = a;
-                }
-                if let Some(t) = tangent.as_deref_mut() {
-                    if s == 0 {
-                        t.record_frame(k);
-                    }
-                    t.stage(self, ws, 0, h, false);
-                }
-                ws.kq[0].copy_from_slice(&ws.yqd);
-                for stage in 1..4 {
-                    let (c, dt) = if stage == 3 {
-                        (1.0, dtau)
-                    } else {
-                        (0.5, 0.5 * dtau)
-                    };
-                    for i in 0..nq {
-                        ws.tq[i] = ws.yq[i] + c * h * ws.kq[stage - 1][i];
-                        ws.tqd[i] = ws.yqd[i] + c * h * ws.kqd[stage - 1][i];
-                    }
-                    ws.kq[stage].copy_from_slice(&ws.tqd);
-                    let (tq, tqd) = (std::mem::take(&mut ws.tq), std::mem::take(&mut ws.tqd));
-                    let mut a = std::mem::take(&mut ws.kqd[stage]);
-                    self.accelerations(ws, k, tau0 + dt, &tq, &tqd, &mut a);
-                    ws.tq = tq;
-                    ws.tqd = tqd;
-                    ws.kqd[stage] = a;
-                    if let Some(t) = tangent.as_deref_mut() {
-                        t.stage(self, ws, stage, c * h, true);
-                    }
-                }
-                for i in 0..nq {
-                    ws.yq[i] += h / 6.0
-                        * (ws.kq[0][i] + 2.0 * ws.kq[1][i] + 2.0 * ws.kq[2][i] + ws.kq[3][i]);
-                    ws.yqd[i] += h / 6.0
-                        * (ws.kqd[0][i] + 2.0 * ws.kqd[1][i] + 2.0 * ws.kqd[2][i] + ws.kqd[3][i]);
-                }
-                if let Some(t) = tangent.as_deref_mut() {
-                    t.advance(h);
-                }
+                self.rk4_substep(ws, out, k, s, h, tangent.as_deref_mut());
             }
-            let bad = ws
-                .yq
-                .iter()
-                .chain(ws.yqd.iter())
-                .any(|v| !v.is_finite() || v.abs() > bound);
-            if bad {
+            if self.diverged(ws) {
                 out.diverged_at = Some(k + 1);
-                // Repeat the last good frame so the output stays finite.
-                for f in k + 1..nf {
-                    let (src, dst) = (k * nq, f * nq);
-                    out.q.copy_within(src..src + nq, dst);
-                    out.qd.copy_within(src..src + nq, dst);
-                    out.qdd.copy_within(src..src + nq, dst);
-                }
+                self.hold_frame(out, k);
                 return;
             }
         }
         self.record(ws, out, nf - 1, nf - 2, 1.0);
         if let Some(t) = tangent {
             t.record_frame(nf - 1);
+        }
+    }
+
+    /// Substep `s` (of `settings.substeps`, length `h`) of interval `k`: the four RK4 stages
+    /// from (`ws.yq`, `ws.yqd`), which it advances; the first stage of substep 0 is frame
+    /// `k`'s output. The tangent, when given, follows each stage.
+    fn rk4_substep(
+        &self,
+        ws: &mut SimWorkspace,
+        out: &mut SimOutput,
+        k: usize,
+        s: usize,
+        h: f64,
+        mut tangent: Option<&mut super::tangent::Tangent>,
+    ) {
+        let nq = self.model.nq();
+        let sub = self.settings.substeps;
+        let tau0 = s as f64 / sub as f64;
+        let dtau = 1.0 / sub as f64;
+        if s == 0 {
+            // Stage 1 at a frame time doubles as that frame's output.
+            self.record(ws, out, k, k, 0.0);
+        } else {
+            let (q, qd) = (std::mem::take(&mut ws.yq), std::mem::take(&mut ws.yqd));
+            let mut a = std::mem::take(&mut ws.kqd[0]);
+            self.accelerations(ws, k, tau0, &q, &qd, &mut a);
+            ws.yq = q;
+            ws.yqd = qd;
+            ws.kqd[0] = a;
+        }
+        if let Some(t) = tangent.as_deref_mut() {
+            if s == 0 {
+                t.record_frame(k);
+            }
+            t.stage(self, ws, 0, h, false);
+        }
+        ws.kq[0].copy_from_slice(&ws.yqd);
+        for stage in 1..4 {
+            let (c, dt) = if stage == 3 {
+                (1.0, dtau)
+            } else {
+                (0.5, 0.5 * dtau)
+            };
+            for i in 0..nq {
+                ws.tq[i] = ws.yq[i] + c * h * ws.kq[stage - 1][i];
+                ws.tqd[i] = ws.yqd[i] + c * h * ws.kqd[stage - 1][i];
+            }
+            ws.kq[stage].copy_from_slice(&ws.tqd);
+            let (tq, tqd) = (std::mem::take(&mut ws.tq), std::mem::take(&mut ws.tqd));
+            let mut a = std::mem::take(&mut ws.kqd[stage]);
+            self.accelerations(ws, k, tau0 + dt, &tq, &tqd, &mut a);
+            ws.tq = tq;
+            ws.tqd = tqd;
+            ws.kqd[stage] = a;
+            if let Some(t) = tangent.as_deref_mut() {
+                t.stage(self, ws, stage, c * h, true);
+            }
+        }
+        for i in 0..nq {
+            ws.yq[i] +=
+                h / 6.0 * (ws.kq[0][i] + 2.0 * ws.kq[1][i] + 2.0 * ws.kq[2][i] + ws.kq[3][i]);
+            ws.yqd[i] +=
+                h / 6.0 * (ws.kqd[0][i] + 2.0 * ws.kqd[1][i] + 2.0 * ws.kqd[2][i] + ws.kqd[3][i]);
+        }
+        if let Some(t) = tangent {
+            t.advance(h);
+        }
+    }
+
+    /// Whether the state (`ws.yq`, `ws.yqd`) has left the finite numbers or
+    /// `settings.divergence_bound`.
+    fn diverged(&self, ws: &SimWorkspace) -> bool {
+        let bound = self.settings.divergence_bound;
+        ws.yq
+            .iter()
+            .chain(ws.yqd.iter())
+            .any(|v| !v.is_finite() || v.abs() > bound)
+    }
+
+    /// Frames after `k` repeat frame `k`'s state (the last good one), so that the output of
+    /// a diverged simulation stays finite.
+    fn hold_frame(&self, out: &mut SimOutput, k: usize) {
+        let nq = self.model.nq();
+        for f in k + 1..self.inputs.n_frames() {
+            let (src, dst) = (k * nq, f * nq);
+            out.q.copy_within(src..src + nq, dst);
+            out.qd.copy_within(src..src + nq, dst);
+            out.qdd.copy_within(src..src + nq, dst);
         }
     }
 }

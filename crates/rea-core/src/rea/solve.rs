@@ -162,31 +162,43 @@ impl ReaResult {
     /// Reserves room for `total` frames in the per-frame arrays (so that appending
     /// segments does not reallocate).
     pub fn reserve_frames(&mut self, total: usize) {
-        let n = self.time.len();
-        let extra = total.saturating_sub(n);
-        let nq = self.coordinate_names.len();
-        let nm = self.marker_errors.len().checked_div(n).unwrap_or(0);
-        self.time.reserve_exact(extra);
-        for v in [
-            &mut self.q,
-            &mut self.qd,
-            &mut self.qdd,
-            &mut self.moments,
-            &mut self.moments_before,
-        ] {
-            v.reserve_exact(extra * nq);
+        let extra = total.saturating_sub(self.time.len());
+        for (v, width) in self.per_frame_arrays() {
+            v.reserve_exact(extra * width);
         }
-        self.residual_before.reserve_exact(extra);
-        self.residual_after.reserve_exact(extra);
-        self.marker_errors.reserve_exact(extra * nm);
-        self.marker_errors_before.reserve_exact(extra * nm);
+        for v in [&mut self.residual_before, &mut self.residual_after] {
+            v.reserve_exact(extra);
+        }
         for c in &mut self.contacts {
             c.reserve_exact(extra);
         }
     }
 
+    /// Every per-frame array of numbers with its values per frame (`time` 1, the
+    /// coordinates' and moments' `nq`, the marker errors' `n_markers`): what
+    /// [`ReaResult::reserve_frames`], [`ReaResult::append`] and [`ReaResult::restrict`] treat
+    /// alike (the residuals and the reactions, of other element types, apart).
+    fn per_frame_arrays(&mut self) -> [(&mut Vec<f64>, usize); 8] {
+        let nq = self.coordinate_names.len();
+        let nm = self
+            .marker_errors
+            .len()
+            .checked_div(self.time.len())
+            .unwrap_or(0);
+        [
+            (&mut self.time, 1),
+            (&mut self.q, nq),
+            (&mut self.qd, nq),
+            (&mut self.qdd, nq),
+            (&mut self.moments, nq),
+            (&mut self.moments_before, nq),
+            (&mut self.marker_errors, nm),
+            (&mut self.marker_errors_before, nm),
+        ]
+    }
+
     /// Appends the result of the next segment (see [`ReaResult::concatenate`]).
-    pub fn append(&mut self, p: ReaResult) {
+    pub fn append(&mut self, mut p: ReaResult) {
         let r = self;
         let n = r.time.len() as f64;
         let m = p.time.len() as f64;
@@ -208,19 +220,14 @@ impl ReaResult {
         );
         r.plate_calibration =
             PlateCalibration::from_array(std::array::from_fn(|i| (a[i] * n + b[i] * m) / (n + m)));
-        r.time.extend(p.time);
-        r.q.extend(p.q);
-        r.qd.extend(p.qd);
-        r.qdd.extend(p.qdd);
-        for (c, pc) in r.contacts.iter_mut().zip(p.contacts) {
+        for ((v, _), (pv, _)) in r.per_frame_arrays().into_iter().zip(p.per_frame_arrays()) {
+            v.append(pv);
+        }
+        for (c, pc) in r.contacts.iter_mut().zip(std::mem::take(&mut p.contacts)) {
             c.extend(pc);
         }
-        r.moments.extend(p.moments);
-        r.moments_before.extend(p.moments_before);
-        r.residual_before.extend(p.residual_before);
-        r.residual_after.extend(p.residual_after);
-        r.marker_errors.extend(p.marker_errors);
-        r.marker_errors_before.extend(p.marker_errors_before);
+        r.residual_before.append(&mut p.residual_before);
+        r.residual_after.append(&mut p.residual_after);
         let o = &mut r.optimizer;
         if o.status == Status::Converged {
             o.status = p.optimizer.status;
@@ -456,26 +463,105 @@ pub fn solve(
 
     // Final simulation and evidence.
     let t_fin = Instant::now();
-    let mut slot = Slot::new(&sim, model, inputs);
-    let offset = slot.start(&layout, &base, &x_best);
-    let calibration = slot.ws.calibration;
-    sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
-    let out = slot.out;
-    let mut data = Data::new(model);
-    let id = InverseDynamics::before_and_after(model, &mut data, inputs, &out);
-    let (marker_errors, marker_errors_before) =
-        if inputs.markers.is_empty() || model.n_markers() == 0 {
-            (Vec::new(), Vec::new())
-        } else {
-            (
-                marker_distances(model, &mut data, inputs, &out.q, &offset),
-                marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
-            )
-        };
-    let (rms_change, root_change_net_of_offset) =
-        kinematic_change(model, &mut data, &inputs.q, &out.q, &offset);
-    let contacts = adjusted_reactions(model, inputs, &out);
+    let fin = FinalSimulation::run(&sim, model, inputs, &layout, &base, &x_best);
+    let evidence = Evidence::of(model, inputs, &fin);
     let finalize = t_fin.elapsed().as_secs_f64();
+    let timings = Timings {
+        setup,
+        optimize: optimize_time,
+        finalize,
+        total: t_start.elapsed().as_secs_f64(),
+    };
+    Ok(result_of(
+        model, inputs, settings, fin, evidence, report, timings,
+    ))
+}
+
+/// The simulation from the optimum: its output, marker offset and plate calibration.
+struct FinalSimulation {
+    out: SimOutput,
+    offset: [f64; 3],
+    calibration: PlateCalibration,
+}
+
+impl FinalSimulation {
+    /// Simulates from search point `x_best` (relative to `base`, laid out by `layout`).
+    fn run(
+        sim: &Simulator<'_>,
+        model: &Model,
+        inputs: &TrialInputs,
+        layout: &Layout,
+        base: &Base,
+        x_best: &[f64],
+    ) -> Self {
+        let mut slot = Slot::new(sim, model, inputs);
+        let offset = slot.start(layout, base, x_best);
+        let calibration = slot.ws.calibration;
+        sim.simulate(&mut slot.ws, &slot.q0, &slot.qd0, &mut slot.out);
+        Self {
+            out: slot.out,
+            offset,
+            calibration,
+        }
+    }
+}
+
+/// What [`solve`] reports beside the final simulation: inverse dynamics before and after,
+/// marker distances (REA's with the offset, the measured motion's without), the kinematic
+/// change and the adjusted reactions.
+struct Evidence {
+    id: InverseDynamics,
+    marker_errors: Vec<f64>,
+    marker_errors_before: Vec<f64>,
+    rms_change: Vec<f64>,
+    root_change_net_of_offset: [f64; 3],
+    contacts: Vec<GroundReaction<String>>,
+}
+
+impl Evidence {
+    /// The evidence of the final simulation `fin` of `inputs`.
+    fn of(model: &Model, inputs: &TrialInputs, fin: &FinalSimulation) -> Self {
+        let (out, offset) = (&fin.out, &fin.offset);
+        let mut data = Data::new(model);
+        let id = InverseDynamics::before_and_after(model, &mut data, inputs, out);
+        let (marker_errors, marker_errors_before) =
+            if inputs.markers.is_empty() || model.n_markers() == 0 {
+                (Vec::new(), Vec::new())
+            } else {
+                (
+                    marker_distances(model, &mut data, inputs, &out.q, offset),
+                    marker_distances(model, &mut data, inputs, &inputs.q, &[0.0; 3]),
+                )
+            };
+        let (rms_change, root_change_net_of_offset) =
+            kinematic_change(model, &mut data, &inputs.q, &out.q, offset);
+        let contacts = adjusted_reactions(model, inputs, out);
+        Self {
+            id,
+            marker_errors,
+            marker_errors_before,
+            rms_change,
+            root_change_net_of_offset,
+            contacts,
+        }
+    }
+}
+
+/// The [`ReaResult`] of one solved trial (one segment) from its parts.
+fn result_of(
+    model: &Model,
+    inputs: &TrialInputs,
+    settings: &ReaSettings,
+    fin: FinalSimulation,
+    evidence: Evidence,
+    report: OptimizerReport,
+    timings: Timings,
+) -> ReaResult {
+    let FinalSimulation {
+        out,
+        offset,
+        calibration,
+    } = fin;
     let segment = SegmentInfo {
         frames: [0, inputs.n_frames().saturating_sub(1)],
         offset,
@@ -483,22 +569,22 @@ pub fn solve(
         status: report.status,
         evaluations: report.evaluations,
     };
-    Ok(ReaResult {
+    ReaResult {
         time: inputs.time.clone(),
         coordinate_names: model.coordinates().iter().map(|c| c.name.clone()).collect(),
         marker_names: model.markers().iter().map(|m| m.name.clone()).collect(),
         q: out.q,
         qd: out.qd,
         qdd: out.qdd,
-        contacts,
-        moments: id.moments,
-        moments_before: id.moments_before,
-        residual_before: id.residual_before,
-        residual_after: id.residual_after,
-        marker_errors,
-        marker_errors_before,
-        rms_change,
-        root_change_net_of_offset,
+        contacts: evidence.contacts,
+        moments: evidence.id.moments,
+        moments_before: evidence.id.moments_before,
+        residual_before: evidence.id.residual_before,
+        residual_after: evidence.id.residual_after,
+        marker_errors: evidence.marker_errors,
+        marker_errors_before: evidence.marker_errors_before,
+        rms_change: evidence.rms_change,
+        root_change_net_of_offset: evidence.root_change_net_of_offset,
         offset,
         plate_calibration: calibration,
         optimizer: report,
@@ -512,13 +598,8 @@ pub fn solve(
         conic_failures: out.conic_failures,
         max_prescribed_violation: out.max_prescribed_violation,
         segments: vec![segment],
-        timings: Timings {
-            setup,
-            optimize: optimize_time,
-            finalize,
-            total: t_start.elapsed().as_secs_f64(),
-        },
-    })
+        timings,
+    }
 }
 
 /// The initial-state prior as (search variable, factor), see [`prior_terms`].
@@ -1242,27 +1323,9 @@ impl ReaResult {
     /// per-frame arrays are cut, and the kinematic change is recomputed over the kept frames
     /// against `q_measured` (the measured coordinates of the same frames, n_kept x nq).
     pub fn restrict(&mut self, model: &Model, frames: std::ops::Range<usize>, q_measured: &[f64]) {
-        let nq = self.coordinate_names.len();
-        let nm = self
-            .marker_errors
-            .len()
-            .checked_div(self.time.len())
-            .unwrap_or(0);
-        let cut = |v: &mut Vec<f64>, w: usize| {
+        for (v, w) in self.per_frame_arrays() {
             *v = v[frames.start * w..frames.end * w].to_vec();
-        };
-        self.time = self.time[frames.clone()].to_vec();
-        for v in [
-            &mut self.q,
-            &mut self.qd,
-            &mut self.qdd,
-            &mut self.moments,
-            &mut self.moments_before,
-        ] {
-            cut(v, nq);
         }
-        cut(&mut self.marker_errors, nm);
-        cut(&mut self.marker_errors_before, nm);
         self.residual_before = self.residual_before[frames.clone()].to_vec();
         self.residual_after = self.residual_after[frames.clone()].to_vec();
         for c in &mut self.contacts {

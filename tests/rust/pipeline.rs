@@ -587,22 +587,19 @@ fn a_root_with_fewer_than_six_free_coordinates_holds_only_its_free_directions() 
     );
     let nq = locked.nq();
     let root = locked.root_coordinates();
-    let mut worst_root = 0.0f64;
-    for k in 0..res.rea.time.len() {
+    // Per frame: RNEA's generalized forces of the free root coordinates, and the reported
+    // residual (its part along the free directions).
+    let (mut worst_root, mut after) = (0.0f64, 0.0f64);
+    for (k, reported) in res.rea.residual_after.iter().enumerate() {
         for &c in root
             .iter()
             .filter(|c| out_of_plane.iter().all(|o| o.0 != **c))
         {
             worst_root = worst_root.max(res.rea.moments[k * nq + c].abs());
         }
+        after = reported.iter().map(|v| v.abs()).fold(after, f64::max);
     }
     assert!(worst_root < 1e-6, "root generalized force {worst_root:e}");
-    let after = res
-        .rea
-        .residual_after
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(after < 1e-6, "reported residual {after:e}");
     // The pelvis cannot move sideways: no lateral change, whatever the estimated offset.
     assert!(

@@ -918,3 +918,48 @@ fn each_contact_obeys_its_own_surface_normal() {
         "{e}"
     );
 }
+
+/// The same feasible-reaction solve gives the same bits every time. The outer search runs
+/// its simulations on a thread pool, each on whichever workspace is free: the feasible
+/// step's warm starts (and Clarabel solvers equilibrated on the data of the frame that
+/// created them) carried over from whatever simulation ran there before, so the evaluation
+/// count (124-130) and the result changed from run to run. Each simulation now starts
+/// its step afresh (`ConicStep::restart`).
+#[test]
+fn regression_feasible_solves_are_reproducible() {
+    use rea_core::rea::{QuinticHermiteMotion, ReaSettings, ReactionMode, solve};
+    use rea_core::synth::{SynthSettings, synthesize};
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.006,
+            seed: 2,
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let inputs = trial.trial_inputs(0..133);
+    let motion =
+        QuinticHermiteMotion::new(&inputs.time, &inputs.q, &inputs.qd, &inputs.qdd, model.nq());
+    let settings = ReaSettings {
+        reactions: ReactionMode::Feasible,
+        ..Default::default()
+    };
+    let runs: Vec<_> = (0..3)
+        .map(|_| solve(&model, &inputs, &motion, &settings, &mut no_observer()).expect("solve"))
+        .collect();
+    for r in &runs[1..] {
+        assert_eq!(r.optimizer.evaluations, runs[0].optimizer.evaluations);
+        assert!(
+            r.q.iter()
+                .zip(&runs[0].q)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "coordinates differ between two runs of the same solve"
+        );
+        assert_eq!(
+            r.optimizer.final_cost.to_bits(),
+            runs[0].optimizer.final_cost.to_bits()
+        );
+    }
+}

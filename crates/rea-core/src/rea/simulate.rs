@@ -878,6 +878,9 @@ impl<'a> Simulator<'a> {
         let sub = self.settings.substeps;
         out.reset_evidence();
         ws.last_conic = None;
+        if let Some(step) = ws.conic.as_mut() {
+            step.restart();
+        }
         ws.yq.copy_from_slice(q0);
         ws.yqd.copy_from_slice(qd0);
         if let Some(t) = tangent.as_deref_mut() {

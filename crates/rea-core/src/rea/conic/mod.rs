@@ -273,6 +273,18 @@ impl ConicStep {
         }
     }
 
+    /// Starts a new simulation: forgets the dense solver's warm start and the Clarabel
+    /// solvers set up on earlier frames (whose equilibration was computed from the data of
+    /// the frame that created them), so that a simulation's result does not depend on which
+    /// simulation used this step before it (the outer search runs them on a thread pool:
+    /// without this, `reactions = "feasible"` gave 124-130 evaluations and different bits
+    /// from run to run).
+    pub fn restart(&mut self) {
+        self.ipm.forget();
+        self.ipm_key = u64::MAX;
+        self.cache.clear();
+    }
+
     /// Starts a frame with no active contact; call [`Self::add_contact`] for each active one
     /// in the order of the unknowns.
     pub fn begin(&mut self) {

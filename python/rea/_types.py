@@ -124,10 +124,11 @@ class ReactionConsistency(TypedDict):
     measured reactions (``com_misfit_measured_mm``) or REA's reactions
     (``com_misfit_rea_mm``) allow, initial position and velocity fitted; and how far REA's
     total reaction force is from the measured one (N, RMS and largest, plate calibration
-    included)."""
+    included). A misfit is None along a world axis the model's root cannot translate
+    (a planar pelvis's z): the root joint carries that force."""
 
-    com_misfit_measured_mm: List[float]
-    com_misfit_rea_mm: List[float]
+    com_misfit_measured_mm: List[Optional[float]]
+    com_misfit_rea_mm: List[Optional[float]]
     force_change_rms_n: List[float]
     force_change_max_n: List[float]
     frames: int

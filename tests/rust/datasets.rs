@@ -774,7 +774,7 @@ fn judge(
         .fidelity
         .consistency
         .as_ref()
-        .map(|c| c.measured.map(|v| v * 1e3))
+        .map(|c| c.measured.map(|v| v.map_or(f64::NAN, |v| v * 1e3)))
         .expect("reaction consistency");
     eprintln!(
         "{name}: window {:.3}-{:.3} s: residual {after:.1e}; worst angle RMS {rms_deg:.2} deg ({rms_name}), max {max_deg:.2} deg ({max_name}); pelvis net of the offset {net:.2?} mm; reactions' COM misfit {misfit:.2?} mm; verdict {:?}",

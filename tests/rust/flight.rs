@@ -572,7 +572,7 @@ fn bmclab_running_trial_flight_and_fidelity() {
         .consistency
         .as_ref()
         .expect("reaction consistency");
-    let misfit = c.measured.map(|v| v * 1e3);
+    let misfit = c.measured.map(|v| v.map_or(f64::NAN, |v| v * 1e3));
     eprintln!(
         "COM vs reactions: measured {misfit:?} mm, REA {:?} m",
         c.rea

@@ -628,12 +628,18 @@ fn a_root_with_fewer_than_six_free_coordinates_holds_only_its_free_directions() 
         res.fidelity.verdict
     );
     assert!(worst_angle < 3.0, "largest angle change {worst_angle} deg");
-    assert!(
-        root_warning(
-            &run(&model, &lab, None, &settings, &mut no_observer())
-                .expect("pipeline")
-                .warnings
-        )
-        .is_empty()
-    );
+    // The reactions say nothing about the centre of mass along the axis the joint holds:
+    // no COM misfit there (it was computed and reported before, 9 mm on subject01).
+    let misfit = |r: &rea_core::pipeline::PipelineResult| {
+        r.fidelity
+            .consistency
+            .as_ref()
+            .expect("reaction consistency")
+            .measured
+            .map(|v| v.is_some())
+    };
+    assert_eq!(misfit(&res), [true, true, false]);
+    let free = run(&model, &lab, None, &settings, &mut no_observer()).expect("pipeline");
+    assert!(root_warning(&free.warnings).is_empty());
+    assert_eq!(misfit(&free), [true, true, true]);
 }

@@ -142,7 +142,9 @@ impl Fidelity {
             else {
                 continue;
             };
-            let need = c.measured[axis];
+            let Some(need) = c.measured[axis] else {
+                continue;
+            };
             let note = format!(
                 "the measured reactions imply a whole-body centre of mass {:.1} mm RMS from \
                  the measured motion's along {} (initial position and velocity fitted): a \
@@ -176,7 +178,7 @@ impl Fidelity {
 }
 
 /// The segment carried by the first root joint (the pelvis of a gait model).
-fn root_segment(model: &Model) -> SegmentId {
+pub(crate) fn root_segment(model: &Model) -> SegmentId {
     model
         .joints()
         .iter()

@@ -20,18 +20,22 @@ use serde::Serialize;
 use crate::com::center_of_mass;
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::kinematics::forward_kinematics;
+use crate::kinematics::{forward_kinematics, segment_pose};
 use crate::model::Model;
+use crate::whole_body::root_translation_axes;
 
 /// The COM distance between a motion and the path its reactions allow, per world axis.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ReactionConsistency {
     /// RMS over the frames, m, of the measured motion's COM minus the best path of the
-    /// measured reactions (initial position and velocity fitted), world x, y, z.
-    pub measured: [f64; 3],
+    /// measured reactions (initial position and velocity fitted), world x, y, z. None along
+    /// a world axis the model's root cannot translate (a planar pelvis's z, a locked
+    /// translation): the root joint carries whatever force that axis needs, so the reactions
+    /// say nothing about the COM there.
+    pub measured: [Option<f64>; 3],
     /// The same with REA's reactions (after the estimated plate calibration): the COM change
-    /// REA made, net of a constant and a linear drift.
-    pub rea: [f64; 3],
+    /// REA made, net of a constant and a linear drift. None where `measured` is.
+    pub rea: [Option<f64>; 3],
     /// RMS over the frames, N, of REA's total reaction force minus the measured one, world
     /// x, y, z: how far REA bent the measured reactions (the plate calibration included; the
     /// paper's `force_sd` of 1e-7 N leaves only the calibration).
@@ -119,6 +123,11 @@ pub fn reaction_consistency(
     let g = model.gravity();
     let gravity = [g[0], g[1], g[2]];
     let mut data = Data::new(model);
+    // The root's translation directions are those of its joint, the same at every frame of
+    // a model whose root translations are ground-fixed (OpenSim's pelvis); taken at the first.
+    forward_kinematics(model, &mut data, &measured_q[..nq]);
+    let root_origin = segment_pose(model, &data, super::root_segment(model)).trans;
+    let free = root_translation_axes(model, &data, root_origin);
     let com: Vec<[f64; 3]> = (0..nf)
         .map(|k| {
             forward_kinematics(model, &mut data, &measured_q[k * nq..(k + 1) * nq]);
@@ -128,12 +137,12 @@ pub fn reaction_consistency(
         .collect();
     let misfit = |force: &[[f64; 3]]| {
         let path = com_path(time, force, mass, gravity);
-        let mut out = [0.0; 3];
-        for (a, o) in out.iter_mut().enumerate() {
-            let r: Vec<f64> = (0..nf).map(|k| com[k][a] - path[k][a]).collect();
-            *o = rms_after_line(time, &r);
-        }
-        out
+        [0, 1, 2].map(|a| {
+            (free[a] > 0.0).then(|| {
+                let r: Vec<f64> = (0..nf).map(|k| com[k][a] - path[k][a]).collect();
+                rms_after_line(time, &r)
+            })
+        })
     };
     let (mut force_change_rms, mut force_change_max) = ([0.0; 3], [0.0; 3]);
     for (m, r) in measured_force.iter().zip(rea_force) {
@@ -203,17 +212,19 @@ mod tests {
         let biased: Vec<[f64; 3]> = force.iter().map(|f| [f[0], f[1], f[2] + bias]).collect();
         let c = reaction_consistency(&model, &time, &q, &force, &biased).unwrap();
         // The trapezoid's error on the sine is O(dt²): well under 0.05 mm here.
+        let measured = c.measured.map(Option::unwrap);
+        let rea = c.rea.map(Option::unwrap);
         for a in 0..3 {
-            assert!(c.measured[a] < 5e-5, "axis {a}: {:?}", c.measured);
+            assert!(measured[a] < 5e-5, "axis {a}: {measured:?}");
         }
         let t_end = time[n - 1];
         let expected = bias * t_end * t_end / (12.0 * 5f64.sqrt() * m);
         assert!(
-            (c.rea[2] - expected).abs() < 0.01 * expected,
+            (rea[2] - expected).abs() < 0.01 * expected,
             "{} vs {expected}",
-            c.rea[2]
+            rea[2]
         );
-        assert!(c.rea[0] < 1e-9 && c.rea[1] < 5e-5, "{:?}", c.rea);
+        assert!(rea[0] < 1e-9 && rea[1] < 5e-5, "{rea:?}");
         // The force change is the bias on z, nothing elsewhere.
         assert_eq!(c.force_change_rms[0], 0.0);
         assert_eq!(c.force_change_max[1], 0.0);

@@ -57,13 +57,10 @@ fn fidelity_section(model: &Model, res: &ReportData<'_>, summary: &Value) -> Str
     );
     checks_table(&mut h, summary);
     if let Some(c) = &f.consistency {
-        let mm = |v: [f64; 3]| {
-            format!(
-                "{:.1} / {:.1} / {:.1} mm",
-                v[0] * 1e3,
-                v[1] * 1e3,
-                v[2] * 1e3
-            )
+        // An axis the root cannot translate along has no figure (the joint holds it).
+        let mm = |v: [Option<f64>; 3]| {
+            let axis = |a: Option<f64>| a.map_or("-".to_string(), |a| format!("{:.1}", a * 1e3));
+            format!("{} / {} / {} mm", axis(v[0]), axis(v[1]), axis(v[2]))
         };
         let newton = |v: [f64; 3]| format!("{:.1} / {:.1} / {:.1} N", v[0], v[1], v[2]);
         let _ = write!(
@@ -73,11 +70,17 @@ fn fidelity_section(model: &Model, res: &ReportData<'_>, summary: &Value) -> Str
              (initial position and velocity fitted), {} from that of REA's reactions. A \
              residual-free motion with these reactions cannot keep the centre of mass much closer \
              to the markers' than the first figure. REA's total reaction force differs from the \
-             measured one by {} (x / y / z RMS; largest {}), the plate calibration included.</p>",
+             measured one by {} (x / y / z RMS; largest {}), the plate calibration included.{}</p>",
             esc(&mm(c.measured)),
             esc(&mm(c.rea)),
             esc(&newton(c.force_change_rms)),
-            esc(&newton(c.force_change_max))
+            esc(&newton(c.force_change_max)),
+            if c.measured.iter().any(Option::is_none) {
+                " (-: an axis the model's root cannot translate along; its joint carries that \
+                 force.)"
+            } else {
+                ""
+            }
         );
     }
     worst_coordinates(&mut h, model, res);

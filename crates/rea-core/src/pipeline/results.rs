@@ -219,8 +219,8 @@ pub fn fidelity_json(f: &crate::fidelity::Fidelity) -> Value {
         .collect();
     let consistency = f.consistency.as_ref().map(|c| {
         json!({
-            "com_misfit_measured_mm": c.measured.map(|v| v * 1e3),
-            "com_misfit_rea_mm": c.rea.map(|v| v * 1e3),
+            "com_misfit_measured_mm": c.measured.map(|v| v.map(|v| v * 1e3)),
+            "com_misfit_rea_mm": c.rea.map(|v| v.map(|v| v * 1e3)),
             "force_change_rms_n": c.force_change_rms,
             "force_change_max_n": c.force_change_max,
             "frames": c.frames,

@@ -782,6 +782,16 @@ fn judge(
         r.time.last().unwrap(),
         res.fidelity.verdict
     );
+    for c in res.fidelity.flagged() {
+        eprintln!(
+            "  {:?} {}: {:.4} ({:?}) {}",
+            c.status,
+            c.name,
+            c.value,
+            c.coordinate,
+            c.detail.as_deref().unwrap_or("")
+        );
+    }
     if !(after < 1e-6) {
         failures.push(format!("{name}: residual {after:e}"));
     }
@@ -862,5 +872,46 @@ fn rea_is_residual_free_and_faithful_on_every_dataset() {
         None,
         Some(&trial.q),
     ));
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn rea_recovers_a_synthetic_truth_on_every_dataset_model() {
+    // Other labs' models with a known truth: each dataset's own model (Gait2354 subject01;
+    // the Rajagopal 2015 scaled model with walker knees, patella couplers, locked and clamped
+    // coordinates) walks the synthetic gait (crate::gait, coordinates by OpenSim name, the
+    // others at their defaults), with the reactions its dynamics require, and the model's
+    // own markers with 6 mm noise (seed 7), 2.2 s at 120 Hz. rea's defaults with the
+    // set-up's IK marker weights must meet issue 12's thresholds against the truth.
+    let mut failures = Vec::new();
+    for d in datasets() {
+        let model = model_of(&d);
+        let trial = match synthesize(
+            &model,
+            &SynthSettings {
+                noise_sd: 0.006,
+                seed: 7,
+                duration: 2.2,
+                ..Default::default()
+            },
+        ) {
+            Ok(t) => t,
+            Err(e) => {
+                failures.push(format!("{}: no synthetic walking: {e}", d.name));
+                continue;
+            }
+        };
+        let lab = trial.lab_trial();
+        let w = ik_task_weights(&model, &d.ik_setup).expect("weights");
+        failures.extend(judge(
+            &format!("{} (synthetic truth)", d.name),
+            &model,
+            &lab,
+            Some(&w),
+            PipelineSettings::default(),
+            None,
+            Some(&trial.q),
+        ));
+    }
     assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -192,7 +192,7 @@ fn check_rigid_translations(model: &Model, c: [usize; 3]) -> Result<()> {
             matches!(
                 (axes.next(), axes.next()),
                 (Some(a), None) if a.kind == crate::model::AxisKind::Translation
-                    && matches!(a.function, crate::function::Function::Identity)
+                    && a.function.affine() == Some((1.0, 0.0))
                     && (roots[0].parent_from_joint.rot * a.axis - unit).norm() < 1e-12
             )
         });

@@ -475,15 +475,31 @@ impl GaitPattern {
         let find = |name: &str| model.coordinates().iter().position(|c| c.name == name);
         for (name, series) in right_side_series(params) {
             let mut push = |name: &str, shift: f64| {
-                if let Some(c) = find(name) {
-                    channels.push(Channel {
-                        coordinate: c,
-                        base: 0.0,
-                        rate: 0.0,
-                        shift,
-                        series: series.clone(),
-                    });
+                let Some(c) = find(name) else {
+                    return;
+                };
+                let coordinate = &model.coordinates()[c];
+                // A locked coordinate is a constant of the model: the truth leaves it there.
+                if coordinate.locked {
+                    return;
                 }
+                // Knee sign conventions differ between OpenSim models: Gait2354/2392's
+                // knee_angle is negative in flexion (range -120..10 deg), the Rajagopal 2015
+                // walker knee's positive (range 0..120 deg, clamped). The model's range says
+                // which; the pattern is written for the negative one.
+                let knee_flexes_positive =
+                    name.starts_with("knee_angle") && coordinate.range[1] > -coordinate.range[0];
+                channels.push(Channel {
+                    coordinate: c,
+                    base: 0.0,
+                    rate: 0.0,
+                    shift,
+                    series: if knee_flexes_positive {
+                        series.scaled(-1.0)
+                    } else {
+                        series.clone()
+                    },
+                });
             };
             push(name, 0.0);
             if let Some(base) = name.strip_suffix("_r") {
@@ -631,5 +647,45 @@ mod tests {
         assert_eq!(contact_phases(&p, 0.0), (0.0, 1.0));
         assert_eq!(contact_phases(&p, 0.3 * p.cycle_duration), (1.0, 0.0));
         assert_eq!(contact_phases(&p, 0.8 * p.cycle_duration), (0.0, 1.0));
+    }
+
+    /// The pattern follows the model: a knee whose range says flexion is positive (the
+    /// Rajagopal 2015 walker knee, 0..120 deg) flexes positively, and a locked coordinate
+    /// stays at its default. Before, the Rajagopal knee was driven into hyperextension out
+    /// of its clamped range and a locked elbow swung (synthetic truth IK could not follow:
+    /// marker RMS 26 mm at 6 mm noise).
+    #[test]
+    #[allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+    fn knee_sign_and_locked_coordinates_follow_the_model() {
+        let model = crate::builtin::full_body(1.75, 72.0).unwrap();
+        let params = GaitParams {
+            fit_pelvis_height: false,
+            fit_balance: false,
+            ..Default::default()
+        };
+        let knee = model.coordinate_id("knee_angle_r").unwrap();
+        let elbow = model.coordinate_id("elbow_flex_r").unwrap();
+        let mut b = model.to_builder();
+        b.coordinate_mut(knee).unwrap().range = [0.0, 2.0944];
+        b.coordinate_mut(elbow).unwrap().locked = true;
+        let changed = b.build().unwrap();
+        let nq = model.nq();
+        let (mut q0, mut q1) = (vec![0.0; nq], vec![0.0; nq]);
+        let (mut qd, mut qdd) = (vec![0.0; nq], vec![0.0; nq]);
+        let (p0, p1) = (
+            GaitPattern::new(&model, &params).unwrap(),
+            GaitPattern::new(&changed, &params).unwrap(),
+        );
+        let mut flexed = 0.0f64;
+        for j in 0..50 {
+            let t = params.cycle_duration * j as f64 / 50.0;
+            p0.eval(t, &mut q0, &mut qd, &mut qdd).unwrap();
+            p1.eval(t, &mut q1, &mut qd, &mut qdd).unwrap();
+            assert_eq!(q1[knee.0], -q0[knee.0]);
+            assert!(q0[knee.0] <= 1e-12, "Gait2354 convention: {}", q0[knee.0]);
+            flexed = flexed.max(q1[knee.0]);
+            assert_eq!(q1[elbow.0], changed.coordinates()[elbow.0].default);
+        }
+        assert!(flexed > 0.5, "peak knee flexion {flexed} rad");
     }
 }

@@ -915,3 +915,64 @@ fn rea_recovers_a_synthetic_truth_on_every_dataset_model() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+#[test]
+fn a_lateral_offset_is_recovered_on_every_dataset_model() {
+    // Each dataset's own model walks the synthetic truth with its markers 25 mm to the right
+    // of the plates' frame, no noise, whole 2.2 s trial, rea's defaults: the offset comes
+    // back and the plate calibration and the pelvis stay where they belong. Before REA
+    // tracked the measured motion in the plates' frame (the offset moving the PD reference
+    // and initial state of the root translations), Gait2354: offset -18.4 mm, torsion at
+    // its 5 cm bound, pelvis_rotation 1.86 deg RMS from the truth; Rajagopal: -22.1 mm,
+    // 5 cm, 1.82 deg. Measured now: -25.0 mm, torsion < 0.1 mm, pelvis_rotation 0.03 deg
+    // on both.
+    let mut failures = Vec::new();
+    for d in datasets() {
+        let model = model_of(&d);
+        let nq = model.nq();
+        let trial = synthesize(
+            &model,
+            &SynthSettings {
+                noise_sd: 0.0,
+                seed: 11,
+                duration: 2.2,
+                offset: [0.0, 0.0, 0.025],
+                ..Default::default()
+            },
+        )
+        .expect("synthetic trial");
+        let s = PipelineSettings {
+            window: Window::All,
+            ..Default::default()
+        };
+        let res = run(&model, &trial.lab_trial(), None, &s, &mut no_observer()).expect("run");
+        let (r, a) = (&res.rea, res.window[0]);
+        let rotation = model
+            .coordinate_id("pelvis_rotation")
+            .expect("pelvis_rotation")
+            .0;
+        let err = (r
+            .time
+            .iter()
+            .enumerate()
+            .map(|(k, _)| (r.q[k * nq + rotation] - trial.q[(a + k) * nq + rotation]).powi(2))
+            .sum::<f64>()
+            / r.time.len() as f64)
+            .sqrt()
+            .to_degrees();
+        eprintln!(
+            "{}: offset {:?} m, torsion {:.4} m, pelvis_rotation {err:.2} deg RMS from the truth, verdict {:?}",
+            d.name, r.offset, r.plate_calibration.torsion, res.fidelity.verdict
+        );
+        if (r.offset[2] + 0.025).abs() > 1e-3
+            || r.plate_calibration.torsion.abs() > 0.005
+            || err > 0.3
+        {
+            failures.push(format!(
+                "{}: offset {:?}, torsion {}, pelvis_rotation {err} deg",
+                d.name, r.offset, r.plate_calibration.torsion
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

@@ -643,3 +643,52 @@ fn a_root_with_fewer_than_six_free_coordinates_holds_only_its_free_directions() 
     assert!(root_warning(&free.warnings).is_empty());
     assert_eq!(misfit(&free), [true, true, true]);
 }
+
+/// A lateral mocap/force-plate offset (markers 25 mm to the right of the plates' frame, no
+/// noise) is recovered, and nothing else has to give. REA tracks the measured motion in
+/// the plates' frame (the offset shifts the PD law's reference and the initial state on
+/// the root's world translations, not only the markers of the cost): before, the PD law
+/// pulled the body back to where the markers put it, 25 mm off the reactions, and the
+/// plate calibration's free-moment torsion took up the yaw moment that made (-24 mm here;
+/// at its 5 cm bound on OpenSim's Gait2354 and Rajagopal models, pelvis rotation 1.7-1.9
+/// deg off and the offset 18-22 mm: tests/rust/datasets.rs).
+#[test]
+fn a_lateral_offset_is_recovered_without_bending_anything_else() {
+    let model = full_body(1.75, 72.0).expect("model");
+    let trial = synthesize(
+        &model,
+        &SynthSettings {
+            noise_sd: 0.0,
+            seed: 11,
+            duration: 2.2,
+            offset: [0.0, 0.0, 0.025],
+            ..Default::default()
+        },
+    )
+    .expect("synth");
+    let settings = PipelineSettings {
+        window: Window::All,
+        ..Default::default()
+    };
+    let res = run(
+        &model,
+        &trial.lab_trial(),
+        None,
+        &settings,
+        &mut no_observer(),
+    )
+    .expect("run");
+    let r = &res.rea;
+    eprintln!(
+        "offset {:?} m, calibration {:?}, verdict {:?}",
+        r.offset, r.plate_calibration, res.fidelity.verdict
+    );
+    assert!((r.offset[2] + 0.025).abs() < 5e-4, "{:?}", r.offset);
+    assert!(r.offset[0].abs() < 5e-4, "{:?}", r.offset);
+    assert!(
+        r.plate_calibration.torsion.abs() < 0.005,
+        "{:?}",
+        r.plate_calibration
+    );
+    assert_eq!(res.fidelity.verdict, rea_core::fidelity::Verdict::Pass);
+}

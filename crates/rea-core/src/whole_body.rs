@@ -207,3 +207,83 @@ pub fn root_translation_axes(model: &Model, data: &Data, point: Vec3) -> [f64; 3
         }),
     }
 }
+
+/// For each world axis x, y, z, the free root coordinate that translates the whole model
+/// rigidly along that axis by its own change (OpenSim's `pelvis_tx/ty/tz`: ground-fixed
+/// identity translations of the first joint), if there is one: what a mocap/force-plate
+/// offset shifts when the measured motion is expressed in the plates' frame.
+///
+/// Found by trying, not by reading joint definitions (a URDF chain, a CustomJoint whose
+/// translations follow its rotations): at two poses (the defaults, and the root's
+/// rotational coordinates turned by a few tenths of a radian, which exposes a translation
+/// expressed in a rotating frame), a change `h` of the coordinate must move every
+/// segment with mass by `h` along the axis and leave its orientation unchanged (massless
+/// frames are skipped: a URDF spells the free joint as a chain of one-axis joints through
+/// them, and the frames before a joint of the chain do not move with it).
+pub fn root_world_translations(model: &Model) -> [Option<usize>; 3] {
+    use crate::kinematics::{forward_kinematics, segment_pose};
+    use crate::model::{CoordinateKind, SegmentId};
+    let root = model.root_coordinates();
+    let mut data = Data::new(model);
+    let mut poses = vec![model.default_q()];
+    let mut turned = model.default_q();
+    for (j, &c) in root.iter().enumerate() {
+        if model.coordinates()[c].kind == CoordinateKind::Rotational
+            && !model.coordinates()[c].locked
+        {
+            turned[c] += [0.4, -0.3, 0.5][j % 3];
+        }
+    }
+    poses.push(turned);
+    let n_seg = model.segments().len();
+    let h = 0.01;
+    let mut out = [None; 3];
+    for &c in &root {
+        let spec = &model.coordinates()[c];
+        if spec.kind != CoordinateKind::Translational || spec.locked {
+            continue;
+        }
+        let mut axis = None;
+        let rigid = poses.iter().all(|q0| {
+            let mut q1 = q0.clone();
+            q1[c] += h;
+            forward_kinematics(model, &mut data, q0);
+            let before: Vec<_> = (0..n_seg)
+                .map(|s| segment_pose(model, &data, SegmentId(s)))
+                .collect();
+            forward_kinematics(model, &mut data, &q1);
+            let mut moved = None;
+            for (s, b) in before.iter().enumerate() {
+                if model.segments()[s].mass <= 0.0 {
+                    continue;
+                }
+                let a = segment_pose(model, &data, SegmentId(s));
+                let d = (a.trans - b.trans) / h;
+                if (a.rot - b.rot).amax() > 1e-12 {
+                    return false;
+                }
+                match moved {
+                    None => moved = Some(d),
+                    Some(m) if (d - m).amax() > 1e-9 => return false,
+                    Some(_) => {}
+                }
+            }
+            let Some(d) = moved else { return false };
+            let Some(k) = (0..3).find(|&k| (d - Vec3::ith(k, 1.0)).amax() < 1e-9) else {
+                return false;
+            };
+            match axis {
+                None => axis = Some(k),
+                Some(a) if a != k => return false,
+                Some(_) => {}
+            }
+            true
+        });
+        if let (true, Some(k)) = (rigid, axis)
+            && out[k].is_none()
+        {
+            out[k] = Some(c);
+        }
+    }
+    out
+}

@@ -138,7 +138,10 @@ pub struct ReaSettings {
     /// markers are tracked.
     pub estimate_offset: bool,
     /// Initial (or, with estimate_offset = false, fixed) offset added to the measured
-    /// markers, m.
+    /// markers, m. It also shifts the measured coordinates the PD law tracks and the
+    /// initial state along the root's world translations (the measured motion in the
+    /// plates' frame, where the reactions act; the paper's section 2.7 shifts only the
+    /// markers of the cost, docs/fidelity.md).
     pub offset: [f64; 3],
     /// Bound on each offset component (x, y, z), m; a component with bound 0 is not
     /// estimated (held at `offset`). Default (0.05, 0, 0.05): horizontal components within

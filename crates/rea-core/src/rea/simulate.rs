@@ -125,6 +125,11 @@ pub struct SimWorkspace {
     /// Force-plate calibration applied to the measured reactions of this simulation (see
     /// [`PlateCalibration`]).
     pub calibration: PlateCalibration,
+    /// (nq) added to the measured coordinates the PD law tracks (eq. 13): the
+    /// mocap/force-plate offset on the root's world translations, so that the simulation
+    /// tracks the measured motion in the plates' frame, where its reactions act. Zero
+    /// unless [`super::solve`] sets it.
+    pub reference_shift: Vec<f64>,
 }
 
 /// A constant calibration error of the force plates, corrected in every measured reaction
@@ -479,6 +484,7 @@ impl<'a> Simulator<'a> {
             qm: v(),
             qdm: v(),
             qddm: v(),
+            reference_shift: v(),
             react: vec![([0.0; 3], [0.0; 3], [0.0; 3], false); nc],
             yq: v(),
             yqd: v(),
@@ -640,8 +646,9 @@ impl<'a> Simulator<'a> {
             }
         }
         for i in 0..nq {
-            ws.xstar[6 * na + i] =
-                ws.qddm[i] + s.kv * (ws.qdm[i] - qd[i]) + s.kp * (ws.qm[i] - q[i]);
+            ws.xstar[6 * na + i] = ws.qddm[i]
+                + s.kv * (ws.qdm[i] - qd[i])
+                + s.kp * (ws.qm[i] + ws.reference_shift[i] - q[i]);
             ws.var[6 * na + i] = self.var_q[i];
         }
     }

@@ -271,6 +271,12 @@ struct Layout {
     offset_axes: Vec<usize>,
     /// Plate-calibration components searched (those with a bound > 0, with reactions).
     calibration_axes: Vec<usize>,
+    /// Per world axis, the root coordinate that translates the model along it
+    /// ([`crate::whole_body::root_world_translations`]): the offset moves the measured
+    /// motion into the plates' frame along it (initial state and PD reference), so that
+    /// the reactions act where the tracked body is. None: the offset enters the marker
+    /// cost only (the paper's section 2.7).
+    offset_coords: [Option<usize>; 3],
     scale: Vec<f64>,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -339,6 +345,7 @@ impl Layout {
             coords,
             offset_axes,
             calibration_axes,
+            offset_coords: crate::whole_body::root_world_translations(model),
             scale,
             lower,
             upper,
@@ -371,6 +378,20 @@ impl Layout {
         }
         for (j, &k) in self.offset_axes.iter().enumerate() {
             offset[k] += x[2 * nc + j] * self.scale[2 * nc + j];
+        }
+        for (k, c) in self.offset_coords.iter().enumerate() {
+            if let Some(c) = *c {
+                q0[c] += offset[k];
+            }
+        }
+    }
+
+    /// The PD reference shift of offset `offset` (see `offset_coords`) into `shift` (nq).
+    fn reference_shift(&self, offset: &[f64; 3], shift: &mut [f64]) {
+        for (k, c) in self.offset_coords.iter().enumerate() {
+            if let Some(c) = *c {
+                shift[c] = offset[k];
+            }
         }
     }
 
@@ -423,6 +444,7 @@ impl Slot {
             &base.offset,
         );
         self.ws.calibration = layout.calibration(x);
+        layout.reference_shift(&offset, &mut self.ws.reference_shift);
         offset
     }
 }
@@ -967,6 +989,14 @@ impl<'a> Problem<'a> {
             for (j, &c) in layout.coords.iter().enumerate() {
                 t.init_q.push((c, j, layout.scale[j]));
                 t.init_qd.push((c, nc + j, layout.scale[nc + j]));
+            }
+            // An offset moves the initial root translation and the PD reference with it.
+            for (j, &k) in layout.offset_axes.iter().enumerate() {
+                if let Some(c) = layout.offset_coords[k] {
+                    let col = 2 * nc + j;
+                    t.init_q.push((c, col, layout.scale[col]));
+                    t.reference.push((c, col, layout.scale[col]));
+                }
             }
             let i0 = 2 * nc + layout.offset_axes.len();
             for (j, &k) in layout.calibration_axes.iter().enumerate() {

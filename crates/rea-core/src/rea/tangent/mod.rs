@@ -1,6 +1,7 @@
 //! Tangent-linear (forward-mode) sensitivities of one REA simulation with respect to the
-//! variables of the outer search (issue 19): the initial coordinates and speeds and the
-//! plate calibration (the offset enters only the cost). One simulation with sensitivities
+//! variables of the outer search (issue 19): the initial coordinates and speeds, the
+//! mocap/force-plate offset (which shifts the initial root translations and the PD law's
+//! reference, besides the markers of the cost) and the plate calibration. One simulation with sensitivities
 //! gives the whole Levenberg–Marquardt Jacobian instead of one simulation per variable.
 //!
 //! With `S = ∂(q, q̇)/∂p` (nq x np each) the sensitivities are propagated through every step
@@ -8,7 +9,8 @@
 //!
 //! - **RK4** (classical, as [`super::simulate`]): stage states `Y + c h K` and the update
 //!   `Y + h/6 (K₁ + 2K₂ + 2K₃ + K₄)` are linear, so the same formulas hold for `S`.
-//! - **PD law** (eq. 13): `dq̈* = −kv dq̇ − kp dq` (the measured motion does not depend on `p`);
+//! - **PD law** (eq. 13): `dq̈* = −kv dq̇ − kp dq + kp dr`, `dr` the offset's shift of the
+//!   reference on the root translations (the measured motion does not depend on `p` otherwise);
 //!   the measured reactions depend on the calibration only, linearly (`δF = n (gain up + ...)`).
 //! - **Frame step** (eq. 17): with `A x = f` (`x = x* + δ`), `δ = Σ Aᵀ y`, `G y = b`,
 //!   `G = A Σ Aᵀ`, differentiating gives `dδ = Σ (dAᵀ y + Aᵀ dy)` with
@@ -59,6 +61,10 @@ struct Scratch {
     r: Mat<f64>,
 }
 
+/// The parameters that enter a stage directly, not through the state: the calibration
+/// columns ([`Tangent::calibration`]) and the PD reference's shift ([`Tangent::reference`]).
+type DirectTerms<'a> = (&'a [Option<(usize, f64)>; 4], &'a [(usize, usize, f64)]);
+
 /// Sensitivity buffers of one simulation (one per thread; allocation-free per frame).
 pub(crate) struct Tangent {
     nq: usize,
@@ -68,6 +74,8 @@ pub(crate) struct Tangent {
     pub(crate) init_qd: Vec<(usize, usize, f64)>,
     /// Per calibration component (gain, tilt_x, tilt_z, torsion): its column and scale.
     pub(crate) calibration: [Option<(usize, f64)>; 4],
+    /// (coordinate, column, ∂shift/∂column) of the PD reference's shift by the offset.
+    pub(crate) reference: Vec<(usize, usize, f64)>,
     sq: Mat<f64>,
     sqd: Mat<f64>,
     tq: Mat<f64>,
@@ -93,6 +101,7 @@ impl Tangent {
             init_q: Vec::new(),
             init_qd: Vec::new(),
             calibration: [None; 4],
+            reference: Vec::new(),
             sq: m(),
             sqd: m(),
             tq: m(),
@@ -171,7 +180,7 @@ impl Tangent {
                 self.sqd.as_ref(),
                 self.kqd[0].as_mut(),
                 &mut self.sc,
-                &self.calibration,
+                (&self.calibration, &self.reference),
             )
         } else {
             for j in 0..np {
@@ -208,7 +217,7 @@ impl Tangent {
                 self.tqd.as_ref(),
                 self.kqd[stage].as_mut(),
                 &mut self.sc,
-                &self.calibration,
+                (&self.calibration, &self.reference),
             )
         };
         self.valid &= ok;
@@ -259,7 +268,7 @@ fn accel_tangent(
     sqd: MatRef<'_, f64>,
     mut out: MatMut<'_, f64>,
     sc: &mut Scratch,
-    calibration: &[Option<(usize, f64)>; 4],
+    (calibration, reference): DirectTerms<'_>,
 ) -> bool {
     let nq = sim.model.nq();
     let np = sq.ncols();
@@ -288,6 +297,10 @@ fn accel_tangent(
             out[(i, j)] = dx;
             sc.w[(i, j)] = dx + sim.var_q[i] * sc.v[(i, j)];
         }
+    }
+    for &(i, j, s) in reference {
+        out[(i, j)] += kp * s;
+        sc.w[(i, j)] += kp * s;
     }
     // R = u − A_q w − A_c dx*_c
     matmul_seq(sc.r.as_mut(), Accum::Add, aq, sc.w.as_ref(), -1.0);

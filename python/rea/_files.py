@@ -502,7 +502,9 @@ class ForcePlate:
 
     Parameters: ``plate_type`` (2, 3, 4 are turned into forces), ``corners`` (4, 3) m lab
     frame, ``origin`` (3,) as written (plate frame), ``channels`` 0-based analog channel
-    indices, ``cal_matrix`` (6, 6) or None.
+    indices, ``cal_matrix`` (6, 6) or None, ``cop_poly`` (12,) or None: type 3's Kistler
+    centre-of-pressure correction (``FORCE_PLATFORM:FPCOPPOLY``), coefficients for lengths
+    in m.
 
     Outputs (None unless read with ``force_plates=True``): ``time`` (n,), ``force``,
     ``moment_at_centre``, ``moment_at_lab_origin`` (n, 3) N and N m, ``cop`` (n, 3) m (NaN
@@ -514,6 +516,7 @@ class ForcePlate:
     origin: np.ndarray
     channels: List[int]
     cal_matrix: Optional[np.ndarray] = None
+    cop_poly: Optional[np.ndarray] = None
     time: Optional[np.ndarray] = None
     force: Optional[np.ndarray] = None
     moment_at_centre: Optional[np.ndarray] = None

@@ -15,7 +15,8 @@ it is too short.
 
 Tolerances: both readers decode the same 4-byte floats and apply the same formulas in
 double precision, so values agree to ~1e-15 relative (asserted: 1e-9 of each array's
-range). Centres of pressure and free moments are compared where rea gives them (vertical
+range), the Kistler plates' COP polynomial (``FORCE_PLATFORM:FPCOPPOLY``) included; their
+free moment is compared as ``check_kistler_plate`` says. Centres of pressure and free moments are compared where rea gives them (vertical
 force of at least rea's 10 N threshold, below which rea says NaN and ezc3d divides by any
 force). The files are read from the shared folder and skipped with a reason when it is
 absent; nothing is copied into the repository.
@@ -158,20 +159,42 @@ def test_rea_reads_other_labs_c3d_as_ezc3d_does(rea_dump, spec):
             peak = np.abs(force).max(axis=0).max()
             assert abs(peak - loaded[k]) < 0.02 * loaded[k], (k, peak)
             assert on.any(), k
-            for ours_key, their_key in (("cop", "center_of_pressure"), ("free_moment", "Tz")):
-                ours_v = np.array(_none_to_nan(o[ours_key]), dtype=float)[on]
-                theirs_v = np.array(_none_to_nan(t[their_key]), dtype=float)[on]
-                if types[k] == 3:
-                    # ezc3d 1.7.2 applies the Kistler COP polynomial (FORCE_PLATFORM:FPCOPPOLY)
-                    # to type-3 plates and rea does not (left open, docs/running.md): the COP
-                    # here differs by 0.44 mm (and has a 0.02 mm normal component), the free
-                    # moment by 0.40 N m.
-                    dev = np.abs(ours_v - theirs_v).max()
-                    assert dev < (1e-3 if ours_key == "cop" else 0.5), (k, ours_key, dev)
-                    continue
-                assert rel_dev(ours_v, theirs_v) < 1e-9, (k, ours_key)
+            cop_t = np.array(_none_to_nan(t["center_of_pressure"]), dtype=float)[on]
+            assert rel_dev(cop[on], cop_t) < 1e-9, k
+            free = np.array(_none_to_nan(o["free_moment"]), dtype=float)[on]
+            tz = np.array(_none_to_nan(t["Tz"]), dtype=float)[on]
+            if types[k] != 3:
+                assert rel_dev(free, tz) < 1e-9, k
+                continue
+            check_kistler_plate(o, t, on, cop[on], free, tz)
         else:
             assert np.abs(force).max() < 20.0, (k, np.abs(force).max())
+
+
+def check_kistler_plate(o, t, on, cop, free, tz):
+    """A type-3 plate of a file with ``FORCE_PLATFORM:FPCOPPOLY`` (FP_Type3.c3d): both
+    readers apply Kistler's COP polynomial, so the COPs agree (asserted above, 1e-9; measured
+    1e-16 relative: both evaluate the same float32 inputs in double precision). The free
+    moment: ezc3d's ``Tz`` is the whole moment about the corrected COP, M + F x (COP - centre),
+    whose tangential part F_n (dy, -dx) (0.40 N m here) is the sensors' moment error the
+    correction removes; rea's is its normal component (Kistler's Tz, the force_plate module
+    docs). Asserted: rea's free moment is the normal part of ezc3d's, ezc3d's is rea's
+    moment about rea's COP, and the correction is material (the COP moved by more than
+    0.3 mm from the sensors' -My/Fz, Mx/Fz; measured 0.44 mm)."""
+    r = np.array(o["lab_from_plate"], dtype=float)
+    n = r[:, 2]
+    assert rel_dev(free, (tz @ n)[:, None] * n) < 1e-9
+    force = np.array(o["force"], dtype=float)[on]
+    m_c = np.array(o["moment_at_centre"], dtype=float)[on]
+    arm = cop - np.array(o["centre"], dtype=float)
+    assert rel_dev(m_c + np.cross(force, arm), tz) < 1e-9
+    f_p, m_p = force @ r, m_c @ r  # plate frame
+    raw = np.column_stack([-m_p[:, 1] / f_p[:, 2], m_p[:, 0] / f_p[:, 2]])
+    moved = np.linalg.norm(raw - (arm @ r)[:, :2], axis=1).max()
+    assert 3e-4 < moved < 1e-2, moved
+    tangential = np.linalg.norm(tz - (tz @ n)[:, None] * n, axis=1).max()
+    assert 0.1 < tangential < 1.0, tangential
+    assert o["type"] == 3 and len(t["Tz"]) == len(o["free_moment"])
 
 
 def test_bts_has_a_y_up_lab_and_qualisys_a_z_up_one(rea_dump):

@@ -262,6 +262,7 @@ fn synthetic() -> C3dData {
             origin: s.origin,
             channels: (first..first + n).collect(),
             cal_matrix: (s.plate_type == 4).then_some(CAL),
+            cop_poly: None,
         });
     }
     let nc = labels.len();

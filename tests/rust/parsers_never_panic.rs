@@ -452,6 +452,7 @@ fn c3d_seed() -> C3dData {
                 origin: [0.001, -0.002, -0.04],
                 channels: (0..6).collect(),
                 cal_matrix: None,
+                cop_poly: None,
             },
             ForcePlate {
                 plate_type: 4,
@@ -459,6 +460,7 @@ fn c3d_seed() -> C3dData {
                 origin: [0.0, 0.0, -0.04],
                 channels: (6..12).collect(),
                 cal_matrix: Some(cal),
+                cop_poly: None,
             },
         ],
         events: vec![Event {

@@ -65,6 +65,7 @@ fn trial(path: &Path) {
             origin: [0.0, 0.0, 0.0],
             channels: (0..6).collect(),
             cal_matrix: None,
+            cop_poly: None,
         }],
         events: Vec::new(),
     };

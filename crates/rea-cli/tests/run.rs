@@ -132,6 +132,7 @@ fn run_from_a_c3d_with_plates_assigned_to_the_feet() {
             origin: [0.0; 3],
             channels: (6 * i..6 * i + 6).collect(),
             cal_matrix: None,
+            cop_poly: None,
         });
         let mut ch = vec![Vec::new(); 6];
         for k in 0..ns {

@@ -59,7 +59,7 @@ fn dump(d: &C3dData, settings: &ForcePlateSettings) -> Value {
         .map(|p| {
             json!({
                 "type": p.plate_type, "corners": p.corners, "origin": p.origin,
-                "channels": p.channels, "cal_matrix": p.cal_matrix,
+                "channels": p.channels, "cal_matrix": p.cal_matrix, "cop_poly": p.cop_poly,
             })
         })
         .collect();
@@ -90,6 +90,7 @@ fn dump(d: &C3dData, settings: &ForcePlateSettings) -> Value {
                             "moment_at_centre": rows3(&o.moment_at_centre),
                             "moment_at_lab_origin": rows3(&o.moment_at_lab_origin),
                             "cop": rows3(&o.cop), "free_moment": rows3(&o.free_moment),
+                            "lab_from_plate": o.lab_from_plate,
                         })
                     })
                     .collect::<Vec<_>>(),

@@ -40,6 +40,10 @@ fn plate_dict<'py>(py: Python<'py>, p: &ForcePlate) -> PyResult<Bound<'py, PyDic
         )?,
         None => d.set_item("cal_matrix", py.None())?,
     }
+    match &p.cop_poly {
+        Some(c) => d.set_item("cop_poly", convert::vector(py, c.to_vec()))?,
+        None => d.set_item("cop_poly", py.None())?,
+    }
     Ok(d)
 }
 
@@ -226,12 +230,21 @@ fn plate_from_py(p: &Bound<'_, PyAny>, k: usize) -> PyResult<ForcePlate> {
         }
         Some(m)
     };
+    // Optional, so that objects made before the attribute existed still write.
+    let cop_poly = match p.getattr("cop_poly") {
+        Ok(c) if !c.is_none() => {
+            let v = convert::read_vec(&c, &what("cop_poly"), 12)?;
+            Some(std::array::from_fn(|i| v[i]))
+        }
+        _ => None,
+    };
     Ok(ForcePlate {
         plate_type,
         corners,
         origin: [o[0], o[1], o[2]],
         channels,
         cal_matrix,
+        cop_poly,
     })
 }
 

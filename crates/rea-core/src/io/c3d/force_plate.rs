@@ -16,10 +16,20 @@
 //! - type 3 (Kistler, 8 channels `fx12 fx34 fy14 fy23 fz1 fz2 fz3 fz4`, `o = (a, b, az0)`):
 //!   `f = (fx12 + fx34, fy14 + fy23, fz1 + fz2 + fz3 + fz4)`,
 //!   `m = (b (fz1 + fz2 - fz3 - fz4), a (fz2 + fz3 - fz1 - fz4), b (fx34 - fx12) + a (fy14 - fy23))`,
-//!   `m_c = m + f × (0, 0, az0)` (the COP polynomial correction of newer ezc3d is not applied,
-//!   as in ezc3d 1.7);
-//! - centre of pressure on the surface `cop = (-m_c.y / f.z, m_c.x / f.z, 0)` and free moment
-//!   `t = (0, 0, m_c.z + f.x cop.y - f.y cop.x)` (the moment about the COP, normal only).
+//!   `m_c = m + f × (0, 0, az0)`;
+//! - centre of pressure on the surface `cop = (x, y, 0)` with `(x, y) = (-m_c.y / f.z,
+//!   m_c.x / f.z)`; for type 3 with a polynomial (`FORCE_PLATFORM:FPCOPPOLY`, coefficients
+//!   `P0..P11` of the plate, Kistler's correction of the sensors' COP error, as ezc3d 1.7.2
+//!   applies it) `cop = (x - dx, y - dy, 0)` with
+//!   `dx = (P0 y^4 + P1 y^2 + P2) x^3 + (P3 y^4 + P4 y^2 + P5) x` and
+//!   `dy = (P6 x^4 + P7 x^2 + P8) y^3 + (P9 x^4 + P10 x^2 + P11) y`, `x`, `y` in
+//!   `POINT:UNITS` (ezc3d's rule; mm in the one file seen; the reader converts the
+//!   coefficients so that rea evaluates them in metres);
+//! - free moment `t = (0, 0, m_c.z + f.x cop.y - f.y cop.x)`: the moment about the COP, normal
+//!   component only (Kistler's `Tz`). Where the correction moves the COP, ezc3d's `Tz` is the
+//!   whole `m_c + f × cop`, whose tangential part `f.z (dy, -dx, 0)` is the sensors' moment
+//!   error the correction removes (0.4 N m on `FP_Type3.c3d` of the shared samples); rea
+//!   leaves it out, as for types 2 and 4 (where it is zero).
 //!
 //! Lab frame: `F = R f`, `M_centre = R m_c`, `COP = R cop + centre`, `T = R t`,
 //! `M_lab_origin = M_centre + centre × F`. These are ezc3d's `force`, `moment`,
@@ -138,8 +148,10 @@ pub fn force_plate_outputs(data: &C3dData) -> Result<Vec<PlateOutput>> {
 /// channel index outside the analog channels ([`Error::InvalidValue`]); analog data of the
 /// wrong size ([`Error::ShapeMismatch`]); invalid settings.
 ///
-/// Checked against ezc3d 1.7's force-platform filter on files it wrote
-/// (`tests/python/test_c3d_ezc3d.py`) and against closed forms (`tests/rust/c3d.rs`).
+/// Checked against ezc3d 1.7.2's force-platform filter on files it wrote
+/// (`tests/python/test_c3d_ezc3d.py`) and on other labs' files, the Kistler correction
+/// included (`tests/python/test_c3d_samples_ezc3d.py`), and against closed forms
+/// (`tests/rust/c3d.rs`, `io::c3d::tests`).
 pub fn force_plate_outputs_with(
     data: &C3dData,
     settings: &ForcePlateSettings,
@@ -286,6 +298,8 @@ struct PlateSetup {
     cal: Option<[[f64; 6]; 6]>,
     /// Moment channels to N m.
     moment_scale: [f64; 3],
+    /// Type 3's COP correction (coefficients for lengths in metres).
+    cop_poly: Option<[f64; 12]>,
 }
 
 /// Checks plate `k` (a type rea computes, enough channels, all of them analog channels,
@@ -365,7 +379,18 @@ fn plate_setup(
         o,
         cal,
         moment_scale,
+        cop_poly: plate.cop_poly.filter(|_| plate.plate_type == 3),
     })
+}
+
+/// Kistler's COP correction `(dx, dy)` at the uncorrected COP `(x, y)` (plate frame) for
+/// the coefficients `p` (see the [module docs](self)); the corrected COP is `(x - dx, y - dy)`.
+fn cop_correction(p: &[f64; 12], x: f64, y: f64) -> (f64, f64) {
+    let (x2, y2) = (x * x, y * y);
+    let (x4, y4) = (x2 * x2, y2 * y2);
+    let dx = (p[0] * y4 + p[1] * y2 + p[2]) * x2 * x + (p[3] * y4 + p[4] * y2 + p[5]) * x;
+    let dy = (p[6] * x4 + p[7] * x2 + p[8]) * y2 * y + (p[9] * x4 + p[10] * x2 + p[11]) * y;
+    (dx, dy)
 }
 
 impl PlateSetup {
@@ -409,7 +434,12 @@ impl PlateSetup {
         out.moment_at_lab_origin
             .extend_from_slice(&add(mc, cross(centre, force)));
         if f[2].abs() >= thr && f[2] != 0.0 {
-            let cop = [-m_c[1] / f[2], m_c[0] / f[2], 0.0];
+            let (x, y) = (-m_c[1] / f[2], m_c[0] / f[2]);
+            let (dx, dy) = self
+                .cop_poly
+                .as_ref()
+                .map_or((0.0, 0.0), |p| cop_correction(p, x, y));
+            let cop = [x - dx, y - dy, 0.0];
             let tz = m_c[2] + f[0] * cop[1] - f[1] * cop[0];
             out.cop.extend_from_slice(&add(rotate(r, cop), centre));
             out.free_moment

@@ -54,6 +54,10 @@ pub(crate) fn read_force_plates(
     let origins = need("ORIGIN", 3)?;
     let (channel_values, rows) = channel_table(p, used, perr)?;
     let cal = p.get("FORCE_PLATFORM", "CAL_MATRIX");
+    let cop_poly = p
+        .get("FORCE_PLATFORM", "FPCOPPOLY")
+        .map(|x| x.numbers())
+        .unwrap_or_default();
     let mut plates = Vec::with_capacity(used);
     for k in 0..used {
         let plate_type = types.get(k).copied().unwrap_or(0.0);
@@ -83,6 +87,11 @@ pub(crate) fn read_force_plates(
             origin,
             channels,
             cal_matrix: cal.and_then(|m| calibration_matrix(m, k)),
+            cop_poly: if plate_type == 3 {
+                cop_polynomial(&cop_poly, k, used, per_metre, perr)?
+            } else {
+                None
+            },
         });
     }
     Ok(plates)
@@ -184,6 +193,63 @@ fn calibration_matrix(m: &Parameter, k: usize) -> Option<[[f64; 6]; 6]> {
         }
         _ => None,
     }
+}
+
+/// Powers of the length unit in each `FPCOPPOLY` term: coefficient `i` multiplies a
+/// monomial of degree `d` (`y^4 x^3`, `y^2 x^3`, `x^3`, `y^4 x`, `y^2 x`, `x`, then the same
+/// with x and y swapped) and gives a length, so it scales with the unit to the power
+/// `d - 1` (0 for the linear terms).
+pub(crate) const COP_POLY_UNIT_POWER: [i32; 12] = [6, 4, 2, 4, 2, 0, 6, 4, 2, 4, 2, 0];
+
+/// Type-3 plate `k`'s (0-based) correction coefficients from the values of
+/// `FORCE_PLATFORM:FPCOPPOLY` (12 per plate, plate `k` at `12k..12k+11`; the dimensions, 6 x
+/// 2 x plates as Qualisys writes them or 12 x plates, do not matter), converted from
+/// lengths in file units (`per_metre` of them per metre, the unit ezc3d applies them in) to
+/// metres. `None` when the parameter is absent or empty (no correction, as ezc3d) or the
+/// plate's block is all zero; an error when the parameter is too short for this plate or
+/// holds a non-finite coefficient.
+fn cop_polynomial(
+    values: &[f64],
+    k: usize,
+    used: usize,
+    per_metre: f64,
+    perr: &dyn Fn(&str, &str, String) -> Error,
+) -> Result<Option<[f64; 12]>> {
+    if values.is_empty() {
+        return Ok(None);
+    }
+    let Some(block) = values.get(12 * k..12 * (k + 1)) else {
+        return Err(perr(
+            "FORCE_PLATFORM",
+            "FPCOPPOLY",
+            format!(
+                "has {} values but plate {} (type 3, Kistler) needs its 12 centre-of-pressure \
+                 coefficients at values {}-{} (12 per plate, {} for FORCE_PLATFORM:USED = \
+                 {used} plates)",
+                values.len(),
+                k + 1,
+                12 * k + 1,
+                12 * (k + 1),
+                12 * used
+            ),
+        ));
+    };
+    if let Some((i, v)) = block.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(perr(
+            "FORCE_PLATFORM",
+            "FPCOPPOLY",
+            format!(
+                "plate {}: coefficient P{i} is {v} (expected a finite number)",
+                k + 1
+            ),
+        ));
+    }
+    if block.iter().all(|v| *v == 0.0) {
+        return Ok(None);
+    }
+    Ok(Some(std::array::from_fn(|i| {
+        block[i] * per_metre.powi(COP_POLY_UNIT_POWER[i])
+    })))
 }
 
 pub(crate) fn read_events(

@@ -22,7 +22,8 @@
 //!   `UNSIGNED` (then data and offsets are unsigned); a channel without a label, scale or
 //!   offset gets `Analog{k}`, 1 and 0 (the layout comes from the header, words 3 and 10);
 //! - the `FORCE_PLATFORM` group ([`ForcePlate`]), turned into lab-frame force, centre of
-//!   pressure and free moment by [`force_plate_outputs`] (types 2, 3 and 4);
+//!   pressure and free moment by [`force_plate_outputs`] (types 2, 3 and 4; type 3 with the
+//!   Kistler centre-of-pressure correction `FPCOPPOLY` when the file has it, as ezc3d 1.7.2);
 //! - events from the `EVENT` group, or the header's event table when the group is absent.
 //!
 //! The reader never panics, loops or allocates beyond the file: every count in the header
@@ -129,6 +130,11 @@ pub struct ForcePlate {
     /// first dimension is the row), when the file has one for this plate (an all-zero block
     /// counts as none). Type 4 needs it.
     pub cal_matrix: Option<[[f64; 6]; 6]>,
+    /// Type 3 (Kistler): this plate's 12 coefficients `P0..P11` of the centre-of-pressure
+    /// correction polynomial (`FORCE_PLATFORM:FPCOPPOLY`, values `12k..12k+11` for plate
+    /// `k`), converted to act on lengths in metres (see [`force_plate_outputs`]); `None`
+    /// without the parameter, for an all-zero block (no correction) and for other types.
+    pub cop_poly: Option<[f64; 12]>,
 }
 
 /// One event (`EVENT` group or the header's event table).

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::bytes::{BLOCK, Processor};
-use super::groups::channels_needed;
+use super::groups::{COP_POLY_UNIT_POWER, channels_needed};
 use super::{C3dData, per_metre, unit_symbol};
 use crate::error::{Error, Result};
 
@@ -657,6 +657,27 @@ fn write_force_plates(
             }
         }
         pw.floats(FORCE_PLATFORM, "CAL_MATRIX", &cal, &[6, 6, n])?;
+    }
+    if plates.iter().any(|p| p.cop_poly.is_some()) {
+        // 6 x 2 x plates as Qualisys writes it, back in the file's length unit; zeros
+        // (no correction) for the plates without one.
+        let mut poly = Vec::with_capacity(12 * n);
+        for (k, p) in plates.iter().enumerate() {
+            let c = p.cop_poly.unwrap_or([0.0; 12]);
+            if let Some(v) = c.iter().find(|v| !v.is_finite()) {
+                return Err(Error::invalid(
+                    format!("force plate {} cop_poly", k + 1),
+                    "finite coefficients",
+                    v,
+                ));
+            }
+            poly.extend(
+                c.iter()
+                    .zip(COP_POLY_UNIT_POWER)
+                    .map(|(v, e)| v / unit_per_metre.powi(e)),
+            );
+        }
+        pw.floats(FORCE_PLATFORM, "FPCOPPOLY", &poly, &[6, 2, n])?;
     }
     Ok(())
 }

@@ -29,6 +29,7 @@ trials, which rea cuts to the part the plates cover), once rea is built.
 
 import json
 import os
+import re
 import sys
 
 import numpy as np
@@ -277,7 +278,24 @@ def test_the_analysed_window_is_the_one_asked_or_the_part_the_plates_cover(run):
         assert w["end_s"] <= end + 1e-9 and end - w["end_s"] < frame, (w, end)
         return
     assert res.returncode == 0, (res.returncode, res.stderr)
-    assert any("not the whole trial" in x for x in s["warnings"]), s["warnings"]
+    trim = [x for x in s["warnings"] if "not the whole trial" in x]
+    assert len(trim) == 1, s["warnings"]
+    # It names the spans left out and why, one mean acceleration each over the whole span
+    # (a supported body: above the -g/2 of flight; measured BTS +0.0 and -0.1 m/s², Qualisys
+    # +2.1 over its 0.075 s before the plates and +0.3), not the parts noise cuts them into
+    # (session 10: BTS' warning listed 7 parts of its 52 %-missing walk off the plates, at +33
+    # and +71 m/s² among them).
+    spans = re.search(r"left out (.*?), where no reaction is measured", trim[0])
+    assert spans, trim[0]
+    spans = spans.group(1).split(" and ")
+    assert 1 <= len(spans) <= 2 and all(re.fullmatch(r"\d+\.\d{3}-\d+\.\d{3} s", x)
+                                        for x in spans), trim[0]
+    means = [float(x) for x in re.findall(r"([+-]\d+\.\d) m/s²", trim[0])]
+    assert len(means) == len(spans) + 1 and all(-4.9 < m < 4.9 for m in means[:-1]), trim[0]
+    for x in spans:  # each span borders the analysed window
+        t0, t1 = (float(v) for v in x[:-2].split("-"))
+        assert abs(t1 + frame - w["start_s"]) < 1e-6 or abs(t0 - frame - w["end_s"]) < 1e-6, \
+            (x, w)
     assert s["fidelity"]["verdict"] in ("pass", "warn"), figures(s)
     first, last = plates_loaded_span(run["path"], run["facts"]["z_up_to_y_up"])
     print(f"\n{run['c3d']}: analysed {w['start_s']:.3f}-{w['end_s']:.3f} s, plates loaded "

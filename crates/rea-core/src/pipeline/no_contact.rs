@@ -21,7 +21,9 @@
 //! own vertical accelerations against `-g / 2`, parts shorter than [`MIN_PART_SECONDS`]
 //! joined to a neighbour), and each part is then judged as above. With the default window
 //! (the whole trial), parts of support without a reaction at the trial's two ends are left
-//! out of the analysed window ([`trim_unsupported_ends`]).
+//! out of the analysed window ([`trim_unsupported_ends`]); its warning names the spans left
+//! out, each with its mean vertical acceleration as a whole, not the parts they were cut
+//! into (where the markers are poor those parts are noise).
 //!
 //! A run shorter than [`EDGE_SECONDS`] that touches the first or last frame of the trial
 //! cannot be judged so: there is no frame before (or after) it and the filter's end effects
@@ -189,33 +191,34 @@ pub fn trim_unsupported_ends(
     let b1 = tail
         .last()
         .map_or(b, |(r, _)| r.frames[0].saturating_sub(1));
-    let mut support: Vec<NoContactRun> = head
-        .iter()
-        .chain(&tail)
-        .filter(|(_, s)| *s)
-        .map(|(r, _)| *r)
-        .collect();
-    if support.is_empty() || b1 < a1 + MIN_TRIMMED_FRAMES - 1 {
+    if !head.iter().chain(&tail).any(|(_, s)| *s) || b1 < a1 + MIN_TRIMMED_FRAMES - 1 {
         return (a, b);
     }
+    // Each span left out is described as a whole: its parts, split where the measured
+    // motion changes, are noise where the markers are poor (BTS' walk off the plates, 52 % of
+    // its marker samples missing: parts of 0.03-0.09 s at -82 to +71 m/s²), and what matters
+    // is which frames go and why.
+    let mut data = Data::new(model);
     let spans: Vec<NoContactRun> = [(a < a1).then(|| [a, a1 - 1]), (b1 < b).then(|| [b1 + 1, b])]
         .into_iter()
         .flatten()
         .map(|frames| NoContactRun {
             frames,
-            mean_vertical_acceleration: f64::NAN,
+            mean_vertical_acceleration: mean_vertical_acceleration(
+                model, &mut data, time, motion, frames,
+            ),
         })
         .collect();
-    support.sort_by_key(|r| r.frames[0]);
     warnings.push(format!(
-        "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): over {} no reaction is measured and the body is supported (over {}: mean vertical acceleration of the measured centre of mass {}; a foot on the floor off the plates, or a plate not recorded), and no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
+        "the analysed window is {:.3}-{:.3} s, not the whole trial ({:.3}-{:.3} s): left out {}, where no reaction is measured and the body is supported (mean vertical acceleration of the measured centre of mass over {}: {}, where a flight has -{:.1} m/s²; a foot on the floor off the plates, or a plate not recorded): no residual-free motion with the measured reactions can track those frames; give --start/--end to analyse them anyway",
         time[a1],
         time[b1],
         time[a],
         time[b],
-        intervals(&spans, time),
-        intervals(&support, time),
-        accelerations(&support),
+        intervals(&spans, time).replace(", ", " and "),
+        if spans.len() == 1 { "it" } else { "each" },
+        accelerations(&spans),
+        model.gravity().norm(),
     ));
     (a1, b1)
 }
@@ -403,7 +406,111 @@ fn intervals(runs: &[NoContactRun], time: &[f64]) -> String {
 
 fn accelerations(runs: &[NoContactRun]) -> String {
     runs.iter()
-        .map(|r| format!("{:+.1} m/s²", r.mean_vertical_acceleration))
+        // + 0.0 turns a -0.0 (and a rounded -0.04) into +0.0.
+        .map(|r| {
+            format!(
+                "{:+.1} m/s²",
+                (r.mean_vertical_acceleration * 10.0).round() / 10.0 + 0.0
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use std::f64::consts::PI;
+
+    use super::*;
+    use crate::builtin::{DEFAULT_HEIGHT, DEFAULT_MASS, full_body};
+    use crate::model::SegmentId;
+
+    const RATE: f64 = 100.0;
+
+    /// A whole trial of 3 s at 100 Hz that the plates see over 1.50-2.20 s: the built-in
+    /// model standing, its pelvis bouncing 20 mm at 1.8 Hz (a walk's centre of mass: at
+    /// most 2.6 m/s², supported), with 6 mm of 8 Hz "noise" over 0.5-1.0 s (15 m/s²: the
+    /// filtered coordinates of a stretch with missing markers), exact derivatives.
+    fn noisy_walk_off_the_plates() -> (Model, Vec<GroundReaction>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let model = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).unwrap();
+        let ty = model
+            .coordinates()
+            .iter()
+            .position(|c| c.name == "pelvis_ty")
+            .unwrap();
+        let nq = model.nq();
+        let time: Vec<f64> = (0..=300).map(|k| k as f64 / RATE).collect();
+        let (mut q, mut qd) = (Vec::new(), Vec::new());
+        let (w, wn) = (2.0 * PI * 1.8, 2.0 * PI * 8.0);
+        for &t in &time {
+            let (mut z, mut zd) = (0.02 * (w * t).sin(), 0.02 * w * (w * t).cos());
+            if (0.5..=1.0).contains(&t) {
+                z += 0.006 * (wn * (t - 0.5)).sin();
+                zd += 0.006 * wn * (wn * (t - 0.5)).cos();
+            }
+            let mut row = model.default_q();
+            row[ty] += z;
+            q.extend_from_slice(&row);
+            let mut rowd = vec![0.0; nq];
+            rowd[ty] = zd;
+            qd.extend_from_slice(&rowd);
+        }
+        let mut plate = GroundReaction::with_capacity("plate1".into(), SegmentId(0), time.len());
+        for &t in &time {
+            let on = (1.5 - 1e-9..=2.2 + 1e-9).contains(&t);
+            plate.push(t, on, [0.0, 700.0, 0.0], [0.0; 3], [0.0; 3]);
+        }
+        (model, vec![plate], time, q, qd)
+    }
+
+    /// Session 10: BTS' whole trial warned with the 7 parts its walk off the plates was cut
+    /// into by marker noise (+33 and +71 m/s² among them). The warning now names the spans
+    /// left out, one mean acceleration each; the window is the same.
+    #[test]
+    fn regression_the_trim_warning_names_the_spans_left_out_not_noise_fragments() {
+        let (model, contacts, time, q, qd) = noisy_walk_off_the_plates();
+        let mut data = Data::new(&model);
+        let falls = -0.5 * model.gravity().norm();
+        // The noise does cut the run before the plates into parts (the case of the warning).
+        let parts = split_by_fall(&model, &mut data, &time, (&q, &qd), [0, 149], falls);
+        assert!(parts.len() >= 5, "{parts:?}");
+        let mut warnings = Vec::new();
+        let window =
+            trim_unsupported_ends(&model, &contacts, &time, (&q, &qd), (0, 300), &mut warnings);
+        assert_eq!(window, (150, 220));
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        let w = &warnings[0];
+        assert!(
+            w.starts_with(
+                "the analysed window is 1.500-2.200 s, not the whole trial (0.000-3.000 s): \
+                 left out 0.000-1.490 s and 2.210-3.000 s, where no reaction is measured and \
+                 the body is supported (mean vertical acceleration of the measured centre of \
+                 mass over each: "
+            ),
+            "{w}"
+        );
+        // Two means (the spans' velocity changes over 1.5 and 0.8 s: near 0, against the
+        // -g/2 that would be flight) and gravity.
+        let means: Vec<f64> = w
+            .split(" m/s²")
+            .filter_map(|s| s.rsplit(' ').next()?.parse().ok())
+            .collect();
+        assert_eq!(means.len(), 3, "{w}");
+        assert!(means[..2].iter().all(|m| m.abs() < 1.0), "{w}");
+        assert_eq!(means[2], -9.8, "{w}");
+    }
+
+    /// Without support at the ends (the plates see the whole trial) nothing is trimmed.
+    #[test]
+    fn a_trial_the_plates_cover_is_kept_whole_without_a_warning() {
+        let (model, mut contacts, time, q, qd) = noisy_walk_off_the_plates();
+        contacts[0].on.iter_mut().for_each(|o| *o = true);
+        let mut warnings = Vec::new();
+        let window =
+            trim_unsupported_ends(&model, &contacts, &time, (&q, &qd), (0, 300), &mut warnings);
+        assert_eq!(window, (0, 300));
+        assert!(warnings.is_empty(), "{warnings:?}");
+    }
 }

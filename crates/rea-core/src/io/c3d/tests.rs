@@ -205,16 +205,21 @@ fn kistler_trial(cop_poly: Option<[f64; 12]>) -> C3dData {
     let m_c = [y * f[2], -x * f[2], 5.0];
     // The moment about the sensor origin: m = m_c - f x (0, 0, az0).
     let m = [m_c[0] - f[1] * az0, m_c[1] + f[0] * az0, m_c[2]];
-    let (s, p, q) = (f[2], m[0] / b, m[1] / a);
+    // Sensors 1-4 sit at (+a, +b), (-a, +b), (-a, -b), (+a, -b): each carries a quarter of
+    // f.z plus its share of m.x / b (the +b pair) and m.y / a (the -a pair); the normal
+    // moment comes from the x shear pair.
+    let fz = [(1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
+        .map(|(sx, sy)| (f[2] + sx * m[0] / b + sy * m[1] / a) / 4.0);
+    let shear_x = [-1.0, 1.0].map(|s| f[0] / 2.0 + s * m[2] / (2.0 * b));
     let ch = [
-        f[0] / 2.0 - m[2] / (2.0 * b),
-        f[0] / 2.0 + m[2] / (2.0 * b),
+        shear_x[0],
+        shear_x[1],
         f[1] / 2.0,
         f[1] / 2.0,
-        (s + p - q) / 4.0,
-        (s + p + q) / 4.0,
-        (s - p + q) / 4.0,
-        (s - p - q) / 4.0,
+        fz[0],
+        fz[1],
+        fz[2],
+        fz[3],
     ];
     let mut d = small();
     d.analog.labels = ["Fx12", "Fx34", "Fy14", "Fy23", "Fz1", "Fz2", "Fz3", "Fz4"]

@@ -532,35 +532,48 @@ fn spread_and_se(
     })
 }
 
-/// The first half of the frames of `obs` (one trial).
-fn first_half(obs: &rea_core::adjust::Observations) -> rea_core::adjust::Observations {
-    let n = obs.n_frames() / 2;
+/// Frames `frames` of `obs` (one trial).
+fn part(
+    obs: &rea_core::adjust::Observations,
+    frames: std::ops::Range<usize>,
+) -> rea_core::adjust::Observations {
     let nq = obs.q.len() / obs.n_frames();
+    let (a, b) = (frames.start, frames.end);
     rea_core::adjust::Observations {
-        q: obs.q[..n * nq].to_vec(),
-        qd: obs.qd[..n * nq].to_vec(),
-        qdd: obs.qdd[..n * nq].to_vec(),
-        wrench: obs.wrench[..n].to_vec(),
+        q: obs.q[a * nq..b * nq].to_vec(),
+        qd: obs.qd[a * nq..b * nq].to_vec(),
+        qdd: obs.qdd[a * nq..b * nq].to_vec(),
+        wrench: obs.wrench[a..b].to_vec(),
         correlation_frames: obs.correlation_frames,
-        time: obs.time[..n].to_vec(),
+        time: obs.time[a..b].to_vec(),
         trial_starts: Vec::new(),
     }
 }
 
+/// Both halves of the frames of `obs` (one trial).
+fn halves(obs: &rea_core::adjust::Observations) -> [rea_core::adjust::Observations; 2] {
+    let n = obs.n_frames();
+    [part(obs, 0..n / 2), part(obs, n / 2..n)]
+}
+
 /// The reported standard errors are the spread of the estimate over noise seeds (issue 16
 /// asks for "the standard error of each estimate"): one `mass+com` estimate (defaults,
-/// torso COM `xz`) per noise seed 1-8 of [`noisy_cycles`]; the RMS of the reported SEs
-/// over the seeds' sample SD of the estimate must lie in [0.5, 2] for the total mass and
-/// the torso COM x and z. The band: a sample SD of 8 values is itself uncertain by about
-/// 1/sqrt(2 * 7) = 27 % (its 95 % range 0.66-1.37 of the true SD for normal data), and the
-/// SE of one seed uses one cycle's residuals. Measured (RMS SE / seed SD): total mass
-/// 0.73, torso COM x 0.94, z 1.09. Also checked: the 8 cycles pooled (SE over seed SD /
-/// sqrt(8) in [0.5, 2]; measured 0.95, 1.11, 1.11) and half cycles (the first half of each
-/// window, as subject01's 0.75-1.25 s, with fewer rows than the HAC's bandwidth: in [0.4,
-/// 2.5]; measured 1.32, 0.57, 0.55: the COM's SE about half the spread there, the HAC's
-/// downward bias when the bandwidth is not small against the rows). Regression: the SE was
-/// the posterior SD with the residual variance inflated by the interval length (13.9 mm
-/// for the torso COM x against a seed spread of 1.5 mm). About 2 s (shared with
+/// torso COM `xz`) per window of [`noisy_cycles`] (noise seeds 1-8); the RMS of the
+/// reported SEs over the sample SD of the estimates must lie in [0.5, 2] for the total mass
+/// and the torso COM x and z, on one cycle per seed, on half cycles (both halves of each
+/// cycle, 16 windows of 66 frames: as subject01's 0.75-1.25 s, fewer rows than the HAC's
+/// bandwidth) and on the 8 cycles pooled (SE over seed SD / sqrt(8)). The band: a sample SD
+/// of 8 values is itself uncertain by about 1/sqrt(2 * 7) = 27 % (its 95 % range 0.66-1.37
+/// of the true SD for normal data), and one window's SE uses that window's residuals.
+/// Measured (RMS SE / SD; total mass, torso COM x, z): one cycle 1.24, 1.60, 1.86; half
+/// cycles 1.96, 1.04, 0.99; pooled 1.01, 1.18, 1.18 (over seeds 1-32 in a scratch run: 1.81,
+/// 1.32, 1.65; 1.74, 0.92, 0.91; 1.14, 1.05, 1.05: the mass SE is conservative, see
+/// `adjust::estimate`). Regressions: the plain Bartlett HAC (before the fixed-b mean) gave
+/// half cycles 1.01, 0.53, 0.51 here (0.90, 0.47, 0.47 over 32 seeds: the COM's SE half
+/// the spread); before it the posterior SD with the residual variance inflated by the
+/// interval length (13.9 mm for the torso COM x of one cycle against a seed spread of 1.5
+/// mm). Also: one sixteenth of a cycle (8 frames, 0.8 correlation lengths) is flagged
+/// `standard_errors_reliable: false`, half a cycle is not. About 2 s (shared with
 /// `torso_com_over_several_trials_at_6_mm`).
 #[test]
 fn standard_errors_match_the_spread_over_noise_seeds() {
@@ -568,9 +581,7 @@ fn standard_errors_match_the_spread_over_noise_seeds() {
     let wrong = wrong_model(&truth);
     let cycles = noisy_cycles();
     let one = spread_and_se(&wrong, cycles.iter().cloned(), "one cycle");
-    // Half cycles (the first half of each window, as subject01's 0.75-1.25 s): fewer rows
-    // than the bandwidth.
-    let half = spread_and_se(&wrong, cycles.iter().map(first_half), "half cycle");
+    let half = spread_and_se(&wrong, cycles.iter().flat_map(halves), "half cycle");
     // The 8 cycles pooled: the SE against the SD of a mean of 8 independent estimates.
     let mut pooled = rea_core::adjust::Observations::default();
     for obs in cycles {
@@ -584,9 +595,63 @@ fn standard_errors_match_the_spread_over_noise_seeds() {
             pooled_se[i] / (one[i].0 / 8f64.sqrt()),
         ];
         eprintln!("quantity {i}: SE / SD one cycle, half cycle, 8 pooled {ratios:.2?}");
-        assert!((0.5..=2.0).contains(&ratios[0]), "quantity {i}: {ratios:?}");
-        assert!((0.4..=2.5).contains(&ratios[1]), "quantity {i}: {ratios:?}");
-        assert!((0.5..=2.0).contains(&ratios[2]), "quantity {i}: {ratios:?}");
+        for r in ratios {
+            assert!((0.5..=2.0).contains(&r), "quantity {i}: {ratios:?}");
+        }
+    }
+    // Too short for any honest SE: flagged (and warned when applied); half a cycle is not.
+    let s = AdjustSettings {
+        mode: AdjustMode::MassCom,
+        ..Default::default()
+    };
+    for (frames, reliable) in [(8, false), (cycles[0].n_frames() / 2, true)] {
+        let mut warnings = Vec::new();
+        let obs = part(&cycles[0], 0..frames);
+        let (adj, _) =
+            rea_core::adjust::adjust_from_observations(&wrong, &obs, &s, &mut warnings).unwrap();
+        let j = adj.to_json(&wrong);
+        assert_eq!(
+            j["standard_errors_reliable"].as_bool(),
+            Some(reliable),
+            "{frames} frames: {}",
+            j["standard_errors_reliable_note"]
+        );
+        let warned = warnings.iter().any(|w| w.contains("standard errors"));
+        assert_eq!(warned, !reliable, "{frames} frames: {warnings:?}");
+    }
+}
+
+/// [`rea_core::adjust::estimate::fixed_b_mean`] against its definition: the mean of the
+/// Bartlett HAC estimate (kernel `1 − l / M`, `M = b T`) of the long-run variance of unit
+/// white noise from its demeaned values (the residuals of a fitted mean), by Monte-Carlo
+/// (2000 samples of T = 100). Tolerance 6 %: the Monte-Carlo error (about 2 %) and the
+/// finite T (the formula is the T → ∞ limit at fixed b).
+#[test]
+fn fixed_b_mean_is_the_bartlett_hac_mean_on_white_noise() {
+    use rea_core::adjust::estimate::fixed_b_mean;
+    let t = 100;
+    let mut rng = rea_core::rng::Rng::new(5);
+    for b in [0.1, 0.5, 0.97, 1.3, 2.0] {
+        let m = b * t as f64;
+        let mut mean = 0.0;
+        let reps = 2000;
+        for _ in 0..reps {
+            let e: Vec<f64> = (0..t).map(|_| rng.normal()).collect();
+            let avg = e.iter().sum::<f64>() / t as f64;
+            let u: Vec<f64> = e.iter().map(|x| x - avg).collect();
+            let mut s = u.iter().map(|x| x * x).sum::<f64>();
+            for h in 1..t {
+                let k = 1.0 - h as f64 / m;
+                if k <= 0.0 {
+                    break;
+                }
+                s += 2.0 * k * (0..t - h).map(|i| u[i] * u[i + h]).sum::<f64>();
+            }
+            mean += s / t as f64 / reps as f64;
+        }
+        let want = fixed_b_mean(b);
+        eprintln!("b {b}: Monte-Carlo {mean:.4}, fixed_b_mean {want:.4}");
+        assert!((mean / want - 1.0).abs() < 0.06, "b {b}: {mean} vs {want}");
     }
 }
 
@@ -597,7 +662,7 @@ fn standard_errors_match_the_spread_over_noise_seeds() {
 /// with `xz`: 1.4, 1.6, 1.0, 0.4 mm anterior) and within 4 SE of the truth. Whether the
 /// SEs are the seeds' spread (one trial and 8 pooled) is checked by
 /// `standard_errors_match_the_spread_over_noise_seeds`; one trial's SE is itself noisy
-/// (torso COM x 0.5-2.6 mm over the seeds), so the SEs printed here need not fall
+/// (torso COM x 0.9-4.4 mm over the seeds), so the SEs printed here need not fall
 /// steadily with more trials. The vertical (`xyz` only) is barely seen by the data and is
 /// printed only. About 3 s.
 /// `cargo test --release -p rea-core --test adjust -- --nocapture torso_com_over`
@@ -663,7 +728,7 @@ fn torso_com_over_several_trials_at_6_mm() {
 /// 0.5 kg of the truth (issue 16's tolerance) and leave the torso COM, which is right in
 /// this model, within 5 mm; `segments` (bounded segment-pair masses) must get the total
 /// mass within 0.5 kg too. About 0.5 s. Not asserted against the SEs: the total mass
-/// is 0.06 kg (4.5 SE) short with `mass+com`, a bias (the heavy thigh is not one of its
+/// is 0.06 kg (2.7 SE) short with `mass+com`, a bias (the heavy thigh is not one of its
 /// parameters; without noise on the default model the pipeline's IK and filter leave 0.04
 /// kg too), which a standard error of the noise does not cover.
 #[test]

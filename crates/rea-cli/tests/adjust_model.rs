@@ -110,11 +110,12 @@ fn segments_mode_on_a_urdf_writes_the_adjusted_urdf_and_the_unadjusted_verdict()
     let adj = &s["model_adjustment"];
     assert_eq!(adj["applied"], true);
     assert_eq!(adj["mode"], "segments");
-    // The total mass from the vertical force balance: measured 71.56 kg (SE 0.53) from
+    // The total mass from the vertical force balance: measured 71.94 kg (SE 0.046) from
     // 80 kg at the demo's 6 mm marker noise.
     let m = &adj["total_mass_kg"];
     assert!((f(&m["before"]) - 80.0).abs() < 1e-9, "{m}");
     let (after, se) = (f(&m["after"]), f(&m["se"]));
+    eprintln!("segments mode: total mass {after} kg (SE {se}), truth {TRUE_MASS}");
     assert!(
         (after - TRUE_MASS).abs() < 1.0 && (after - TRUE_MASS).abs() < 3.0 * se,
         "total mass {after} kg (SE {se}), truth {TRUE_MASS}"

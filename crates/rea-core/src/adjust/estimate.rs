@@ -38,17 +38,26 @@
 //! correlated over `rate / (2 f_c)` frames. The standard errors are therefore a
 //! heteroskedasticity- and autocorrelation-consistent (HAC) sandwich of the MAP estimate
 //! (Newey & West 1987, Bartlett kernel, bandwidth the interval length plus the correlation
-//! length: [`sandwich`]). Checked by Monte-Carlo (tests/rust/adjust.rs,
-//! `standard_errors_match_the_spread_over_noise_seeds`): over 8 noise seeds at 6 mm, one
-//! cycle each, the RMS reported SE over the seeds' SD of the estimate was 0.73 (total
-//! mass), 0.94 (torso COM x), 1.09 (z), and 0.95-1.11 for the 8 cycles pooled. The
-//! posterior SD used before, with `σ²` inflated by the interval length, was 13.9 mm for the
-//! torso COM x against a spread of 1.5 mm: overlapping intervals share the noise of their
-//! ends with opposite signs (`ΔH` of one interval starts where another's ends), which
-//! cancels in the sum that the estimate is. One cycle holds few independent intervals, so
-//! one cycle's SE is itself uncertain (torso COM x: 0.5-2.6 mm over the seeds, spread 1.5).
-//! The SEs cover the noise, not biases: the pipeline's IK and filtering leave the total mass
-//! 0.04 kg short without noise, 1.6 seed SDs of one cycle.
+//! length: [`sandwich`]), divided by the kernel's fixed-b mean (Kiefer & Vogelsang 2005,
+//! [`fixed_b_mean`]): a window holds few bandwidths of rows (one gait cycle about one, half
+//! a cycle less than one), and the residuals of a fit sum to zero against its regressors,
+//! so the plain HAC is biased low there. Checked by Monte-Carlo (tests/rust/adjust.rs,
+//! `standard_errors_match_the_spread_over_noise_seeds`; 6 mm marker noise, the RMS reported
+//! SE over the seeds' SD of the estimate; docs/subject01.md, "Standard errors"): total mass,
+//! torso COM x, z over 32 seeds, one cycle 1.81, 1.32, 1.65; half cycles 1.74, 0.92, 0.91;
+//! quarter cycles 0.92, 0.77, 0.73; 8 cycles pooled 1.14, 1.05, 1.05 (the plain HAC: 1.06,
+//! 0.77, 0.97; 0.90, 0.47, 0.47; 0.42, 0.35, 0.33; 1.07, 0.99, 0.99). The mass SE is
+//! conservative by about 1.7 (the vertical force's noise enters only through the momentum at
+//! the intervals' ends, which the fixed-b mean, derived for noise correlated over less than
+//! the bandwidth, does not describe). The posterior SD used before the HAC, with `σ²`
+//! inflated by the interval length, was 13.9 mm for the torso COM x against a spread of 1.5
+//! mm: overlapping intervals share the noise of their ends with opposite signs (`ΔH` of one
+//! interval starts where another's ends), which cancels in the sum that the estimate is. A
+//! short window's SE is itself uncertain (one cycle, torso COM x: 0.6-2.7 seed SDs over the
+//! seeds), and below one period of the kinematic cutoff (`2 rate / (2 f_c)` frames: about
+//! one independent sample of the filtered noise) there is no honest SE at all
+//! ([`Estimate::se_reliable`]). The SEs cover the noise, not biases: the pipeline's IK and
+//! filtering leave the total mass 0.04 kg short without noise.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
@@ -59,6 +68,13 @@ use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::model::{Model, SegmentId};
 use crate::spatial::{Mat3, Vec3};
+
+/// Fewest correlation lengths `rate / (2 f_c)` of frames (2: one period of the kinematic
+/// filter's cutoff) for standard errors that mean anything ([`Estimate::se_reliable`]).
+/// Measured (tests/rust/adjust.rs, 32 noise seeds at 6 mm, 120 Hz, 6 Hz): 16 frames (1.6
+/// lengths) gave RMS SE / seed SD 0.92, 1.08, 0.93 (total mass, torso COM x, z) but single
+/// windows' SEs from 0.1 to 3.2 seed SDs; 8 frames (0.8) gave 0.46 for the mass.
+pub const MIN_CORRELATION_LENGTHS: f64 = 2.0;
 
 /// What the estimator is asked for (built by [`super::AdjustSettings::problem`]).
 #[derive(Clone, Debug)]
@@ -174,6 +190,16 @@ pub struct Estimate {
     pub interval_frames: Option<usize>,
     /// Bandwidth (rows) of the standard errors' HAC sandwich ([`sandwich`]).
     pub se_bandwidth_rows: usize,
+    /// `b = (bandwidth + 1) / rows` of the fit, and the Bartlett kernel's fixed-b mean at it
+    /// ([`fixed_b_mean`]), which the sandwich's meat is divided by.
+    pub se_fixed_b: f64,
+    pub se_fixed_b_mean: f64,
+    /// Frames over the kinematics' correlation length `rate / (2 f_c)`: how many
+    /// (roughly) independent samples of the filtered noise the observations hold.
+    pub se_correlation_lengths: f64,
+    /// Whether the SEs mean anything: false below [`MIN_CORRELATION_LENGTHS`]
+    /// correlation lengths (one period of the kinematic cutoff).
+    pub se_reliable: bool,
     /// The sandwich variance over the variance with independent rows (Kish's design
     /// effect, averaged over the unknowns in prior-SD units).
     pub design_effect: f64,
@@ -857,6 +883,7 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
     let dof = ((6 * n_rows) as f64 - np as f64).max(1.0);
     let (x, sigma2, iterations) = fit_map(&fit, &u, dof);
     let sw = sandwich(&fit, &u, &x, sigma2, bandwidth)?;
+    let se_correlation_lengths = n as f64 / obs.correlation_frames.max(1.0);
     let (singular_values, unidentifiable) =
         identifiability(&sw.information, &u, (sigma2 * sw.design_effect).max(1e-24));
     // The reported residuals are the standard pipeline's, frame by frame.
@@ -889,6 +916,10 @@ pub fn estimate(model: &Model, obs: &Observations, problem: &Problem) -> Result<
         sigma: sigma2.sqrt(),
         interval_frames: integral.as_ref().map(|(_, len)| *len),
         se_bandwidth_rows: bandwidth,
+        se_fixed_b: sw.fixed_b,
+        se_fixed_b_mean: sw.fixed_b_mean,
+        se_correlation_lengths,
+        se_reliable: se_correlation_lengths >= MIN_CORRELATION_LENGTHS,
         design_effect: sw.design_effect,
         fit_rss: [fit.rss(x0), fit.rss(&x)],
     })
@@ -904,6 +935,25 @@ struct Sandwich {
     /// independent rows of variance `σ²` (Kish's design effect), averaged over the unknowns
     /// in prior-SD units; 1 when that variance is zero.
     design_effect: f64,
+    /// `b` and the fixed-b mean the meat was divided by ([`fixed_b_mean`]).
+    fixed_b: f64,
+    fixed_b_mean: f64,
+}
+
+/// The mean of the Bartlett-kernel HAC estimate over the long-run variance it estimates
+/// when the kernel reaches `b` times the sample (Kiefer N.M., Vogelsang T.J. 2005, "A new
+/// asymptotic theory for heteroskedasticity-autocorrelation robust tests", *Econometric
+/// Theory* 21(6):1130-1164, fixed-b asymptotics: the estimate's limit is a functional of a
+/// Brownian bridge, because the residuals of the fit sum to zero against the regressors):
+/// `1 − b + b²/3` for `b <= 1`, `1 / (3b)` beyond (the kernel then spans the whole sample).
+/// Kernel `k(l) = 1 − l / M` with `M = b × rows`; here `M` = bandwidth + 1. Checked by
+/// Monte-Carlo on white noise (`fixed_b_mean_is_the_bartlett_hac_mean_on_white_noise`).
+pub fn fixed_b_mean(b: f64) -> f64 {
+    if b <= 1.0 {
+        1.0 - b + b * b / 3.0
+    } else {
+        1.0 / (3.0 * b)
+    }
 }
 
 /// The heteroskedasticity- and autocorrelation-consistent (HAC) sandwich covariance of the
@@ -919,7 +969,9 @@ struct Sandwich {
 /// the prior precision `P = diag(1 / sd²)` (the MAP's linearisation: `x̂ − x* =
 /// A⁻¹ (Σ_j g_j + σ² P (x0 − x*))`, so the prior shrinks the sampling variance where the
 /// data are weak), and the Bartlett kernel `k(l) = 1 − l / (B + 1)` for two rows of one
-/// continuous run `l <= B` rows apart, 0 otherwise. Bandwidth `B` (`bandwidth`): the lags over which two rows share noise,
+/// continuous run `l <= B` rows apart, 0 otherwise; `S` divided by the kernel's fixed-b mean
+/// [`fixed_b_mean`] at `b = (B + 1) / rows` (all rows of all runs: the residuals sum to zero
+/// against the regressors over the whole fit, not per run). Bandwidth `B` (`bandwidth`): the lags over which two rows share noise,
 /// i.e. the interval length `L` of the integral form (overlapping intervals: Hansen L.P.,
 /// Hodrick R.J. 1980, *J. Polit. Econ.* 88(5):829-853, whose errors are MA(L − 1)) plus the
 /// filtered kinematics' correlation `rate / (2 f_c)`. Bounds: the estimate is taken as
@@ -939,7 +991,9 @@ fn sandwich(fit: &Fit, u: &Unknowns, x: &[f64], sigma2: f64, bandwidth: usize) -
         msg: "the posterior information matrix is singular".into(),
     })?;
     let scores = fit.row_scores(x);
-    let s = long_run_covariance(&scores, &fit.fr.run, bandwidth, np);
+    let fixed_b = (bandwidth as f64 + 1.0) / scores.len().max(1) as f64;
+    let fixed_b_mean = fixed_b_mean(fixed_b);
+    let s = long_run_covariance(&scores, &fit.fr.run, bandwidth, np) / fixed_b_mean;
     let v = &a_inv * s * &a_inv;
     let covariance = (&v + v.transpose()) * 0.5;
     let iid = &a_inv * (&h * sigma2) * &a_inv;
@@ -958,6 +1012,8 @@ fn sandwich(fit: &Fit, u: &Unknowns, x: &[f64], sigma2: f64, bandwidth: usize) -
         covariance,
         information: h,
         design_effect,
+        fixed_b,
+        fixed_b_mean,
     })
 }
 

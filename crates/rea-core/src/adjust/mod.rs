@@ -100,8 +100,8 @@ pub struct AdjustSettings {
     /// the mean MX and MZ residual moments (OpenSim RRA documentation); the vertical one is
     /// seen only through horizontal accelerations and tilts and was barely identifiable
     /// (posterior SD 38 mm on subject01 0.75-1.25 s, 40 mm on one synthetic cycle without
-    /// noise; with the HAC standard errors, at 6 mm noise, SE 23-31 mm and a whitened
-    /// singular value of 1.2-1.9 against the 50 mm prior, docs/subject01.md). The others
+    /// noise; with the HAC standard errors, at 6 mm noise, SE 26-48 mm and a whitened
+    /// singular value of 0.7-1.5 against the 50 mm prior, docs/subject01.md). The others
     /// stay at the model's values.
     pub com_axes: String,
     /// Segment groups of the `segments` mode (each list scales together). Empty (default):
@@ -427,11 +427,16 @@ impl ModelAdjustment {
                 "residual_sd_weighted": est.sigma,
                 "interval_frames": est.interval_frames,
                 "se_bandwidth_rows": est.se_bandwidth_rows,
+                "se_fixed_b": est.se_fixed_b,
+                "se_fixed_b_mean": est.se_fixed_b_mean,
+                "se_correlation_lengths": est.se_correlation_lengths,
                 "design_effect": est.design_effect,
-                "standard_errors_note": "HAC sandwich (Newey-West, Bartlett kernel over se_bandwidth_rows rows: the interval length plus the filtered kinematics' correlation) of the MAP estimate, the prior in the bread; design_effect = its variance over that of independent rows",
+                "standard_errors_note": "HAC sandwich (Newey-West, Bartlett kernel over se_bandwidth_rows rows: the interval length plus the filtered kinematics' correlation) of the MAP estimate, the prior in the bread, its meat divided by the kernel's fixed-b mean se_fixed_b_mean at b = se_fixed_b = (bandwidth + 1) / rows (Kiefer & Vogelsang 2005; short windows); design_effect = its variance over that of independent rows; se_correlation_lengths = frames over the kinematics' correlation length rate / (2 f_c)",
                 "interval_frames_note": "the fit uses the integral (momentum) form of the whole-body equations over intervals of this many frames (no accelerations); null: the acceleration form (too few continuous frames)",
             },
             "parameters": est.parameters,
+            "standard_errors_reliable": est.se_reliable,
+            "standard_errors_reliable_note": se_reliable_note(est),
             "n_frames": self.n_frames,
             "iterations": est.iterations,
             "seconds": self.seconds,
@@ -446,6 +451,23 @@ impl ModelAdjustment {
                 (None, true) => "not computed (the adjustment was estimated outside a pipeline run)".to_string(),
             },
         })
+    }
+}
+
+/// Why the standard errors can or cannot be trusted (`standard_errors_reliable_note`).
+fn se_reliable_note(est: &Estimate) -> String {
+    if est.se_reliable {
+        format!(
+            "the frames span {:.1} correlation lengths of the filtered kinematics (at least {}); the SEs of a window this short are themselves uncertain",
+            est.se_correlation_lengths,
+            estimate::MIN_CORRELATION_LENGTHS
+        )
+    } else {
+        format!(
+            "too short: the frames span {:.1} correlation lengths of the filtered kinematics, fewer than {} (one period of the kinematic cutoff), about one independent sample of the noise: no standard error from them is honest, the ones given are not",
+            est.se_correlation_lengths,
+            estimate::MIN_CORRELATION_LENGTHS
+        )
     }
 }
 
@@ -559,6 +581,14 @@ pub fn adjust_from_observations(
     };
     let problem = settings.problem(model, settings.mode, sink)?;
     let est = estimate::estimate(model, obs, &problem)?;
+    if !est.se_reliable {
+        sink.push(format!(
+            "model adjustment: {} frames span {:.1} correlation lengths of the filtered kinematics (fewer than {}: one period of the kinematic cutoff); the standard errors of the estimate are not meaningful",
+            obs.n_frames(),
+            est.se_correlation_lengths,
+            estimate::MIN_CORRELATION_LENGTHS
+        ));
+    }
     let applied = settings.mode != AdjustMode::None;
     let adjusted = if applied {
         Some(adjusted_model(model, &est)?)

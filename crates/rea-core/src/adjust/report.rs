@@ -55,6 +55,13 @@ pub fn html_section(adj: &Value) -> String {
 /// The total mass before and after, its SE and RRA's recommended change.
 fn push_total_mass(h: &mut String, adj: &Value) {
     let m = &adj["total_mass_kg"];
+    if adj["standard_errors_reliable"].as_bool() == Some(false) {
+        let _ = write!(
+            h,
+            "<p><b>The standard errors below are not meaningful</b>: {}.</p>",
+            esc(adj["standard_errors_reliable_note"].as_str().unwrap_or(""))
+        );
+    }
     let _ = write!(
         h,
         "<p>Total mass {} kg &rarr; {} kg (SE {} kg); RRA's recommended change (mean vertical residual / g) {} kg.</p>",

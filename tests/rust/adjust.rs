@@ -573,7 +573,7 @@ fn halves(obs: &rea_core::adjust::Observations) -> [rea_core::adjust::Observatio
 /// the spread); before it the posterior SD with the residual variance inflated by the
 /// interval length (13.9 mm for the torso COM x of one cycle against a seed spread of 1.5
 /// mm). Also: one sixteenth of a cycle (8 frames, 0.8 correlation lengths) is flagged
-/// `standard_errors_reliable: false`, half a cycle is not. About 2 s (shared with
+/// `standard_errors_reliable: false` (warned, and said in report.html), half a cycle is not. About 2 s (shared with
 /// `torso_com_over_several_trials_at_6_mm`).
 #[test]
 fn standard_errors_match_the_spread_over_noise_seeds() {
@@ -618,6 +618,12 @@ fn standard_errors_match_the_spread_over_noise_seeds() {
         );
         let warned = warnings.iter().any(|w| w.contains("standard errors"));
         assert_eq!(warned, !reliable, "{frames} frames: {warnings:?}");
+        let html = rea_core::adjust::report::html_section(&j);
+        assert_eq!(
+            html.contains("not meaningful"),
+            !reliable,
+            "{frames} frames"
+        );
     }
 }
 

@@ -259,6 +259,7 @@ class IkSettings(TypedDict, total=False):
     global_starts: List[float]
     initial_damping: float
     max_iterations: int
+    root_rigid_fit: bool
     step_tolerance: float
 
 

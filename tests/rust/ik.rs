@@ -1,5 +1,6 @@
-//! Marker IK: round trips q -> markers -> IK -> q on the built-in model (from a global search
-//! on the first frame), missing markers, locked and clamped coordinates, and noise.
+//! Marker IK: round trips q -> markers -> IK -> q on the built-in model (the first frame from
+//! the pelvis markers' rigid fit, or the global search), missing markers, locked and clamped
+//! coordinates, and noise.
 
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
@@ -286,4 +287,92 @@ fn regression_ik_stalled_at_a_clamped_bound() {
         }
     }
     assert_eq!(checked, 6);
+}
+
+/// The trial's markers turned by `heading` rad about the vertical (y) and moved by `shift`
+/// m: the walk in another direction of the lab.
+fn turned(markers: &[f64], heading: f64, shift: [f64; 3]) -> Vec<f64> {
+    let (s, c) = heading.sin_cos();
+    let mut out = markers.to_vec();
+    for p in out.chunks_exact_mut(3) {
+        let (x, z) = (p[0], p[2]);
+        p[0] = c * x + s * z + shift[0];
+        p[1] += shift[1];
+        p[2] = -s * x + c * z + shift[2];
+    }
+    out
+}
+
+#[test]
+fn rigid_fit_start_finds_the_global_search_minimum() {
+    // The first frame's start from the pelvis markers' rigid fit against the global search
+    // over 64 root orientations: the same minimum on every frame, for walks in four
+    // directions (the last two outside the pelvis rotation's range: the fit falls back to
+    // the search, so those agree bitwise).
+    let (model, trial) = walk(0.4, Some((0.006, 3)));
+    let w = weights(&model);
+    let search = IkSettings {
+        root_rigid_fit: false,
+        ..Default::default()
+    };
+    for heading in [0.0, 1.0, -2.0, 2.8] {
+        let markers = turned(&trial.markers, heading, [0.4, 0.02, -1.3]);
+        let nf = trial.n_frames();
+        let a = inverse_kinematics(&model, &markers, nf, &w, &IkSettings::default(), None)
+            .expect("ik, rigid fit");
+        let b = inverse_kinematics(&model, &markers, nf, &w, &search, None).expect("ik, search");
+        let d =
+            a.q.iter()
+                .zip(&b.q)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+        assert!(d < 1e-7, "heading {heading}: max |q difference| {d:e}");
+        let rms = a.rms.iter().zip(&b.rms).map(|(x, y)| (x - y).abs());
+        assert!(rms.fold(0.0, f64::max) < 1e-9, "heading {heading}");
+        assert!(
+            a.rms[0] < 0.02,
+            "heading {heading}: frame 0 rms {}",
+            a.rms[0]
+        );
+    }
+}
+
+#[test]
+fn rigid_fit_start_falls_back_to_the_global_search() {
+    // Too few pelvis markers in the first frame (one of the three missing) and a pelvis
+    // turned upside down by swapped labels: the global search runs, bitwise the same.
+    let (model, trial) = walk(0.2, Some((0.006, 5)));
+    let (nm, nf) = (model.n_markers(), trial.n_frames());
+    let w = weights(&model);
+    let search = IkSettings {
+        root_rigid_fit: false,
+        ..Default::default()
+    };
+    let pelvis: Vec<usize> = (0..nm)
+        .filter(|&m| model.markers()[m].segment == model.base_segment())
+        .collect();
+    assert_eq!(pelvis.len(), 3, "the built-in pelvis markers");
+    let mut missing = trial.markers.clone();
+    missing[3 * pelvis[0]..3 * pelvis[0] + 3].fill(f64::NAN);
+    // The pelvis markers turned over (half a turn about the lab's x axis through their
+    // centroid), the others left: the rigid fit's pelvis is upside down, outside the tilt
+    // and list ranges.
+    let mut flipped = trial.markers.clone();
+    let centroid = |i: usize| pelvis.iter().map(|&m| flipped[3 * m + i]).sum::<f64>() / 3.0;
+    let (cy, cz) = (centroid(1), centroid(2));
+    for &m in &pelvis {
+        flipped[3 * m + 1] = 2.0 * cy - flipped[3 * m + 1];
+        flipped[3 * m + 2] = 2.0 * cz - flipped[3 * m + 2];
+    }
+    for (what, markers) in [("missing", &missing), ("flipped", &flipped)] {
+        let a =
+            inverse_kinematics(&model, markers, nf, &w, &IkSettings::default(), None).expect("ik");
+        let b = inverse_kinematics(&model, markers, nf, &w, &search, None).expect("ik");
+        assert!(
+            a.q.iter()
+                .zip(&b.q)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{what}: not the global search's result"
+        );
+    }
 }

@@ -3,9 +3,10 @@
 //! of chosen coordinates from targets (OpenSim's IK objective: IKMarkerTask and
 //! IKCoordinateTask; marker distances in m, coordinates in rad or m, as OpenSim mixes
 //! them), by Levenberg–Marquardt with analytic marker Jacobians, warm-started
-//! from the previous frame. The first frame starts from a global search over the root
-//! orientation (several starts of the root rotational coordinates, root-only fit, best
-//! kept). Missing markers (NaN) drop out of their frame; locked coordinates stay at their
+//! from the previous frame. The first frame starts from the rigid fit of the root
+//! segment's markers (Kabsch/Horn, closed form) or, when that fit is not usable, from a
+//! global search over the root orientation (several starts of the root rotational
+//! coordinates, root-only fit, best kept). Missing markers (NaN) drop out of their frame; locked coordinates stay at their
 //! default; clamped coordinates stay in their range (projected LM step).
 //!
 //! ## What OpenSim's IK does, and where rea differs
@@ -18,8 +19,9 @@
 //! otherwise, and stops at the set-up's `accuracy` (IPOPT: on the largest gradient
 //! component and on every bound complementarity). rea solves the same problem (couplers
 //! eliminated, see [`crate::model::CoupledCoordinate`]) to convergence. Differences:
-//! - the first frame: a global search over the root orientation, not the default pose (the
-//!   same optimum when the default pose lies in its basin, as on the shared trials);
+//! - the first frame: from the root segment's rigid fit or a global search over the root
+//!   orientation, not the default pose (the same optimum when the default pose lies in its
+//!   basin, as on the shared trials);
 //! - convergence: where OpenSim's `accuracy` leaves a coordinate loose, rea's answer is the
 //!   converged one. Measured on the BMClab running trial (Rajagopal 2015, accuracy 1e-5):
 //!   OpenSim is 0.61 deg RMS off its own converged ankle_angle_r and 4-5 deg inside the
@@ -58,6 +60,10 @@ pub struct IkSettings {
     /// Starting values tried for each root rotational coordinate in the first frame's global
     /// search, rad. Default 0, ±90°, 180°.
     pub global_starts: Vec<f64>,
+    /// Start the first frame from the rigid fit of the root segment's markers (Kabsch) when
+    /// it is good, instead of the global search (see `rigid_fit_start`). Default true; the
+    /// global search stays the fallback.
+    pub root_rigid_fit: bool,
     /// Coordinate tasks (OpenSim's IKCoordinateTask), weighted against the markers as OpenSim
     /// weighs them: `weight (q - value)²` next to the weighted *mean* of the squared marker
     /// errors (see `opensim_task_weights`). Default none. `rea run --ik-tasks` adds the task
@@ -92,6 +98,7 @@ impl Default for IkSettings {
                 -std::f64::consts::FRAC_PI_2,
                 std::f64::consts::PI,
             ],
+            root_rigid_fit: true,
             coordinate_tasks: Vec::new(),
         }
     }
@@ -622,7 +629,7 @@ pub fn inverse_kinematics_observed(
         out.n_used[k] = used;
         opensim_task_weights(&tasks, meas, weights, &mut frame_tasks);
         if k == 0 && q0.is_none() && used > 0 {
-            q = global_start(model, &mut ws, meas, weights, &frame_tasks, settings);
+            q = first_frame_start(model, &mut ws, meas, weights, &frame_tasks, settings);
         }
         if used == 0 {
             // Nothing measured: keep the previous pose (reported through n_used = 0).
@@ -725,6 +732,252 @@ fn record_marker_errors(
     }
 }
 
+/// The first frame's solution: from the rigid fit of the root segment's markers when
+/// `s.root_rigid_fit` and that fit is good ([`rigid_fit_start`]), otherwise from the global
+/// search over the root orientation ([`global_start`]).
+fn first_frame_start(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    meas: &[f64],
+    w: &[f64],
+    tasks: &[Task],
+    s: &IkSettings,
+) -> Vec<f64> {
+    let fitted = if s.root_rigid_fit {
+        rigid_fit_start(model, ws, meas, w, tasks, s)
+    } else {
+        None
+    };
+    let mut q = fitted.unwrap_or_else(|| global_start(model, ws, meas, w, tasks, s));
+    let all_free: Vec<bool> = model.coordinates().iter().map(|c| !c.locked).collect();
+    solve_frame(model, ws, &mut q, meas, w, tasks, &all_free, s);
+    q
+}
+
+/// The root coordinates of the IK searches: all of them and the free rotational ones, and
+/// the mask of the free ones (nq).
+fn root_search_coordinates(model: &Model) -> (Vec<usize>, Vec<usize>, Vec<bool>) {
+    let roots = model.root_coordinates();
+    let rot_roots: Vec<usize> = roots
+        .iter()
+        .copied()
+        .filter(|&c| {
+            model.coordinates()[c].kind == CoordinateKind::Rotational
+                && !model.coordinates()[c].locked
+        })
+        .collect();
+    let mut root_free = vec![false; model.nq()];
+    for &r in &roots {
+        root_free[r] = !model.coordinates()[r].locked;
+    }
+    (roots, rot_roots, root_free)
+}
+
+/// Equivalent Euler branches (e.g. tilt + π, π − list, rotation + π) fit equally well:
+/// wraps the rotational root coordinates `rot_roots` of `q` to (−π, π] and returns how far
+/// the root coordinates `roots` lie outside their ranges (0 inside), rad or m.
+fn wrap_root_angles(model: &Model, q: &mut [f64], roots: &[usize], rot_roots: &[usize]) -> f64 {
+    for &r in rot_roots {
+        q[r] = (q[r] + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+    }
+    roots
+        .iter()
+        .map(|&r| {
+            let [lo, hi] = model.coordinates()[r].range;
+            (lo - q[r]).max(0.0) + (q[r] - hi).max(0.0)
+        })
+        .sum()
+}
+
+/// The pose the global search starts from for `combo` (0..starts^rot_roots): the default
+/// pose with the coordinate tasks' targets, the rotational root coordinates at their
+/// default plus the combination's `starts`, into `q`.
+fn grid_start(
+    model: &Model,
+    tasks: &[Task],
+    rot_roots: &[usize],
+    starts: &[f64],
+    combo: usize,
+    q: &mut [f64],
+) {
+    q.copy_from_slice(&model.default_q());
+    for &(i, _, v) in tasks {
+        q[i] = v;
+    }
+    let mut idx = combo;
+    for &r in rot_roots {
+        q[r] = model.coordinates()[r].default + starts[idx % starts.len()];
+        idx /= starts.len();
+    }
+}
+
+/// The starting values of the global search (`global_starts`, or 0 alone when empty).
+fn start_values(s: &IkSettings) -> Vec<f64> {
+    if s.global_starts.is_empty() {
+        vec![0.0]
+    } else {
+        s.global_starts.clone()
+    }
+}
+
+/// The rigid motion (R, t) with `p ≈ R b + t` that best fits, in weighted least squares, the
+/// points `b` onto the points `p` (Kabsch 1976, Horn 1987: SVD of the weighted
+/// cross-covariance, reflection excluded), and its weighted RMS residual; `None` when the
+/// points `b` are (nearly) collinear, where the rotation about their line is undetermined.
+fn rigid_fit(b: &[Vec3], p: &[Vec3], w: &[f64]) -> Option<(crate::spatial::Mat3, Vec3, f64)> {
+    use crate::spatial::Mat3;
+    let wsum: f64 = w.iter().sum();
+    if b.len() < 3 || !(wsum > 0.0) {
+        return None;
+    }
+    let mean = |x: &[Vec3]| {
+        x.iter()
+            .zip(w)
+            .fold(Vec3::zeros(), |a, (v, wi)| a + v * *wi)
+            / wsum
+    };
+    let (bc, pc) = (mean(b), mean(p));
+    let mut h = Mat3::zeros();
+    let mut spread = Mat3::zeros();
+    for ((bi, pi), wi) in b.iter().zip(p).zip(w) {
+        h += (bi - bc) * (pi - pc).transpose() * *wi;
+        spread += (bi - bc) * (bi - bc).transpose() * *wi;
+    }
+    // Collinear (or coincident) points: the spread has at most one non-zero eigenvalue.
+    let mut ev: Vec<f64> = spread.symmetric_eigenvalues().iter().copied().collect();
+    ev.sort_by(f64::total_cmp);
+    if !(ev[1] > 1e-6 * ev[2]) {
+        return None;
+    }
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let d = (vt.transpose() * u.transpose()).determinant().signum();
+    let r = vt.transpose() * Mat3::from_diagonal(&Vec3::new(1.0, 1.0, d)) * u.transpose();
+    let t = pc - r * bc;
+    let ss: f64 = b
+        .iter()
+        .zip(p)
+        .zip(w)
+        .map(|((bi, pi), wi)| wi * (r * bi + t - pi).norm_squared())
+        .sum();
+    Some((r, t, (ss / wsum).sqrt()))
+}
+
+/// The first frame's start from the root segment's markers, before the whole-body solve:
+/// the rigid fit of the base segment's measured markers ([`rigid_fit`]; at least 3, not
+/// collinear) gives the segment's pose; the root coordinates that reproduce it are solved
+/// for (root-only fit to the fitted marker positions from the nearest starts of the global
+/// search's grid, at most three tried, which must reproduce them to 1 µm RMS and lie in the
+/// coordinate ranges), then fitted to every marker (root coordinates only) as each start of
+/// the global search is. One start instead of `global_starts.len()^3` (subject01's 151
+/// frames: IK 264 M instructions instead of 401 M, callgrind; the same minimum within the
+/// IK's convergence, 1e-7 rad: tests/rust/ik.rs). `None` (the caller searches) when the
+/// segment has too few markers, they are collinear, the rigid fit is poor (RMS residual
+/// over 30 % of the markers' spread: mislabelled or displaced markers) or the root
+/// coordinates cannot reproduce the fitted pose.
+fn rigid_fit_start(
+    model: &Model,
+    ws: &mut IkWorkspace,
+    meas: &[f64],
+    w: &[f64],
+    tasks: &[Task],
+    s: &IkSettings,
+) -> Option<Vec<f64>> {
+    let nm = model.n_markers();
+    let base = model.base_segment();
+    let on_base: Vec<usize> = (0..nm)
+        .filter(|&m| {
+            model.markers()[m].segment == base
+                && w[m] > 0.0
+                && meas[3 * m..3 * m + 3].iter().all(|v| v.is_finite())
+        })
+        .collect();
+    let b: Vec<Vec3> = on_base
+        .iter()
+        .map(|&m| model.markers()[m].location)
+        .collect();
+    let p: Vec<Vec3> = on_base
+        .iter()
+        .map(|&m| Vec3::new(meas[3 * m], meas[3 * m + 1], meas[3 * m + 2]))
+        .collect();
+    let wb: Vec<f64> = on_base.iter().map(|&m| w[m]).collect();
+    let (r, t, rms) = rigid_fit(&b, &p, &wb)?;
+    let wsum: f64 = wb.iter().sum();
+    let spread = (b
+        .iter()
+        .zip(&wb)
+        .map(|(bi, wi)| wi * bi.norm_squared())
+        .sum::<f64>()
+        / wsum
+        - (b.iter()
+            .zip(&wb)
+            .fold(Vec3::zeros(), |a, (v, wi)| a + v * *wi)
+            / wsum)
+            .norm_squared())
+    .max(0.0)
+    .sqrt();
+    if !(rms <= 0.3 * spread) {
+        return None;
+    }
+    // The fitted positions of the base segment's markers, the others not measured.
+    let mut target = vec![f64::NAN; 3 * nm];
+    let mut wt = vec![0.0; nm];
+    for (i, &m) in on_base.iter().enumerate() {
+        let x = r * b[i] + t;
+        target[3 * m..3 * m + 3].copy_from_slice(x.as_slice());
+        wt[m] = w[m];
+    }
+    let (roots, rot_roots, root_free) = root_search_coordinates(model);
+    // The grid starts ranked by how near their base-segment markers, centred, lie to the
+    // fitted ones, starts inside the coordinate ranges first (an Euler branch outside them,
+    // e.g. every angle at π for the identity, would be solved to the outside branch).
+    let starts = start_values(s);
+    let n_combos = starts.len().pow(rot_roots.len() as u32).min(4096);
+    let mut q = vec![0.0; model.nq()];
+    let centred = |x: &[Vec3]| {
+        let c = x
+            .iter()
+            .zip(&wb)
+            .fold(Vec3::zeros(), |a, (v, wi)| a + v * *wi)
+            / wsum;
+        x.iter().map(|v| v - c).collect::<Vec<_>>()
+    };
+    let fitted = centred(&b.iter().map(|bi| r * bi + t).collect::<Vec<_>>());
+    let mut ranked: Vec<(bool, f64, usize)> = (0..n_combos)
+        .map(|combo| {
+            grid_start(model, tasks, &rot_roots, &starts, combo, &mut q);
+            let outside = wrap_root_angles(model, &mut q, &roots, &rot_roots) > 0.0;
+            forward_kinematics(model, &mut ws.data, &q);
+            marker_positions(model, &ws.data, &mut ws.pts);
+            let x: Vec<Vec3> = on_base.iter().map(|&m| ws.pts[m]).collect();
+            let d: f64 = centred(&x)
+                .iter()
+                .zip(&fitted)
+                .zip(&wb)
+                .map(|((a, f), wi)| wi * (a - f).norm_squared())
+                .sum();
+            (outside, d, combo)
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    // The root coordinates reproducing the fitted pose, from the three best starts.
+    let solved = ranked.iter().take(3).find_map(|&(_, _, combo)| {
+        grid_start(model, tasks, &rot_roots, &starts, combo, &mut q);
+        let (c, _) = solve_frame(model, ws, &mut q, &target, &wt, &[], &root_free, s);
+        let outside = wrap_root_angles(model, &mut q, &roots, &rot_roots);
+        (c / wsum <= 1e-12 && outside == 0.0).then(|| q.clone())
+    });
+    let mut q = solved?;
+    let quick = IkSettings {
+        max_iterations: 30,
+        ..s.clone()
+    };
+    solve_frame(model, ws, &mut q, meas, w, tasks, &root_free, &quick);
+    wrap_root_angles(model, &mut q, &roots, &rot_roots);
+    Some(q)
+}
+
 /// First-frame global search: root-only fits from several root orientations (root
 /// translations started at the centroid offset of the measured markers), best one kept.
 fn global_start(
@@ -735,26 +988,8 @@ fn global_start(
     tasks: &[Task],
     s: &IkSettings,
 ) -> Vec<f64> {
-    let nq = model.nq();
-    let roots = model.root_coordinates();
-    let rot_roots: Vec<usize> = roots
-        .iter()
-        .copied()
-        .filter(|&c| {
-            model.coordinates()[c].kind == CoordinateKind::Rotational
-                && !model.coordinates()[c].locked
-        })
-        .collect();
-    let mut root_free = vec![false; nq];
-    for &r in &roots {
-        root_free[r] = !model.coordinates()[r].locked;
-    }
-    let all_free: Vec<bool> = model.coordinates().iter().map(|c| !c.locked).collect();
-    let starts = if s.global_starts.is_empty() {
-        vec![0.0]
-    } else {
-        s.global_starts.clone()
-    };
+    let (roots, rot_roots, root_free) = root_search_coordinates(model);
+    let starts = start_values(s);
     let n_combos = starts.len().pow(rot_roots.len() as u32).min(4096);
     let mut best = model.default_q();
     let mut best_cost = f64::INFINITY;
@@ -762,37 +997,82 @@ fn global_start(
         max_iterations: 30,
         ..s.clone()
     };
+    let mut q = vec![0.0; model.nq()];
     for combo in 0..n_combos {
-        let mut q = model.default_q();
-        for &(i, _, v) in tasks {
-            q[i] = v;
-        }
-        let mut idx = combo;
-        for &r in &rot_roots {
-            q[r] = model.coordinates()[r].default + starts[idx % starts.len()];
-            idx /= starts.len();
-        }
+        grid_start(model, tasks, &rot_roots, &starts, combo, &mut q);
         let (c, _) = solve_frame(model, ws, &mut q, meas, w, tasks, &root_free, &quick);
-        // Equivalent Euler branches (e.g. tilt + π, π − list, rotation + π) fit equally
-        // well: wrap to (−π, π] and prefer the branch inside the coordinate ranges.
-        for &r in &rot_roots {
-            q[r] = (q[r] + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                - std::f64::consts::PI;
-        }
-        let outside: f64 = roots
-            .iter()
-            .map(|&r| {
-                let [lo, hi] = model.coordinates()[r].range;
-                (lo - q[r]).max(0.0) + (q[r] - hi).max(0.0)
-            })
-            .sum();
+        // Prefer the branch inside the coordinate ranges.
+        let outside = wrap_root_angles(model, &mut q, &roots, &rot_roots);
         let c = c * (1.0 + 1e-6) + 1e3 * outside;
         if c < best_cost {
             best_cost = c;
-            best = q;
+            best.copy_from_slice(&q);
         }
     }
-    let mut q = best;
-    solve_frame(model, ws, &mut q, meas, w, tasks, &all_free, s);
-    q
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+    use crate::spatial::Mat3;
+    use nalgebra::{Rotation3, Unit};
+
+    /// A random rotation and translation, and `n` random points within 0.2 m.
+    fn rigid_case(seed: u64, n: usize) -> (Mat3, Vec3, Vec<Vec3>) {
+        let mut rng = Rng::new(seed);
+        let axis = Unit::new_normalize(Vec3::new(rng.normal(), rng.normal(), rng.normal()));
+        let r = Rotation3::from_axis_angle(&axis, rng.range(-3.0, 3.0)).into_inner();
+        let t = Vec3::new(rng.normal(), rng.normal(), rng.normal());
+        let b = (0..n)
+            .map(|_| {
+                Vec3::new(
+                    rng.range(-0.2, 0.2),
+                    rng.range(-0.2, 0.2),
+                    rng.range(-0.2, 0.2),
+                )
+            })
+            .collect();
+        (r, t, b)
+    }
+
+    #[test]
+    fn rigid_fit_recovers_a_rigid_motion_and_refuses_collinear_points() {
+        for seed in 0..20 {
+            let n = 3 + (seed as usize % 4);
+            let (r, t, b) = rigid_case(seed, n);
+            let p: Vec<Vec3> = b.iter().map(|bi| r * bi + t).collect();
+            let w: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+            let (rf, tf, rms) = rigid_fit(&b, &p, &w).expect("fit");
+            assert!(
+                (rf - r).abs().max() < 1e-12,
+                "seed {seed}: R off by {:e}",
+                (rf - r).abs().max()
+            );
+            assert!(
+                (tf - t).norm() < 1e-12,
+                "seed {seed}: t off by {:e}",
+                (tf - t).norm()
+            );
+            assert!(rms < 1e-12 && (rf.determinant() - 1.0).abs() < 1e-12);
+        }
+        // A mirror image of 4 non-coplanar points: the best proper rotation, not the mirror.
+        let (r, t, b) = rigid_case(7, 4);
+        let p: Vec<Vec3> = b
+            .iter()
+            .map(|bi| r * Vec3::new(-bi.x, bi.y, bi.z) + t)
+            .collect();
+        let (rf, _, rms) = rigid_fit(&b, &p, &[1.0; 4]).expect("fit");
+        assert!(
+            (rf.determinant() - 1.0).abs() < 1e-12 && rms > 1e-3,
+            "rms {rms:e}"
+        );
+        // Collinear points leave the rotation about their line open.
+        let line: Vec<Vec3> = (0..4)
+            .map(|i| Vec3::new(0.1, 0.2, 0.3) * i as f64)
+            .collect();
+        assert!(rigid_fit(&line, &line, &[1.0; 4]).is_none());
+        assert!(rigid_fit(&line[..2], &line[..2], &[1.0; 2]).is_none());
+    }
 }

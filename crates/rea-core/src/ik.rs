@@ -629,7 +629,12 @@ pub fn inverse_kinematics_observed(
         out.n_used[k] = used;
         opensim_task_weights(&tasks, meas, weights, &mut frame_tasks);
         if k == 0 && q0.is_none() && used > 0 {
-            q = first_frame_start(model, &mut ws, meas, weights, &frame_tasks, settings);
+            let frame = Frame {
+                meas,
+                w: weights,
+                tasks: &frame_tasks,
+            };
+            q = first_frame_start(model, &mut ws, &frame, settings);
         }
         if used == 0 {
             // Nothing measured: keep the previous pose (reported through n_used = 0).
@@ -735,20 +740,14 @@ fn record_marker_errors(
 /// The first frame's solution: from the rigid fit of the root segment's markers when
 /// `s.root_rigid_fit` and that fit is good ([`rigid_fit_start`]), otherwise from the global
 /// search over the root orientation ([`global_start`]).
-fn first_frame_start(
-    model: &Model,
-    ws: &mut IkWorkspace,
-    meas: &[f64],
-    w: &[f64],
-    tasks: &[Task],
-    s: &IkSettings,
-) -> Vec<f64> {
+fn first_frame_start(model: &Model, ws: &mut IkWorkspace, f: &Frame, s: &IkSettings) -> Vec<f64> {
+    let (meas, w, tasks) = (f.meas, f.w, f.tasks);
     let fitted = if s.root_rigid_fit {
-        rigid_fit_start(model, ws, meas, w, tasks, s)
+        rigid_fit_start(model, ws, f, s)
     } else {
         None
     };
-    let mut q = fitted.unwrap_or_else(|| global_start(model, ws, meas, w, tasks, s));
+    let mut q = fitted.unwrap_or_else(|| global_start(model, ws, f, s));
     let all_free: Vec<bool> = model.coordinates().iter().map(|c| !c.locked).collect();
     solve_frame(model, ws, &mut q, meas, w, tasks, &all_free, s);
     q
@@ -812,12 +811,23 @@ fn grid_start(
     }
 }
 
-/// The starting values of the global search (`global_starts`, or 0 alone when empty).
-fn start_values(s: &IkSettings) -> Vec<f64> {
-    if s.global_starts.is_empty() {
+/// The starting values of the global search (`global_starts`, or 0 alone when empty) and
+/// the number of their combinations over `n_rot` rotational root coordinates (at most 4096).
+fn start_grid(s: &IkSettings, n_rot: usize) -> (Vec<f64>, usize) {
+    let starts = if s.global_starts.is_empty() {
         vec![0.0]
     } else {
         s.global_starts.clone()
+    };
+    let n = starts.len().pow(n_rot as u32).min(4096);
+    (starts, n)
+}
+
+/// The settings of the global search's root-only fits: at most 30 iterations.
+fn root_fit_settings(s: &IkSettings) -> IkSettings {
+    IkSettings {
+        max_iterations: 30,
+        ..s.clone()
     }
 }
 
@@ -879,11 +889,10 @@ fn rigid_fit(b: &[Vec3], p: &[Vec3], w: &[f64]) -> Option<(crate::spatial::Mat3,
 fn rigid_fit_start(
     model: &Model,
     ws: &mut IkWorkspace,
-    meas: &[f64],
-    w: &[f64],
-    tasks: &[Task],
+    f: &Frame,
     s: &IkSettings,
 ) -> Option<Vec<f64>> {
+    let (meas, w, tasks) = (f.meas, f.w, f.tasks);
     let nm = model.n_markers();
     let base = model.base_segment();
     let on_base: Vec<usize> = (0..nm)
@@ -932,8 +941,7 @@ fn rigid_fit_start(
     // The grid starts ranked by how near their base-segment markers, centred, lie to the
     // fitted ones, starts inside the coordinate ranges first (an Euler branch outside them,
     // e.g. every angle at π for the identity, would be solved to the outside branch).
-    let starts = start_values(s);
-    let n_combos = starts.len().pow(rot_roots.len() as u32).min(4096);
+    let (starts, n_combos) = start_grid(s, rot_roots.len());
     let mut q = vec![0.0; model.nq()];
     let centred = |x: &[Vec3]| {
         let c = x
@@ -969,10 +977,7 @@ fn rigid_fit_start(
         (c / wsum <= 1e-12 && outside == 0.0).then(|| q.clone())
     });
     let mut q = solved?;
-    let quick = IkSettings {
-        max_iterations: 30,
-        ..s.clone()
-    };
+    let quick = root_fit_settings(s);
     solve_frame(model, ws, &mut q, meas, w, tasks, &root_free, &quick);
     wrap_root_angles(model, &mut q, &roots, &rot_roots);
     Some(q)
@@ -980,23 +985,13 @@ fn rigid_fit_start(
 
 /// First-frame global search: root-only fits from several root orientations (root
 /// translations started at the centroid offset of the measured markers), best one kept.
-fn global_start(
-    model: &Model,
-    ws: &mut IkWorkspace,
-    meas: &[f64],
-    w: &[f64],
-    tasks: &[Task],
-    s: &IkSettings,
-) -> Vec<f64> {
+fn global_start(model: &Model, ws: &mut IkWorkspace, f: &Frame, s: &IkSettings) -> Vec<f64> {
+    let (meas, w, tasks) = (f.meas, f.w, f.tasks);
     let (roots, rot_roots, root_free) = root_search_coordinates(model);
-    let starts = start_values(s);
-    let n_combos = starts.len().pow(rot_roots.len() as u32).min(4096);
+    let (starts, n_combos) = start_grid(s, rot_roots.len());
     let mut best = model.default_q();
     let mut best_cost = f64::INFINITY;
-    let quick = IkSettings {
-        max_iterations: 30,
-        ..s.clone()
-    };
+    let quick = root_fit_settings(s);
     let mut q = vec![0.0; model.nq()];
     for combo in 0..n_combos {
         grid_start(model, tasks, &rot_roots, &starts, combo, &mut q);

@@ -918,17 +918,23 @@ fn rea_recovers_a_synthetic_truth_on_every_dataset_model() {
 
 #[test]
 fn a_lateral_offset_is_recovered_on_every_dataset_model() {
-    // Each dataset's own model walks the synthetic truth with its markers 25 mm to the right
-    // of the plates' frame, no noise, whole 2.2 s trial, rea's defaults: the offset comes
-    // back and the plate calibration and the pelvis stay where they belong. Before REA
-    // tracked the measured motion in the plates' frame (the offset moving the PD reference
-    // and initial state of the root translations), Gait2354: offset -18.4 mm, torsion at
-    // its 5 cm bound, pelvis_rotation 1.86 deg RMS from the truth; Rajagopal: -22.1 mm,
-    // 5 cm, 1.82 deg. Measured now: -25.0 mm, torsion < 0.1 mm, pelvis_rotation 0.03 deg
-    // on both.
+    // The built-in model and each dataset's own model walk the synthetic truth with their
+    // markers 25 mm to the right of the plates' frame, no noise, whole 2.2 s trial, rea's
+    // defaults: the offset comes back and the plate calibration and the pelvis stay where
+    // they belong. Before REA tracked the measured motion in the plates' frame (the offset
+    // moving the PD reference and initial state of the root translations), Gait2354:
+    // offset -18.4 mm, torsion at its 5 cm bound, pelvis_rotation 1.86 deg RMS from the
+    // truth; Rajagopal: -22.1 mm, 5 cm, 1.82 deg; built-in: -24.6 mm, torsion -24 mm.
+    // Measured now: -25.0 mm, torsion < 0.2 mm, pelvis_rotation 0.03 deg. (The built-in
+    // model runs without ../shared.)
     let mut failures = Vec::new();
-    for d in datasets() {
-        let model = model_of(&d);
+    let builtin = full_body(DEFAULT_HEIGHT, DEFAULT_MASS).expect("built-in model");
+    let models = std::iter::once(("built-in".to_string(), builtin)).chain(
+        datasets()
+            .into_iter()
+            .map(|d| (d.name.clone(), model_of(&d))),
+    );
+    for (name, model) in models {
         let nq = model.nq();
         let trial = synthesize(
             &model,
@@ -962,15 +968,16 @@ fn a_lateral_offset_is_recovered_on_every_dataset_model() {
             .to_degrees();
         eprintln!(
             "{}: offset {:?} m, torsion {:.4} m, pelvis_rotation {err:.2} deg RMS from the truth, verdict {:?}",
-            d.name, r.offset, r.plate_calibration.torsion, res.fidelity.verdict
+            name, r.offset, r.plate_calibration.torsion, res.fidelity.verdict
         );
         if (r.offset[2] + 0.025).abs() > 1e-3
             || r.plate_calibration.torsion.abs() > 0.005
             || err > 0.3
+            || res.fidelity.verdict != rea_core::fidelity::Verdict::Pass
         {
             failures.push(format!(
                 "{}: offset {:?}, torsion {}, pelvis_rotation {err} deg",
-                d.name, r.offset, r.plate_calibration.torsion
+                name, r.offset, r.plate_calibration.torsion
             ));
         }
     }

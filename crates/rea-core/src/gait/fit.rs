@@ -173,36 +173,17 @@ fn fit_gauss_newton(
     Ok(theta)
 }
 
-/// Errors unless `pelvis_tx/ty/tz` (coordinates `c`) drive world X, Y, Z translations of the
-/// only joint attached to the ground, as identity functions (so they move the whole body
-/// rigidly, which the pelvis fit relies on).
+/// Errors unless `pelvis_tx/ty/tz` (coordinates `c`) translate the whole model rigidly
+/// along world X, Y, Z by their own change ([`crate::whole_body::root_world_translations`]),
+/// which the pelvis fit relies on.
 fn check_rigid_translations(model: &Model, c: [usize; 3]) -> Result<()> {
-    let roots: Vec<&crate::model::Joint> = model
-        .joints()
-        .iter()
-        .filter(|j| j.parent.is_none())
-        .collect();
-    let ok = roots.len() == 1
-        && c.iter().enumerate().all(|(k, &ci)| {
-            let mut axes = roots[0]
-                .axes
-                .iter()
-                .filter(|a| a.coordinate.map(|x| x.0) == Some(ci));
-            let unit = Vec3::ith(k, 1.0);
-            matches!(
-                (axes.next(), axes.next()),
-                (Some(a), None) if a.kind == crate::model::AxisKind::Translation
-                    && a.function.affine() == Some((1.0, 0.0))
-                    && (roots[0].parent_from_joint.rot * a.axis - unit).norm() < 1e-12
-            )
-        });
-    if ok {
+    if crate::whole_body::root_world_translations(model) == c.map(Some) {
         Ok(())
     } else {
         Err(Error::model(
-            "the gait pelvis fits need pelvis_tx, pelvis_ty, pelvis_tz to be world X, Y, Z \
-             translations (identity functions) of the only joint attached to the ground; \
-             switch off fit_pelvis_height and fit_balance for this model",
+            "the gait pelvis fits need pelvis_tx, pelvis_ty, pelvis_tz to translate the whole \
+             model rigidly along world X, Y, Z by their own change (identity translations of \
+             the root); switch off fit_pelvis_height and fit_balance for this model",
         ))
     }
 }

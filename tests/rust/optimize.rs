@@ -493,3 +493,38 @@ fn fixed_variable_by_equal_bounds() {
         assert!((res.x[0] - 1.4).abs() < 1e-6, "{method:?}: {:?}", res.x);
     }
 }
+
+/// Levenberg-Marquardt's damping is relative to `diag(JᵀJ)` (Marquardt's scaling), so
+/// scaling every residual by `c` (JᵀJ by `c²`) must not change the search: the same steps,
+/// iteration by iteration. With the earlier `λ0 = τ max diag(JᵀJ)` the damping grew with
+/// `c²` (here 1e6 x): a longer REA horizon has a larger `JᵀJ`, and the search crawled with
+/// shortened steps (session 12, `rea bench scaling`: 20 -> 13 iterations on 3 s).
+#[test]
+fn levenberg_marquardt_is_invariant_to_the_residuals_scale() {
+    let c = 1000.0;
+    let scaled = move |x: &[f64], r: &mut [f64]| {
+        rosenbrock_residuals(x, r);
+        r.iter_mut().for_each(|v| *v *= c);
+    };
+    let s = OptimizeSettings {
+        max_iterations: Some(6),
+        g_tol: 0.0,
+        ..settings(Method::LevenbergMarquardt)
+    };
+    // Forward differences (sqrt(eps) steps) agree to about 1e-8 between the two scales.
+    let x0 = [-1.2, 1.0];
+    let a = run_ls(Method::LevenbergMarquardt, rosenbrock_residuals, 2, &x0, &s);
+    let b = run_ls(Method::LevenbergMarquardt, scaled, 2, &x0, &s);
+    assert_eq!(a.history.len(), b.history.len());
+    for (pa, pb) in a.history.iter().zip(&b.history) {
+        assert_eq!(pa.evaluations, pb.evaluations, "{pa:?} vs {pb:?}");
+        let step = (pa.step_size_or_radius - pb.step_size_or_radius).abs();
+        assert!(
+            step <= 1e-6 * pa.step_size_or_radius.max(1e-12),
+            "{pa:?} vs {pb:?}"
+        );
+        let cost = (pa.best_cost - pb.best_cost / (c * c)).abs();
+        assert!(cost <= 1e-6 * pa.best_cost.max(1e-300), "{pa:?} vs {pb:?}");
+    }
+    assert!(max_abs_err(&a.x, &b.x) < 1e-6, "{:?} vs {:?}", a.x, b.x);
+}

@@ -16,13 +16,15 @@
 //!   if `ρ > 0` and `λ ← λ max(d, 1 - (2ρ - 1)³)` (`d` =
 //!   [`OptimizeSettings::lm_damping_decrease`], Nielsen's 1/3 by default), `ν ← 2`; else
 //!   `λ ← ν λ`, `ν ← 2ν`.
-//!   `λ0 = τ max diag(JᵀJ)` with `τ` = [`OptimizeSettings::lm_initial_damping`].
+//!   `λ0 = τ` = [`OptimizeSettings::lm_initial_damping`], relative to `D` (Madsen et al.'s
+//!   `τ max diag(JᵀJ)` is for `D = I`; with Marquardt's `D` it is the same relative damping
+//!   on every scale of the problem).
 //! - Bounds by projection: variables at a bound whose descent direction points out of the box
 //!   are held fixed for the iteration (their rows/columns removed), the step of the others is
 //!   projected into the box, and the predicted reduction uses the projected step.
 //! - Stops (converged) when the projected, scaled gradient `‖2 Jᵀr ∘ step‖∞ <= g_tol`, when
 //!   the scaled step `‖h / step‖∞ <= x_tol`, when an accepted step reduces the cost by at most
-//!   `f_tol F`, or when `F = 0`. `Stalled` when `λ` exceeds `1e16 max diag(JᵀJ)` without an
+//!   `f_tol F`, or when `F = 0`. `Stalled` when `λ` exceeds `1e16` without an
 //!   acceptable step, or the start point has non-finite residuals (nothing to linearise).
 //! - One iteration = one Jacobian; non-finite trial residuals are rejected steps.
 
@@ -124,7 +126,7 @@ struct Iterate {
     r_new: Vec<f64>,
     /// Work for the predicted decrease (m).
     jh: Vec<f64>,
-    /// Damping λ (NaN until the first Jacobian sets `τ max diag(JᵀJ)`).
+    /// Damping λ relative to `diag(JᵀJ)` (NaN until the first Jacobian sets `τ`).
     lambda: f64,
     /// Damping growth factor ν.
     nu: f64,
@@ -202,7 +204,7 @@ impl Iterate {
     /// The inner loop of one iteration: raises the damping (`λ ← ν λ`, `ν ← 2ν`) until a
     /// trial step is accepted (`None`) or the run ends (`Some(status)`: converged on the
     /// step or the cost change, out of evaluations, or stalled when `λ` passes
-    /// `1e16 max diag(JᵀJ)`).
+    /// `1e16`).
     fn search_damping<P, O>(
         &mut self,
         problem: &mut P,
@@ -218,7 +220,12 @@ impl Iterate {
         let n = setup.n;
         let max_diag = (0..n).map(|j| a[j * n + j]).fold(0.0, f64::max);
         if self.lambda.is_nan() {
-            self.lambda = setup.settings.lm_initial_damping * max_diag;
+            // Relative to `D = diag(JᵀJ)` (Marquardt's scaling), so dimensionless: Madsen's
+            // `τ max diag(JᵀJ)` belongs to `D = I`, and with `D = diag` it made the damping
+            // grow with the problem's scale (a longer REA horizon: max diag x6e4 from 0.5 to
+            // 3 s, i.e. 4e-3 relative damping where 1e-6 was asked, and Gauss-Newton steps
+            // reached only after several shortened ones).
+            self.lambda = setup.settings.lm_initial_damping;
         }
         let floor = (1e-12 * max_diag).max(f64::MIN_POSITIVE);
         loop {
@@ -229,7 +236,7 @@ impl Iterate {
             }
             self.lambda *= self.nu;
             self.nu *= 2.0;
-            let limit = 1e16 * max_diag.max(f64::MIN_POSITIVE);
+            let limit = 1e16;
             if self.lambda.is_nan() || self.lambda > limit || !self.nu.is_finite() {
                 return Some(Status::Stalled);
             }

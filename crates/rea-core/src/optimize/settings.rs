@@ -87,9 +87,11 @@ pub struct OptimizeSettings {
     /// convergence test passes (a guard against false convergence of a collapsed simplex;
     /// the run ends when a restart improves the cost by less than `f_tol`). Default 0.
     pub max_restarts: usize,
-    /// Levenberg-Marquardt: initial damping `λ0 = τ * max(diag(JᵀJ))`, this field being `τ`
-    /// (dimensionless). Default 1e-3 (Madsen, Nielsen & Tingleff 2004, "Methods for
-    /// non-linear least squares problems", section 3.2: 1e-6 for a good start, up to 1).
+    /// Levenberg-Marquardt: initial damping `τ` (dimensionless), relative to each variable's
+    /// `diag(JᵀJ)` (the step solves `(JᵀJ + τ diag(JᵀJ)) h = -Jᵀr` at first). Default 1e-3
+    /// (Madsen, Nielsen & Tingleff 2004, "Methods for non-linear least squares problems",
+    /// section 3.2: 1e-6 for a good start, up to 1; their `τ max diag(JᵀJ)` is the same
+    /// relative damping for their unscaled `D = I`).
     pub lm_initial_damping: f64,
     /// Levenberg-Marquardt: the smallest factor by which the damping shrinks after an
     /// accepted step, Nielsen's (1999) update `λ ← λ max(this, 1 − (2ρ − 1)³)`. Default

@@ -213,9 +213,10 @@ pub struct ReaSettings {
     /// 1 cm for coordinates) during `prior_weight` seconds. Default 1/12 s (rea's choice: one
     /// independent sample of data low-passed at 6 Hz, 1/(2 fc)); 0 disables the prior.
     pub prior_weight: f64,
-    /// Horizon continuation of the outer search (issue 12): windows longer than this are
-    /// first solved on their first `continuation_seconds`, then on twice that, and so on up
-    /// to the whole window, each stage starting from the last one's solution. Default 0.5 s
+    /// Horizon continuation of the outer search (issue 12): windows longer than 4/3 of this
+    /// are first solved on their first `continuation_seconds`, then on the whole window,
+    /// starting from the head's solution (until session 12 also on 2x, 4x, ... the head:
+    /// the same optima in more iterations, see `solve::horizons`). Default 0.5 s
     /// (rea's choice: over half a second the simulation is nearly linear in its initial
     /// state; measured on the demo's 2.2 s trial, one search over the whole window wandered
     /// 3199 simulations through a valley before finding the optimum). 0 = one search.

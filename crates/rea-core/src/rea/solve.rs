@@ -772,7 +772,9 @@ impl SearchSetup<'_> {
             // (1e-3, shrinking at most 3x per step) held the search at damped steps for
             // many iterations. Measured (benches/BENCHMARKS.md, "Fewer iterations"):
             // demo trial, 2 s window, `full`, 23 -> 12 iterations; subject01 0.4-1.6 s
-            // 14 -> 10; the same optima (final costs equal to 1e-12 relative).
+            // 14 -> 10; the same optima (final costs equal to 1e-12 relative). Since
+            // session 12 the damping is relative to diag(JᵀJ), so 1e-6 is 1e-6 on every
+            // horizon (before, it grew with JᵀJ: 4e-3 on a 3 s stage).
             lm_initial_damping: 1e-6,
             lm_damping_decrease: 0.1,
             ..OptimizeSettings::default()
@@ -1286,20 +1288,25 @@ fn prior_terms(
     terms
 }
 
-/// Frame counts of the stages of the horizon continuation: heads of `t0`, `2 t0`, `4 t0`,
-/// ... seconds while shorter than three quarters of the window, then the whole window.
+/// Frame counts of the stages of the horizon continuation: the head of `t0` seconds when
+/// that is shorter than three quarters of the window, then the whole window.
+///
+/// Two stages, not a doubling sequence (`t0`, `2 t0`, `4 t0`, ...; sessions before 12): the
+/// head fixes the initial state, whose effect the PD law damps within a few tenths of a
+/// second, and from there the whole window is one nearly linear search (mainly the offset).
+/// Measured on the built-in synthetic walking (`rea bench scaling`, `full`, 60 Hz, with the
+/// dimensionless LM damping): the same optima (costs equal to 7 digits at 2 and 3 s) in 7
+/// instead of 9 iterations at 2 s and 8 instead of 13 at 3 s; subject01 (every window and
+/// the whole trial), BMClab, the demo's whole 2.2 s trial and the 28 perturbed copies of
+/// docs/fidelity.md give the same results (benches/BENCHMARKS.md, session 12).
 fn horizons(time: &[f64], t0: f64) -> Vec<usize> {
     let n = time.len();
     let duration = time[n - 1] - time[0];
     let mut out = Vec::new();
-    if t0 > 0.0 {
-        let mut h = t0;
-        while h < 0.75 * duration {
-            let k = time.iter().filter(|t| **t - time[0] <= h + 1e-9).count();
-            if k >= 3 && out.last().is_none_or(|&l| k > l) {
-                out.push(k);
-            }
-            h *= 2.0;
+    if t0 > 0.0 && t0 < 0.75 * duration {
+        let k = time.iter().filter(|t| **t - time[0] <= t0 + 1e-9).count();
+        if k >= 3 && k < n {
+            out.push(k);
         }
     }
     out.push(n);
@@ -1463,4 +1470,21 @@ fn marker_distances(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::horizons;
+
+    #[test]
+    fn horizons_are_the_head_then_the_whole_window() {
+        let time: Vec<f64> = (0..=120).map(|k| k as f64 / 60.0).collect(); // 2 s at 60 Hz
+        assert_eq!(horizons(&time, 0.5), vec![31, 121]);
+        assert_eq!(horizons(&time, 0.0), vec![121]);
+        // A head of three quarters of the window or more: one search.
+        assert_eq!(horizons(&time, 1.5), vec![121]);
+        assert_eq!(horizons(&time, 1.49), vec![90, 121]);
+        // A head of fewer than three frames is no stage.
+        assert_eq!(horizons(&time, 0.02), vec![121]);
+    }
 }

@@ -297,6 +297,27 @@ fn regression_flight_frames_are_reported_and_ballistic_on_a_synthetic_run() {
         .flatten()
         .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(after < 1e-6, "{after}");
+    // The truth's rigid posture does not turn, so its measured flights keep their angular
+    // momentum about the centre of mass (zero) up to the filter: nothing for REA to turn,
+    // and no rotation check blames a flight.
+    let fm = &res.fidelity.flight_momentum;
+    eprintln!("flights' measured angular momentum: {fm:?}");
+    assert!(!fm.is_empty());
+    for f in fm {
+        assert!(
+            f.end_drift.iter().all(|v| v.abs().to_degrees() < 0.05),
+            "{f:?}"
+        );
+    }
+    assert!(
+        res.fidelity.checks.iter().all(|c| !c
+            .detail
+            .as_deref()
+            .unwrap_or("")
+            .contains("in the flight")),
+        "{:?}",
+        res.fidelity.checks
+    );
 }
 
 /// The pipeline's defaults on the window 0.37-0.57 s, inside the synthetic run's second
@@ -635,6 +656,73 @@ fn bmclab_running_trial_flight_and_fidelity() {
         "{:?}",
         whole.fidelity.checks
     );
+
+    // Its largest angle change, pelvis_rotation 3.06 deg at the last frame (warn), is the
+    // end of the last flight (0.667-0.767 s), and the result says why (fails before
+    // session 12: the detail named only the coordinate and the time). In flight the
+    // whole-body angular momentum about the centre of mass cannot change, and the measured
+    // motion's rises by 1.45 kg m²/s about the vertical (a moment of up to 37 N m with no
+    // reaction): leaving with the measured take-off momentum, a residual-free motion turns
+    // 2.7 deg away from the measurement by the flight's end, though one with a take-off
+    // momentum suited to the flight could stay within 0.15 deg RMS.
+    let fm = &whole.fidelity.flight_momentum;
+    let last = fm.last().expect("the flights' measured momentum");
+    eprintln!("whole trial, flights' measured angular momentum: {fm:?}");
+    assert_eq!(fm.len(), 3, "{fm:?}");
+    assert!((0.66..0.67).contains(&last.time[0]), "{last:?}");
+    assert!(
+        last.change[1] > 1.0 && last.end_drift[1].to_degrees() > 2.0,
+        "{last:?}"
+    );
+    assert!(last.misfit_rms[1].to_degrees() < 0.5, "{last:?}");
+    let check = whole
+        .fidelity
+        .checks
+        .iter()
+        .find(|c| c.name == "rotation_max_change")
+        .unwrap();
+    eprintln!("rotation_max_change: {check:?}");
+    let worst_frame = whole
+        .fidelity
+        .changes
+        .iter()
+        .find(|c| Some(&c.name) == check.coordinate.as_ref())
+        .map(|c| c.max_frame);
+    if check.status != rea_core::rea::settings::Verdict::Pass
+        && worst_frame.is_some_and(|k| k + whole.window[0] >= whole.flight[2][0])
+    {
+        let detail = check.detail.as_deref().unwrap_or("");
+        assert!(
+            detail.contains("in the flight 0.667-0.767 s")
+                && detail.contains("angular momentum")
+                && detail.contains("root_rotation_acceleration_sd"),
+            "{detail}"
+        );
+    }
+    // The oracle of the measure: REA's own motion is ballistic in flight, so its angular
+    // momentum about the centre of mass does not change there (to the integrator's error).
+    let local: Vec<[usize; 2]> = whole
+        .flight
+        .iter()
+        .map(|f| [f[0] - whole.window[0], f[1] - whole.window[0]])
+        .collect();
+    let own = rea_core::fidelity::flight_momentum(
+        &model,
+        &whole.rea.time,
+        &whole.rea.q,
+        &whole.rea.qd,
+        &whole.rea.qdd,
+        &local,
+    )
+    .unwrap();
+    for f in &own {
+        eprintln!(
+            "REA's flight {:?}: change {:?} kg m2/s, moment {:?} N m",
+            f.time, f.change, f.moment_max
+        );
+        assert!(f.change.iter().all(|v| v.abs() < 1e-3), "{f:?}");
+        assert!(f.moment_max.iter().all(|v| v.abs() < 1e-6), "{f:?}");
+    }
 }
 
 /// The free angle with the largest RMS and the one with the largest max change of REA's

@@ -38,7 +38,9 @@
 use serde::{Deserialize, Serialize};
 
 pub mod consistency;
+pub mod flight;
 pub use consistency::{ReactionConsistency, reaction_consistency};
+pub use flight::{FlightMomentum, flight_momentum};
 
 use crate::data::Data;
 use crate::error::{Error, Result};
@@ -121,6 +123,10 @@ pub struct Fidelity {
     /// Whether the measured reactions and the measured motion agree at all
     /// ([`consistency`]); set by [`Fidelity::attach_consistency`], None without reactions.
     pub consistency: Option<ReactionConsistency>,
+    /// The measured motion's angular momentum over each flight phase of the window
+    /// ([`flight_momentum`]); set by [`Fidelity::attach_flight_momentum`], empty without
+    /// flight.
+    pub flight_momentum: Vec<FlightMomentum>,
 }
 
 impl Fidelity {
@@ -166,6 +172,47 @@ impl Fidelity {
         self.consistency = Some(c);
     }
 
+    /// Records the flights' measured angular momentum (`flights`, frames of the result) and,
+    /// on a flagged rotation check whose worst frame lies in a flight (`rotation_max_change`:
+    /// the worst coordinate's largest change; `rotation_end_change`: the window's first or
+    /// last frame, whichever is worse), says in its detail what the measured motion asks of
+    /// a residual-free one there: its angular momentum about the centre of mass changes with
+    /// no reaction to change it, so REA must turn the body (in the root rotations, which the
+    /// frame step changes most cheaply) by about `end_drift`.
+    pub fn attach_flight_momentum(&mut self, flights: Vec<FlightMomentum>, time: &[f64]) {
+        for check in self.checks.iter_mut().filter(|k| {
+            k.status != Verdict::Pass
+                && matches!(k.name, "rotation_max_change" | "rotation_end_change")
+        }) {
+            let Some(change) = self
+                .changes
+                .iter()
+                .find(|c| Some(&c.name) == check.coordinate.as_ref())
+            else {
+                continue;
+            };
+            let frame = if check.name == "rotation_max_change" {
+                change.max_frame
+            } else if change.last >= change.first {
+                time.len().saturating_sub(1)
+            } else {
+                0
+            };
+            let Some(f) = flights
+                .iter()
+                .find(|f| f.frames[0] <= frame && frame <= f.frames[1])
+            else {
+                continue;
+            };
+            let note = flight_note(f, time.get(frame).copied());
+            check.detail = Some(match check.detail.take() {
+                Some(d) => format!("{d}; {note}"),
+                None => note,
+            });
+        }
+        self.flight_momentum = flights;
+    }
+
     /// The checks that are not `pass`.
     pub fn flagged(&self) -> impl Iterator<Item = &Check> {
         self.checks.iter().filter(|c| c.status != Verdict::Pass)
@@ -175,6 +222,33 @@ impl Fidelity {
     pub fn with_status(&self, s: Verdict) -> impl Iterator<Item = &Check> {
         self.checks.iter().filter(move |c| c.status == s)
     }
+}
+
+/// What a flight's measured angular momentum asks of a residual-free motion, for a check's
+/// detail (the world axis of the largest end drift).
+fn flight_note(f: &FlightMomentum, t: Option<f64>) -> String {
+    let a = (0..3)
+        .max_by(|&i, &j| f.end_drift[i].abs().total_cmp(&f.end_drift[j].abs()))
+        .unwrap_or(1);
+    let at = t.map_or(String::new(), |t| format!("t = {t:.3} s is "));
+    format!(
+        "{at}in the flight {:.3}-{:.3} s, where no reaction acts and the whole-body angular \
+         momentum cannot change; the measured motion's angular momentum about its centre of \
+         mass changes there by {:.2} kg m²/s about world {} (a moment of up to {:.0} N m with \
+         nothing to apply it): a residual-free motion leaving with the measured momentum \
+         turns {:.1} deg away from the measurement by the flight's end, one whose take-off \
+         momentum suited the whole flight could stay within {:.1} deg RMS; REA's take-off \
+         momentum comes from the stance before (its frame step looks at one instant), and \
+         its frame step puts the turn into the root rotations, which it changes most \
+         cheaply (root_rotation_acceleration_sd)",
+        f.time[0],
+        f.time[1],
+        f.change[a],
+        ["x", "y", "z"][a],
+        f.moment_max[a],
+        f.end_drift[a].abs().to_degrees(),
+        f.misfit_rms[a].to_degrees(),
+    )
 }
 
 /// The segment carried by the first root joint (the pelvis of a gait model).
@@ -341,6 +415,7 @@ pub fn assess(
         root_origin,
         root_origin_measured,
         consistency: None,
+        flight_momentum: Vec::new(),
     })
 }
 

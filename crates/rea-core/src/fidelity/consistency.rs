@@ -66,7 +66,7 @@ fn com_path(time: &[f64], force: &[[f64; 3]], mass: f64, gravity: [f64; 3]) -> V
 }
 
 /// RMS of `r` after removing its least-squares line `α + β t`.
-fn rms_after_line(time: &[f64], r: &[f64]) -> f64 {
+pub(super) fn rms_after_line(time: &[f64], r: &[f64]) -> f64 {
     let n = r.len() as f64;
     let tm = time.iter().sum::<f64>() / n;
     let rm = r.iter().sum::<f64>() / n;

@@ -477,7 +477,7 @@ pub fn run(
     let spline = motion.spline.take().expect("trial_motion makes the spline");
     let span = reaction_span(all_reactions(), &motion.time);
     let measured = MeasuredWindow::of(&motion, &contacts, span, (a, b));
-    let solved = adjust_and_solve(
+    let mut solved = adjust_and_solve(
         model,
         settings,
         &measured,
@@ -486,6 +486,10 @@ pub fn run(
         observer,
         &mut warnings,
     )?;
+    let solved_model = solved.adjusted_model.as_ref().unwrap_or(model);
+    if let Some(f) = window_flight_momentum(solved_model, &motion, &flight, (a, b), &solved.rea) {
+        solved.fidelity.attach_flight_momentum(f, &solved.rea.time);
+    }
     let t_rea = t2.elapsed().as_secs_f64();
     Ok(PipelineResult {
         window: [a, b],
@@ -858,6 +862,34 @@ fn attach_reaction_consistency(
     {
         fidelity.attach_consistency(c);
     }
+}
+
+/// The measured angular momentum over each flight of the window `(a, b)`
+/// ([`crate::fidelity::flight_momentum`]: it cannot change in flight, and where the measured
+/// motion's does, REA has to turn the body), on the frames of `rea`; None without flight
+/// (or when it cannot be measured: a diagnostic only).
+fn window_flight_momentum(
+    model: &Model,
+    motion: &TrialMotion,
+    flight: &[[usize; 2]],
+    (a, b): (usize, usize),
+    rea: &ReaResult,
+) -> Option<Vec<crate::fidelity::FlightMomentum>> {
+    let nq = model.nq();
+    let rows = a * nq..(b + 1) * nq;
+    if flight.is_empty() || rea.time.len() != b + 1 - a {
+        return None;
+    }
+    let local: Vec<[usize; 2]> = flight.iter().map(|f| [f[0] - a, f[1] - a]).collect();
+    crate::fidelity::flight_momentum(
+        model,
+        &rea.time,
+        &motion.q[rows.clone()],
+        &motion.qd[rows.clone()],
+        &motion.qdd[rows],
+        &local,
+    )
+    .ok()
 }
 
 /// Warns when the model's root (the joints between the ground and the base segment) has

@@ -296,6 +296,7 @@ impl Target {
             target: self,
             dir,
             done: false,
+            written: Mutex::new(Vec::new()),
         })
     }
 }
@@ -328,6 +329,9 @@ pub struct Staging {
     target: Target,
     dir: PathBuf,
     done: bool,
+    /// The files [`Staging::write`] wrote through [`crate::io::write_atomic`], with their
+    /// SHA-256 taken as they were written (the manifest's, without reading them back).
+    written: Mutex<Vec<crate::io::WrittenFile>>,
 }
 
 impl Staging {
@@ -346,11 +350,32 @@ impl Staging {
     }
 
     /// Runs `f` on the staging folder while holding the lock that the signal handler waits
-    /// for, so that a signal never races with files being made in it.
-    pub fn write<T>(&self, f: impl FnOnce(&Path) -> T) -> T {
+    /// for, so that a signal never races with files being made in it. The files `f` writes
+    /// through [`crate::io::write_atomic`] are synced together when it returns and hashed
+    /// as written ([`crate::io::record_writes`]); a failed sync is an error (`f`'s own
+    /// result is then dropped).
+    pub fn write<T, E: From<Error>>(
+        &self,
+        f: impl FnOnce(&Path) -> std::result::Result<T, E>,
+    ) -> std::result::Result<T, E> {
         test_delay("write");
         let _step = step();
-        f(&self.dir)
+        let (value, written) = crate::io::record_writes(|| f(&self.dir))?;
+        self.written
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .extend(written);
+        value
+    }
+
+    /// The SHA-256 of the staged file `p` as [`Staging::write`] wrote it, when it did and
+    /// the file still has that size; otherwise read back and hashed.
+    fn staged_hash(&self, p: &Path, bytes: u64) -> Result<String> {
+        let written = self.written.lock().unwrap_or_else(|e| e.into_inner());
+        match written.iter().rev().find(|w| w.path == p) {
+            Some(w) if w.bytes == bytes => Ok(w.sha256.clone()),
+            _ => crate::pipeline::results::file_hash(p),
+        }
     }
 
     /// Writes `manifest.json` and swaps the staging folder in as `OUT` (module doc).
@@ -365,8 +390,8 @@ impl Staging {
         let mut listed = Vec::new();
         for f in files.iter().filter(|f| *f != MANIFEST) {
             let p = self.dir.join(f);
-            let hash = crate::pipeline::results::file_hash(&p)?;
             let bytes = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            let hash = self.staged_hash(&p, bytes)?;
             listed.push(json!({ "path": f, "sha256": hash, "bytes": bytes }));
         }
         let manifest = json!({

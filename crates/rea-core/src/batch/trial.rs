@@ -298,6 +298,42 @@ pub fn run_staged(
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
 ) -> Result<RunOutcome> {
+    // The inputs' SHA-256 (for the summary and manifest) on a second thread while the
+    // trial is read and solved: 1.3 MB for subject01, read again and hashed.
+    let roles = spec.input_roles(model_path);
+    std::thread::scope(|scope| {
+        let hashing = scope.spawn(|| {
+            let refs: Vec<(&str, Option<&Path>)> =
+                roles.iter().map(|(r, p)| (*r, p.as_deref())).collect();
+            input_files(&refs)
+        });
+        let hashed_inputs = || {
+            hashing
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p))
+        };
+        solve_and_save(
+            model,
+            model_path,
+            spec,
+            staging,
+            observer,
+            log,
+            hashed_inputs,
+        )
+    })
+}
+
+/// [`run_staged`] after the inputs' hashing started: `hashed_inputs` waits for it.
+fn solve_and_save(
+    model: &Model,
+    model_path: Option<&Path>,
+    spec: &TrialSpec,
+    staging: Staging,
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+    hashed_inputs: impl FnOnce() -> Result<InputFiles>,
+) -> Result<RunOutcome> {
     let mut settings = spec.settings()?;
     let (trial, loads, notes) = read_trial(model, &spec.files)?;
     for n in notes {
@@ -324,9 +360,7 @@ pub fn run_staged(
         observer,
     )?;
     log(LogEvent::Solved);
-    let roles = spec.input_roles(model_path);
-    let refs: Vec<(&str, Option<&Path>)> = roles.iter().map(|(r, p)| (*r, p.as_deref())).collect();
-    let inputs: InputFiles = input_files(&refs)?
+    let inputs: InputFiles = hashed_inputs()?
         .into_iter()
         .map(|(role, path, hash)| (role, staging.public_path(&path), hash))
         .collect();

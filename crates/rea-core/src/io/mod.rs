@@ -43,6 +43,10 @@ mod xml;
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over `path`. A failure leaves any existing `path` untouched and no
 /// temporary file behind.
+///
+/// Inside a [`record_writes`] scope on this thread the file is renamed at once and synced
+/// when the scope ends (with the scope's other files, at the same time), and its SHA-256 is
+/// taken from `bytes` as they are written (see there).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -56,16 +60,119 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         name.to_string_lossy(),
         std::process::id()
     ));
-    let result = (|| -> std::io::Result<()> {
+    let recording = JOURNAL.with_borrow(|j| j.is_some());
+    let result = (|| -> std::io::Result<std::fs::File> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        if !recording {
+            f.sync_all()?;
+        }
+        std::fs::rename(&tmp, path)?;
+        Ok(f)
     })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
+    match result {
+        Ok(file) if recording => {
+            let written = WrittenFile {
+                path: path.to_path_buf(),
+                sha256: sha256_hex(bytes),
+                bytes: bytes.len() as u64,
+            };
+            JOURNAL.with_borrow_mut(|j| {
+                if let Some(j) = j {
+                    j.push((written, file));
+                }
+            });
+            Ok(())
+        }
+        Ok(_) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(Error::io(path, e))
+        }
     }
+}
+
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    format!("{:x}", sha2::Sha256::digest(bytes))
+}
+
+/// A file [`write_atomic`] wrote inside a [`record_writes`] scope.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WrittenFile {
+    /// The path as given to [`write_atomic`].
+    pub path: std::path::PathBuf,
+    /// SHA-256 of the bytes written, lower-case hex.
+    pub sha256: String,
+    /// Size, bytes.
+    pub bytes: u64,
+}
+
+/// The files written in the open [`record_writes`] scope of this thread, each with its
+/// still unsynced handle; `None` outside a scope.
+type Journal = Option<Vec<(WrittenFile, std::fs::File)>>;
+
+thread_local! {
+    static JOURNAL: std::cell::RefCell<Journal> = const { std::cell::RefCell::new(None) };
+}
+
+/// Restores the enclosing scope's journal when a [`record_writes`] scope ends (also on a
+/// panic), handing back this scope's files. `outer` is `Some` while the scope is open.
+struct JournalScope {
+    outer: Option<Journal>,
+}
+
+impl JournalScope {
+    fn finish(mut self) -> Vec<(WrittenFile, std::fs::File)> {
+        let outer = self.outer.take().flatten();
+        JOURNAL
+            .with_borrow_mut(|j| std::mem::replace(j, outer))
+            .unwrap_or_default()
+    }
+}
+
+impl Drop for JournalScope {
+    fn drop(&mut self) {
+        if let Some(outer) = self.outer.take() {
+            JOURNAL.with_borrow_mut(|j| *j = outer);
+        }
+    }
+}
+
+/// Runs `f`, recording the files [`write_atomic`] writes on this thread meanwhile, and
+/// returns `f`'s value with them. For files inside a folder that becomes visible only
+/// after the scope (a result set's staging folder, [`crate::batch::result_set`]): each is
+/// renamed into place unsynced, its SHA-256 taken from the bytes as they are written (no
+/// reading back for a manifest), and all are synced when `f` returns, at the same time
+/// (one thread per file, so that their disk writes overlap instead of waiting one after
+/// another); a failed sync is an error of the scope. Scopes nest (an inner scope syncs and
+/// returns its own files).
+pub fn record_writes<T>(f: impl FnOnce() -> T) -> Result<(T, Vec<WrittenFile>)> {
+    let scope = JournalScope {
+        outer: Some(JOURNAL.with_borrow_mut(|j| j.replace(Vec::new()))),
+    };
+    let value = f();
+    let written = scope.finish();
+    sync_files(&written)?;
+    Ok((value, written.into_iter().map(|(w, _)| w).collect()))
+}
+
+/// `sync_all` of every file, concurrently (one scoped thread each; the first error wins).
+fn sync_files(files: &[(WrittenFile, std::fs::File)]) -> Result<()> {
+    if let [(w, f)] = files {
+        return f.sync_all().map_err(|e| Error::io(&w.path, e));
+    }
+    std::thread::scope(|s| {
+        let handles: Vec<_> = files
+            .iter()
+            .map(|(w, f)| s.spawn(move || f.sync_all().map_err(|e| Error::io(&w.path, e))))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect::<Result<Vec<()>>>()
+    })?;
     Ok(())
 }
 
@@ -88,3 +195,53 @@ pub fn read_text(path: &Path) -> Result<String> {
 }
 pub(crate) mod svg;
 pub mod urdf;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh empty folder under the system's temporary folder.
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("rea-io-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn record_writes_hashes_what_it_writes_and_nests() {
+        let d = scratch("record");
+        // FIPS 180-2, appendix B.1: SHA-256("abc").
+        let abc = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad";
+        let ((inner, ()), outer) = record_writes(|| {
+            write_atomic(&d.join("a.txt"), b"abc").unwrap();
+            let inner = record_writes(|| write_atomic(&d.join("b.txt"), b"").unwrap()).unwrap();
+            write_atomic(&d.join("c.txt"), &[7u8; 100_000]).unwrap();
+            (inner.1, inner.0)
+        })
+        .unwrap();
+        let names = |w: &[WrittenFile]| {
+            w.iter()
+                .map(|f| f.path.file_name().unwrap().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(names(&outer), ["a.txt", "c.txt"]);
+        assert_eq!(names(&inner), ["b.txt"]);
+        assert_eq!(outer[0].sha256, abc);
+        assert_eq!((outer[0].bytes, outer[1].bytes), (3, 100_000));
+        for w in outer.iter().chain(&inner) {
+            assert_eq!(w.sha256, sha256_hex(&std::fs::read(&w.path).unwrap()));
+        }
+        // Outside a scope nothing is recorded, and no temporary file stays behind.
+        write_atomic(&d.join("d.txt"), b"abc").unwrap();
+        let (_, none) = record_writes(|| ()).unwrap();
+        assert!(none.is_empty());
+        let mut left: Vec<String> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["a.txt", "b.txt", "c.txt", "d.txt"]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

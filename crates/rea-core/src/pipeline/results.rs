@@ -506,7 +506,6 @@ pub fn reactions_as_grf(
 
 /// SHA-256 of a file's bytes, hex.
 pub fn file_hash(path: &Path) -> Result<String> {
-    use sha2::Digest;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(format!("{:x}", sha2::Sha256::digest(&bytes)))
+    Ok(crate::io::sha256_hex(&bytes))
 }

@@ -983,8 +983,12 @@ fn rigid_fit_start(
     Some(q)
 }
 
-/// First-frame global search: root-only fits from several root orientations (root
-/// translations started at the centroid offset of the measured markers), best one kept.
+/// First-frame global search: root-only fits (at most 30 iterations each) from several root
+/// orientations, best one kept (the branch inside the coordinate ranges preferred). Each
+/// start is [`grid_start`]'s: the default pose with the coordinate tasks' targets and the
+/// rotational root coordinates at their default plus one combination of `global_starts`;
+/// the root translations start at their defaults (not at the measured markers' centroid)
+/// and reach the markers in the fit's steps of at most 0.2 m ([`trial_point`]).
 fn global_start(model: &Model, ws: &mut IkWorkspace, f: &Frame, s: &IkSettings) -> Vec<f64> {
     let (meas, w, tasks) = (f.meas, f.w, f.tasks);
     let (roots, rot_roots, root_free) = root_search_coordinates(model);

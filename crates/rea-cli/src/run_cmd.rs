@@ -295,10 +295,9 @@ pub(crate) fn demo(
     // The inputs are part of the result set: written into its staging folder.
     let staging = Target::prepare(out, force, &[])?.stage()?;
     let input = staging.dir().join("input");
-    staging.write(|_| {
-        std::fs::create_dir_all(&input)
-            .map_err(|e| Failure::input(format!("{}: {e}", input.display())))
-    })?;
+    staging
+        .write(|_| std::fs::create_dir_all(&input))
+        .map_err(|e| Failure::input(format!("{}: {e}", input.display())))?;
     staging.write(|_| write_demo_inputs(&model, &trial, &input))?;
     if !quiet {
         eprintln!(

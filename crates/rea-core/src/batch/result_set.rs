@@ -296,7 +296,7 @@ impl Target {
             target: self,
             dir,
             done: false,
-            written: Mutex::new(Vec::new()),
+            written: Mutex::new(crate::io::Unsynced::default()),
         })
     }
 }
@@ -330,8 +330,9 @@ pub struct Staging {
     dir: PathBuf,
     done: bool,
     /// The files [`Staging::write`] wrote through [`crate::io::write_atomic`], with their
-    /// SHA-256 taken as they were written (the manifest's, without reading them back).
-    written: Mutex<Vec<crate::io::WrittenFile>>,
+    /// SHA-256 taken as they were written (the manifest's, without reading them back),
+    /// synced by [`Staging::commit`] before the swap.
+    written: Mutex<crate::io::Unsynced>,
 }
 
 impl Staging {
@@ -351,20 +352,16 @@ impl Staging {
 
     /// Runs `f` on the staging folder while holding the lock that the signal handler waits
     /// for, so that a signal never races with files being made in it. The files `f` writes
-    /// through [`crate::io::write_atomic`] are synced together when it returns and hashed
-    /// as written ([`crate::io::record_writes`]); a failed sync is an error (`f`'s own
-    /// result is then dropped).
-    pub fn write<T, E: From<Error>>(
-        &self,
-        f: impl FnOnce(&Path) -> std::result::Result<T, E>,
-    ) -> std::result::Result<T, E> {
+    /// through [`crate::io::write_atomic`] are hashed as written and synced by
+    /// [`Staging::commit`], all at once ([`crate::io::record_writes`]).
+    pub fn write<T>(&self, f: impl FnOnce(&Path) -> T) -> T {
         test_delay("write");
         let _step = step();
-        let (value, written) = crate::io::record_writes(|| f(&self.dir))?;
+        let (value, written) = crate::io::record_writes(|| f(&self.dir));
         self.written
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .extend(written);
+            .append(written);
         value
     }
 
@@ -372,7 +369,7 @@ impl Staging {
     /// the file still has that size; otherwise read back and hashed.
     fn staged_hash(&self, p: &Path, bytes: u64) -> Result<String> {
         let written = self.written.lock().unwrap_or_else(|e| e.into_inner());
-        match written.iter().rev().find(|w| w.path == p) {
+        match written.files().rev().find(|w| w.path == p) {
             Some(w) if w.bytes == bytes => Ok(w.sha256.clone()),
             _ => crate::pipeline::results::file_hash(p),
         }
@@ -410,6 +407,8 @@ impl Staging {
         let text = serde_json::to_string_pretty(&manifest)
             .map_err(|e| output_error(format!("manifest: {e}")))?;
         self.write(|d| crate::io::write_atomic(&d.join(MANIFEST), text.as_bytes()))?;
+        // Every staged file (and the manifest) synced, at the same time, before the swap.
+        std::mem::take(&mut *self.written.lock().unwrap_or_else(|e| e.into_inner())).sync()?;
         test_delay("swap");
         let out = self.target.out.clone();
         let previous = previous_of(&out);

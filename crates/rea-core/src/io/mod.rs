@@ -141,39 +141,55 @@ impl Drop for JournalScope {
 }
 
 /// Runs `f`, recording the files [`write_atomic`] writes on this thread meanwhile, and
-/// returns `f`'s value with them. For files inside a folder that becomes visible only
-/// after the scope (a result set's staging folder, [`crate::batch::result_set`]): each is
-/// renamed into place unsynced, its SHA-256 taken from the bytes as they are written (no
-/// reading back for a manifest), and all are synced when `f` returns, at the same time
-/// (one thread per file, so that their disk writes overlap instead of waiting one after
-/// another); a failed sync is an error of the scope. Scopes nest (an inner scope syncs and
-/// returns its own files).
-pub fn record_writes<T>(f: impl FnOnce() -> T) -> Result<(T, Vec<WrittenFile>)> {
+/// returns `f`'s value with them, not yet synced. For files inside a folder that becomes
+/// visible only later (a result set's staging folder, [`crate::batch::result_set`]): each
+/// is renamed into place unsynced and its SHA-256 taken from the bytes as they are written
+/// (no reading back for a manifest); the caller syncs them all at once
+/// ([`Unsynced::sync`]) before it publishes the folder. Scopes nest (an inner scope's files
+/// are its own).
+pub fn record_writes<T>(f: impl FnOnce() -> T) -> (T, Unsynced) {
     let scope = JournalScope {
         outer: Some(JOURNAL.with_borrow_mut(|j| j.replace(Vec::new()))),
     };
     let value = f();
-    let written = scope.finish();
-    sync_files(&written)?;
-    Ok((value, written.into_iter().map(|(w, _)| w).collect()))
+    (value, Unsynced(scope.finish()))
 }
 
-/// `sync_all` of every file, concurrently (one scoped thread each; the first error wins).
-fn sync_files(files: &[(WrittenFile, std::fs::File)]) -> Result<()> {
-    if let [(w, f)] = files {
-        return f.sync_all().map_err(|e| Error::io(&w.path, e));
+/// Files written by [`write_atomic`] in a [`record_writes`] scope, not yet synced.
+#[derive(Debug, Default)]
+pub struct Unsynced(Vec<(WrittenFile, std::fs::File)>);
+
+impl Unsynced {
+    /// The files, in the order written.
+    pub fn files(&self) -> impl DoubleEndedIterator<Item = &WrittenFile> {
+        self.0.iter().map(|(w, _)| w)
     }
-    std::thread::scope(|s| {
-        let handles: Vec<_> = files
-            .iter()
-            .map(|(w, f)| s.spawn(move || f.sync_all().map_err(|e| Error::io(&w.path, e))))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect::<Result<Vec<()>>>()
-    })?;
-    Ok(())
+
+    /// Adds `other`'s files after these.
+    pub fn append(&mut self, other: Unsynced) {
+        self.0.extend(other.0);
+    }
+
+    /// `sync_all` of every file at the same time (one scoped thread each, so that their
+    /// disk writes overlap instead of waiting one after another; the first error wins).
+    pub fn sync(self) -> Result<Vec<WrittenFile>> {
+        let files = self.0;
+        if let [(w, f)] = files.as_slice() {
+            f.sync_all().map_err(|e| Error::io(&w.path, e))?;
+        } else {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = files
+                    .iter()
+                    .map(|(w, f)| s.spawn(move || f.sync_all().map_err(|e| Error::io(&w.path, e))))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                    .collect::<Result<Vec<()>>>()
+            })?;
+        }
+        Ok(files.into_iter().map(|(w, _)| w).collect())
+    }
 }
 
 /// Reads the text file `path` and parses it with `parse` (a format's `from_str`, which gets
@@ -213,13 +229,13 @@ mod tests {
         let d = scratch("record");
         // FIPS 180-2, appendix B.1: SHA-256("abc").
         let abc = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad";
-        let ((inner, ()), outer) = record_writes(|| {
+        let (inner, outer) = record_writes(|| {
             write_atomic(&d.join("a.txt"), b"abc").unwrap();
-            let inner = record_writes(|| write_atomic(&d.join("b.txt"), b"").unwrap()).unwrap();
+            let (_, inner) = record_writes(|| write_atomic(&d.join("b.txt"), b"").unwrap());
             write_atomic(&d.join("c.txt"), &[7u8; 100_000]).unwrap();
-            (inner.1, inner.0)
-        })
-        .unwrap();
+            inner.sync().unwrap()
+        });
+        let outer = outer.sync().unwrap();
         let names = |w: &[WrittenFile]| {
             w.iter()
                 .map(|f| f.path.file_name().unwrap().to_string_lossy().into_owned())
@@ -234,8 +250,8 @@ mod tests {
         }
         // Outside a scope nothing is recorded, and no temporary file stays behind.
         write_atomic(&d.join("d.txt"), b"abc").unwrap();
-        let (_, none) = record_writes(|| ()).unwrap();
-        assert!(none.is_empty());
+        let (_, none) = record_writes(|| ());
+        assert!(none.sync().unwrap().is_empty());
         let mut left: Vec<String> = std::fs::read_dir(&d)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

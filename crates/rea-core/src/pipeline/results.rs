@@ -385,18 +385,27 @@ pub fn save(
 ) -> Result<()> {
     let std_dir = dir.join("standard");
     std::fs::create_dir_all(&std_dir).map_err(|e| Error::io(&std_dir, e))?;
-    write_rea_motion(dir, model, &res.rea)?;
-    write_standard(&std_dir, model, res)?;
-    let (grf, xml) = reactions_as_grf(&res.rea.contacts, &res.rea.time, loads)?;
-    grf.write(&dir.join("grf.mot"))?;
-    xml.write(&dir.join("grf.xml"))?;
     let summary = summary(model, res, settings, inputs);
-    let text = serde_json::to_string_pretty(&summary)
-        .map_err(|e| Error::invalid("summary", "serializable", e))?;
-    crate::io::write_atomic(&dir.join("summary.json"), text.as_bytes())?;
-    let html = super::report::report_html(model, res, &summary);
-    crate::io::write_atomic(&dir.join("report.html"), html.as_bytes())?;
-    Ok(())
+    // summary.json's and report.html's text (a third of the formatting, the SVG plots) on a
+    // second thread while the tables are formatted and written; every file is written
+    // from this thread (see `crate::io::record_writes`).
+    std::thread::scope(|scope| {
+        let texts = scope.spawn(|| {
+            let text = serde_json::to_string_pretty(&summary)
+                .map_err(|e| Error::invalid("summary", "serializable", e));
+            (text, super::report::report_html(model, res, &summary))
+        });
+        write_rea_motion(dir, model, &res.rea)?;
+        write_standard(&std_dir, model, res)?;
+        let (grf, xml) = reactions_as_grf(&res.rea.contacts, &res.rea.time, loads)?;
+        grf.write(&dir.join("grf.mot"))?;
+        xml.write(&dir.join("grf.xml"))?;
+        let (text, html) = texts
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        crate::io::write_atomic(&dir.join("summary.json"), text?.as_bytes())?;
+        crate::io::write_atomic(&dir.join("report.html"), html.as_bytes())
+    })
 }
 
 /// REA's coordinates, speeds and accelerations (`kinematics.mot`, `speeds.sto`,

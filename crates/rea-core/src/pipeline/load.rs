@@ -557,12 +557,23 @@ pub fn read_trial(
             "neither",
         ));
     }
-    let mut trial = trial_markers(model, files)?;
-    if let Some(g) = &files.grf {
-        match &loads {
-            Some(l) => trial.reactions = read_reactions(model, g, l)?,
-            None => trial.plates = plates_from_table(&Table::read(g)?, g)?,
-        }
+    // The markers and the GRF file parsed at the same time (the GRF file on a scoped
+    // thread; the markers' error, if any, is reported first as before).
+    let (markers, grf) = std::thread::scope(|scope| {
+        let grf = scope.spawn(|| -> Result<_> {
+            Ok(match (&files.grf, &loads) {
+                (Some(g), Some(l)) => (read_reactions(model, g, l)?, Vec::new()),
+                (Some(g), None) => (Vec::new(), plates_from_table(&Table::read(g)?, g)?),
+                (None, _) => (Vec::new(), Vec::new()),
+            })
+        });
+        let markers = trial_markers(model, files);
+        let grf = grf.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+        (markers, grf)
+    });
+    let mut trial = markers?;
+    if files.grf.is_some() {
+        (trial.reactions, trial.plates) = grf?;
     }
     let reaction_file = files.grf.as_ref().or(files.c3d.as_ref());
     if let Some(g) = reaction_file {

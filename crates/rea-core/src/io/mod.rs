@@ -213,6 +213,7 @@ pub(crate) mod svg;
 pub mod urdf;
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 mod tests {
     use super::*;
 

@@ -453,10 +453,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 Some(setup) => {
                     run_cmd::run_scaled(setup, model.as_deref(), marker_set.as_deref(), &args)?
                 }
-                None => {
-                    let m = load_default_model(model.as_deref(), marker_set.as_deref())?;
-                    run_cmd::run(&m, model.as_deref(), &args)?
-                }
+                None => run_cmd::run(model.as_deref(), marker_set.as_deref(), &args)?,
             };
             if json {
                 println!(

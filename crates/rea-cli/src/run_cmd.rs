@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use rea_core::batch::result_set::Target;
 use rea_core::batch::trial::{
-    LogEvent, RunOutcome, TrialSpec, input_paths, run_staged, run_to_folder,
+    LogEvent, RunOutcome, TrialSpec, input_paths, load_and_run_to_folder, run_staged,
 };
 use rea_core::io::external_loads::{ExternalForce, ExternalLoads};
 use rea_core::io::storage::Table;
@@ -111,18 +111,18 @@ impl Observer for Terminal {
 /// `rea run`: returns the summary. The results go into `args.out` as one atomic set
 /// (`rea_core::batch::result_set`); a failed run leaves `args.out` as it was.
 pub(crate) fn run(
-    model: &Model,
     model_path: Option<&Path>,
+    marker_set: Option<&Path>,
     args: &RunArgs,
 ) -> Result<serde_json::Value, Failure> {
     let show = !args.quiet && std::io::stderr().is_terminal();
     let mut observer = Terminal { show };
-    let outcome = run_to_folder(
-        model,
+    // The model loaded while the trial's files are parsed.
+    let outcome = load_and_run_to_folder(
+        || crate::load_default_model(model_path, marker_set),
         model_path,
         &args.spec,
-        &args.out,
-        args.force,
+        (&args.out, args.force),
         &mut observer,
         &mut |e| log(e, args.quiet, show),
     )?;

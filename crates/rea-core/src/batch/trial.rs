@@ -13,7 +13,9 @@ use super::result_set::{Staging, Target};
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::optimize::Observer;
-use crate::pipeline::load::{TrialFiles, apply_ik_tasks, input_files, read_trial};
+use crate::pipeline::load::{
+    ParsedTrial, TrialFiles, apply_ik_tasks, input_files, parse_trial, read_parsed_trial,
+};
 use crate::pipeline::results::{InputFiles, save, summary};
 use crate::pipeline::{PipelineSettings, Window};
 use crate::rea::{OptimizeMode, ReactionMode};
@@ -288,12 +290,55 @@ pub fn run_to_folder(
     run_staged(model, model_path, spec, staging, observer, log)
 }
 
+/// [`run_to_folder`] that loads the model itself: `load` (e.g. [`load_model`], from
+/// `model_path`) runs while the trial's files are parsed on a scoped thread
+/// ([`parse_trial`]; subject01: the model 22 M instructions, the trial's files 30 M, on the
+/// machine's 2 cores at the same time). Errors come in [`run_to_folder`]'s order: the
+/// model's, the output folder's, then the trial's.
+pub fn load_and_run_to_folder<E: From<Error>>(
+    load: impl FnOnce() -> std::result::Result<Model, E>,
+    model_path: Option<&Path>,
+    spec: &TrialSpec,
+    (out, force): (&Path, bool),
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+) -> std::result::Result<RunOutcome, E> {
+    let (model, parsed) = std::thread::scope(|scope| {
+        let parsed = scope.spawn(|| parse_trial(&spec.files));
+        let model = load();
+        (
+            model,
+            parsed
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p)),
+        )
+    });
+    let model = model?;
+    let staging = Target::prepare(out, force, &input_paths(spec, model_path))?.stage()?;
+    let trial = (spec, Some(parsed));
+    Ok(run_staged_parsed(
+        &model, model_path, trial, staging, observer, log,
+    )?)
+}
+
 /// [`run_to_folder`] writing into `staging` (which may already hold files, e.g. the demo's
 /// inputs), committed at the end.
 pub fn run_staged(
     model: &Model,
     model_path: Option<&Path>,
     spec: &TrialSpec,
+    staging: Staging,
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+) -> Result<RunOutcome> {
+    run_staged_parsed(model, model_path, (spec, None), staging, observer, log)
+}
+
+/// [`run_staged`] with the trial's files already parsed (`None`: parsed here).
+fn run_staged_parsed(
+    model: &Model,
+    model_path: Option<&Path>,
+    (spec, parsed): (&TrialSpec, Option<ParsedTrial>),
     staging: Staging,
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
@@ -312,10 +357,11 @@ pub fn run_staged(
                 .join()
                 .unwrap_or_else(|p| std::panic::resume_unwind(p))
         };
+        let trial = (spec, parsed);
         solve_and_save(
             model,
             model_path,
-            spec,
+            trial,
             staging,
             observer,
             log,
@@ -328,14 +374,15 @@ pub fn run_staged(
 fn solve_and_save(
     model: &Model,
     model_path: Option<&Path>,
-    spec: &TrialSpec,
+    (spec, parsed): (&TrialSpec, Option<ParsedTrial>),
     staging: Staging,
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
     hashed_inputs: impl FnOnce() -> Result<InputFiles>,
 ) -> Result<RunOutcome> {
     let mut settings = spec.settings()?;
-    let (trial, loads, notes) = read_trial(model, &spec.files)?;
+    let parsed = parsed.unwrap_or_else(|| parse_trial(&spec.files));
+    let (trial, loads, notes) = read_parsed_trial(model, &spec.files, parsed)?;
     for n in notes {
         log(LogEvent::InputNote(n));
     }

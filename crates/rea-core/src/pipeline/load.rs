@@ -12,7 +12,7 @@ use crate::contact::GroundReaction;
 use crate::error::{Error, Result};
 use crate::ik::CoordinateTask;
 use crate::io::c3d::{ForcePlateSettings, PlateOutput, force_plate_outputs_with, read_c3d};
-use crate::io::external_loads::{ExternalLoads, contacts_from_table, plates_from_table};
+use crate::io::external_loads::{Contacts, ExternalLoads, contacts_from_table, plates_from_table};
 use crate::io::ik_tasks::{CoordinateValueType, IkSetup, IkTaskSet};
 use crate::io::storage::Table;
 use crate::io::trc::Markers;
@@ -46,7 +46,11 @@ pub fn read_reactions(
     loads: &ExternalLoads,
 ) -> Result<Vec<GroundReaction>> {
     let table = Table::read(grf)?;
-    let contacts = contacts_from_table(loads, &table)?;
+    reactions_on_segments(model, &contacts_from_table(loads, &table)?)
+}
+
+/// The reactions of `contacts` on the segments of `model` they name ([`read_reactions`]).
+fn reactions_on_segments(model: &Model, contacts: &Contacts) -> Result<Vec<GroundReaction>> {
     let mut reactions = Vec::new();
     for c in &contacts.contacts {
         let seg = model.segment_id(&c.segment).map_err(|e| match e {
@@ -543,37 +547,83 @@ fn files_error(expected: &str, got: &str) -> Error {
 /// reactions (a GRF file with its ExternalLoads, or force plates to be assigned to the feet
 /// by the pipeline: a C3D's plates or a GRF file given alone). Returns the trial, the
 /// ExternalLoads when given (its identifiers name the output GRF columns) and notes for the
-/// user (model coordinates the kinematics file lacks).
+/// user (model coordinates the kinematics file lacks). [`parse_trial`] then
+/// [`read_parsed_trial`].
 pub fn read_trial(
     model: &Model,
     files: &TrialFiles,
 ) -> Result<(LabTrial, Option<ExternalLoads>, Vec<String>)> {
+    read_parsed_trial(model, files, parse_trial(files))
+}
+
+/// A trial's files parsed, nothing checked against a model yet ([`parse_trial`]): each
+/// part keeps its error until [`read_parsed_trial`] reaches it, so that the errors come in
+/// the order [`read_trial`] reports them.
+pub struct ParsedTrial {
+    loads: Result<Option<ExternalLoads>>,
+    /// The markers (a C3D's with its plates) and a TRC's units.
+    markers: Result<(LabTrial, Option<String>)>,
+    /// The GRF file: with the ExternalLoads its reactions by segment name, without them its
+    /// force plates; `None` without a GRF file.
+    grf: Option<Result<ParsedReactions>>,
+}
+
+/// A GRF file's reactions before they are put on the model's segments.
+enum ParsedReactions {
+    Named(Contacts),
+    Plates(Vec<GroundReaction<()>>),
+}
+
+/// The model-free part of [`read_trial`]: the ExternalLoads, the markers (TRC or C3D) and
+/// the GRF file parsed, the GRF file on a scoped thread while the markers are parsed (the
+/// two largest files of a trial; subject01: 12 M and 18 M instructions). Needs no model,
+/// so that a caller can load the model meanwhile ([`crate::batch::trial::load_and_run_to_folder`]).
+pub fn parse_trial(files: &TrialFiles) -> ParsedTrial {
+    let loads = trial_external_loads(files);
+    let grf = std::thread::scope(|scope| {
+        let grf = scope.spawn(|| {
+            let g = files.grf.as_ref()?;
+            Some(Table::read(g).and_then(|table| match &loads {
+                Ok(Some(l)) => contacts_from_table(l, &table).map(ParsedReactions::Named),
+                _ => plates_from_table(&table, g).map(ParsedReactions::Plates),
+            }))
+        });
+        let markers = parse_markers(files);
+        (
+            markers,
+            grf.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+        )
+    });
+    let (markers, grf) = grf;
+    ParsedTrial {
+        loads,
+        markers,
+        grf,
+    }
+}
+
+/// [`read_trial`] from the parsed files: checked against `model` and put on its segments.
+pub fn read_parsed_trial(
+    model: &Model,
+    files: &TrialFiles,
+    parsed: ParsedTrial,
+) -> Result<(LabTrial, Option<ExternalLoads>, Vec<String>)> {
     let mut notes = Vec::new();
     plausibility::check_model(model)?;
-    let loads = trial_external_loads(files)?;
+    let loads = parsed.loads?;
     if files.c3d.is_none() && files.grf.is_none() {
         return Err(files_error(
             "ground reactions: a GRF file (with or without ExternalLoads) or a C3D",
             "neither",
         ));
     }
-    // The markers and the GRF file parsed at the same time (the GRF file on a scoped
-    // thread; the markers' error, if any, is reported first as before).
-    let (markers, grf) = std::thread::scope(|scope| {
-        let grf = scope.spawn(|| -> Result<_> {
-            Ok(match (&files.grf, &loads) {
-                (Some(g), Some(l)) => (read_reactions(model, g, l)?, Vec::new()),
-                (Some(g), None) => (Vec::new(), plates_from_table(&Table::read(g)?, g)?),
-                (None, _) => (Vec::new(), Vec::new()),
-            })
-        });
-        let markers = trial_markers(model, files);
-        let grf = grf.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-        (markers, grf)
-    });
-    let mut trial = markers?;
-    if files.grf.is_some() {
-        (trial.reactions, trial.plates) = grf?;
+    let mut trial = checked_markers(model, files, parsed.markers?)?;
+    match parsed.grf.transpose()? {
+        Some(ParsedReactions::Named(contacts)) => {
+            trial.reactions = reactions_on_segments(model, &contacts)?
+        }
+        Some(ParsedReactions::Plates(plates)) => trial.plates = plates,
+        None => {}
     }
     let reaction_file = files.grf.as_ref().or(files.c3d.as_ref());
     if let Some(g) = reaction_file {
@@ -612,15 +662,41 @@ fn trial_external_loads(files: &TrialFiles) -> Result<Option<ExternalLoads>> {
     }
 }
 
-/// The trial's markers, checked: from a C3D (with its force plates, unless a GRF file
-/// gives the reactions) or a TRC; an empty trial without either.
-fn trial_markers(model: &Model, files: &TrialFiles) -> Result<LabTrial> {
+/// The trial's markers parsed: from a C3D (with its force plates) or a TRC (with its
+/// units); an empty trial without either.
+fn parse_markers(files: &TrialFiles) -> Result<(LabTrial, Option<String>)> {
     Ok(match (&files.c3d, &files.markers) {
         (Some(_), Some(_)) => {
             return Err(files_error("the markers once: a C3D or a TRC", "both"));
         }
+        (Some(c), None) => (
+            read_c3d_trial(c, &ForcePlateSettings::default(), files.z_up_to_y_up)?,
+            None,
+        ),
+        (None, Some(m)) => {
+            let mk = Markers::read(m)?;
+            let t = LabTrial {
+                rate: Some(mk.rate),
+                time: mk.time,
+                marker_names: mk.names,
+                markers: mk.positions,
+                ..LabTrial::default()
+            };
+            (t, Some(mk.original_units))
+        }
+        (None, None) => (LabTrial::default(), None),
+    })
+}
+
+/// The parsed markers ([`parse_markers`]) checked against `model`; a C3D's force plates
+/// dropped when a GRF file gives the reactions, and required when none does.
+fn checked_markers(
+    model: &Model,
+    files: &TrialFiles,
+    (mut t, units): (LabTrial, Option<String>),
+) -> Result<LabTrial> {
+    match (&files.c3d, &files.markers) {
         (Some(c), None) => {
-            let mut t = read_c3d_trial(c, &ForcePlateSettings::default(), files.z_up_to_y_up)?;
             check_marker_data(model, files, c, &t, None)?;
             if files.grf.is_some() {
                 // Reactions from the GRF file instead of the C3D's plates.
@@ -632,20 +708,9 @@ fn trial_markers(model: &Model, files: &TrialFiles) -> Result<LabTrial> {
                     "none",
                 ));
             }
-            t
         }
-        (None, Some(m)) => {
-            let mk = Markers::read(m)?;
-            let t = LabTrial {
-                rate: Some(mk.rate),
-                time: mk.time,
-                marker_names: mk.names,
-                markers: mk.positions,
-                ..LabTrial::default()
-            };
-            check_marker_data(model, files, m, &t, Some(&mk.original_units))?;
-            t
-        }
-        (None, None) => LabTrial::default(),
-    })
+        (None, Some(m)) => check_marker_data(model, files, m, &t, units.as_deref())?,
+        _ => {}
+    }
+    Ok(t)
 }

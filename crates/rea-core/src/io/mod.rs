@@ -44,9 +44,9 @@ mod xml;
 /// synced, then renamed over `path`. A failure leaves any existing `path` untouched and no
 /// temporary file behind.
 ///
-/// Inside a [`record_writes`] scope on this thread the file is renamed at once and synced
-/// when the scope ends (with the scope's other files, at the same time), and its SHA-256 is
-/// taken from `bytes` as they are written (see there).
+/// Inside a [`record_writes`] scope on this thread the file is renamed at once and handed
+/// to the scope's syncing thread, and its SHA-256 is taken from `bytes` as they are written
+/// (see there).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -79,7 +79,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
             };
             JOURNAL.with_borrow_mut(|j| {
                 if let Some(j) = j {
-                    j.push((written, file));
+                    j.record(written, file);
                 }
             });
             Ok(())
@@ -109,9 +109,83 @@ pub struct WrittenFile {
     pub bytes: u64,
 }
 
-/// The files written in the open [`record_writes`] scope of this thread, each with its
-/// still unsynced handle; `None` outside a scope.
-type Journal = Option<Vec<(WrittenFile, std::fs::File)>>;
+/// A thread that syncs the files sent to it one after another, while the sender goes on
+/// (its first error ends it).
+#[derive(Debug)]
+struct Syncer {
+    send: std::sync::mpsc::Sender<(std::path::PathBuf, std::fs::File)>,
+    done: std::thread::JoinHandle<Result<()>>,
+}
+
+impl Syncer {
+    fn start() -> Self {
+        let (send, files) = std::sync::mpsc::channel::<(std::path::PathBuf, std::fs::File)>();
+        let done = std::thread::spawn(move || {
+            for (path, f) in files {
+                f.sync_all().map_err(|e| Error::io(&path, e))?;
+            }
+            Ok(())
+        });
+        Self { send, done }
+    }
+
+    /// Waits until every file sent is synced.
+    fn finish(self) -> Result<()> {
+        drop(self.send);
+        self.done
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p))
+    }
+}
+
+/// The files written in an open [`record_writes`] scope, and the thread syncing them
+/// (started with the first file).
+#[derive(Debug, Default)]
+pub struct Unsynced {
+    written: Vec<WrittenFile>,
+    syncers: Vec<Syncer>,
+}
+
+impl Unsynced {
+    fn record(&mut self, written: WrittenFile, file: std::fs::File) {
+        if self.syncers.is_empty() {
+            self.syncers.push(Syncer::start());
+        }
+        let path = written.path.clone();
+        self.written.push(written);
+        if let Err(std::sync::mpsc::SendError((path, f))) = self.syncers[0].send.send((path, file))
+        {
+            // The syncing thread has stopped at an error (reported by `sync`): sync here.
+            let _ = f.sync_all().map_err(|e| Error::io(&path, e));
+        }
+    }
+
+    /// The files, in the order written.
+    pub fn files(&self) -> impl DoubleEndedIterator<Item = &WrittenFile> {
+        self.written.iter()
+    }
+
+    /// Adds `other`'s files after these.
+    pub fn append(&mut self, other: Unsynced) {
+        self.written.extend(other.written);
+        self.syncers.extend(other.syncers);
+    }
+
+    /// Waits until every file is synced (the first error wins) and returns them.
+    pub fn sync(self) -> Result<Vec<WrittenFile>> {
+        let mut result = Ok(());
+        for s in self.syncers {
+            let r = s.finish();
+            if result.is_ok() {
+                result = r;
+            }
+        }
+        result.map(|()| self.written)
+    }
+}
+
+/// The open [`record_writes`] scope of this thread; `None` outside a scope.
+type Journal = Option<Unsynced>;
 
 thread_local! {
     static JOURNAL: std::cell::RefCell<Journal> = const { std::cell::RefCell::new(None) };
@@ -124,7 +198,7 @@ struct JournalScope {
 }
 
 impl JournalScope {
-    fn finish(mut self) -> Vec<(WrittenFile, std::fs::File)> {
+    fn finish(mut self) -> Unsynced {
         let outer = self.outer.take().flatten();
         JOURNAL
             .with_borrow_mut(|j| std::mem::replace(j, outer))
@@ -141,55 +215,23 @@ impl Drop for JournalScope {
 }
 
 /// Runs `f`, recording the files [`write_atomic`] writes on this thread meanwhile, and
-/// returns `f`'s value with them, not yet synced. For files inside a folder that becomes
-/// visible only later (a result set's staging folder, [`crate::batch::result_set`]): each
-/// is renamed into place unsynced and its SHA-256 taken from the bytes as they are written
-/// (no reading back for a manifest); the caller syncs them all at once
-/// ([`Unsynced::sync`]) before it publishes the folder. Scopes nest (an inner scope's files
-/// are its own).
+/// returns `f`'s value with them. For files inside a folder that becomes visible only
+/// later (a result set's staging folder, [`crate::batch::result_set`]): each is renamed
+/// into place unsynced, its SHA-256 taken from the bytes as they are written (no reading
+/// back for a manifest), and handed to one syncing thread that syncs the files in turn
+/// while `f` goes on formatting the next (the disk waits overlap the work instead of
+/// adding to it); the caller waits for it ([`Unsynced::sync`]) before it publishes the
+/// folder. Scopes nest (an inner scope's files are its own).
+///
+/// One thread, not one per file: 12 files synced at the same time from 12 threads took
+/// longer than one after another (subject01, load 5, strace: 13-45 ms from the first
+/// sync's start to the last's end, against 7-18 ms in all for 12 in turn).
 pub fn record_writes<T>(f: impl FnOnce() -> T) -> (T, Unsynced) {
     let scope = JournalScope {
-        outer: Some(JOURNAL.with_borrow_mut(|j| j.replace(Vec::new()))),
+        outer: Some(JOURNAL.with_borrow_mut(|j| j.replace(Unsynced::default()))),
     };
     let value = f();
-    (value, Unsynced(scope.finish()))
-}
-
-/// Files written by [`write_atomic`] in a [`record_writes`] scope, not yet synced.
-#[derive(Debug, Default)]
-pub struct Unsynced(Vec<(WrittenFile, std::fs::File)>);
-
-impl Unsynced {
-    /// The files, in the order written.
-    pub fn files(&self) -> impl DoubleEndedIterator<Item = &WrittenFile> {
-        self.0.iter().map(|(w, _)| w)
-    }
-
-    /// Adds `other`'s files after these.
-    pub fn append(&mut self, other: Unsynced) {
-        self.0.extend(other.0);
-    }
-
-    /// `sync_all` of every file at the same time (one scoped thread each, so that their
-    /// disk writes overlap instead of waiting one after another; the first error wins).
-    pub fn sync(self) -> Result<Vec<WrittenFile>> {
-        let files = self.0;
-        if let [(w, f)] = files.as_slice() {
-            f.sync_all().map_err(|e| Error::io(&w.path, e))?;
-        } else {
-            std::thread::scope(|s| {
-                let handles: Vec<_> = files
-                    .iter()
-                    .map(|(w, f)| s.spawn(move || f.sync_all().map_err(|e| Error::io(&w.path, e))))
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-                    .collect::<Result<Vec<()>>>()
-            })?;
-        }
-        Ok(files.into_iter().map(|(w, _)| w).collect())
-    }
+    (value, scope.finish())
 }
 
 /// Reads the text file `path` and parses it with `parse` (a format's `from_str`, which gets

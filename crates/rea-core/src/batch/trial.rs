@@ -315,10 +315,13 @@ pub fn load_and_run_to_folder<E: From<Error>>(
     });
     let model = model?;
     let staging = Target::prepare(out, force, &input_paths(spec, model_path))?.stage()?;
-    let trial = (spec, Some(parsed));
-    Ok(run_staged_parsed(
-        &model, model_path, trial, staging, observer, log,
-    )?)
+    let run = TrialRun {
+        model: &model,
+        model_path,
+        spec,
+        parsed: Some(parsed),
+    };
+    Ok(run_staged_parsed(run, staging, observer, log)?)
 }
 
 /// [`run_to_folder`] writing into `staging` (which may already hold files, e.g. the demo's
@@ -331,21 +334,34 @@ pub fn run_staged(
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
 ) -> Result<RunOutcome> {
-    run_staged_parsed(model, model_path, (spec, None), staging, observer, log)
+    let run = TrialRun {
+        model,
+        model_path,
+        spec,
+        parsed: None,
+    };
+    run_staged_parsed(run, staging, observer, log)
 }
 
-/// [`run_staged`] with the trial's files already parsed (`None`: parsed here).
+/// One trial to run: the model (and the file it was read from, `None` for the built-in),
+/// the trial's spec and, when already parsed, its files (`None`: parsed when read).
+struct TrialRun<'a> {
+    model: &'a Model,
+    model_path: Option<&'a Path>,
+    spec: &'a TrialSpec,
+    parsed: Option<ParsedTrial>,
+}
+
+/// [`run_staged`] of a [`TrialRun`].
 fn run_staged_parsed(
-    model: &Model,
-    model_path: Option<&Path>,
-    (spec, parsed): (&TrialSpec, Option<ParsedTrial>),
+    run: TrialRun<'_>,
     staging: Staging,
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
 ) -> Result<RunOutcome> {
     // The inputs' SHA-256 (for the summary and manifest) on a second thread while the
     // trial is read and solved: 1.3 MB for subject01, read again and hashed.
-    let roles = spec.input_roles(model_path);
+    let roles = run.spec.input_roles(run.model_path);
     std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
             let refs: Vec<(&str, Option<&Path>)> =
@@ -357,29 +373,24 @@ fn run_staged_parsed(
                 .join()
                 .unwrap_or_else(|p| std::panic::resume_unwind(p))
         };
-        let trial = (spec, parsed);
-        solve_and_save(
-            model,
-            model_path,
-            trial,
-            staging,
-            observer,
-            log,
-            hashed_inputs,
-        )
+        solve_and_save(run, staging, observer, log, hashed_inputs)
     })
 }
 
 /// [`run_staged`] after the inputs' hashing started: `hashed_inputs` waits for it.
 fn solve_and_save(
-    model: &Model,
-    model_path: Option<&Path>,
-    (spec, parsed): (&TrialSpec, Option<ParsedTrial>),
+    run: TrialRun<'_>,
     staging: Staging,
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
     hashed_inputs: impl FnOnce() -> Result<InputFiles>,
 ) -> Result<RunOutcome> {
+    let TrialRun {
+        model,
+        model_path,
+        spec,
+        parsed,
+    } = run;
     let mut settings = spec.settings()?;
     let parsed = parsed.unwrap_or_else(|| parse_trial(&spec.files));
     let (trial, loads, notes) = read_parsed_trial(model, &spec.files, parsed)?;

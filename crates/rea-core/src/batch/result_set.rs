@@ -331,7 +331,7 @@ pub struct Staging {
     done: bool,
     /// The files [`Staging::write`] wrote through [`crate::io::write_atomic`], with their
     /// SHA-256 taken as they were written (the manifest's, without reading them back),
-    /// synced by [`Staging::commit`] before the swap.
+    /// being synced; [`Staging::commit`] waits for it before the swap.
     written: Mutex<crate::io::Unsynced>,
 }
 
@@ -352,8 +352,8 @@ impl Staging {
 
     /// Runs `f` on the staging folder while holding the lock that the signal handler waits
     /// for, so that a signal never races with files being made in it. The files `f` writes
-    /// through [`crate::io::write_atomic`] are hashed as written and synced by
-    /// [`Staging::commit`], all at once ([`crate::io::record_writes`]).
+    /// through [`crate::io::write_atomic`] are hashed as written and synced by a thread of
+    /// their own meanwhile; [`Staging::commit`] waits for it ([`crate::io::record_writes`]).
     pub fn write<T>(&self, f: impl FnOnce(&Path) -> T) -> T {
         test_delay("write");
         let _step = step();
@@ -407,7 +407,7 @@ impl Staging {
         let text = serde_json::to_string_pretty(&manifest)
             .map_err(|e| output_error(format!("manifest: {e}")))?;
         self.write(|d| crate::io::write_atomic(&d.join(MANIFEST), text.as_bytes()))?;
-        // Every staged file (and the manifest) synced, at the same time, before the swap.
+        // Every staged file (and the manifest) synced before the swap.
         std::mem::take(&mut *self.written.lock().unwrap_or_else(|e| e.into_inner())).sync()?;
         test_delay("swap");
         let out = self.target.out.clone();

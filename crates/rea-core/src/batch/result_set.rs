@@ -296,6 +296,7 @@ impl Target {
             target: self,
             dir,
             done: false,
+            written: Mutex::new(crate::io::Unsynced::default()),
         })
     }
 }
@@ -328,6 +329,10 @@ pub struct Staging {
     target: Target,
     dir: PathBuf,
     done: bool,
+    /// The files [`Staging::write`] wrote through [`crate::io::write_atomic`], with their
+    /// SHA-256 taken as they were written (the manifest's, without reading them back),
+    /// being synced; [`Staging::commit`] waits for it before the swap.
+    written: Mutex<crate::io::Unsynced>,
 }
 
 impl Staging {
@@ -346,11 +351,28 @@ impl Staging {
     }
 
     /// Runs `f` on the staging folder while holding the lock that the signal handler waits
-    /// for, so that a signal never races with files being made in it.
+    /// for, so that a signal never races with files being made in it. The files `f` writes
+    /// through [`crate::io::write_atomic`] are hashed as written and synced by a thread of
+    /// their own meanwhile; [`Staging::commit`] waits for it ([`crate::io::record_writes`]).
     pub fn write<T>(&self, f: impl FnOnce(&Path) -> T) -> T {
         test_delay("write");
         let _step = step();
-        f(&self.dir)
+        let (value, written) = crate::io::record_writes(|| f(&self.dir));
+        self.written
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .append(written);
+        value
+    }
+
+    /// The SHA-256 of the staged file `p` as [`Staging::write`] wrote it, when it did and
+    /// the file still has that size; otherwise read back and hashed.
+    fn staged_hash(&self, p: &Path, bytes: u64) -> Result<String> {
+        let written = self.written.lock().unwrap_or_else(|e| e.into_inner());
+        match written.files().rev().find(|w| w.path == p) {
+            Some(w) if w.bytes == bytes => Ok(w.sha256.clone()),
+            _ => crate::pipeline::results::file_hash(p),
+        }
     }
 
     /// Writes `manifest.json` and swaps the staging folder in as `OUT` (module doc).
@@ -365,8 +387,8 @@ impl Staging {
         let mut listed = Vec::new();
         for f in files.iter().filter(|f| *f != MANIFEST) {
             let p = self.dir.join(f);
-            let hash = crate::pipeline::results::file_hash(&p)?;
             let bytes = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            let hash = self.staged_hash(&p, bytes)?;
             listed.push(json!({ "path": f, "sha256": hash, "bytes": bytes }));
         }
         let manifest = json!({
@@ -385,6 +407,8 @@ impl Staging {
         let text = serde_json::to_string_pretty(&manifest)
             .map_err(|e| output_error(format!("manifest: {e}")))?;
         self.write(|d| crate::io::write_atomic(&d.join(MANIFEST), text.as_bytes()))?;
+        // Every staged file (and the manifest) synced before the swap.
+        std::mem::take(&mut *self.written.lock().unwrap_or_else(|e| e.into_inner())).sync()?;
         test_delay("swap");
         let out = self.target.out.clone();
         let previous = previous_of(&out);

@@ -13,7 +13,9 @@ use super::result_set::{Staging, Target};
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::optimize::Observer;
-use crate::pipeline::load::{TrialFiles, apply_ik_tasks, input_files, read_trial};
+use crate::pipeline::load::{
+    ParsedTrial, TrialFiles, apply_ik_tasks, input_files, parse_trial, read_parsed_trial,
+};
 use crate::pipeline::results::{InputFiles, save, summary};
 use crate::pipeline::{PipelineSettings, Window};
 use crate::rea::{OptimizeMode, ReactionMode};
@@ -288,6 +290,40 @@ pub fn run_to_folder(
     run_staged(model, model_path, spec, staging, observer, log)
 }
 
+/// [`run_to_folder`] that loads the model itself: `load` (e.g. [`load_model`], from
+/// `model_path`) runs while the trial's files are parsed on a scoped thread
+/// ([`parse_trial`]; subject01: the model 22 M instructions, the trial's files 30 M, on the
+/// machine's 2 cores at the same time). Errors come in [`run_to_folder`]'s order: the
+/// model's, the output folder's, then the trial's.
+pub fn load_and_run_to_folder<E: From<Error>>(
+    load: impl FnOnce() -> std::result::Result<Model, E>,
+    model_path: Option<&Path>,
+    spec: &TrialSpec,
+    (out, force): (&Path, bool),
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+) -> std::result::Result<RunOutcome, E> {
+    let (model, parsed) = std::thread::scope(|scope| {
+        let parsed = scope.spawn(|| parse_trial(&spec.files));
+        let model = load();
+        (
+            model,
+            parsed
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p)),
+        )
+    });
+    let model = model?;
+    let staging = Target::prepare(out, force, &input_paths(spec, model_path))?.stage()?;
+    let run = TrialRun {
+        model: &model,
+        model_path,
+        spec,
+        parsed: Some(parsed),
+    };
+    Ok(run_staged_parsed(run, staging, observer, log)?)
+}
+
 /// [`run_to_folder`] writing into `staging` (which may already hold files, e.g. the demo's
 /// inputs), committed at the end.
 pub fn run_staged(
@@ -298,8 +334,66 @@ pub fn run_staged(
     observer: &mut dyn Observer,
     log: &mut Log<'_>,
 ) -> Result<RunOutcome> {
+    let run = TrialRun {
+        model,
+        model_path,
+        spec,
+        parsed: None,
+    };
+    run_staged_parsed(run, staging, observer, log)
+}
+
+/// One trial to run: the model (and the file it was read from, `None` for the built-in),
+/// the trial's spec and, when already parsed, its files (`None`: parsed when read).
+struct TrialRun<'a> {
+    model: &'a Model,
+    model_path: Option<&'a Path>,
+    spec: &'a TrialSpec,
+    parsed: Option<ParsedTrial>,
+}
+
+/// [`run_staged`] of a [`TrialRun`].
+fn run_staged_parsed(
+    run: TrialRun<'_>,
+    staging: Staging,
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+) -> Result<RunOutcome> {
+    // The inputs' SHA-256 (for the summary and manifest) on a second thread while the
+    // trial is read and solved: 1.3 MB for subject01, read again and hashed.
+    let roles = run.spec.input_roles(run.model_path);
+    std::thread::scope(|scope| {
+        let hashing = scope.spawn(|| {
+            let refs: Vec<(&str, Option<&Path>)> =
+                roles.iter().map(|(r, p)| (*r, p.as_deref())).collect();
+            input_files(&refs)
+        });
+        let hashed_inputs = || {
+            hashing
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p))
+        };
+        solve_and_save(run, staging, observer, log, hashed_inputs)
+    })
+}
+
+/// [`run_staged`] after the inputs' hashing started: `hashed_inputs` waits for it.
+fn solve_and_save(
+    run: TrialRun<'_>,
+    staging: Staging,
+    observer: &mut dyn Observer,
+    log: &mut Log<'_>,
+    hashed_inputs: impl FnOnce() -> Result<InputFiles>,
+) -> Result<RunOutcome> {
+    let TrialRun {
+        model,
+        model_path,
+        spec,
+        parsed,
+    } = run;
     let mut settings = spec.settings()?;
-    let (trial, loads, notes) = read_trial(model, &spec.files)?;
+    let parsed = parsed.unwrap_or_else(|| parse_trial(&spec.files));
+    let (trial, loads, notes) = read_parsed_trial(model, &spec.files, parsed)?;
     for n in notes {
         log(LogEvent::InputNote(n));
     }
@@ -324,9 +418,7 @@ pub fn run_staged(
         observer,
     )?;
     log(LogEvent::Solved);
-    let roles = spec.input_roles(model_path);
-    let refs: Vec<(&str, Option<&Path>)> = roles.iter().map(|(r, p)| (*r, p.as_deref())).collect();
-    let inputs: InputFiles = input_files(&refs)?
+    let inputs: InputFiles = hashed_inputs()?
         .into_iter()
         .map(|(role, path, hash)| (role, staging.public_path(&path), hash))
         .collect();
